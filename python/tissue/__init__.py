@@ -1,0 +1,38 @@
+"""tissue: fast, accurate vertex-model simulations of epithelial tissue mechanics.
+
+Reproduces and extends He & Xue, "Necking of epithelial tissues with cellular topological
+transition". Units: A0 = 1 (areas), sqrt(A0) (lengths), K_A A0^2 (energies), K_A A0 (stresses,
+tension positive).
+"""
+
+from . import errors
+from ._core import __version__
+from ._tissue import Tissue
+from .builders import hexagonal_patch, hexagonal_strip, voronoi_tissue
+from .errors import (
+    ConvergenceError,
+    InvalidParameterError,
+    InvalidTissueError,
+    InvertedCellError,
+    NonFiniteError,
+    NumericalError,
+    TissueError,
+    TopologyError,
+)
+
+__all__ = [
+    "__version__",
+    "errors",
+    "Tissue",
+    "hexagonal_patch",
+    "hexagonal_strip",
+    "voronoi_tissue",
+    "TissueError",
+    "InvalidTissueError",
+    "InvalidParameterError",
+    "TopologyError",
+    "ConvergenceError",
+    "NumericalError",
+    "NonFiniteError",
+    "InvertedCellError",
+]

@@ -1,0 +1,227 @@
+"""The `Tissue` class: a vertex-model tissue and what can be measured on it.
+
+Units: areas in A0, lengths in sqrt(A0), energies in K_A A0^2, forces in K_A A0^(3/2), stresses
+in K_A A0 (tension positive). ``kappa = K_P / (K_A A0)`` and ``chi = P0 / sqrt(A0)`` as in Eq (2).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from . import _core
+from .errors import InvalidParameterError, InvalidTissueError
+
+
+def _real_array(name: str, value: Any) -> np.ndarray:
+    try:
+        a = np.asarray(value)
+    except Exception as exc:  # ragged lists and the like
+        raise InvalidTissueError(f"{name} could not be read as an array: {exc}") from None
+    if a.dtype == bool or not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
+        raise InvalidTissueError(f"{name} must hold real numbers, got dtype {a.dtype}")
+    return a
+
+
+def as_vertices(vertices: Any) -> np.ndarray:
+    """Vertex positions as a C-contiguous float64 (V, 2) array, or InvalidTissueError."""
+    a = _real_array("vertices", vertices)
+    if a.ndim != 2 or a.shape[1] != 2:
+        raise InvalidTissueError(f"vertices must have shape (V, 2), got {a.shape}")
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def as_cells(cells: Any) -> list[list[int]]:
+    """Cells as lists of vertex indices, or InvalidTissueError naming the bad cell."""
+    if isinstance(cells, np.ndarray) and cells.ndim == 2:
+        cells = list(cells)
+    if isinstance(cells, (str, bytes)) or not isinstance(cells, (Sequence, np.ndarray)):
+        raise InvalidTissueError(f"cells must be a sequence of vertex-index lists, got {type(cells).__name__}")
+    out = []
+    for c, cell in enumerate(cells):
+        try:
+            a = np.asarray(cell)
+        except Exception:
+            raise InvalidTissueError(f"cell {c} is not a list of vertex indices") from None
+        if a.ndim != 1:
+            raise InvalidTissueError(f"cell {c} must be a flat list of vertex indices, got shape {a.shape}")
+        if a.size and (a.dtype == bool or not np.issubdtype(a.dtype, np.integer)):
+            raise InvalidTissueError(f"cell {c} has non-integer vertex indices (dtype {a.dtype})")
+        out.append([int(i) for i in a])
+    return out
+
+
+def check_parameter(name: str, value: Any, *, positive: bool = False, allow_zero: bool = True) -> float:
+    """A finite float parameter, or InvalidParameterError naming it."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise InvalidParameterError(f"{name} must be finite, got {v}")
+    if (positive and v <= 0 and not (allow_zero and v == 0)) or v < 0:
+        raise InvalidParameterError(f"{name} must be {'>= 0' if allow_zero else '> 0'}, got {v}")
+    return v
+
+
+class Tissue:
+    """A confluent sheet of polygonal cells (vertex model).
+
+    Cells are counterclockwise polygons sharing vertices and edges; the outside of the tissue is
+    explicit, so free boundaries, holes and several pieces are all valid. Vertex and cell order
+    are those of construction (``from_polygons`` keeps the input order).
+    """
+
+    __slots__ = ("_core",)
+
+    def __init__(self, core: _core.Tissue):
+        if not isinstance(core, _core.Tissue):
+            raise TypeError("use Tissue.from_polygons(...) or a builder such as tissue.hexagonal_strip()")
+        self._core = core
+
+    # -- construction ----------------------------------------------------------------------
+
+    @classmethod
+    def from_polygons(cls, vertices: Any, cells: Any) -> Tissue:
+        """Build a tissue from ``vertices`` ((V, 2) floats) and ``cells`` (counterclockwise lists
+        of vertex indices). Raises :class:`InvalidTissueError` (a ValueError) naming the culprit
+        for anything that is not a valid planar tissue: non-finite coordinates, cells with fewer
+        than 3 vertices, bad or repeated indices, clockwise or self-intersecting cells, coincident
+        or unused vertices, edges used twice in one direction, overlapping cells, pinch points."""
+        return cls(_core.Tissue.from_polygons(as_vertices(vertices), as_cells(cells)))
+
+    def copy(self) -> Tissue:
+        return Tissue(self._core.copy())
+
+    # -- geometry --------------------------------------------------------------------------
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """(V, 2) vertex positions (a copy)."""
+        return self._core.vertices()
+
+    @vertices.setter
+    def vertices(self, value: Any) -> None:
+        a = as_vertices(value)
+        if a.shape[0] != self.n_vertices:
+            raise InvalidTissueError(f"vertices has {a.shape[0]} rows but the tissue has {self.n_vertices} vertices")
+        if not np.isfinite(a).all():
+            raise InvalidTissueError("vertices must be finite")
+        self._core.set_vertices(a)
+
+    @property
+    def cells(self) -> list[np.ndarray]:
+        """Cells as counterclockwise arrays of vertex indices."""
+        offsets, flat = self._core.cells_csr()
+        return [flat[offsets[c] : offsets[c + 1]].astype(np.int64) for c in range(len(offsets) - 1)]
+
+    @property
+    def n_vertices(self) -> int:
+        return self._core.n_vertices
+
+    @property
+    def n_cells(self) -> int:
+        return self._core.n_cells
+
+    @property
+    def n_edges(self) -> int:
+        return self._core.n_edges
+
+    def edges(self) -> np.ndarray:
+        """(E, 2) vertex indices of every edge (each once)."""
+        return self._core.edges().astype(np.int64)
+
+    def edge_lengths(self) -> np.ndarray:
+        e = self.edges()
+        v = self.vertices
+        return np.linalg.norm(v[e[:, 1]] - v[e[:, 0]], axis=1)
+
+    def boundary_vertices(self) -> np.ndarray:
+        """(V,) bool: vertices on a free boundary (outer or hole)."""
+        return self._core.boundary_vertices()
+
+    def areas(self) -> np.ndarray:
+        """(C,) cell areas a_i, in A0."""
+        return self._core.areas()
+
+    def perimeters(self) -> np.ndarray:
+        """(C,) cell perimeters p_i, in sqrt(A0)."""
+        return self._core.perimeters()
+
+    def side_counts(self) -> np.ndarray:
+        offsets, _ = self._core.cells_csr()
+        return np.diff(offsets).astype(np.int64)
+
+    def topology(self) -> tuple[int, int]:
+        """(pieces, holes)."""
+        return self._core.topology()
+
+    def check(self) -> None:
+        """Raise :class:`TopologyError` naming the first broken invariant: adjacency, closed cell
+        loops of >= 3 distinct vertices, degree <= 3, V - E + F = pieces - holes, areas > 0."""
+        self._core.check()
+
+    # -- mechanics (Eqs 2, 3, 5-7) ---------------------------------------------------------
+
+    def energy(self, kappa: float, chi: float) -> float:
+        """Total energy sum_i e_i, Eq (2), in K_A A0^2."""
+        return self._core.energy(check_parameter("kappa", kappa), check_parameter("chi", chi))
+
+    def forces(self, kappa: float, chi: float) -> np.ndarray:
+        """(V, 2) vertex forces F = -grad E, Eq (3), rows in vertex order."""
+        return self._core.forces(check_parameter("kappa", kappa), check_parameter("chi", chi))
+
+    def cell_stress(self, kappa: float, chi: float) -> np.ndarray:
+        """(C, 2, 2) Cauchy stress of every cell, Eq (6) with the shape tensor of Eq (7)."""
+        return self._core.cell_stress(check_parameter("kappa", kappa), check_parameter("chi", chi))
+
+    def cell_stress_eq5(self, kappa: float, chi: float) -> np.ndarray:
+        """(C, 2, 2) the same stress from the vertex-force sum, Eq (5)."""
+        return self._core.cell_stress_eq5(check_parameter("kappa", kappa), check_parameter("chi", chi))
+
+    def tissue_stress(self, kappa: float, chi: float) -> np.ndarray:
+        """(2, 2) area-weighted tissue stress sum_i a_i sigma_i / sum_i a_i."""
+        a = self.areas()
+        return np.einsum("c,cij->ij", a, self.cell_stress(kappa, chi)) / a.sum()
+
+    # -- relaxation ------------------------------------------------------------------------
+
+    def relax(
+        self,
+        kappa: float,
+        chi: float,
+        *,
+        solver: str = "fire",
+        tol: float = 1e-8,
+        max_iter: int = 1_000_000,
+        dt: float | None = None,
+        fixed: Any = None,
+    ) -> tuple[int, float]:
+        """Relax in place to mechanical equilibrium; returns (iterations, residual).
+
+        ``solver`` is ``"fire"`` (Bitzek et al. 2006) or ``"euler"`` (forward Euler on Eq (3),
+        ``dt`` default 0.1). Converged when max |F| over free degrees of freedom < ``tol``.
+        ``fixed`` is an optional (V, 2) bool array: True holds that coordinate of that vertex.
+        Raises ConvergenceError, NonFiniteError or InvertedCellError (naming the cell).
+        """
+        if fixed is not None:
+            fixed = np.asarray(fixed)
+            if fixed.dtype != bool or fixed.shape != (self.n_vertices, 2):
+                raise InvalidParameterError(f"fixed must be a ({self.n_vertices}, 2) bool array, got {fixed.dtype} {fixed.shape}")
+            fixed = np.ascontiguousarray(fixed)
+        tol = check_parameter("tol", tol, positive=True, allow_zero=False)
+        if dt is not None:
+            dt = check_parameter("dt", dt, positive=True, allow_zero=False)
+        if not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
+            raise InvalidParameterError(f"max_iter must be a positive integer, got {max_iter!r}")
+        return self._core.relax(
+            check_parameter("kappa", kappa), check_parameter("chi", chi),
+            solver=solver, tol=tol, max_iter=int(max_iter), dt=dt, fixed=fixed,
+        )
+
+    def __repr__(self) -> str:
+        pieces, holes = self.topology()
+        return f"Tissue({self.n_cells} cells, {self.n_vertices} vertices, {self.n_edges} edges, {pieces} piece(s), {holes} hole(s))"

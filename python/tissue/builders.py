@@ -1,0 +1,87 @@
+"""Tissue builders: regular hexagonal strips and patches, disordered Voronoi tissues.
+
+Every builder returns cells of unit mean area (A0 = 1) before relaxation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _core
+from ._tissue import Tissue, check_parameter
+from .errors import InvalidParameterError
+
+
+def _positive_int(name: str, v: object) -> int:
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+        raise InvalidParameterError(f"{name} must be a positive integer, got {v!r}")
+    return int(v)
+
+
+def hexagonal_strip(length: float = 30.0, width: float = 10.0) -> Tissue:
+    """A strip of unit-area regular hexagons, ``length`` along the load axis x and ``width``
+    along y (sqrt(A0)), oriented as in the paper: two edges of every cell perpendicular to x.
+    It holds round(length / (sqrt(3) d)) cells per row and round(width / (1.5 d)) rows, d the
+    unit hexagon's edge; odd rows are shifted by half a cell in +x."""
+    length = check_parameter("length", length, positive=True, allow_zero=False)
+    width = check_parameter("width", width, positive=True, allow_zero=False)
+    return Tissue(_core.Tissue.hexagonal_strip(length, width))
+
+
+def hexagonal_patch(cols: int, rows: int) -> Tissue:
+    """A ``cols`` x ``rows`` patch of unit-area regular hexagons (same orientation as the strip)."""
+    return Tissue(_core.Tissue.hexagonal_patch(_positive_int("cols", cols), _positive_int("rows", rows)))
+
+
+def voronoi_tissue(n_cells: int, aspect: float = 1.0, seed: int = 0, lloyd: int = 0) -> Tissue:
+    """A disordered tissue: the Voronoi tessellation of ``n_cells`` uniform random seeds in an
+    L x W rectangle with L / W = ``aspect`` and L W = n_cells (mean cell area 1), clipped
+    exactly to the rectangle by mirroring the seeds across its sides. ``lloyd`` Lloyd iterations
+    (seeds moved to their cells' centroids) make the tissue more regular. Reproducible from
+    ``seed``."""
+    from scipy.spatial import Voronoi
+
+    n = _positive_int("n_cells", n_cells)
+    if n < 2:
+        raise InvalidParameterError("n_cells must be >= 2 for a Voronoi tissue")
+    aspect = check_parameter("aspect", aspect, positive=True, allow_zero=False)
+    lloyd = int(lloyd)
+    if lloyd < 0:
+        raise InvalidParameterError(f"lloyd must be >= 0, got {lloyd}")
+    width = float(np.sqrt(n / aspect))
+    length = aspect * width
+    rng = np.random.default_rng(seed)
+    seeds = rng.random((n, 2)) * [length, width]
+    for it in range(lloyd + 1):
+        mirrored = np.concatenate([
+            seeds,
+            np.c_[-seeds[:, 0], seeds[:, 1]],
+            np.c_[2 * length - seeds[:, 0], seeds[:, 1]],
+            np.c_[seeds[:, 0], -seeds[:, 1]],
+            np.c_[seeds[:, 0], 2 * width - seeds[:, 1]],
+        ])
+        vor = Voronoi(mirrored)
+        polys = []
+        for i in range(n):
+            region = [v for v in vor.regions[vor.point_region[i]] if v >= 0]
+            pts = vor.vertices[region]
+            order = np.argsort(np.arctan2(pts[:, 1] - seeds[i, 1], pts[:, 0] - seeds[i, 0]))
+            polys.append(np.asarray(region)[order])
+        if it < lloyd:
+            seeds = np.array([_centroid(vor.vertices[p]) for p in polys])
+    used = np.unique(np.concatenate(polys))
+    # Snap onto the rectangle: mirrored Voronoi puts boundary vertices on it up to round-off.
+    verts = vor.vertices[used].copy()
+    verts[:, 0] = np.clip(verts[:, 0], 0.0, length)
+    verts[:, 1] = np.clip(verts[:, 1], 0.0, width)
+    remap = np.full(len(vor.vertices), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return Tissue.from_polygons(verts, [remap[p] for p in polys])
+
+
+def _centroid(pts: np.ndarray) -> np.ndarray:
+    x, y = pts[:, 0], pts[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    a = cross.sum() / 2
+    return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6 * a)

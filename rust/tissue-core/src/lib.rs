@@ -1,0 +1,24 @@
+//! `tissue-core`: a vertex-model engine for epithelial tissue mechanics.
+//!
+//! Pure Rust (nalgebra, slotmap, rayon): the Python package wraps it through the thin
+//! `tissue-py` binding crate. Equation numbers refer to He & Xue, "Necking of epithelial
+//! tissues with cellular topological transition".
+//!
+//! Units everywhere: areas in A0, lengths in sqrt(A0), energies in K_A A0^2, forces in
+//! K_A A0^(3/2), stresses in K_A A0. Tension is positive.
+
+pub mod builders;
+pub mod energy;
+pub mod error;
+pub mod geometry;
+pub mod graph;
+pub mod mesh;
+pub mod relax;
+pub mod stress;
+
+pub use energy::{CellGeometry, VertexModel};
+pub use error::{CoreError, Result};
+pub use geometry::Vec2;
+pub use graph::{CellKey, HalfEdgeKey, Tissue, VertexKey};
+pub use mesh::Mesh;
+pub use relax::{relax, Constraints, FireParams, RelaxOptions, RelaxReport, Solver};

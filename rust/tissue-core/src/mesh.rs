@@ -1,0 +1,97 @@
+//! The flat index snapshot the hot loops run on, compiled from the graph.
+//!
+//! Dense indices follow the slotmaps' slot order, so a tissue built from polygons keeps its
+//! input order. Forces are assembled as a *gather*: each vertex sums the contributions of its
+//! own corners, so no two threads write the same memory and the result is bitwise independent
+//! of the thread count.
+
+use slotmap::SecondaryMap;
+
+use crate::graph::{CellKey, HalfEdgeKey, Tissue, VertexKey};
+
+/// One corner of a cell at a vertex: the cell and the vertex's two neighbours along the cell's
+/// counterclockwise loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Corner {
+    pub cell: u32,
+    pub prev: u32,
+    pub next: u32,
+}
+
+#[derive(Debug, Clone, Default)]
+pub struct Mesh {
+    pub vertex_keys: Vec<VertexKey>,
+    pub cell_keys: Vec<CellKey>,
+    pub vertex_index: SecondaryMap<VertexKey, u32>,
+    pub cell_index: SecondaryMap<CellKey, u32>,
+    /// Cells as CSR: vertices of cell `c` are `cell_vertices[cell_offsets[c]..cell_offsets[c+1]]`.
+    pub cell_offsets: Vec<u32>,
+    pub cell_vertices: Vec<u32>,
+    /// Corners of vertex `v`: `corners[corner_offsets[v]..corner_offsets[v+1]]`.
+    pub corner_offsets: Vec<u32>,
+    pub corners: Vec<Corner>,
+    /// Each undirected edge once, as (origin, dest) of its lower-keyed half-edge.
+    pub edges: Vec<[u32; 2]>,
+    pub edge_halfedges: Vec<HalfEdgeKey>,
+    pub on_boundary: Vec<bool>,
+}
+
+impl Mesh {
+    pub fn compile(t: &Tissue) -> Mesh {
+        let mut m = Mesh::default();
+        for (i, k) in t.vertices.keys().enumerate() {
+            m.vertex_keys.push(k);
+            m.vertex_index.insert(k, i as u32);
+        }
+        m.cell_offsets.push(0);
+        for (i, k) in t.cells.keys().enumerate() {
+            m.cell_keys.push(k);
+            m.cell_index.insert(k, i as u32);
+            for v in t.cell_vertices(k) {
+                m.cell_vertices.push(m.vertex_index[v]);
+            }
+            m.cell_offsets.push(m.cell_vertices.len() as u32);
+        }
+        m.corner_offsets.push(0);
+        m.on_boundary = vec![false; m.vertex_keys.len()];
+        for (vi, &v) in m.vertex_keys.iter().enumerate() {
+            for h in t.outgoing(v) {
+                let he = &t.halfedges[h];
+                match he.cell {
+                    Some(c) => m.corners.push(Corner {
+                        cell: m.cell_index[c],
+                        prev: m.vertex_index[t.halfedges[he.prev].origin],
+                        next: m.vertex_index[t.dest(h)],
+                    }),
+                    None => m.on_boundary[vi] = true,
+                }
+            }
+            m.corner_offsets.push(m.corners.len() as u32);
+        }
+        for (h, he) in t.halfedges.iter() {
+            if h < he.twin {
+                m.edges
+                    .push([m.vertex_index[he.origin], m.vertex_index[t.dest(h)]]);
+                m.edge_halfedges.push(h);
+            }
+        }
+        m
+    }
+
+    #[inline]
+    pub fn n_vertices(&self) -> usize {
+        self.vertex_keys.len()
+    }
+    #[inline]
+    pub fn n_cells(&self) -> usize {
+        self.cell_keys.len()
+    }
+    #[inline]
+    pub fn cell(&self, c: usize) -> &[u32] {
+        &self.cell_vertices[self.cell_offsets[c] as usize..self.cell_offsets[c + 1] as usize]
+    }
+    #[inline]
+    pub fn corners(&self, v: usize) -> &[Corner] {
+        &self.corners[self.corner_offsets[v] as usize..self.corner_offsets[v + 1] as usize]
+    }
+}

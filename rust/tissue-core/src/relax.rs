@@ -1,0 +1,287 @@
+//! Quasi-static relaxation to mechanical equilibrium.
+//!
+//! Two solvers share one convergence norm: the largest force magnitude over free degrees of
+//! freedom, max_v |F_v| with constrained components removed, in K_A A0^(3/2). A run stops when
+//! that norm is below `tol`.
+//!
+//! - Forward Euler on Eq (3), gamma = 1: r <- r + dt F (the paper's scheme).
+//! - FIRE, Bitzek et al., PRL 97, 170201 (2006), with their recommended constants.
+
+use slotmap::SecondaryMap;
+
+use crate::energy::{CellGeometry, VertexModel};
+use crate::error::{bad_param, CoreError, Result};
+use crate::geometry::Vec2;
+use crate::graph::{Tissue, VertexKey};
+use crate::mesh::Mesh;
+
+/// Per-vertex, per-axis constraints, keyed by vertex so they survive topology changes.
+#[derive(Debug, Clone, Default)]
+pub struct Constraints {
+    fixed: SecondaryMap<VertexKey, [bool; 2]>,
+}
+
+impl Constraints {
+    pub fn new() -> Self {
+        Self::default()
+    }
+    /// Fix `v` along x and/or y (a clamp holds both; a roller one).
+    pub fn fix(&mut self, v: VertexKey, x: bool, y: bool) {
+        if x || y {
+            self.fixed.insert(v, [x, y]);
+        } else {
+            self.fixed.remove(v);
+        }
+    }
+    pub fn get(&self, v: VertexKey) -> [bool; 2] {
+        self.fixed.get(v).copied().unwrap_or([false, false])
+    }
+    pub fn is_empty(&self) -> bool {
+        self.fixed.is_empty()
+    }
+    pub fn keys(&self) -> impl Iterator<Item = VertexKey> + '_ {
+        self.fixed.keys()
+    }
+    /// Dense mask: 1.0 where a component is free, 0.0 where it is fixed.
+    pub fn free_mask(&self, mesh: &Mesh) -> Vec<Vec2> {
+        mesh.vertex_keys
+            .iter()
+            .map(|&k| {
+                let [fx, fy] = self.get(k);
+                Vec2::new(if fx { 0.0 } else { 1.0 }, if fy { 0.0 } else { 1.0 })
+            })
+            .collect()
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FireParams {
+    pub dt_start: f64,
+    pub dt_max: f64,
+    pub n_min: usize,
+    pub f_inc: f64,
+    pub f_dec: f64,
+    pub alpha_start: f64,
+    pub f_alpha: f64,
+}
+
+impl Default for FireParams {
+    /// Bitzek et al. (2006): N_min = 5, f_inc = 1.1, f_dec = 0.5, alpha_start = 0.1,
+    /// f_alpha = 0.99; dt_max = 10 dt_start. Time steps in units of gamma / K_A A0.
+    fn default() -> Self {
+        Self {
+            dt_start: 0.05,
+            dt_max: 0.5,
+            n_min: 5,
+            f_inc: 1.1,
+            f_dec: 0.5,
+            alpha_start: 0.1,
+            f_alpha: 0.99,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Solver {
+    /// Overdamped forward Euler on Eq (3) with step `dt` (gamma = 1).
+    Euler { dt: f64 },
+    Fire(FireParams),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RelaxOptions {
+    pub solver: Solver,
+    /// Convergence norm threshold: max |F| over free degrees of freedom.
+    pub tol: f64,
+    pub max_iter: usize,
+}
+
+impl Default for RelaxOptions {
+    fn default() -> Self {
+        Self {
+            solver: Solver::Fire(FireParams::default()),
+            tol: 1e-8,
+            max_iter: 1_000_000,
+        }
+    }
+}
+
+impl RelaxOptions {
+    pub fn validate(&self) -> Result<()> {
+        if !(self.tol.is_finite() && self.tol > 0.0) {
+            return bad_param(format!("tol must be finite and > 0, got {}", self.tol));
+        }
+        if self.max_iter == 0 {
+            return bad_param("max_iter must be >= 1");
+        }
+        match self.solver {
+            Solver::Euler { dt } if !(dt.is_finite() && dt > 0.0) => {
+                bad_param(format!("Euler dt must be finite and > 0, got {dt}"))
+            }
+            Solver::Fire(p)
+                if !(p.dt_start > 0.0 && p.dt_max >= p.dt_start && p.dt_max.is_finite()) =>
+            {
+                bad_param(format!(
+                    "FIRE needs 0 < dt_start <= dt_max < inf, got dt_start={} dt_max={}",
+                    p.dt_start, p.dt_max
+                ))
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RelaxReport {
+    pub iterations: usize,
+    /// Final convergence norm.
+    pub residual: f64,
+}
+
+/// How often (in iterations) the caller's interrupt hook is polled.
+const POLL_EVERY: usize = 1024;
+
+/// Relax `tissue` to equilibrium under `model` with `constraints` held.
+///
+/// Errors: [`CoreError::Convergence`] with the residual and iteration count when `max_iter`
+/// is reached; [`CoreError::NonFinite`] / [`CoreError::InvertedCell`] naming the vertex or cell
+/// as soon as a NaN or an inverted cell appears; [`CoreError::Interrupted`] when
+/// `interrupt()` returns true.
+pub fn relax(
+    tissue: &mut Tissue,
+    model: &VertexModel,
+    constraints: &Constraints,
+    opts: &RelaxOptions,
+    interrupt: &mut dyn FnMut() -> bool,
+) -> Result<RelaxReport> {
+    opts.validate()?;
+    let mesh = tissue.mesh().clone();
+    let mut pos = tissue.positions();
+    let result = relax_positions(&mesh, &mut pos, model, constraints, opts, interrupt);
+    tissue.set_positions(&pos);
+    result
+}
+
+/// The solver loop on dense positions (the graph is untouched until the end).
+pub fn relax_positions(
+    mesh: &Mesh,
+    pos: &mut [Vec2],
+    model: &VertexModel,
+    constraints: &Constraints,
+    opts: &RelaxOptions,
+    interrupt: &mut dyn FnMut() -> bool,
+) -> Result<RelaxReport> {
+    let n = mesh.n_vertices();
+    let mask = constraints.free_mask(mesh);
+    let mut geo = CellGeometry::default();
+    let mut f = vec![Vec2::zeros(); n];
+    let mut vel = vec![Vec2::zeros(); n];
+    let (mut dt, mut alpha, mut since_neg) = match opts.solver {
+        Solver::Euler { dt } => (dt, 0.0, 0usize),
+        Solver::Fire(p) => (p.dt_start, p.alpha_start, 0usize),
+    };
+    let mut it = 0usize;
+    loop {
+        model.forces(mesh, pos, &mut geo, &mut f);
+        let residual = masked_residual(&mut f, &mask);
+        check_state(&geo, &f, residual, it)?;
+        if residual < opts.tol {
+            return Ok(RelaxReport {
+                iterations: it,
+                residual,
+            });
+        }
+        if it >= opts.max_iter {
+            return Err(CoreError::Convergence {
+                residual,
+                tol: opts.tol,
+                iterations: it,
+                hint: String::new(),
+            });
+        }
+        if it % POLL_EVERY == POLL_EVERY - 1 && interrupt() {
+            return Err(CoreError::Interrupted);
+        }
+        match opts.solver {
+            Solver::Euler { .. } => {
+                for (x, g) in pos.iter_mut().zip(&f) {
+                    *x += dt * g;
+                }
+            }
+            Solver::Fire(p) => {
+                // Power P = F.v decides whether to accelerate or to stop and restart.
+                let (mut power, mut vv, mut ff) = (0.0, 0.0, 0.0);
+                for (v, g) in vel.iter().zip(&f) {
+                    power += v.dot(g);
+                    vv += v.norm_squared();
+                    ff += g.norm_squared();
+                }
+                if power > 0.0 {
+                    let scale = alpha * (vv / ff).sqrt();
+                    for (v, g) in vel.iter_mut().zip(&f) {
+                        *v = (1.0 - alpha) * *v + scale * g;
+                    }
+                    since_neg += 1;
+                    if since_neg > p.n_min {
+                        dt = (dt * p.f_inc).min(p.dt_max);
+                        alpha *= p.f_alpha;
+                    }
+                } else {
+                    since_neg = 0;
+                    dt *= p.f_dec;
+                    alpha = p.alpha_start;
+                    vel.iter_mut().for_each(|v| *v = Vec2::zeros());
+                }
+                // Semi-implicit Euler (unit mass); fixed components have F = 0 and v = 0.
+                for ((x, v), (g, m)) in pos.iter_mut().zip(vel.iter_mut()).zip(f.iter().zip(&mask)) {
+                    *v += dt * g;
+                    *v = v.component_mul(m);
+                    *x += dt * *v;
+                }
+            }
+        }
+        it += 1;
+    }
+}
+
+/// Zero the constrained components of `f`; return max |F| over free DOFs (NaN if any is NaN).
+pub fn masked_residual(f: &mut [Vec2], mask: &[Vec2]) -> f64 {
+    let mut max2: f64 = 0.0;
+    for (g, m) in f.iter_mut().zip(mask) {
+        *g = g.component_mul(m);
+        let n2 = g.norm_squared();
+        if n2.is_nan() {
+            return f64::NAN;
+        }
+        max2 = max2.max(n2);
+    }
+    max2.sqrt()
+}
+
+fn check_state(geo: &CellGeometry, f: &[Vec2], residual: f64, it: usize) -> Result<()> {
+    if let Some((c, &a)) = geo
+        .area
+        .iter()
+        .enumerate()
+        .find(|(_, &a)| !(a > 0.0) && !a.is_nan())
+    {
+        return Err(CoreError::InvertedCell {
+            cell: c,
+            area: a,
+            iterations: it,
+            hint: "; the step may be too large (lower dt) or the load too abrupt".into(),
+        });
+    }
+    if !residual.is_finite() {
+        let v = f
+            .iter()
+            .position(|g| !(g.x.is_finite() && g.y.is_finite()))
+            .unwrap_or(0);
+        return Err(CoreError::NonFinite {
+            vertex: v,
+            iterations: it,
+            hint: "; the step may be too large for stability (lower dt or use FIRE)".into(),
+        });
+    }
+    Ok(())
+}

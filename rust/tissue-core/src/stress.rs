@@ -1,0 +1,90 @@
+//! Per-cell Cauchy stress, Eqs (5)-(7), and the tissue-level stress.
+//!
+//! Sign convention: tension positive. sigma_i = (1/a_i) sum_beta r_beta (x) f_beta,i with
+//! f_beta,i = de_i/dr_beta (Eq 5); for Eq (2) this is Eq (6):
+//! sigma_i = (a_i - 1) I + kappa p_i (p_i - chi) / a_i M_i, M_i from Eq (7).
+
+use nalgebra::Matrix2;
+use rayon::prelude::*;
+
+use crate::energy::{VertexModel, PAR_MIN_LEN};
+use crate::geometry::Vec2;
+use crate::mesh::Mesh;
+
+/// Shape tensor M_i of Eq (7) and the cell's area and perimeter.
+pub fn shape_tensor(pts: &[Vec2]) -> (Matrix2<f64>, f64, f64) {
+    let n = pts.len();
+    let mut sum = Matrix2::zeros(); // sum over edges of l p (x) p = sum d d^T / l
+    let (mut per, mut twice) = (0.0, 0.0);
+    let o = pts[0];
+    for i in 0..n {
+        let (a, b) = (pts[i] - o, pts[(i + 1) % n] - o);
+        let d = b - a;
+        let l = d.norm();
+        per += l;
+        twice += a.x * b.y - a.y * b.x;
+        sum += d * d.transpose() / l;
+    }
+    (sum / per, 0.5 * twice, per)
+}
+
+impl VertexModel {
+    /// Eq (6) for one cell.
+    pub fn cell_stress_eq6(&self, pts: &[Vec2]) -> Matrix2<f64> {
+        let (m, a, p) = shape_tensor(pts);
+        Matrix2::identity() * (a - 1.0) + m * (self.kappa * p * (p - self.chi) / a)
+    }
+
+    /// Eq (5) for one cell: (1/a) sum r (x) de/dr, positions taken about the first vertex.
+    pub fn cell_stress_eq5(&self, pts: &[Vec2]) -> Matrix2<f64> {
+        let n = pts.len();
+        let (_, a, p) = shape_tensor(pts);
+        let (pa, te) = (a - 1.0, self.kappa * (p - self.chi));
+        let o = pts[0];
+        let mut s = Matrix2::zeros();
+        for i in 0..n {
+            let (rp, r, rn) = (pts[(i + n - 1) % n], pts[i], pts[(i + 1) % n]);
+            let da = 0.5 * Vec2::new(rn.y - rp.y, rp.x - rn.x);
+            let dp = (r - rp).normalize() + (r - rn).normalize();
+            let f = pa * da + te * dp;
+            s += (r - o) * f.transpose();
+        }
+        s / a
+    }
+
+    /// Eq (6) for every cell, dense cell order.
+    pub fn cell_stresses(&self, mesh: &Mesh, pos: &[Vec2]) -> Vec<Matrix2<f64>> {
+        (0..mesh.n_cells())
+            .into_par_iter()
+            .with_min_len(PAR_MIN_LEN / 4)
+            .map(|c| {
+                let pts: Vec<Vec2> = mesh.cell(c).iter().map(|&v| pos[v as usize]).collect();
+                self.cell_stress_eq6(&pts)
+            })
+            .collect()
+    }
+
+    /// Area-weighted tissue stress sum_i a_i sigma_i / sum_i a_i, and the total area.
+    pub fn tissue_stress(&self, mesh: &Mesh, pos: &[Vec2]) -> (Matrix2<f64>, f64) {
+        let mut sum = Matrix2::zeros();
+        let mut area = 0.0;
+        for c in 0..mesh.n_cells() {
+            let pts: Vec<Vec2> = mesh.cell(c).iter().map(|&v| pos[v as usize]).collect();
+            let (_, a, _) = shape_tensor(&pts);
+            sum += self.cell_stress_eq6(&pts) * a;
+            area += a;
+        }
+        (sum / area, area)
+    }
+}
+
+/// Virial of the forces the surroundings apply: sum_beta r_beta (x) F_ext,beta with
+/// F_ext = -F (internal) on the given vertices. At equilibrium, with the constrained vertices
+/// as the only ones carrying external load, this equals sum_i a_i sigma_i.
+pub fn external_virial(pos: &[Vec2], forces: &[Vec2], loaded: &[usize]) -> Matrix2<f64> {
+    let mut w = Matrix2::zeros();
+    for &v in loaded {
+        w += pos[v] * (-forces[v]).transpose();
+    }
+    w
+}

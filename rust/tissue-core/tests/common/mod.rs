@@ -1,0 +1,46 @@
+//! Shared helpers for the core's integration tests.
+#![allow(dead_code)]
+
+use tissue_core::{builders, Tissue, Vec2};
+
+/// Deterministic xorshift generator, so tests need no RNG crate and replay exactly.
+pub struct Rng(u64);
+impl Rng {
+    pub fn new(seed: u64) -> Self {
+        Rng(seed.wrapping_mul(0x9E3779B97F4A7C15) | 1)
+    }
+    pub fn next_u64(&mut self) -> u64 {
+        let mut x = self.0;
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        self.0 = x;
+        x
+    }
+    /// Uniform in [-1, 1).
+    pub fn sym(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
+}
+
+/// A hexagonal patch with every vertex moved by up to `amp` in each direction.
+pub fn perturbed_patch(cols: usize, rows: usize, amp: f64, seed: u64) -> Tissue {
+    let mut t = builders::hexagonal_patch(cols, rows).unwrap();
+    let mut rng = Rng::new(seed);
+    let pos: Vec<Vec2> = t
+        .positions()
+        .iter()
+        .map(|p| p + Vec2::new(amp * rng.sym(), amp * rng.sym()))
+        .collect();
+    t.set_positions(&pos);
+    t
+}
+
+/// Polygons of a tissue in dense order (for from_polygons round trips).
+pub fn polygons(t: &Tissue) -> (Vec<Vec2>, Vec<Vec<i64>>) {
+    let m = t.mesh();
+    let cells = (0..m.n_cells())
+        .map(|c| m.cell(c).iter().map(|&v| v as i64).collect())
+        .collect();
+    (t.positions(), cells)
+}

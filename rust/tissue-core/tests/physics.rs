@@ -1,0 +1,157 @@
+//! Physics checks of the core: forces against finite differences, Eq (5) = Eq (6), the
+//! virial identity, the stress-free state of Eq (8), determinism across thread counts.
+
+mod common;
+
+use common::{perturbed_patch, Rng};
+use tissue_core::relax::{relax, Constraints, RelaxOptions};
+use tissue_core::stress::external_virial;
+use tissue_core::{builders, CellGeometry, Tissue, Vec2, VertexModel};
+
+fn forces(t: &Tissue, m: &VertexModel) -> Vec<Vec2> {
+    let mut f = vec![Vec2::zeros(); t.n_vertices()];
+    m.forces(t.mesh(), &t.positions(), &mut CellGeometry::default(), &mut f);
+    f
+}
+
+/// Max |F - F_fd| / max |F| with central differences of step h.
+fn fd_error(t: &Tissue, m: &VertexModel) -> f64 {
+    let f = forces(t, m);
+    let mut pos = t.positions();
+    let h = 1e-6;
+    let (mut err, mut scale) = (0.0f64, 0.0f64);
+    for v in 0..pos.len() {
+        for ax in 0..2 {
+            let x0 = pos[v][ax];
+            pos[v][ax] = x0 + h;
+            let ep = m.energy(t.mesh(), &pos);
+            pos[v][ax] = x0 - h;
+            let em = m.energy(t.mesh(), &pos);
+            pos[v][ax] = x0;
+            let fd = -(ep - em) / (2.0 * h);
+            err = err.max((fd - f[v][ax]).abs());
+            scale = scale.max(f[v][ax].abs());
+        }
+    }
+    err / scale
+}
+
+#[test]
+fn forces_match_finite_differences_on_random_meshes() {
+    let mut rng = Rng::new(7);
+    for seed in 0..12 {
+        let cols = 2 + (rng.next_u64() % 6) as usize;
+        let rows = 1 + (rng.next_u64() % 6) as usize;
+        let t = perturbed_patch(cols, rows, 0.15, seed);
+        t.check().unwrap();
+        for (kappa, chi) in [(0.16, 3.7), (0.05, 3.5), (1.0, 4.0)] {
+            let m = VertexModel::new(kappa, chi).unwrap();
+            let e = fd_error(&t, &m);
+            assert!(e <= 1e-7, "{cols}x{rows} seed {seed} kappa {kappa} chi {chi}: rel err {e:e}");
+        }
+    }
+}
+
+#[test]
+fn eq6_equals_eq5_for_every_cell() {
+    let t = perturbed_patch(6, 5, 0.2, 3);
+    let m = VertexModel::new(0.16, 3.7).unwrap();
+    let pos = t.positions();
+    let mesh = t.mesh();
+    for c in 0..mesh.n_cells() {
+        let pts: Vec<Vec2> = mesh.cell(c).iter().map(|&v| pos[v as usize]).collect();
+        let (s6, s5) = (m.cell_stress_eq6(&pts), m.cell_stress_eq5(&pts));
+        assert!((s6 - s5).abs().max() < 1e-12, "cell {c}: {s6} vs {s5}");
+        assert!((s6 - s6.transpose()).abs().max() < 1e-15);
+    }
+}
+
+/// Eq (8): 2 k (k^2 - 1) + chi* kappa (k chi* - chi) = 0, solved by Newton from k = 1.
+fn k_eq8(kappa: f64, chi: f64) -> f64 {
+    let cs = 2.0 * (6.0 * (std::f64::consts::PI / 6.0).tan()).sqrt();
+    let mut k = 1.0;
+    for _ in 0..100 {
+        let g = 2.0 * k * (k * k - 1.0) + cs * kappa * (k * cs - chi);
+        let dg = 6.0 * k * k - 2.0 + cs * cs * kappa;
+        k -= g / dg;
+    }
+    k
+}
+
+#[test]
+fn free_patch_relaxes_to_the_eq8_state() {
+    let cs = 2.0 * (6.0 * (std::f64::consts::PI / 6.0).tan()).sqrt();
+    for chi in [3.5, 3.7] {
+        let m = VertexModel::new(0.16, chi).unwrap();
+        let mut t = perturbed_patch(7, 6, 0.05, 11);
+        let opts = RelaxOptions {
+            tol: 1e-11,
+            ..Default::default()
+        };
+        relax(&mut t, &m, &Constraints::new(), &opts, &mut || false).unwrap();
+        let k = k_eq8(0.16, chi);
+        let mut geo = CellGeometry::default();
+        geo.update(t.mesh(), &t.positions());
+        for c in 0..t.n_cells() {
+            assert!((geo.area[c] - k * k).abs() < 1e-8, "chi {chi} cell {c}: a = {}", geo.area[c]);
+            assert!((geo.perimeter[c] - k * cs).abs() < 1e-8, "chi {chi} cell {c}: p");
+        }
+    }
+}
+
+#[test]
+fn tissue_stress_equals_boundary_virial_at_equilibrium() {
+    let m = VertexModel::new(0.16, 3.7).unwrap();
+    let mut t = builders::hexagonal_patch(8, 5).unwrap();
+    relax(&mut t, &m, &Constraints::new(), &RelaxOptions::default(), &mut || false).unwrap();
+    // Stretch by 10 % in x and clamp both ends.
+    let pos = t.positions();
+    let (xmin, xmax) = pos.iter().fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.x), a.1.max(p.x)));
+    let mut cons = Constraints::new();
+    let keys = t.mesh().vertex_keys.clone();
+    let mut loaded = vec![];
+    let stretched: Vec<Vec2> = pos.iter().map(|p| Vec2::new(xmin + 1.1 * (p.x - xmin), p.y)).collect();
+    t.set_positions(&stretched);
+    for (i, p) in pos.iter().enumerate() {
+        if p.x < xmin + 0.6 || p.x > xmax - 0.6 {
+            cons.fix(keys[i], true, true);
+            loaded.push(i);
+        }
+    }
+    let opts = RelaxOptions { tol: 1e-12, ..Default::default() };
+    relax(&mut t, &m, &cons, &opts, &mut || false).unwrap();
+    let pos = t.positions();
+    let f = forces(&t, &m);
+    let (sigma, area) = m.tissue_stress(t.mesh(), &pos);
+    // Exact identity for any configuration: sum_i a_i sigma_i = -sum_v r_v (x) F_v.
+    let all: Vec<usize> = (0..pos.len()).collect();
+    let total = external_virial(&pos, &f, &all);
+    assert!((sigma * area - total).abs().max() < 1e-12 * total.abs().max());
+    // At equilibrium only the clamps carry load; free vertices leave at most sum |r| max|F|.
+    let virial = external_virial(&pos, &f, &loaded);
+    let free_res = (0..pos.len())
+        .filter(|i| !loaded.contains(i))
+        .map(|i| pos[i].norm() * f[i].norm())
+        .sum::<f64>();
+    let diff = (sigma * area - virial).abs().max();
+    assert!(diff <= free_res + 1e-14, "{diff:e} > {free_res:e}");
+    assert!(diff < 1e-8 * virial.abs().max(), "{} vs {virial}", sigma * area);
+    assert!(sigma[(0, 0)] > 0.0, "stretched tissue is in tension");
+}
+
+#[test]
+fn forces_are_bitwise_identical_for_1_and_2_threads() {
+    let t = perturbed_patch(70, 60, 0.1, 5);
+    let m = VertexModel::new(0.16, 3.7).unwrap();
+    let run = |n: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .unwrap()
+            .install(|| (forces(&t, &m), m.energy(t.mesh(), &t.positions())))
+    };
+    let (f1, e1) = run(1);
+    let (f2, e2) = run(2);
+    assert_eq!(e1.to_bits(), e2.to_bits());
+    assert!(f1.iter().zip(&f2).all(|(a, b)| a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits()));
+}

@@ -1,0 +1,258 @@
+//! `tissue._core`: the PyO3 binding of `tissue-core`. Conversion only: no physics here.
+//! Python-facing argument checking (shapes, dtypes) is done in `python/tissue/`; the core
+//! validates everything else and its errors become `tissue.errors` exceptions.
+
+mod errors;
+
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray2};
+use pyo3::prelude::*;
+
+use errors::guard;
+use tissue_core::relax::{relax, Constraints, FireParams, RelaxOptions, Solver};
+use tissue_core::{builders, CellGeometry, CoreError, Tissue, Vec2, VertexModel};
+
+fn to_vec2(a: &PyReadonlyArray2<'_, f64>) -> Vec<Vec2> {
+    let a = a.as_array();
+    a.rows().into_iter().map(|r| Vec2::new(r[0], r[1])).collect()
+}
+
+fn from_vec2<'py>(py: Python<'py>, v: &[Vec2]) -> Bound<'py, PyArray2<f64>> {
+    let mut a = Array2::zeros((v.len(), 2));
+    for (i, p) in v.iter().enumerate() {
+        a[[i, 0]] = p.x;
+        a[[i, 1]] = p.y;
+    }
+    a.into_pyarray(py)
+}
+
+fn check_rows(name: &str, n: usize, expected: usize) -> Result<(), CoreError> {
+    if n != expected {
+        return Err(CoreError::InvalidParameter(format!(
+            "{name} has {n} rows but the tissue has {expected} vertices"
+        )));
+    }
+    Ok(())
+}
+
+/// A vertex-model tissue (the core graph). Use `tissue.Tissue`, which wraps this.
+#[pyclass(name = "Tissue", module = "tissue._core")]
+#[derive(Clone)]
+struct PyTissue {
+    inner: Tissue,
+}
+
+#[pymethods]
+impl PyTissue {
+    #[staticmethod]
+    fn from_polygons(vertices: PyReadonlyArray2<'_, f64>, cells: Vec<Vec<i64>>) -> PyResult<Self> {
+        let v = to_vec2(&vertices);
+        guard(|| Tissue::from_polygons(&v, &cells)).map(|inner| Self { inner })
+    }
+
+    #[staticmethod]
+    fn hexagonal_patch(cols: usize, rows: usize) -> PyResult<Self> {
+        guard(|| builders::hexagonal_patch(cols, rows)).map(|inner| Self { inner })
+    }
+
+    #[staticmethod]
+    fn hexagonal_strip(length: f64, width: f64) -> PyResult<Self> {
+        guard(|| builders::hexagonal_strip(length, width)).map(|inner| Self { inner })
+    }
+
+    fn copy(&self) -> Self {
+        self.clone()
+    }
+
+    #[getter]
+    fn n_vertices(&self) -> usize {
+        self.inner.n_vertices()
+    }
+    #[getter]
+    fn n_cells(&self) -> usize {
+        self.inner.n_cells()
+    }
+    #[getter]
+    fn n_edges(&self) -> usize {
+        self.inner.n_edges()
+    }
+
+    fn vertices<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        from_vec2(py, &self.inner.positions())
+    }
+
+    fn set_vertices(&mut self, vertices: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
+        let v = to_vec2(&vertices);
+        guard(|| {
+            check_rows("vertices", v.len(), self.inner.n_vertices())?;
+            self.inner.set_positions(&v);
+            Ok(())
+        })
+    }
+
+    /// (offsets, flat vertex indices): cell c is flat[offsets[c]:offsets[c+1]].
+    fn cells_csr<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<u32>>, Bound<'py, PyArray1<u32>>) {
+        let m = self.inner.mesh();
+        (
+            m.cell_offsets.clone().into_pyarray(py),
+            m.cell_vertices.clone().into_pyarray(py),
+        )
+    }
+
+    /// (E, 2) vertex indices of every edge.
+    fn edges<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<u32>> {
+        let m = self.inner.mesh();
+        let mut a = Array2::zeros((m.edges.len(), 2));
+        for (i, e) in m.edges.iter().enumerate() {
+            a[[i, 0]] = e[0];
+            a[[i, 1]] = e[1];
+        }
+        a.into_pyarray(py)
+    }
+
+    fn boundary_vertices<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        self.inner.mesh().on_boundary.clone().into_pyarray(py)
+    }
+
+    fn areas<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let mut g = CellGeometry::default();
+        g.update(self.inner.mesh(), &self.inner.positions());
+        g.area.into_pyarray(py)
+    }
+
+    fn perimeters<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let mut g = CellGeometry::default();
+        g.update(self.inner.mesh(), &self.inner.positions());
+        g.perimeter.into_pyarray(py)
+    }
+
+    fn energy(&self, kappa: f64, chi: f64) -> PyResult<f64> {
+        guard(|| {
+            let m = VertexModel::new(kappa, chi)?;
+            Ok(m.energy(self.inner.mesh(), &self.inner.positions()))
+        })
+    }
+
+    fn forces<'py>(&self, py: Python<'py>, kappa: f64, chi: f64) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let f = guard(|| {
+            let m = VertexModel::new(kappa, chi)?;
+            let mut f = vec![Vec2::zeros(); self.inner.n_vertices()];
+            m.forces(self.inner.mesh(), &self.inner.positions(), &mut CellGeometry::default(), &mut f);
+            Ok(f)
+        })?;
+        Ok(from_vec2(py, &f))
+    }
+
+    /// (C, 2, 2) Eq (6) stress per cell.
+    fn cell_stress<'py>(&self, py: Python<'py>, kappa: f64, chi: f64) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let s = guard(|| {
+            let m = VertexModel::new(kappa, chi)?;
+            Ok(m.cell_stresses(self.inner.mesh(), &self.inner.positions()))
+        })?;
+        let mut a = numpy::ndarray::Array3::zeros((s.len(), 2, 2));
+        for (c, m) in s.iter().enumerate() {
+            for i in 0..2 {
+                for j in 0..2 {
+                    a[[c, i, j]] = m[(i, j)];
+                }
+            }
+        }
+        Ok(a.into_pyarray(py))
+    }
+
+    /// (C, 2, 2) Eq (5) stress per cell (vertex-force form; equals Eq (6)).
+    fn cell_stress_eq5<'py>(&self, py: Python<'py>, kappa: f64, chi: f64) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let m = guard(|| VertexModel::new(kappa, chi))?;
+        let mesh = self.inner.mesh();
+        let pos = self.inner.positions();
+        let mut a = numpy::ndarray::Array3::zeros((mesh.n_cells(), 2, 2));
+        for c in 0..mesh.n_cells() {
+            let pts: Vec<Vec2> = mesh.cell(c).iter().map(|&v| pos[v as usize]).collect();
+            let s = m.cell_stress_eq5(&pts);
+            for i in 0..2 {
+                for j in 0..2 {
+                    a[[c, i, j]] = s[(i, j)];
+                }
+            }
+        }
+        Ok(a.into_pyarray(py))
+    }
+
+    /// Raise TopologyError naming the first broken invariant.
+    fn check(&self) -> PyResult<()> {
+        guard(|| self.inner.check())
+    }
+
+    /// (pieces, holes).
+    fn topology(&self) -> (usize, usize) {
+        let s = self.inner.topology_summary();
+        (s.pieces, s.holes)
+    }
+
+    /// Relax to equilibrium; `fixed` is a (V, 2) bool array (True = component held).
+    /// Returns (iterations, residual).
+    #[pyo3(signature = (kappa, chi, solver="fire", tol=1e-8, max_iter=1_000_000, dt=None, fixed=None))]
+    fn relax(
+        &mut self,
+        py: Python<'_>,
+        kappa: f64,
+        chi: f64,
+        solver: &str,
+        tol: f64,
+        max_iter: usize,
+        dt: Option<f64>,
+        fixed: Option<numpy::PyReadonlyArray2<'_, bool>>,
+    ) -> PyResult<(usize, f64)> {
+        let opts = guard(|| solver_options(solver, tol, max_iter, dt))?;
+        let fixed: Option<Vec<[bool; 2]>> =
+            fixed.map(|a| a.as_array().rows().into_iter().map(|r| [r[0], r[1]]).collect());
+        let inner = &mut self.inner;
+        py.allow_threads(|| {
+            guard(|| {
+                let model = VertexModel::new(kappa, chi)?;
+                let mut cons = Constraints::new();
+                if let Some(fx) = &fixed {
+                    check_rows("fixed", fx.len(), inner.n_vertices())?;
+                    let keys = inner.mesh().vertex_keys.clone();
+                    for (k, m) in keys.iter().zip(fx) {
+                        cons.fix(*k, m[0], m[1]);
+                    }
+                }
+                let mut poll = || Python::with_gil(|py| py.check_signals().is_err());
+                relax(inner, &model, &cons, &opts, &mut poll).map(|r| (r.iterations, r.residual))
+            })
+        })
+    }
+}
+
+fn solver_options(solver: &str, tol: f64, max_iter: usize, dt: Option<f64>) -> Result<RelaxOptions, CoreError> {
+    let solver = match solver {
+        "euler" => Solver::Euler { dt: dt.unwrap_or(0.1) },
+        "fire" => {
+            let mut p = FireParams::default();
+            if let Some(dt) = dt {
+                p.dt_start = dt;
+                p.dt_max = 10.0 * dt;
+            }
+            Solver::Fire(p)
+        }
+        other => {
+            return Err(CoreError::InvalidParameter(format!(
+                "solver must be 'fire' or 'euler', got {other:?}"
+            )))
+        }
+    };
+    let opts = RelaxOptions { solver, tol, max_iter };
+    opts.validate()?;
+    Ok(opts)
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyTissue>()?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

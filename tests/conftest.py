@@ -1,0 +1,47 @@
+"""Shared fixtures and hypothesis strategies: random valid tissues."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import settings, strategies as st
+
+import tissue
+
+settings.register_profile("ci", max_examples=40, deadline=None)
+settings.register_profile("long", max_examples=2000, deadline=None)
+settings.load_profile("ci")
+
+KAPPA, CHI = 0.16, 3.7
+
+
+def perturbed(t: tissue.Tissue, amp: float, seed: int) -> tissue.Tissue:
+    rng = np.random.default_rng(seed)
+    t.vertices = t.vertices + rng.uniform(-amp, amp, size=(t.n_vertices, 2))
+    return t
+
+
+@st.composite
+def hex_patches(draw, max_side: int = 7, perturb: bool = True) -> tissue.Tissue:
+    cols = draw(st.integers(1, max_side))
+    rows = draw(st.integers(1, max_side))
+    t = tissue.hexagonal_patch(cols, rows)
+    if perturb:
+        t = perturbed(t, draw(st.floats(0.0, 0.12)), draw(st.integers(0, 2**31)))
+    return t
+
+
+@st.composite
+def voronoi_tissues(draw, max_cells: int = 80) -> tissue.Tissue:
+    n = draw(st.integers(4, max_cells))
+    aspect = draw(st.sampled_from([1.0, 2.0, 3.0, 4.0]))
+    return tissue.voronoi_tissue(n, aspect, seed=draw(st.integers(0, 2**31)), lloyd=draw(st.integers(0, 2)))
+
+
+def random_tissues(max_side: int = 7, max_cells: int = 80):
+    return st.one_of(hex_patches(max_side), voronoi_tissues(max_cells))
+
+
+@pytest.fixture
+def strip() -> tissue.Tissue:
+    return tissue.hexagonal_strip(8, 4)

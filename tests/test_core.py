@@ -16,19 +16,24 @@ from conftest import CHI, KAPPA, perturbed, random_tissues
 CHI_STAR = 2 * np.sqrt(6 * np.tan(np.pi / 6))
 
 
-def fd_forces(t: tissue.Tissue, kappa: float, chi: float, h: float = 1e-6) -> np.ndarray:
+def fd_forces(t: tissue.Tissue, kappa: float, chi: float) -> np.ndarray:
+    """-grad E by fourth-order central differences, with a step well below the shortest edge
+    (Voronoi tissues can have very short ones)."""
+    h = min(1e-4, 0.01 * t.edge_lengths().min())
     x0 = t.vertices
+
+    def energy_at(v: int, ax: int, dx: float) -> float:
+        x = x0.copy()
+        x[v, ax] += dx
+        t.vertices = x
+        return t.energy(kappa, chi)
+
     out = np.zeros_like(x0)
     for v in range(len(x0)):
         for ax in range(2):
-            x = x0.copy()
-            x[v, ax] += h
-            t.vertices = x
-            ep = t.energy(kappa, chi)
-            x[v, ax] -= 2 * h
-            t.vertices = x
-            em = t.energy(kappa, chi)
-            out[v, ax] = -(ep - em) / (2 * h)
+            d1 = energy_at(v, ax, h) - energy_at(v, ax, -h)
+            d2 = energy_at(v, ax, 2 * h) - energy_at(v, ax, -2 * h)
+            out[v, ax] = -(8 * d1 - d2) / (12 * h)
     t.vertices = x0
     return out
 

@@ -390,7 +390,7 @@ def test_eq18_is_the_geometric_condition_d_equals_d_t(kappa, chi, d_t):
     assert lam_t1 > 1
     g = theory.stress_free_geometry(kappa, chi)
     d = lambda x: (3 * theory.transverse_stretch(x, kappa, chi) - x) * g["d_I"] / 2  # noqa: E731
-    first = brentq(lambda x: d(x) - d_t, 1.0, 3.0, xtol=1e-15)
+    first = brentq(lambda x: d(x) - d_t, 1.0, 1.05 * lam_t1, xtol=1e-15)
     assert lam_t1 == pytest.approx(first, rel=1e-12)
     assert theory.short_edge_length(lam_t1, kappa, chi) == pytest.approx(d_t, rel=1e-10)
     xs = np.linspace(1.0, lam_t1, 200)[:-1]
@@ -424,6 +424,16 @@ def test_stress_has_two_branches_with_a_drop_at_lambda_t():
     n = theory.N_T1
     assert n == pytest.approx(2 * SQ3 / (3 * 1.5))  # 2 l_I = 3 n w_I
     np.testing.assert_allclose(theory.post_t1_stress(lams, kappa, chi), n * theory.elastic_stress(n * lams, kappa, chi))
+
+
+@pytest.mark.parametrize("kappa", KAPPAS)
+def test_printed_branch_is_three_quarters_of_derived_once_its_denominator_is_fixed(kappa):
+    """docs/theory.md: printed = s_17(n lam)/sqrt(3) with kappa chi* for kappa chi*^2 in the denominator."""
+    chi, lams = 3.7, np.linspace(1.2, 3.0, 10)
+    kk, m = theory.k(kappa, chi), theory.N_T1 * lams
+    fix = ((kappa * CS + 4 * kk**2 * m**2) / (kappa * CS**2 + 4 * kk**2 * m**2)) ** 2
+    np.testing.assert_allclose(theory.printed_post_t1_stress(lams, kappa, chi) * fix,
+                               0.75 * theory.post_t1_stress(lams, kappa, chi), rtol=1e-12)
 
 
 @pytest.mark.parametrize("branch", theory.BRANCHES)
@@ -547,11 +557,17 @@ def test_no_maxwell_solution_when_lambda_t_is_close_to_one():
 
 def test_printed_branch_without_stress_drop_has_no_necking():
     """Stiff cells and a small threshold: the printed branch starts above s_T, the derived one does not."""
-    kappa, chi, d_t = 3.0, 3.5, 0.01
+    kappa, chi, d_t = 3.0, 3.0, 0.01
     with pytest.raises(TheoryError, match="no stress drop"):
         theory.necking(kappa, chi, d_t, branch="printed")
     p = theory.necking(kappa, chi, d_t)
     assert p.s_T_plus < p.s_star < p.s_T
+
+
+def test_rearranged_lattice_with_an_edge_below_d_t_raises():
+    """A threshold so large that the new edges parallel to x start below it: they would flip back."""
+    with pytest.raises(TheoryError, match="shorter than d_t"):
+        theory.necking(0.17320508075688776, 3.4, 0.45)
 
 
 def test_post_t1_branch_that_never_reaches_s_star_raises():

@@ -8,6 +8,7 @@ tension positive).
 from . import errors
 from ._core import __version__
 from ._tissue import Tissue
+from .scene import Scene
 from .builders import hexagonal_patch, hexagonal_strip, voronoi_tissue
 from .errors import (
     ConvergenceError,
@@ -24,6 +25,7 @@ __all__ = [
     "__version__",
     "errors",
     "Tissue",
+    "Scene",
     "hexagonal_patch",
     "hexagonal_strip",
     "voronoi_tissue",

@@ -67,6 +67,12 @@ def check_parameter(name: str, value: Any, *, positive: bool = False, allow_zero
     return v
 
 
+def _index(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise InvalidParameterError(f"{name} must be a non-negative integer index, got {value!r}")
+    return int(value)
+
+
 class Tissue:
     """A confluent sheet of polygonal cells (vertex model).
 
@@ -159,10 +165,36 @@ class Tissue:
         """(pieces, holes)."""
         return self._core.topology()
 
-    def check(self) -> None:
+    def check(self, geometry: bool = True) -> None:
         """Raise :class:`TopologyError` naming the first broken invariant: adjacency, closed cell
-        loops of >= 3 distinct vertices, degree <= 3, V - E + F = pieces - holes, areas > 0."""
-        self._core.check()
+        loops of >= 3 distinct vertices, degree 2 or 3, no pinch points, V - E + F = pieces -
+        holes, and (``geometry=True``) positive cell areas."""
+        self._core.check(bool(geometry))
+
+    # -- topological transitions ------------------------------------------------------------
+
+    def classify_edge(self, edge: int, fixed: Sequence[int] | None = None) -> str:
+        """What :meth:`t1` would do on ``edge`` (an index into :meth:`edges`): ``"bulk"``,
+        ``"boundary_edge"``, ``"boundary_end"``, ``"rupture"``, ``"merge"``, or
+        ``"refused: <reason>"``. ``fixed`` lists vertices that must not move."""
+        return self._core.classify_edge(_index("edge", edge), None if fixed is None else [int(v) for v in fixed])
+
+    def t1(self, edge: int, new_length: float = 0.15, fixed: Sequence[int] | None = None) -> dict:
+        """Apply a topological transition to ``edge`` (an index into :meth:`edges`) in place.
+
+        In the bulk, the edge is replaced by a perpendicular one of length ``new_length``
+        through its midpoint: the two cells that shared it lose contact, the two at its ends
+        gain it. At the free boundary the same move squeezes a cell out of the boundary or lets
+        one reach it; an edge with both ends on the boundary is removed instead (rupture); a
+        short edge at a boundary corner of degree 2 is merged away. Returns
+        ``{"kind": ..., "cells": [C1, C2, C3, C4]}`` (C1, C2 lost contact, C3, C4 gained it;
+        -1 is the outside). Raises TopologyError if the move is impossible (it would leave a
+        cell with fewer than 3 sides, or touch a vertex in ``fixed``). Edge and vertex indices
+        change after a transition: call :meth:`edges` again.
+        """
+        new_length = check_parameter("new_length", new_length, positive=True, allow_zero=False)
+        kind, cells = self._core.transition(_index("edge", edge), new_length, None if fixed is None else [int(v) for v in fixed])
+        return {"kind": kind, "cells": cells}
 
     # -- mechanics (Eqs 2, 3, 5-7) ---------------------------------------------------------
 

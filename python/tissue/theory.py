@@ -101,7 +101,7 @@ def _stretch(lam: object, name: str = "lam") -> np.ndarray:
     a = np.asarray(lam, dtype=float)
     bad = ~np.isfinite(a) | (a <= 0.0)
     if np.any(bad):
-        raise TheoryError(f"{name} must be finite and > 0, got {name}={a[bad].ravel()[0]!r}")
+        raise TheoryError(f"{name} must be finite and > 0, got {name}={float(a[bad].ravel()[0])!r}")
     return a
 
 
@@ -215,8 +215,8 @@ def _check_domain(lam, lam_t, what):
     if np.any(bad):
         i = np.flatnonzero(np.ravel(bad))[0]
         raise TheoryError(
-            f"{what}: the relaxed transverse stretch lam'={np.ravel(lam_t)[i]!r} <= 0 at "
-            f"lam={np.ravel(lam)[i]!r}, outside the uniaxial branch's domain"
+            f"{what}: the relaxed transverse stretch lam'={float(np.ravel(lam_t)[i]):.6g} <= 0 at "
+            f"lam={float(np.ravel(lam)[i]):.6g}, outside the uniaxial branch's domain"
         )
 
 
@@ -345,8 +345,8 @@ def _lambda_t(kappa: float, chi: float, d_t: float, kk: float) -> float:
     dpoly = np.polyder(coeffs)
     lt = float(above[0])
     for _ in range(3):  # Newton polish
-        lt -= np.polyval(coeffs, lt) / np.polyval(dpoly, lt)
-    return float(lt)
+        lt = float(lt - np.polyval(coeffs, lt) / np.polyval(dpoly, lt))
+    return lt
 
 
 def lambda_T(kappa: float, chi: float, d_t: float = 0.1) -> float:
@@ -569,7 +569,7 @@ def necking(kappa: float, chi: float, d_t: float = 0.1, branch: str = "derived")
     d_t = _positive("d_t", d_t)
     _check_branch(branch)
     kk = _eq8_minimum(kappa, chi)
-    if kk >= 1.0:
+    if chi >= CHI_STAR or kk >= 1.0:
         raise TheoryError(
             f"chi={chi!r} >= chi*={CHI_STAR:.6f} (k={kk:.6g} >= 1): the stress-free regular lattice "
             "has zero or negative uniaxial modulus, the homogeneous elastic branch is unstable"
@@ -618,24 +618,27 @@ def necking(kappa: float, chi: float, d_t: float = 0.1, branch: str = "derived")
             f"the post-T1 branch stops rising at lam={where:.6g} < lambda_N={lam_n:.6g}: "
             "the Maxwell construction is ambiguous"
         )
-    lt_c = _lt_uniaxial(N_T1 * np.array([lam_t, lam_n]), kk, kappa, chi)
+    # Edges of the rearranged lattice on [lambda_T, lambda_N] (post_t1_edge_lengths): all must stay
+    # above d_t, or the new cells would rearrange again, which the model does not describe.
+    xs = np.linspace(lam_t, lam_n, 201)
+    lt_c = _lt_uniaxial(N_T1 * xs, kk, kappa, chi)
     if np.any(lt_c <= 0.0):
         raise TheoryError(f"the rearranged lattice has lam' <= 0 before lambda_N={lam_n:.6g}")
     d_i = kk * CHI_STAR / 6.0
-    d_par = (3.0 * N_T1 * lam_t - lt_c[0]) * d_i / 2.0  # grows with lam: shortest at lambda_T
-    d_obl = lt_c[1] * d_i  # shrinks with lam: shortest at lambda_N
-    if min(d_par, d_obl) <= d_t:
+    d_par = (3.0 * N_T1 * xs - lt_c) * d_i / 2.0
+    d_obl = lt_c * d_i
+    if min(d_par.min(), d_obl.min()) <= d_t:
         raise TheoryError(
             f"the rearranged lattice has an edge shorter than d_t={d_t!r} on [lambda_T, lambda_N] "
-            f"(parallel {d_par:.4g} at lambda_T, oblique {d_obl:.4g} at lambda_N): further T1s, "
-            "outside the model"
+            f"(parallel edges down to {d_par.min():.4g}, oblique down to {d_obl.min():.4g}): "
+            "further T1s, outside the model"
         )
     return NeckingPrediction(
         kappa=kappa, chi=chi, d_t=d_t, branch=branch, k=kk,
         lambda_T=lam_t, s_T=float(s_el(lam_t)), s_T_plus=float(s_post(lam_t)),
         s_star=s_star, lambda_U=lam_u, lambda_N=lam_n,
         lambda_t_U=float(_lt_uniaxial(lam_u, kk, kappa, chi)),
-        lambda_t_N=float(N_T1 * lt_c[1]),
+        lambda_t_N=float(N_T1 * lt_c[-1]),
         lobe_area=lobe,
     )
 
@@ -688,13 +691,15 @@ def plot_constitutive(kappa: float, chi: float, d_t: float = 0.1, ax=None, branc
                 label=f"Maxwell line $s_*$ = {s:.4g}")
         ax.plot([pred.lambda_U, pred.lambda_N], [s, s], "ko", ms=4)
         ax.plot([lam_t], [pred.s_T], "o", color="C0", ms=5)
-        for x, name in ((pred.lambda_U, r"$\lambda_U$"), (lam_t, r"$\lambda_T$"), (pred.lambda_N, r"$\lambda_N$")):
+        marks = ((pred.lambda_U, r"$\lambda_U$", 3), (lam_t, r"$\lambda_T$", -3), (pred.lambda_N, r"$\lambda_N$", 3))
+        for x, name, dx in marks:  # lambda_T's label left of its line, clear of the post-T1 curve
             ax.axvline(x, color="0.75", lw=0.8, zorder=0)
-            ax.annotate(name, (x, 0.0), xytext=(3, 3), textcoords="offset points", fontsize=9)
+            ax.annotate(name, (x, 0.0), xytext=(dx, 3), textcoords="offset points", fontsize=9,
+                        ha="left" if dx > 0 else "right")
         ax.annotate(r"$s_T$", (lam_t, pred.s_T), xytext=(4, 2), textcoords="offset points", fontsize=9)
-        title = rf"$\kappa$={kappa:g}, $\chi$={chi:g}, $d_T$={d_t:g}"
-    else:
-        title = f"no Maxwell solution: {reason[:60]}..."
+    title = rf"$\kappa$={kappa:g}, $\chi$={chi:g}, $d_T$={d_t:g}"
+    if reason is not None:  # first clause of the reason; the full text is in the exception
+        title += "\nno necking prediction: " + reason.split(":")[0]
     ax.axhline(0.0, color="0.6", lw=0.6)
     ax.set_xlim(1.0, lam_max)
     ax.set_xlabel(r"stretch ratio $\lambda$")

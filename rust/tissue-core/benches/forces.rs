@@ -1,1 +1,194 @@
-fn main(){}
+//! Force-pass benchmark: `VertexModel::forces` on hexagonal patches of ~1e3 .. 1e6 cells,
+//! with 1 and 2 rayon threads.
+//!
+//!     cargo bench -p tissue-core --bench forces            # full run (~1-2 min on 2 cores)
+//!     cargo bench -p tissue-core --bench forces -- --test  # smoke test: one pass per case
+//!     cargo bench -p tissue-core --bench forces -- 1000000 # only the 1e6-cell cases
+//!
+//! Throughput is reported in elements = vertices, so criterion's `thrpt` line is vertices per
+//! second. At the end a plain table of ns per vertex per force pass is printed, computed from
+//! the very samples criterion measured (median over samples of elapsed / iterations).
+
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+use criterion::{BenchmarkId, Criterion, Throughput};
+use tissue_core::builders::hexagonal_patch;
+use tissue_core::{CellGeometry, Vec2, VertexModel};
+
+/// (cols, rows) of the patches: 1024, 10_000, 99_856 and 1_000_000 cells.
+const SHAPES: [(usize, usize); 4] = [(32, 32), (100, 100), (316, 316), (1000, 1000)];
+const THREADS: [usize; 2] = [1, 2];
+
+/// Sampling settings per size: (sample_size, warm_up, measurement_time).
+fn sampling(cells: usize) -> (usize, Duration, Duration) {
+    match cells {
+        c if c <= 20_000 => (50, Duration::from_millis(1000), Duration::from_secs(3)),
+        c if c <= 200_000 => (20, Duration::from_millis(1000), Duration::from_secs(4)),
+        _ => (10, Duration::from_millis(1000), Duration::from_secs(4)),
+    }
+}
+
+/// Tiny deterministic xorshift64 so every run perturbs the lattice identically.
+struct XorShift(u64);
+
+impl XorShift {
+    fn next_u64(&mut self) -> u64 {
+        let mut x = self.0;
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        self.0 = x;
+        x
+    }
+    /// Uniform in [-1, 1).
+    fn sym(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 * (2.0 / (1u64 << 53) as f64) - 1.0
+    }
+}
+
+struct Row {
+    cells: usize,
+    vertices: usize,
+    threads: usize,
+    /// (iterations, elapsed) of every call criterion made to the routine, warm-up included.
+    calls: Vec<(u64, Duration)>,
+    sample_size: usize,
+}
+
+impl Row {
+    /// Median over criterion's measurement samples (the last `sample_size` calls; warm-up
+    /// calls come first) of nanoseconds per force pass.
+    fn ns_per_pass(&self) -> Option<f64> {
+        let skip = self.calls.len().saturating_sub(self.sample_size);
+        let mut per: Vec<f64> = self.calls[skip..]
+            .iter()
+            .filter(|(n, _)| *n > 0)
+            .map(|(n, d)| d.as_nanos() as f64 / *n as f64)
+            .collect();
+        if per.is_empty() {
+            return None;
+        }
+        per.sort_by(f64::total_cmp);
+        let m = per.len() / 2;
+        Some(if per.len() % 2 == 1 {
+            per[m]
+        } else {
+            0.5 * (per[m - 1] + per[m])
+        })
+    }
+}
+
+fn bench_forces(c: &mut Criterion, rows: &mut Vec<Row>) {
+    // Typical solid-like parameters; the timing does not depend on them.
+    let model = VertexModel::new(0.5, 3.7).expect("valid parameters");
+    for (cols, rows_) in SHAPES {
+        let cells = cols * rows_;
+        let tissue = hexagonal_patch(cols, rows_).expect("hexagonal patch");
+        let mesh = tissue.mesh();
+        let nv = mesh.n_vertices();
+        assert_eq!(mesh.n_cells(), cells);
+
+        // Perturb by up to 5% of the hexagon edge (~0.62) in each coordinate.
+        let mut rng = XorShift(0x9E37_79B9_7F4A_7C15 ^ cells as u64);
+        let amp = 0.05 * tissue_core::builders::unit_hexagon_edge();
+        let pos: Vec<Vec2> = tissue
+            .positions()
+            .into_iter()
+            .map(|p| p + amp * Vec2::new(rng.sym(), rng.sym()))
+            .collect();
+
+        // One untimed pass as a sanity check: finite forces that sum to ~0 (translation
+        // invariance of the energy).
+        let mut geo = CellGeometry::default();
+        let mut out = vec![Vec2::zeros(); nv];
+        model.forces(mesh, &pos, &mut geo, &mut out);
+        let net: Vec2 = out.iter().sum();
+        assert!(out.iter().all(|f| f.x.is_finite() && f.y.is_finite()));
+        assert!(net.norm() < 1e-8 * nv as f64, "net force {net} is not ~0");
+
+        let (sample_size, warm_up, measurement) = sampling(cells);
+        let mut group = c.benchmark_group(format!("forces_{cells}cells"));
+        group
+            .throughput(Throughput::Elements(nv as u64))
+            .sample_size(sample_size)
+            .warm_up_time(warm_up)
+            .measurement_time(measurement);
+
+        for threads in THREADS {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("rayon pool");
+            let mut calls = Vec::new();
+            group.bench_function(BenchmarkId::new("threads", threads), |b| {
+                b.iter_custom(|iters| {
+                    let elapsed = pool.install(|| {
+                        let t0 = Instant::now();
+                        for _ in 0..iters {
+                            model.forces(black_box(mesh), black_box(&pos), &mut geo, &mut out);
+                            black_box(&mut out);
+                        }
+                        t0.elapsed()
+                    });
+                    calls.push((iters, elapsed));
+                    elapsed
+                });
+            });
+            if !calls.is_empty() {
+                rows.push(Row {
+                    cells,
+                    vertices: nv,
+                    threads,
+                    calls,
+                    sample_size,
+                });
+            }
+        }
+        group.finish();
+    }
+}
+
+fn print_table(rows: &[Row]) {
+    if rows.is_empty() {
+        return;
+    }
+    println!();
+    println!("force pass, ns per vertex (median over criterion's samples)");
+    println!(
+        "{:>9}  {:>9}  {:>7}  {:>10}  {:>12}  {:>8}",
+        "cells", "vertices", "threads", "ns/vertex", "ms/pass", "speed-up"
+    );
+    for r in rows {
+        let Some(ns) = r.ns_per_pass() else { continue };
+        let one = rows
+            .iter()
+            .find(|o| o.cells == r.cells && o.threads == 1)
+            .and_then(Row::ns_per_pass);
+        let speed = match one {
+            Some(t1) if r.threads != 1 => format!("{:.2}x", t1 / ns),
+            _ => "-".to_string(),
+        };
+        println!(
+            "{:>9}  {:>9}  {:>7}  {:>10.2}  {:>12.4}  {:>8}",
+            r.cells,
+            r.vertices,
+            r.threads,
+            ns / r.vertices as f64,
+            ns * 1e-6,
+            speed
+        );
+    }
+}
+
+fn main() {
+    // `--test` runs each case once: the numbers would be meaningless, so no table.
+    let smoke = std::env::args().any(|a| a == "--test");
+    let mut c = Criterion::default().configure_from_args();
+    let mut rows = Vec::new();
+    bench_forces(&mut c, &mut rows);
+    c.final_summary();
+    if !smoke {
+        print_table(&rows);
+    }
+}

@@ -421,10 +421,35 @@ impl Tissue {
     // Invariants
     // ----------------------------------------------------------------------------------------
 
-    /// Check every invariant of a valid tissue; the first violation is returned as a
-    /// [`CoreError::Topology`] that names it. Cheap enough to run after every topology change
-    /// in tests and debug runs.
+    /// Check every invariant of a valid tissue: [`Tissue::check_topology`] and positive cell
+    /// areas. The first violation is returned as a [`CoreError::Topology`] that names it.
     pub fn check(&self) -> Result<()> {
+        self.check_topology()?;
+        let mesh = self.mesh();
+        let pos = self.positions();
+        for c in 0..mesh.n_cells() {
+            let pts: Vec<Vec2> = mesh.cell(c).iter().map(|&v| pos[v as usize]).collect();
+            let a = signed_area(&pts);
+            if !(a > 0.0) {
+                return Err(CoreError::Topology(format!("cell {c} has non-positive area {a:.3e}")));
+            }
+        }
+        // With valid geometry, outer loops run clockwise: exactly one per piece.
+        let topo = self.topology_summary();
+        if topo.outer_loops != topo.pieces {
+            return Err(CoreError::Topology(format!(
+                "{} pieces but {} clockwise (outer) boundary loops",
+                topo.pieces, topo.outer_loops
+            )));
+        }
+        Ok(())
+    }
+
+    /// The combinatorial invariants: consistent adjacency, closed cell loops of >= 3 distinct
+    /// vertices, vertex degree 2 or 3 with a single fan, no pinch points, and the Euler
+    /// characteristic V - E + F = pieces - holes. Cheap enough to run after every topology
+    /// change in tests and debug runs.
+    pub fn check_topology(&self) -> Result<()> {
         let bad = |m: String| Err(CoreError::Topology(m));
         for (h, he) in self.halfedges.iter() {
             let Some(tw) = self.halfedges.get(he.twin) else {
@@ -505,34 +530,22 @@ impl Tissue {
                 return bad(format!("vertex {vi} is a pinch point of the boundary"));
             }
         }
-        // Euler characteristic: V - E + F = pieces - holes, holes told from geometry.
+        // Euler characteristic: V - E + F = pieces - holes, every piece having one outer loop.
         let topo = self.topology_summary();
+        let loops = topo.outer_loops + topo.holes;
         let chi = self.n_vertices() as i64 - self.n_edges() as i64 + self.n_cells() as i64;
-        if topo.outer_loops != topo.pieces {
-            return bad(format!(
-                "{} pieces but {} outer boundary loops",
-                topo.pieces, topo.outer_loops
-            ));
-        }
-        if chi != topo.pieces as i64 - topo.holes as i64 {
+        if chi != 2 * topo.pieces as i64 - loops as i64 {
             return bad(format!(
                 "Euler characteristic V - E + F = {chi} but pieces - holes = {} - {}",
-                topo.pieces, topo.holes
+                topo.pieces,
+                loops as i64 - topo.pieces as i64
             ));
-        }
-        let pos = self.positions();
-        for c in 0..mesh.n_cells() {
-            let pts: Vec<Vec2> = mesh.cell(c).iter().map(|&v| pos[v as usize]).collect();
-            let a = signed_area(&pts);
-            if !(a > 0.0) {
-                return bad(format!("cell {c} has non-positive area {a:.3e}"));
-            }
         }
         Ok(())
     }
 
-    /// Connected pieces, and boundary loops split into outer ones (clockwise) and holes.
-    pub fn topology_summary(&self) -> TopologySummary {
+    /// Connected-component label of every vertex (dense order), smallest vertex index first.
+    pub fn components(&self) -> Vec<usize> {
         let mesh = self.mesh();
         let nv = mesh.n_vertices();
         let mut parent: Vec<usize> = (0..nv).collect();
@@ -549,7 +562,13 @@ impl Tissue {
                 parent[a.max(b)] = a.min(b);
             }
         }
-        let pieces = (0..nv).filter(|&i| find(&mut parent, i) == i).count();
+        (0..nv).map(|i| find(&mut parent, i)).collect()
+    }
+
+    /// Connected pieces, and boundary loops split into outer ones (clockwise) and holes.
+    pub fn topology_summary(&self) -> TopologySummary {
+        let comp = self.components();
+        let pieces = comp.iter().enumerate().filter(|&(i, &c)| i == c).count();
         let mut seen = std::collections::HashSet::new();
         let (mut outer, mut holes) = (0, 0);
         for (h, he) in self.halfedges.iter() {

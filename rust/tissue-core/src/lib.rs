@@ -14,7 +14,9 @@ pub mod geometry;
 pub mod graph;
 pub mod mesh;
 pub mod relax;
+pub mod scene;
 pub mod stress;
+pub mod topology;
 
 pub use energy::{CellGeometry, VertexModel};
 pub use error::{CoreError, Result};

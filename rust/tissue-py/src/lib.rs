@@ -3,6 +3,7 @@
 //! validates everything else and its errors become `tissue.errors` exceptions.
 
 mod errors;
+mod scene;
 
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray2};
@@ -38,8 +39,8 @@ fn check_rows(name: &str, n: usize, expected: usize) -> Result<(), CoreError> {
 /// A vertex-model tissue (the core graph). Use `tissue.Tissue`, which wraps this.
 #[pyclass(name = "Tissue", module = "tissue._core")]
 #[derive(Clone)]
-struct PyTissue {
-    inner: Tissue,
+pub struct PyTissue {
+    pub(crate) inner: Tissue,
 }
 
 #[pymethods]
@@ -181,9 +182,42 @@ impl PyTissue {
         Ok(a.into_pyarray(py))
     }
 
-    /// Raise TopologyError naming the first broken invariant.
-    fn check(&self) -> PyResult<()> {
-        guard(|| self.inner.check())
+    /// What a transition of edge `edge` (dense index) would be: its kind, or the reason it is
+    /// refused ("refused: ...").
+    #[pyo3(signature = (edge, fixed=None))]
+    fn classify_edge(&self, edge: usize, fixed: Option<Vec<usize>>) -> PyResult<String> {
+        guard(|| {
+            let h = edge_key(&self.inner, edge)?;
+            let held = held_set(&self.inner, fixed.as_deref());
+            Ok(match self.inner.classify_edge(h, &|v| held.contains(&v)) {
+                Ok(k) => k.name().to_string(),
+                Err(r) => format!("refused: {r}"),
+            })
+        })
+    }
+
+    /// Apply the transition of edge `edge`: a T1 whose new edge has length `new_length`, a
+    /// rupture, or a merge of a boundary corner. Returns (kind, [C1, C2, C3, C4]) with -1 for
+    /// the outside. `fixed` lists vertices that must not move (clamps).
+    #[pyo3(signature = (edge, new_length, fixed=None))]
+    fn transition(&mut self, edge: usize, new_length: f64, fixed: Option<Vec<usize>>) -> PyResult<(String, Vec<i64>)> {
+        guard(|| {
+            if !(new_length.is_finite() && new_length > 0.0) {
+                return Err(CoreError::InvalidParameter(format!("new_length must be finite and > 0, got {new_length}")));
+            }
+            let h = edge_key(&self.inner, edge)?;
+            let held = held_set(&self.inner, fixed.as_deref());
+            let tr = self.inner.transition(h, new_length, &|v| held.contains(&v))?;
+            let m = self.inner.mesh();
+            let cells = tr.cells.iter().map(|c| c.map_or(-1, |c| m.cell_index[c] as i64)).collect();
+            Ok((tr.kind.name().to_string(), cells))
+        })
+    }
+
+    /// Raise TopologyError naming the first broken invariant (`geometry`: also areas > 0).
+    #[pyo3(signature = (geometry=true))]
+    fn check(&self, geometry: bool) -> PyResult<()> {
+        guard(|| if geometry { self.inner.check() } else { self.inner.check_topology() })
     }
 
     /// (pieces, holes).
@@ -228,7 +262,18 @@ impl PyTissue {
     }
 }
 
-fn solver_options(solver: &str, tol: f64, max_iter: usize, dt: Option<f64>) -> Result<RelaxOptions, CoreError> {
+fn edge_key(t: &Tissue, edge: usize) -> Result<tissue_core::HalfEdgeKey, CoreError> {
+    t.edge_halfedge(edge).ok_or_else(|| {
+        CoreError::InvalidParameter(format!("edge {edge} out of range ({} edges)", t.n_edges()))
+    })
+}
+
+fn held_set(t: &Tissue, fixed: Option<&[usize]>) -> std::collections::HashSet<tissue_core::VertexKey> {
+    let keys = &t.mesh().vertex_keys;
+    fixed.unwrap_or(&[]).iter().filter_map(|&v| keys.get(v).copied()).collect()
+}
+
+pub(crate) fn solver_options(solver: &str, tol: f64, max_iter: usize, dt: Option<f64>) -> Result<RelaxOptions, CoreError> {
     let solver = match solver {
         "euler" => Solver::Euler { dt: dt.unwrap_or(0.1) },
         "fire" => {
@@ -253,6 +298,7 @@ fn solver_options(solver: &str, tol: f64, max_iter: usize, dt: Option<f64>) -> R
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyTissue>()?;
+    m.add_class::<scene::PyScene>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

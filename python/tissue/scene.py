@@ -1,0 +1,130 @@
+"""`Scene`: one simulation's energy, constraints, grips, T1 settings and event log, applied to
+a `Tissue` in place.
+
+The engine composes only what a scene asks for: T1 checks run only when ``t1=True``; stresses
+are computed only when asked for.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from . import _core
+from ._tissue import Tissue, check_parameter
+from .errors import InvalidParameterError
+
+SOLVERS = ("fire", "euler")
+T1_MODES = ("sequential", "simultaneous")
+
+
+class Scene:
+    """Quasi-static mechanics of ``tissue`` under Eq (2) with ``kappa``, ``chi``.
+
+    ``solve()`` relaxes to max |F| < ``tol`` over free degrees of freedom; with ``t1=True`` it
+    then replaces every edge shorter than ``d_t`` (the paper's d_T = 0.1) by a perpendicular one
+    of length ``new_length_factor * d_t`` and relaxes again, until no transformable edge is
+    short. ``t1_mode`` "sequential" transforms the shortest edge and relaxes before the next;
+    "simultaneous" transforms all short edges that share no cell at once (docs/topology.md).
+    """
+
+    def __init__(
+        self,
+        tissue: Tissue,
+        kappa: float,
+        chi: float,
+        *,
+        solver: str = "fire",
+        tol: float = 1e-8,
+        max_iter: int = 1_000_000,
+        dt: float | None = None,
+        t1: bool = True,
+        d_t: float = 0.1,
+        new_length_factor: float = 1.5,
+        t1_mode: str = "sequential",
+        max_transitions_per_solve: int = 10_000,
+    ):
+        if not isinstance(tissue, Tissue):
+            raise InvalidParameterError(f"tissue must be a tissue.Tissue, got {type(tissue).__name__}")
+        if solver not in SOLVERS:
+            raise InvalidParameterError(f"solver must be one of {SOLVERS}, got {solver!r}")
+        if t1_mode not in T1_MODES:
+            raise InvalidParameterError(f"t1_mode must be one of {T1_MODES}, got {t1_mode!r}")
+        self.tissue = tissue
+        self.kappa = check_parameter("kappa", kappa)
+        self.chi = check_parameter("chi", chi)
+        self.d_t = check_parameter("d_t", d_t, positive=True, allow_zero=False)
+        self._core = _core.Scene(
+            self.kappa, self.chi, solver=solver,
+            tol=check_parameter("tol", tol, positive=True, allow_zero=False),
+            max_iter=int(max_iter), dt=None if dt is None else check_parameter("dt", dt, positive=True, allow_zero=False),
+            t1=bool(t1), d_t=self.d_t,
+            new_length_factor=check_parameter("new_length_factor", new_length_factor),
+            t1_mode=t1_mode, max_transitions_per_solve=int(max_transitions_per_solve),
+        )
+
+    # -- grips -----------------------------------------------------------------------------
+
+    def set_group(self, name: str, vertices: Sequence[int] | np.ndarray) -> None:
+        """Name a set of vertices (indices into ``tissue.vertices``), e.g. a grip."""
+        idx = np.asarray(vertices)
+        if idx.ndim != 1 or (idx.size and not np.issubdtype(idx.dtype, np.integer)):
+            raise InvalidParameterError(f"group {name!r} must be a 1-d array of vertex indices")
+        if idx.size and idx.min() < 0:
+            raise InvalidParameterError(f"group {name!r} has a negative vertex index {idx.min()}")
+        self._core.set_group(self.tissue._core, name, [int(i) for i in idx])
+
+    def group(self, name: str) -> np.ndarray:
+        """Current vertex indices of a group (indices shift when vertices are removed)."""
+        return np.asarray(self._core.group(self.tissue._core, name), dtype=np.int64)
+
+    def fix_group(self, name: str, x: bool = True, y: bool = True) -> None:
+        """Hold a group's x and/or y coordinates during relaxation."""
+        self._core.fix_group(name, bool(x), bool(y))
+
+    def move_group(self, name: str, dx: float, dy: float = 0.0) -> None:
+        """Rigidly translate a group (displacement control)."""
+        self._core.move_group(self.tissue._core, name, float(dx), float(dy))
+
+    def reaction(self, name: str) -> np.ndarray:
+        """(2,) force the surroundings exert on a group to hold it: sum of -F over its vertices
+        (K_A A0^(3/2)). At equilibrium this is the load the grip carries."""
+        return np.array(self._core.reaction(self.tissue._core, name))
+
+    def connected(self, a: str, b: str) -> bool:
+        """Whether groups ``a`` and ``b`` are still joined by tissue (False after rupture)."""
+        return self._core.connected(self.tissue._core, a, b)
+
+    # -- solving ---------------------------------------------------------------------------
+
+    def solve(self, step: int = 0, stretch: float = float("nan")) -> dict[str, Any]:
+        """Relax with transitions to equilibrium. ``step`` and ``stretch`` label the events
+        logged. Returns iterations, relaxations, residual, transitions, refused."""
+        return self._core.solve(self.tissue._core, int(step), float(stretch))
+
+    def energy(self) -> float:
+        return self._core.energy(self.tissue._core)
+
+    @property
+    def n_events(self) -> int:
+        return self._core.n_events
+
+    def events(self) -> dict[str, np.ndarray]:
+        """The transition log as a dict of equal-length arrays: step, stretch, kind, vertex_a,
+        vertex_b, cell_1..cell_4 (C1, C2 lost contact; C3, C4 gained it; -1 = outside), x, y
+        (the old edge's midpoint), length (the old edge's length)."""
+        ev = self._core.events()
+        ev["kind"] = np.asarray(ev["kind"], dtype="U16")
+        return ev
+
+    def event_counts(self) -> dict[str, int]:
+        return dict(self._core.event_counts())
+
+    def clear_events(self) -> None:
+        self._core.clear_events()
+
+    def short_edges(self, d_t: float | None = None) -> np.ndarray:
+        """Indices of edges shorter than ``d_t`` (default: the scene's), shortest first."""
+        return self._core.short_edges(self.tissue._core, self.d_t if d_t is None else float(d_t))

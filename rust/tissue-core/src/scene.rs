@@ -1,0 +1,348 @@
+//! A scene: what one simulation needs of a tissue — the energy, constraints, named
+//! vertex groups (grips), T1 transitions if enabled, and the event log. The engine composes
+//! only what the scene asks for: no transition checks unless `t1` is set, no stresses unless a
+//! caller asks for them.
+//!
+//! `solve` is the quasi-static step: relax, find edges shorter than d_T, transform them,
+//! relax again, until no edge that can be transformed is short and forces are converged.
+
+use std::collections::{BTreeMap, HashSet};
+
+use crate::energy::{CellGeometry, VertexModel};
+use crate::error::{bad_param, CoreError, Result};
+use crate::geometry::Vec2;
+use crate::graph::{Tissue, VertexKey};
+use crate::relax::{relax, Constraints, RelaxOptions};
+use crate::topology::{Transition, TransitionKind};
+
+/// How the short edges found after one relaxation are transformed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum T1Mode {
+    /// The shortest transformable edge only, then relax again (docs/topology.md: the default).
+    Sequential,
+    /// Every short edge at once, shortest first, skipping edges that share a cell with one
+    /// already transformed in this batch; then relax.
+    Simultaneous,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct T1Options {
+    /// Threshold edge length d_T (the paper's 0.1).
+    pub d_t: f64,
+    /// The new edge's length as a multiple of d_T (> 1 so the new edge is not short itself).
+    pub new_length_factor: f64,
+    pub mode: T1Mode,
+    /// Guard against runaway cascades and flip-flop: at most this many transitions per solve.
+    pub max_per_solve: usize,
+}
+
+impl Default for T1Options {
+    fn default() -> Self {
+        Self {
+            d_t: 0.1,
+            new_length_factor: 1.5,
+            mode: T1Mode::Sequential,
+            max_per_solve: 10_000,
+        }
+    }
+}
+
+impl T1Options {
+    pub fn validate(&self) -> Result<()> {
+        if !(self.d_t.is_finite() && self.d_t > 0.0) {
+            return bad_param(format!("d_t must be finite and > 0, got {}", self.d_t));
+        }
+        if !(self.new_length_factor.is_finite() && self.new_length_factor > 1.0) {
+            return bad_param(format!(
+                "new_length_factor must be > 1 (the new edge must be longer than d_t), got {}",
+                self.new_length_factor
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// One logged transition, in the dense indices of the moment it happened.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Event {
+    pub step: i64,
+    pub stretch: f64,
+    pub kind: TransitionKind,
+    pub vertices: [u32; 2],
+    /// [C1, C2, C3, C4] as dense cell indices, -1 for the outside.
+    pub cells: [i64; 4],
+    pub position: Vec2,
+    pub length: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SolveReport {
+    /// Solver iterations summed over the relaxations.
+    pub iterations: usize,
+    pub relaxations: usize,
+    pub residual: f64,
+    pub transitions: usize,
+    /// Short edges left alone (triangles, clamped ends), at the end of the solve.
+    pub refused: usize,
+}
+
+/// Skips the edge scan when no edge can have crossed d_T since the last one: an edge shrinks
+/// by at most twice the largest vertex displacement.
+#[derive(Debug, Clone, Default)]
+struct EdgeMonitor {
+    anchor: Vec<Vec2>,
+    slack: f64,
+}
+
+impl EdgeMonitor {
+    fn can_skip(&self, pos: &[Vec2]) -> bool {
+        if self.anchor.len() != pos.len() {
+            return false;
+        }
+        let max_disp = self
+            .anchor
+            .iter()
+            .zip(pos)
+            .map(|(a, p)| (p - a).norm_squared())
+            .fold(0.0, f64::max)
+            .sqrt();
+        2.0 * max_disp < self.slack
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct Scene {
+    pub model: VertexModel,
+    pub constraints: Constraints,
+    pub relax: RelaxOptions,
+    pub t1: Option<T1Options>,
+    pub events: Vec<Event>,
+    groups: BTreeMap<String, Vec<VertexKey>>,
+    monitor: EdgeMonitor,
+}
+
+impl Scene {
+    /// A scene for one tissue: groups and constraints refer to that tissue's vertices, so every
+    /// method must be given the same tissue.
+    pub fn new(model: VertexModel, relax: RelaxOptions, t1: Option<T1Options>) -> Result<Self> {
+        relax.validate()?;
+        if let Some(t) = &t1 {
+            t.validate()?;
+        }
+        Ok(Self {
+            model,
+            constraints: Constraints::new(),
+            relax,
+            t1,
+            events: Vec::new(),
+            groups: BTreeMap::new(),
+            monitor: EdgeMonitor::default(),
+        })
+    }
+
+    /// Name a set of vertices (dense indices of the current mesh), e.g. a grip.
+    pub fn set_group(&mut self, tissue: &Tissue, name: &str, vertices: &[usize]) -> Result<()> {
+        let keys = &tissue.mesh().vertex_keys;
+        let mut out = Vec::with_capacity(vertices.len());
+        for &v in vertices {
+            match keys.get(v) {
+                Some(&k) => out.push(k),
+                None => {
+                    return bad_param(format!(
+                        "group {name:?}: vertex {v} out of range ({} vertices)",
+                        keys.len()
+                    ))
+                }
+            }
+        }
+        self.groups.insert(name.to_string(), out);
+        Ok(())
+    }
+
+    fn group(&self, name: &str) -> Result<&[VertexKey]> {
+        self.groups
+            .get(name)
+            .map(|g| g.as_slice())
+            .ok_or_else(|| CoreError::InvalidParameter(format!("no vertex group named {name:?}")))
+    }
+
+    /// Group members as dense indices of the current mesh.
+    pub fn group_indices(&self, tissue: &Tissue, name: &str) -> Result<Vec<usize>> {
+        let idx = &tissue.mesh().vertex_index;
+        Ok(self.group(name)?.iter().map(|&k| idx[k] as usize).collect())
+    }
+
+    /// Hold (or release) a group's coordinates.
+    pub fn fix_group(&mut self, name: &str, x: bool, y: bool) -> Result<()> {
+        let keys = self.group(name)?.to_vec();
+        for k in keys {
+            self.constraints.fix(k, x, y);
+        }
+        Ok(())
+    }
+
+    /// Rigidly translate a group (the displacement-controlled load).
+    pub fn move_group(&self, tissue: &mut Tissue, name: &str, d: Vec2) -> Result<()> {
+        for &k in self.group(name)? {
+            let p = tissue.vertex(k).pos;
+            tissue.set_position(k, p + d);
+        }
+        Ok(())
+    }
+
+    /// Force the surroundings exert on a group to hold it in place: sum of -F over its
+    /// vertices (F the internal vertex force). Zero for a group that carries no load.
+    pub fn group_reaction(&self, tissue: &Tissue, name: &str) -> Result<Vec2> {
+        let f = self.forces(tissue);
+        let idx = &tissue.mesh().vertex_index;
+        Ok(self.group(name)?.iter().map(|&k| -f[idx[k] as usize]).sum())
+    }
+
+    /// Whether two groups still lie in one connected piece of tissue.
+    pub fn groups_connected(&self, tissue: &Tissue, a: &str, b: &str) -> Result<bool> {
+        let (ga, gb) = (self.group_indices(tissue, a)?, self.group_indices(tissue, b)?);
+        let comp = tissue.components();
+        let ca: HashSet<usize> = ga.iter().map(|&v| comp[v]).collect();
+        Ok(gb.iter().any(|&v| ca.contains(&comp[v])))
+    }
+
+    pub fn forces(&self, tissue: &Tissue) -> Vec<Vec2> {
+        let mut f = vec![Vec2::zeros(); tissue.n_vertices()];
+        self.model.forces(
+            tissue.mesh(),
+            &tissue.positions(),
+            &mut CellGeometry::default(),
+            &mut f,
+        );
+        f
+    }
+
+    pub fn energy(&self, tissue: &Tissue) -> f64 {
+        self.model.energy(tissue.mesh(), &tissue.positions())
+    }
+
+    /// Relax to equilibrium with transitions (if enabled) until nothing changes.
+    pub fn solve(
+        &mut self,
+        tissue: &mut Tissue,
+        step: i64,
+        stretch: f64,
+        interrupt: &mut dyn FnMut() -> bool,
+    ) -> Result<SolveReport> {
+        let mut rep = SolveReport::default();
+        loop {
+            let r = relax(tissue, &self.model, &self.constraints, &self.relax, interrupt)?;
+            rep.iterations += r.iterations;
+            rep.relaxations += 1;
+            rep.residual = r.residual;
+            let Some(opts) = self.t1 else { return Ok(rep) };
+            let (done, refused) = self.transform_short_edges(tissue, &opts, step, stretch)?;
+            rep.refused = refused;
+            if done == 0 {
+                return Ok(rep);
+            }
+            rep.transitions += done;
+            if rep.transitions > opts.max_per_solve {
+                return Err(CoreError::Topology(format!(
+                    "more than {} transitions in one loading step (step {step}): a runaway \
+                     cascade or T1 flip-flop; lower the load step or raise new_length_factor",
+                    opts.max_per_solve
+                )));
+            }
+        }
+    }
+
+    /// Short edges (< d_T) as (length, edge index), shortest first; ties by index.
+    pub fn short_edges(tissue: &Tissue, d_t: f64) -> Vec<(f64, usize)> {
+        let mesh = tissue.mesh();
+        let pos = tissue.positions();
+        let mut out: Vec<(f64, usize)> = mesh
+            .edges
+            .iter()
+            .enumerate()
+            .filter_map(|(i, e)| {
+                let l = (pos[e[1] as usize] - pos[e[0] as usize]).norm();
+                (l < d_t).then_some((l, i))
+            })
+            .collect();
+        out.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        out
+    }
+
+    /// One batch of transitions; returns (done, refused).
+    fn transform_short_edges(
+        &mut self,
+        tissue: &mut Tissue,
+        opts: &T1Options,
+        step: i64,
+        stretch: f64,
+    ) -> Result<(usize, usize)> {
+        let pos = tissue.positions();
+        if self.monitor.can_skip(&pos) {
+            return Ok((0, 0));
+        }
+        let short = Self::short_edges(tissue, opts.d_t);
+        if short.is_empty() {
+            let mesh = tissue.mesh();
+            let min_len = mesh
+                .edges
+                .iter()
+                .map(|e| (pos[e[1] as usize] - pos[e[0] as usize]).norm())
+                .fold(f64::INFINITY, f64::min);
+            self.monitor = EdgeMonitor {
+                anchor: pos,
+                slack: min_len - opts.d_t,
+            };
+            return Ok((0, 0));
+        }
+        self.monitor = EdgeMonitor::default();
+        let hkeys: Vec<_> = short
+            .iter()
+            .map(|&(_, e)| tissue.mesh().edge_halfedges[e])
+            .collect();
+        let (mut done, mut refused) = (0, 0);
+        let mut touched = HashSet::new();
+        let cons = &self.constraints;
+        let held = |v: VertexKey| cons.get(v) != [false, false];
+        for h in hkeys {
+            if !tissue.halfedges.contains_key(h) {
+                continue; // removed by an earlier transition of this batch
+            }
+            if tissue.classify_edge(h, &held).is_err() {
+                refused += 1;
+                continue;
+            }
+            let faces = tissue.faces_around_edge(h);
+            if opts.mode == T1Mode::Simultaneous && faces.iter().flatten().any(|c| touched.contains(c)) {
+                continue;
+            }
+            let vertices = {
+                let (mesh, he) = (tissue.mesh(), tissue.halfedge(h));
+                [mesh.vertex_index[he.origin], mesh.vertex_index[tissue.dest(h)]]
+            };
+            let tr = tissue.transition(h, opts.new_length_factor * opts.d_t, &held)?;
+            self.events.push(event(tissue.mesh(), vertices, &tr, step, stretch));
+            touched.extend(faces.into_iter().flatten());
+            done += 1;
+            if opts.mode == T1Mode::Sequential {
+                break;
+            }
+        }
+        Ok((done, refused))
+    }
+}
+
+/// The log entry of `tr`; cells keep their dense index for life, vertices are given as they
+/// were numbered before the transition.
+fn event(mesh: &crate::mesh::Mesh, vertices: [u32; 2], tr: &Transition, step: i64, stretch: f64) -> Event {
+    let cell = |c: Option<crate::graph::CellKey>| c.map_or(-1, |c| mesh.cell_index[c] as i64);
+    Event {
+        step,
+        stretch,
+        kind: tr.kind,
+        vertices,
+        cells: [cell(tr.cells[0]), cell(tr.cells[1]), cell(tr.cells[2]), cell(tr.cells[3])],
+        position: tr.position,
+        length: tr.length,
+    }
+}

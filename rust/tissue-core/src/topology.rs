@@ -1,0 +1,298 @@
+//! Topological transitions: T1 neighbour exchange in the bulk and at the free boundary,
+//! rupture, and removal of short boundary corners.
+//!
+//! Labels used throughout, for the half-edge h = a->b and its twin t = b->a:
+//!
+//! ```text
+//!        x           y          C1 = cell(h) (left of a->b), C2 = cell(t)
+//!         \   C1    /           C3 = the third face at a, C4 = the third face at b
+//!     C3   a ----- b   C4       (any face may be the outside, `None`)
+//!         /   C2    \
+//!        x'          y'
+//! ```
+//!
+//! A T1 replaces the edge by a perpendicular one of length `new_length` through its midpoint:
+//! C1 and C2 lose contact, C3 and C4 gain it, a keeps x and takes y, b keeps y' and takes x'.
+//! Every boundary case is the same surgery with some faces outside:
+//! - C1 or C2 outside: a boundary edge; its inner cell is squeezed out of the boundary.
+//! - C3 (or C4) outside: one end on the boundary; C4 (or C3) reaches the boundary.
+//! - C3 and C4 outside: both ends on the boundary (a one-cell-wide neck). The new edge would
+//!   have the outside on both sides, so it is removed instead: the tissue ruptures there.
+
+use crate::error::{CoreError, Result};
+use crate::geometry::{perp, Vec2};
+use crate::graph::{CellKey, HalfEdgeKey, Tissue, VertexKey};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum TransitionKind {
+    /// All four faces are cells.
+    Bulk,
+    /// The edge lies on the boundary (C1 or C2 outside).
+    BoundaryEdge,
+    /// One end on the boundary (C3 or C4 outside).
+    BoundaryEnd,
+    /// Both ends on the boundary: the edge is removed and the tissue separates there.
+    Rupture,
+    /// A boundary corner of degree 2 on a short edge is merged into its neighbour.
+    Merge,
+}
+
+impl TransitionKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Bulk => "bulk",
+            Self::BoundaryEdge => "boundary_edge",
+            Self::BoundaryEnd => "boundary_end",
+            Self::Rupture => "rupture",
+            Self::Merge => "merge",
+        }
+    }
+}
+
+/// What a transition did, with the faces involved (keys are stable across transitions).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transition {
+    pub kind: TransitionKind,
+    /// The edge's half-edge (it survives a T1; it is gone after a rupture or merge).
+    pub halfedge: HalfEdgeKey,
+    pub vertices: [VertexKey; 2],
+    /// [C1, C2, C3, C4]: C1, C2 lost contact, C3, C4 gained it (`None` = outside).
+    pub cells: [Option<CellKey>; 4],
+    /// Midpoint of the old edge.
+    pub position: Vec2,
+    /// Length of the old edge.
+    pub length: f64,
+}
+
+/// Why a transition cannot be done on an edge; the edge is then left as it is.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Refusal {
+    /// A cell would be left with fewer than 3 sides.
+    Triangle(CellKey),
+    /// An end vertex is held by a constraint (a clamp): moving it would break the clamp.
+    Constrained(VertexKey),
+    /// The same cell lies on both ends (C3 == C4): the new edge would border one cell twice.
+    SameCell,
+    /// An end vertex has degree other than 2 or 3.
+    Degree(VertexKey, usize),
+}
+
+impl std::fmt::Display for Refusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Refusal::Triangle(_) => write!(f, "a cell would be left with fewer than 3 sides"),
+            Refusal::Constrained(_) => write!(f, "an end vertex is held by a constraint"),
+            Refusal::SameCell => write!(f, "the same cell lies on both ends of the edge"),
+            Refusal::Degree(_, d) => write!(f, "an end vertex has degree {d}"),
+        }
+    }
+}
+
+impl Tissue {
+    /// Cells of a face (None = outside) and its side count.
+    fn sides(&self, c: Option<CellKey>) -> usize {
+        c.map_or(usize::MAX, |c| self.cell_loop(c).count())
+    }
+
+    /// The transition an edge would undergo, or why none is possible. `held` tells whether a
+    /// vertex is constrained.
+    pub fn classify_edge(
+        &self,
+        h: HalfEdgeKey,
+        held: &dyn Fn(VertexKey) -> bool,
+    ) -> std::result::Result<TransitionKind, Refusal> {
+        let he = &self.halfedges[h];
+        let t = he.twin;
+        let (a, b) = (he.origin, self.halfedges[t].origin);
+        for v in [a, b] {
+            if held(v) {
+                return Err(Refusal::Constrained(v));
+            }
+        }
+        let (da, db) = (self.degree(a), self.degree(b));
+        if da == 2 || db == 2 {
+            // A boundary corner: merge it away unless its cell is a triangle.
+            let inner = if he.cell.is_some() { he.cell } else { self.halfedges[t].cell };
+            if self.sides(inner) <= 3 {
+                return Err(Refusal::Triangle(inner.expect("an edge has a cell on one side")));
+            }
+            return Ok(TransitionKind::Merge);
+        }
+        for (v, d) in [(a, da), (b, db)] {
+            if d != 3 {
+                return Err(Refusal::Degree(v, d));
+            }
+        }
+        let [c1, c2, c3, c4] = self.t1_faces(h);
+        for c in [c1, c2].into_iter().flatten() {
+            if self.sides(Some(c)) <= 3 {
+                return Err(Refusal::Triangle(c));
+            }
+        }
+        if c3.is_some() && c3 == c4 {
+            return Err(Refusal::SameCell);
+        }
+        Ok(match (c1, c2, c3, c4) {
+            (_, _, None, None) => TransitionKind::Rupture,
+            (None, _, _, _) | (_, None, _, _) => TransitionKind::BoundaryEdge,
+            (_, _, None, _) | (_, _, _, None) => TransitionKind::BoundaryEnd,
+            _ => TransitionKind::Bulk,
+        })
+    }
+
+    /// The faces a transition of this edge touches: [C1, C2, C3, C4] when both ends have
+    /// degree 3, else the two faces of the edge.
+    pub fn faces_around_edge(&self, h: HalfEdgeKey) -> [Option<CellKey>; 4] {
+        let (a, b) = (self.halfedges[h].origin, self.dest(h));
+        if self.degree(a) == 3 && self.degree(b) == 3 {
+            self.t1_faces(h)
+        } else {
+            [self.halfedges[h].cell, self.halfedges[self.halfedges[h].twin].cell, None, None]
+        }
+    }
+
+    /// [C1, C2, C3, C4] around the edge of `h` (both ends of degree 3).
+    fn t1_faces(&self, h: HalfEdgeKey) -> [Option<CellKey>; 4] {
+        let he = &self.halfedges[h];
+        let t = &self.halfedges[he.twin];
+        let c3 = self.halfedges[self.halfedges[t.next].twin].cell; // x'->a
+        let c4 = self.halfedges[self.halfedges[he.next].twin].cell; // y->b
+        [he.cell, t.cell, c3, c4]
+    }
+
+    /// Apply the transition `classify_edge` allows on the edge of `h`: a T1 (new edge of
+    /// length `new_length`), a rupture or a merge.
+    pub fn transition(
+        &mut self,
+        h: HalfEdgeKey,
+        new_length: f64,
+        held: &dyn Fn(VertexKey) -> bool,
+    ) -> Result<Transition> {
+        if !self.halfedges.contains_key(h) {
+            return Err(CoreError::Topology("no such edge".into()));
+        }
+        let kind = self.classify_edge(h, held).map_err(|r| {
+            CoreError::Topology(format!("no transition possible on this edge: {r}"))
+        })?;
+        let t = self.halfedges[h].twin;
+        let (a, b) = (self.halfedges[h].origin, self.halfedges[t].origin);
+        let (ra, rb) = (self.vertices[a].pos, self.vertices[b].pos);
+        let position = 0.5 * (ra + rb);
+        let length = (rb - ra).norm();
+        let cells = if kind == TransitionKind::Merge {
+            [self.halfedges[h].cell, self.halfedges[t].cell, None, None]
+        } else {
+            self.t1_faces(h)
+        };
+        match kind {
+            TransitionKind::Merge => self.merge_corner(h),
+            _ => {
+                self.t1_surgery(h);
+                let u = (rb - ra) / length;
+                let (pa, pb) = (
+                    position + 0.5 * new_length * perp(u),
+                    position - 0.5 * new_length * perp(u),
+                );
+                self.vertices[a].pos = pa;
+                self.vertices[b].pos = pb;
+                if kind == TransitionKind::Rupture {
+                    self.remove_bridge(h);
+                }
+            }
+        }
+        self.topology_changed();
+        Ok(Transition {
+            kind,
+            halfedge: h,
+            vertices: [a, b],
+            cells,
+            position,
+            length,
+        })
+    }
+
+    /// The T1 rewiring (see the module docs for the labels).
+    fn t1_surgery(&mut self, h: HalfEdgeKey) {
+        let t = self.halfedges[h].twin;
+        let (a, b) = (self.halfedges[h].origin, self.halfedges[t].origin);
+        let (p1, n1) = (self.halfedges[h].prev, self.halfedges[h].next); // x->a, b->y
+        let (p2, n2) = (self.halfedges[t].prev, self.halfedges[t].next); // y'->b, a->x'
+        let (tn1, tp1) = (self.halfedges[n1].twin, self.halfedges[p1].twin); // y->b, a->x
+        let (tn2, tp2) = (self.halfedges[n2].twin, self.halfedges[p2].twin); // x'->a, b->y'
+        let [c1, c2, c3, c4] = self.t1_faces(h);
+        // a takes y, b takes x'.
+        self.halfedges[n1].origin = a;
+        self.halfedges[n2].origin = b;
+        // C1: x->a->y.   C2: y'->b->x'.
+        self.link(p1, n1);
+        self.link(p2, n2);
+        // C4: y->a->b->y'.   C3: x'->b->a->x.
+        self.link(tn1, h);
+        self.link(h, tp2);
+        self.link(tn2, t);
+        self.link(t, tp1);
+        self.halfedges[h].cell = c4;
+        self.halfedges[t].cell = c3;
+        if let Some(c) = c1 {
+            self.cells[c].halfedge = p1;
+        }
+        if let Some(c) = c2 {
+            self.cells[c].halfedge = p2;
+        }
+        self.vertices[a].halfedge = h;
+        self.vertices[b].halfedge = t;
+    }
+
+    /// After the surgery of a rupture, the edge a-b has the outside on both sides: drop it.
+    fn remove_bridge(&mut self, h: HalfEdgeKey) {
+        let t = self.halfedges[h].twin;
+        let (a, b) = (self.halfedges[h].origin, self.halfedges[t].origin);
+        let (hp, hn) = (self.halfedges[h].prev, self.halfedges[h].next);
+        let (tp, tn) = (self.halfedges[t].prev, self.halfedges[t].next);
+        // Outside loops y->a->x and x'->b->y' (a kept C1's side, b C2's).
+        self.link(hp, tn);
+        self.link(tp, hn);
+        self.vertices[a].halfedge = tn;
+        self.vertices[b].halfedge = hn;
+        self.halfedges.remove(h);
+        self.halfedges.remove(t);
+    }
+
+    /// Remove the degree-2 end of the edge of `h` (a boundary corner of a single cell), joining
+    /// its other edge to the surviving vertex, which moves to the midpoint.
+    fn merge_corner(&mut self, h: HalfEdgeKey) {
+        // Orient so that `h` runs inside the cell and `t` along the outside.
+        let h = if self.halfedges[h].cell.is_some() { h } else { self.halfedges[h].twin };
+        let t = self.halfedges[h].twin;
+        let (a, b) = (self.halfedges[h].origin, self.halfedges[t].origin);
+        let mid = 0.5 * (self.vertices[a].pos + self.vertices[b].pos);
+        let cell = self.halfedges[h].cell.expect("oriented inside");
+        let (hp, hn) = (self.halfedges[h].prev, self.halfedges[h].next);
+        let (tp, tn) = (self.halfedges[t].prev, self.halfedges[t].next);
+        let (keep, gone) = if self.degree(a) == 2 { (b, a) } else { (a, b) };
+        // Every half-edge leaving `gone` (other than h/t) now leaves `keep`.
+        let leaving: Vec<HalfEdgeKey> = self.outgoing(gone).filter(|&k| k != h && k != t).collect();
+        for k in leaving {
+            self.halfedges[k].origin = keep;
+        }
+        self.link(hp, hn);
+        self.link(tp, tn);
+        self.cells[cell].halfedge = hn;
+        self.vertices[keep].halfedge = if self.halfedges[hn].origin == keep { hn } else { tn };
+        self.vertices[keep].pos = mid;
+        self.halfedges.remove(h);
+        self.halfedges.remove(t);
+        self.vertices.remove(gone);
+    }
+
+    #[inline]
+    fn link(&mut self, from: HalfEdgeKey, to: HalfEdgeKey) {
+        self.halfedges[from].next = to;
+        self.halfedges[to].prev = from;
+    }
+
+    /// Half-edge of the dense edge `e` of the current mesh.
+    pub fn edge_halfedge(&self, e: usize) -> Option<HalfEdgeKey> {
+        self.mesh().edge_halfedges.get(e).copied()
+    }
+}

@@ -5,10 +5,12 @@ transition". Units: A0 = 1 (areas), sqrt(A0) (lengths), K_A A0^2 (energies), K_A
 tension positive).
 """
 
-from . import errors
+from . import errors, io, plotting, theory
 from ._core import __version__
 from ._tissue import Tissue
 from .scene import Scene
+from .io import load, save
+from .tensile import StretchConfig, StretchResult, uniaxial_stretch
 from .builders import hexagonal_patch, hexagonal_strip, voronoi_tissue
 from .errors import (
     ConvergenceError,
@@ -26,6 +28,11 @@ __all__ = [
     "errors",
     "Tissue",
     "Scene",
+    "load",
+    "save",
+    "StretchConfig",
+    "StretchResult",
+    "uniaxial_stretch",
     "hexagonal_patch",
     "hexagonal_strip",
     "voronoi_tissue",

@@ -13,8 +13,8 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use criterion::{BenchmarkId, Criterion, Throughput};
-use tissue_core::builders::hexagonal_patch;
-use tissue_core::{CellGeometry, Vec2, VertexModel};
+use tissue_core::builders::{hexagonal_patch, unit_hexagon_edge};
+use tissue_core::{CellGeometry, Tissue, Vec2, VertexModel};
 
 /// (cols, rows) of the patches: 1024, 10_000, 99_856 and 1_000_000 cells.
 const SHAPES: [(usize, usize); 4] = [(32, 32), (100, 100), (316, 316), (1000, 1000)];
@@ -25,7 +25,8 @@ fn sampling(cells: usize) -> (usize, Duration, Duration) {
     match cells {
         c if c <= 20_000 => (50, Duration::from_millis(1000), Duration::from_secs(3)),
         c if c <= 200_000 => (20, Duration::from_millis(1000), Duration::from_secs(4)),
-        _ => (10, Duration::from_millis(1000), Duration::from_secs(4)),
+        // 10 linear samples of a ~80 ms pass need 55 passes: ~4.5 s on one thread.
+        _ => (10, Duration::from_millis(1000), Duration::from_secs(5)),
     }
 }
 
@@ -79,33 +80,64 @@ impl Row {
     }
 }
 
-fn bench_forces(c: &mut Criterion, rows: &mut Vec<Row>) {
-    // Typical solid-like parameters; the timing does not depend on them.
-    let model = VertexModel::new(0.5, 3.7).expect("valid parameters");
-    for (cols, rows_) in SHAPES {
-        let cells = cols * rows_;
-        let tissue = hexagonal_patch(cols, rows_).expect("hexagonal patch");
+/// One benchmark tissue: the patch, its perturbed positions and the reused scratch.
+struct Case {
+    tissue: Tissue,
+    pos: Vec<Vec2>,
+    geo: CellGeometry,
+    out: Vec<Vec2>,
+}
+
+impl Case {
+    fn new(model: &VertexModel, cols: usize, rows: usize) -> Case {
+        let tissue = hexagonal_patch(cols, rows).expect("hexagonal patch");
         let mesh = tissue.mesh();
-        let nv = mesh.n_vertices();
-        assert_eq!(mesh.n_cells(), cells);
+        assert_eq!(mesh.n_cells(), cols * rows);
+        assert_eq!(mesh.n_vertices(), patch_vertices(cols, rows));
 
         // Perturb by up to 5% of the hexagon edge (~0.62) in each coordinate.
-        let mut rng = XorShift(0x9E37_79B9_7F4A_7C15 ^ cells as u64);
-        let amp = 0.05 * tissue_core::builders::unit_hexagon_edge();
+        let mut rng = XorShift(0x9E37_79B9_7F4A_7C15 ^ (cols * rows) as u64);
+        let amp = 0.05 * unit_hexagon_edge();
         let pos: Vec<Vec2> = tissue
             .positions()
             .into_iter()
             .map(|p| p + amp * Vec2::new(rng.sym(), rng.sym()))
             .collect();
 
-        // One untimed pass as a sanity check: finite forces that sum to ~0 (translation
-        // invariance of the energy).
+        // One untimed pass as a sanity check (and to size the scratch): finite forces that
+        // sum to ~0, by translation invariance of the energy.
         let mut geo = CellGeometry::default();
-        let mut out = vec![Vec2::zeros(); nv];
+        let mut out = vec![Vec2::zeros(); pos.len()];
         model.forces(mesh, &pos, &mut geo, &mut out);
         let net: Vec2 = out.iter().sum();
         assert!(out.iter().all(|f| f.x.is_finite() && f.y.is_finite()));
-        assert!(net.norm() < 1e-8 * nv as f64, "net force {net} is not ~0");
+        assert!(
+            net.norm() < 1e-8 * pos.len() as f64,
+            "net force {net} is not ~0"
+        );
+        Case {
+            tissue,
+            pos,
+            geo,
+            out,
+        }
+    }
+}
+
+/// Vertex count of a `cols` x `rows` hexagonal patch, so that throughput can be declared
+/// before the tissue is built (it is built lazily: filtered-out or `--list`ed cases cost
+/// nothing). Checked against the mesh in [`Case::new`].
+fn patch_vertices(cols: usize, rows: usize) -> usize {
+    2 * (cols * rows + cols + rows)
+}
+
+fn bench_forces(c: &mut Criterion, rows: &mut Vec<Row>) {
+    // Typical solid-like parameters; the timing does not depend on them.
+    let model = VertexModel::new(0.5, 3.7).expect("valid parameters");
+    for (cols, rows_) in SHAPES {
+        let cells = cols * rows_;
+        let nv = patch_vertices(cols, rows_);
+        let mut case: Option<Case> = None;
 
         let (sample_size, warm_up, measurement) = sampling(cells);
         let mut group = c.benchmark_group(format!("forces_{cells}cells"));
@@ -122,12 +154,19 @@ fn bench_forces(c: &mut Criterion, rows: &mut Vec<Row>) {
                 .expect("rayon pool");
             let mut calls = Vec::new();
             group.bench_function(BenchmarkId::new("threads", threads), |b| {
+                let Case {
+                    tissue,
+                    pos,
+                    geo,
+                    out,
+                } = case.get_or_insert_with(|| Case::new(&model, cols, rows_));
+                let mesh = tissue.mesh();
                 b.iter_custom(|iters| {
                     let elapsed = pool.install(|| {
                         let t0 = Instant::now();
                         for _ in 0..iters {
-                            model.forces(black_box(mesh), black_box(&pos), &mut geo, &mut out);
-                            black_box(&mut out);
+                            model.forces(black_box(mesh), black_box(&*pos), geo, out);
+                            black_box(&mut *out);
                         }
                         t0.elapsed()
                     });
@@ -182,13 +221,20 @@ fn print_table(rows: &[Row]) {
 }
 
 fn main() {
-    // `--test` runs each case once: the numbers would be meaningless, so no table.
-    let smoke = std::env::args().any(|a| a == "--test");
+    // Criterion only measures under `cargo bench` (which passes `--bench`) without `--test`,
+    // `--list` or `--profile-time`; `cargo test --benches` and `-- --test` run each case once,
+    // so the numbers would be meaningless and no table is printed.
+    let args: Vec<String> = std::env::args().collect();
+    let has = |flag: &str| {
+        args.iter()
+            .any(|a| a == flag || a.starts_with(&format!("{flag}=")))
+    };
+    let measuring = has("--bench") && !has("--test") && !has("--list") && !has("--profile-time");
     let mut c = Criterion::default().configure_from_args();
     let mut rows = Vec::new();
     bench_forces(&mut c, &mut rows);
     c.final_summary();
-    if !smoke {
+    if measuring {
         print_table(&rows);
     }
 }

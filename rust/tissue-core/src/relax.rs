@@ -136,6 +136,33 @@ pub struct RelaxReport {
     pub iterations: usize,
     /// Final convergence norm.
     pub residual: f64,
+    /// Set when the run stopped early because a watched edge got shorter than the watch
+    /// threshold (index into [`EdgeWatch::edges`]); the state is then not converged.
+    pub collapsed_edge: Option<usize>,
+}
+
+/// Edges to watch during relaxation: the run stops as soon as one is shorter than
+/// `threshold`. Cheap: the edges are only measured when the accumulated vertex displacement
+/// since the last measurement could have closed the smallest gap (an edge shortens by at most
+/// twice the largest displacement).
+#[derive(Debug, Clone, Default)]
+pub struct EdgeWatch {
+    pub edges: Vec<[u32; 2]>,
+    pub threshold: f64,
+}
+
+impl EdgeWatch {
+    /// (index of the shortest edge, min length - threshold).
+    fn scan(&self, pos: &[Vec2]) -> (usize, f64) {
+        let mut best = (usize::MAX, f64::INFINITY);
+        for (i, e) in self.edges.iter().enumerate() {
+            let l = (pos[e[1] as usize] - pos[e[0] as usize]).norm();
+            if l < best.1 {
+                best = (i, l);
+            }
+        }
+        (best.0, best.1 - self.threshold)
+    }
 }
 
 /// How often (in iterations) the caller's interrupt hook is polled.
@@ -157,18 +184,20 @@ pub fn relax(
     opts.validate()?;
     let mesh = tissue.mesh().clone();
     let mut pos = tissue.positions();
-    let result = relax_positions(&mesh, &mut pos, model, constraints, opts, interrupt);
+    let result = relax_positions(&mesh, &mut pos, model, constraints, opts, None, interrupt);
     tissue.set_positions(&pos);
     result
 }
 
-/// The solver loop on dense positions (the graph is untouched until the end).
+/// The solver loop on dense positions (the graph is untouched until the end), stopping early
+/// if an edge of `watch` collapses.
 pub fn relax_positions(
     mesh: &Mesh,
     pos: &mut [Vec2],
     model: &VertexModel,
     constraints: &Constraints,
     opts: &RelaxOptions,
+    watch: Option<&EdgeWatch>,
     interrupt: &mut dyn FnMut() -> bool,
 ) -> Result<RelaxReport> {
     let n = mesh.n_vertices();
@@ -181,7 +210,22 @@ pub fn relax_positions(
         Solver::Fire(p) => (p.dt_start, p.alpha_start, 0usize),
     };
     let mut it = 0usize;
+    // Watch bookkeeping: gap to the threshold at the last scan, displacement since.
+    let (mut gap, mut moved) = (f64::NEG_INFINITY, 0.0);
     loop {
+        if let Some(w) = watch.filter(|w| !w.edges.is_empty()) {
+            if 2.0 * moved >= gap {
+                let (e, g) = w.scan(pos);
+                if g < 0.0 {
+                    return Ok(RelaxReport {
+                        iterations: it,
+                        residual: f64::NAN,
+                        collapsed_edge: Some(e),
+                    });
+                }
+                (gap, moved) = (g, 0.0);
+            }
+        }
         model.forces(mesh, pos, &mut geo, &mut f);
         let residual = masked_residual(&mut f, &mask);
         check_state(&geo, &f, residual, it)?;
@@ -189,6 +233,7 @@ pub fn relax_positions(
             return Ok(RelaxReport {
                 iterations: it,
                 residual,
+                collapsed_edge: None,
             });
         }
         if it >= opts.max_iter {
@@ -204,9 +249,12 @@ pub fn relax_positions(
         }
         match opts.solver {
             Solver::Euler { .. } => {
+                let mut step2: f64 = 0.0;
                 for (x, g) in pos.iter_mut().zip(&f) {
                     *x += dt * g;
+                    step2 = step2.max(g.norm_squared());
                 }
+                moved += dt * step2.sqrt();
             }
             Solver::Fire(p) => {
                 // Power P = F.v decides whether to accelerate or to stop and restart.
@@ -233,11 +281,14 @@ pub fn relax_positions(
                     vel.iter_mut().for_each(|v| *v = Vec2::zeros());
                 }
                 // Semi-implicit Euler (unit mass); fixed components have F = 0 and v = 0.
+                let mut step2: f64 = 0.0;
                 for ((x, v), (g, m)) in pos.iter_mut().zip(vel.iter_mut()).zip(f.iter().zip(&mask)) {
                     *v += dt * g;
                     *v = v.component_mul(m);
                     *x += dt * *v;
+                    step2 = step2.max(v.norm_squared());
                 }
+                moved += dt * step2.sqrt();
             }
         }
         it += 1;

@@ -12,7 +12,7 @@ use crate::energy::{CellGeometry, VertexModel};
 use crate::error::{bad_param, CoreError, Result};
 use crate::geometry::Vec2;
 use crate::graph::{Tissue, VertexKey};
-use crate::relax::{relax, Constraints, RelaxOptions};
+use crate::relax::{relax_positions, Constraints, EdgeWatch, RelaxOptions};
 use crate::topology::{Transition, TransitionKind};
 
 /// How the short edges found after one relaxation are transformed.
@@ -34,6 +34,11 @@ pub struct T1Options {
     pub mode: T1Mode,
     /// Guard against runaway cascades and flip-flop: at most this many transitions per solve.
     pub max_per_solve: usize,
+    /// An edge that shrinks below `collapse_fraction * d_t` *during* a relaxation is
+    /// transformed at once: under positive line tension it would otherwise collapse to zero
+    /// length and the relaxation would never converge. Edges that settle between that and d_T
+    /// are transformed at equilibrium (docs/topology.md).
+    pub collapse_fraction: f64,
 }
 
 impl Default for T1Options {
@@ -43,6 +48,7 @@ impl Default for T1Options {
             new_length_factor: 1.5,
             mode: T1Mode::Sequential,
             max_per_solve: 10_000,
+            collapse_fraction: 0.5,
         }
     }
 }
@@ -51,6 +57,12 @@ impl T1Options {
     pub fn validate(&self) -> Result<()> {
         if !(self.d_t.is_finite() && self.d_t > 0.0) {
             return bad_param(format!("d_t must be finite and > 0, got {}", self.d_t));
+        }
+        if !(self.collapse_fraction > 0.0 && self.collapse_fraction <= 1.0) {
+            return bad_param(format!(
+                "collapse_fraction must be in (0, 1], got {}",
+                self.collapse_fraction
+            ));
         }
         if !(self.new_length_factor.is_finite() && self.new_length_factor > 1.0) {
             return bad_param(format!(
@@ -230,15 +242,37 @@ impl Scene {
         interrupt: &mut dyn FnMut() -> bool,
     ) -> Result<SolveReport> {
         let mut rep = SolveReport::default();
+        self.relax.validate()?;
         loop {
-            let r = relax(tissue, &self.model, &self.constraints, &self.relax, interrupt)?;
+            let watch = self.t1.map(|o| self.watch_list(tissue, o.collapse_fraction * o.d_t));
+            let mesh = tissue.mesh().clone();
+            let mut pos = tissue.positions();
+            let r = relax_positions(
+                &mesh,
+                &mut pos,
+                &self.model,
+                &self.constraints,
+                &self.relax,
+                watch.as_ref(),
+                interrupt,
+            );
+            tissue.set_positions(&pos);
+            let r = r?;
             rep.iterations += r.iterations;
             rep.relaxations += 1;
             rep.residual = r.residual;
             let Some(opts) = self.t1 else { return Ok(rep) };
+            if r.collapsed_edge.is_some() {
+                self.monitor = EdgeMonitor::default();
+            }
             let (done, refused) = self.transform_short_edges(tissue, &opts, step, stretch)?;
             rep.refused = refused;
             if done == 0 {
+                if r.collapsed_edge.is_some() {
+                    return Err(CoreError::Topology(
+                        "internal: a watched edge collapsed but no transition was possible".into(),
+                    ));
+                }
                 return Ok(rep);
             }
             rep.transitions += done;
@@ -250,6 +284,21 @@ impl Scene {
                 )));
             }
         }
+    }
+
+    /// The edges a transition could be applied to (not refused), to watch for collapse.
+    fn watch_list(&self, tissue: &Tissue, threshold: f64) -> EdgeWatch {
+        let cons = &self.constraints;
+        let held = |v: VertexKey| cons.get(v) != [false, false];
+        let mesh = tissue.mesh();
+        let edges = mesh
+            .edges
+            .iter()
+            .zip(&mesh.edge_halfedges)
+            .filter(|(_, &h)| tissue.classify_edge(h, &held).is_ok())
+            .map(|(e, _)| *e)
+            .collect();
+        EdgeWatch { edges, threshold }
     }
 
     /// Short edges (< d_T) as (length, edge index), shortest first; ties by index.

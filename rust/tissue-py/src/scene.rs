@@ -21,7 +21,7 @@ impl PyScene {
     #[new]
     #[pyo3(signature = (kappa, chi, solver="fire", tol=1e-8, max_iter=1_000_000, dt=None,
                         t1=true, d_t=0.1, new_length_factor=1.5, t1_mode="sequential",
-                        max_transitions_per_solve=10_000))]
+                        max_transitions_per_solve=10_000, collapse_fraction=0.5))]
     fn new(
         kappa: f64,
         chi: f64,
@@ -34,6 +34,7 @@ impl PyScene {
         new_length_factor: f64,
         t1_mode: &str,
         max_transitions_per_solve: usize,
+        collapse_fraction: f64,
     ) -> PyResult<Self> {
         guard(|| {
             let model = VertexModel::new(kappa, chi)?;
@@ -52,6 +53,7 @@ impl PyScene {
                 new_length_factor,
                 mode,
                 max_per_solve: max_transitions_per_solve,
+                collapse_fraction,
             });
             Scene::new(model, relax, t1).map(|inner| Self { inner })
         })

@@ -1,0 +1,150 @@
+"""The `tissue` command line: ``tissue stretch`` (the paper's tensile test) and
+``tissue theory`` (the constitutive model's predictions)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from pathlib import Path
+
+from .errors import TissueError
+
+
+def _stretch_parser(sub) -> None:
+    from .tensile import GRIPS, PREDICTORS, StretchConfig
+    from .scene import SOLVERS, T1_MODES
+
+    d = StretchConfig()
+    p = sub.add_parser("stretch", help="uniaxial tensile test of a hexagonal strip (Figs 2-3)",
+                       description="Stretch a hexagonal strip under displacement control until it breaks; "
+                                   "write curve.csv, events.csv, summary.json, snapshots/ and figures into --out.",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--length", type=float, default=d.length, help="strip length L along the load axis, sqrt(A0)")
+    p.add_argument("--width", type=float, default=d.width, help="strip width W, sqrt(A0)")
+    p.add_argument("--kappa", type=float, default=d.kappa, help="rigidity ratio K_P/(K_A A0), Eq (2)")
+    p.add_argument("--chi", type=float, default=d.chi, help="shape index P0/sqrt(A0), Eq (2)")
+    p.add_argument("--d-t", type=float, default=d.d_t, help="T1 threshold edge length d_T, sqrt(A0)")
+    p.add_argument("--step", type=float, default=d.step, help="grip displacement per loading step, fraction of L")
+    p.add_argument("--max-stretch", type=float, default=d.max_stretch, help="stop at this stretch if the strip has not broken")
+    p.add_argument("--solver", choices=SOLVERS, default=d.solver, help="relaxation solver")
+    p.add_argument("--tol", type=float, default=d.tol, help="convergence: max |F| over free vertices")
+    p.add_argument("--max-iter", type=int, default=d.max_iter, help="solver iteration limit per relaxation")
+    p.add_argument("--grip", choices=GRIPS, default=d.grip, help="clamp: grips hold x and y; slide: x only")
+    p.add_argument("--t1-mode", choices=T1_MODES, default=d.t1_mode, help="transform short edges one at a time or all at once")
+    p.add_argument("--new-length-factor", type=float, default=d.new_length_factor, help="new T1 edge length / d_T")
+    p.add_argument("--predictor", choices=PREDICTORS, default=d.predictor, help="initial guess for each step")
+    p.add_argument("--snapshots", type=str, default=",".join(f"{s:g}" for s in d.snapshot_stretches),
+                   help="comma-separated stretches at which to save snapshots")
+    p.add_argument("--figure-format", default="png", choices=("png", "pdf", "svg"), help="format of the figures")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument("--out", type=Path, default=Path("results/stretch"), help="output folder")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+
+
+def _theory_parser(sub) -> None:
+    p = sub.add_parser("theory", help="predictions of the multiscale constitutive model (Eqs 8-21), as JSON",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--kappa", type=float, default=0.16, help="rigidity ratio K_P/(K_A A0)")
+    p.add_argument("--chi", type=float, default=3.7, help="shape index P0/sqrt(A0)")
+    p.add_argument("--d-t", type=float, default=0.1, help="T1 threshold d_T")
+    p.add_argument("--branch", choices=("derived", "printed"), default="derived", help="post-T1 branch of Eq (20) (docs/theory.md)")
+    p.add_argument("--plot", type=Path, default=None, help="also draw the Fig 5b/6b curve with the Maxwell lobes to this file")
+
+
+def _fail(msg: str) -> int:
+    print(f"tissue: error: {msg}", file=sys.stderr)
+    return 2
+
+
+def _check_out(out: Path) -> str | None:
+    """Create the output folder now, so an unwritable path fails before any work."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".tissue-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        return f"--out {out} is not a writable folder ({exc.strerror or exc})"
+    return None
+
+
+def run_stretch(args: argparse.Namespace) -> int:
+    from .tensile import StretchConfig, uniaxial_stretch
+
+    try:
+        snaps = tuple(float(s) for s in args.snapshots.split(",") if s.strip())
+    except ValueError:
+        return _fail(f"--snapshots must be comma-separated numbers, got {args.snapshots!r}")
+    try:
+        cfg = StretchConfig(length=args.length, width=args.width, kappa=args.kappa, chi=args.chi, d_t=args.d_t,
+                            step=args.step, max_stretch=args.max_stretch, solver=args.solver, tol=args.tol,
+                            max_iter=args.max_iter, grip=args.grip, t1_mode=args.t1_mode,
+                            new_length_factor=args.new_length_factor, predictor=args.predictor,
+                            snapshot_stretches=snaps).validate()
+    except TissueError as exc:
+        return _fail(str(exc))
+    if (msg := _check_out(args.out)) is not None:
+        return _fail(msg)
+    try:
+        result = uniaxial_stretch(cfg, progress=not args.quiet)
+    except TissueError as exc:
+        return _fail(f"the run stopped: {exc}")
+    result.write(args.out, figures=False)
+    if not args.no_figures:
+        from . import plotting
+
+        plotting.fig2(result, args.out / f"fig2_necking.{args.figure_format}")
+        plotting.fig3(result, args.out / f"fig3_slip_lines.{args.figure_format}")
+    if not args.quiet:
+        print(format_summary(result.summary))
+        print(f"results in {args.out}/")
+    return 0
+
+
+def format_summary(sm: dict) -> str:
+    th, rel = sm.get("theory", {}), sm.get("relative_difference", {})
+    lines = [f"{'':>10}  {'simulation':>11}  {'theory':>9}  {'rel. diff':>9}"]
+    for key in ("lambda_T", "s_T", "s_star", "lambda_U", "lambda_N"):
+        v, t, r = sm.get(key, math.nan), th.get(key, math.nan), rel.get(key, math.nan)
+        lines.append(f"{key:>10}  {v:11.5f}  {t:9.5f}  {r:+9.1%}")
+    lines.append(f"{'failure':>10}  {sm.get('failure_stretch', math.nan):11.3f}   (stretch at rupture)")
+    stages = ", ".join(f"{k} {a:.3f}-{b:.3f}" for k, (a, b) in sm.get("stages", {}).items())
+    lines.append(f"stages: {stages}")
+    lines.append(f"{sm.get('steps')} steps, {sum(sm.get('event_counts', {}).values())} transitions, {sm.get('wall_seconds', 0):.1f} s wall")
+    return "\n".join(lines)
+
+
+def run_theory(args: argparse.Namespace) -> int:
+    from . import theory
+
+    try:
+        pred = theory.necking(args.kappa, args.chi, args.d_t, branch=args.branch)
+    except ValueError as exc:
+        return _fail(str(exc))
+    out = {"kappa": args.kappa, "chi": args.chi, "d_t": args.d_t, "branch": args.branch, **pred.as_dict()}
+    print(json.dumps(out, indent=2))
+    if args.plot is not None:
+        from .plotting import _plt, _save
+
+        plt = _plt()
+        fig, ax = plt.subplots(figsize=(4.5, 3.2))
+        theory.plot_constitutive(args.kappa, args.chi, args.d_t, ax=ax, branch=args.branch)
+        _save(fig, args.plot)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="tissue", description="Vertex-model simulations of epithelial tissue mechanics "
+                                     "(He & Xue, necking of epithelial tissues).")
+    sub = parser.add_subparsers(dest="command", required=True)
+    _stretch_parser(sub)
+    _theory_parser(sub)
+    args = parser.parse_args(argv)
+    return {"stretch": run_stretch, "theory": run_theory}[args.command](args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

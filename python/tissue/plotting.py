@@ -1,0 +1,167 @@
+"""Figures a paper would print: tissues coloured by a per-cell field, stress-stretch curves.
+
+matplotlib with the non-interactive Agg backend; the format follows the file name's suffix
+(.png, .pdf, .svg).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ._tissue import Tissue
+
+if TYPE_CHECKING:
+    from .tensile import StretchResult
+
+STAGE_COLOURS = {"elastic": "#dbe9f6", "propagation": "#fde0c5", "stiffening": "#d9f0d3", "failure": "#f4cccc"}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def draw_tissue(ax, tissue: Tissue, values: np.ndarray | None = None, *, cmap: str = "viridis", norm=None,
+                facecolor: Any = "#e8e8e8", edgecolor: str = "k", linewidth: float = 0.3):
+    """Draw every cell as a polygon, filled by ``values`` (one per cell) if given. Returns the
+    PolyCollection (pass it to ``colorbar``)."""
+    from matplotlib.collections import PolyCollection
+
+    v = tissue.vertices
+    polys = [v[c] for c in tissue.cells]
+    pc = PolyCollection(polys, edgecolors=edgecolor, linewidths=linewidth)
+    if values is not None:
+        pc.set_array(np.asarray(values))
+        pc.set_cmap(cmap)
+        if norm is not None:
+            pc.set_norm(norm)
+    else:
+        pc.set_facecolor(facecolor)
+    ax.add_collection(pc)
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.set_axis_off()
+    return pc
+
+
+def stress_curve(ax, result: StretchResult, *, stages: bool = True, theory: bool = True, label: str | None = None):
+    """Nominal stress s against stretch lambda, with the stages of Fig 2b shaded and the
+    measured/theoretical s_T and s_* marked."""
+    c, sm = result.curve, result.summary
+    if stages:
+        for name, (a, b) in sm.get("stages", {}).items():
+            ax.axvspan(a, b, color=STAGE_COLOURS[name], zorder=0, lw=0)
+            ax.text(0.5 * (a + b), 1.0, name, transform=ax.get_xaxis_transform(), ha="center", va="bottom", fontsize=7)
+    ax.plot(c["stretch"], c["stress"], color="C3", lw=1.2, label=label or "vertex simulation")
+    th = sm.get("theory", {})
+    if theory and "s_star" in th:
+        ax.axhline(th["s_T"], color="0.3", ls=":", lw=0.8, label=f"theory $s_T$ = {th['s_T']:.4f}")
+        ax.axhline(th["s_star"], color="0.3", ls="--", lw=0.8, label=f"theory $s_*$ = {th['s_star']:.4f}")
+    if np.isfinite(sm.get("s_star", np.nan)):
+        ax.plot([sm["lambda_T"]], [sm["s_T"]], "v", color="k", ms=4, label=f"measured $s_T$ = {sm['s_T']:.4f}")
+    ax.set_xlabel(r"stretch $\lambda$")
+    ax.set_ylabel(r"nominal stress $s$ ($K_A A_0$)")
+    ax.legend(fontsize=7, loc="upper left", frameon=False)
+    return ax
+
+
+def fig2(result: StretchResult, path: str | Path, n_snapshots: int = 6) -> Path:
+    """Fig 2: snapshots coloured by the uniaxial Cauchy stress sigma_xx (a), and the
+    stress-stretch curve with its four stages (b)."""
+    from matplotlib.colors import Normalize
+
+    plt = _plt()
+    snaps = result.snapshots[:n_snapshots]
+    fig = plt.figure(figsize=(7.0, 2.0 + 1.1 * len(snaps)))
+    gs = fig.add_gridspec(len(snaps) + 1, 2, width_ratios=[30, 1], height_ratios=[1.0] * len(snaps) + [2.2], hspace=0.35)
+    sxx = np.concatenate([s["cell_stress"][:, 0, 0] for s in snaps]) if snaps else np.zeros(1)
+    norm = Normalize(vmin=min(0.0, float(np.percentile(sxx, 1))), vmax=float(np.percentile(sxx, 99)) or 1.0)
+    xmax = max((s["tissue"].vertices[:, 0].max() for s in snaps), default=1.0)
+    xmin = min((s["tissue"].vertices[:, 0].min() for s in snaps), default=0.0)
+    pc = None
+    for i, s in enumerate(snaps):
+        ax = fig.add_subplot(gs[i, 0])
+        pc = draw_tissue(ax, s["tissue"], s["cell_stress"][:, 0, 0], cmap="coolwarm", norm=norm, linewidth=0.2)
+        ax.set_xlim(xmin - 0.5, xmax + 0.5)
+        ax.text(-0.01, 0.5, rf"$\lambda$ = {s['stretch']:.2f}", transform=ax.transAxes, ha="right", va="center", fontsize=8)
+    if pc is not None:
+        cb = fig.colorbar(pc, cax=fig.add_subplot(gs[: len(snaps), 1]))
+        cb.set_label(r"$\sigma_{xx}$ ($K_A A_0$)", fontsize=8)
+    ax = fig.add_subplot(gs[-1, :])
+    stress_curve(ax, result)
+    for s in snaps:
+        ax.axvline(s["stretch"], color="0.6", lw=0.5)
+    p = result.config
+    fig.suptitle(f"Uniaxial stretching: L = {p.length:g}, W = {p.width:g}, $\\kappa$ = {p.kappa:g}, $\\chi$ = {p.chi:g}, $d_T$ = {p.d_t:g}", fontsize=9)
+    return _save(fig, path)
+
+
+def fig3(result: StretchResult, path: str | Path) -> Path:
+    """Fig 3: during neck propagation, the cells that changed neighbours (coloured by the
+    stretch at which they first did, which shows the slip lines of the front) and the shear
+    stress tau = sigma_xy, localised at the front."""
+    from matplotlib.colors import Normalize, TwoSlopeNorm
+
+    plt = _plt()
+    snaps = [s for s in result.snapshots if s["rearranged"].any()]
+    if not snaps:
+        snaps = result.snapshots[-1:]
+    frac = [s["rearranged"].mean() for s in snaps]
+    s = snaps[int(np.argmin(np.abs(np.asarray(frac) - 0.5)))]
+    ev = result.events
+    first = np.full(s["tissue"].n_cells, np.nan)
+    for i in range(len(ev["step"]) - 1, -1, -1):
+        if ev["stretch"][i] > s["stretch"]:
+            continue
+        for k in range(1, 5):
+            c = ev[f"cell_{k}"][i]
+            if c >= 0:
+                first[c] = ev["stretch"][i]
+    fig, axes = plt.subplots(2, 1, figsize=(7.0, 4.6))
+    ax = axes[0]
+    draw_tissue(ax, s["tissue"], facecolor="#eeeeee", linewidth=0.2)
+    have = np.isfinite(first)
+    if have.any():
+        sub = _subset(s["tissue"], np.flatnonzero(have))
+        pc = draw_tissue(ax, sub, first[have], cmap="plasma", norm=Normalize(np.nanmin(first), np.nanmax(first)), linewidth=0.2)
+        cb = fig.colorbar(pc, ax=ax, fraction=0.03, pad=0.01)
+        cb.set_label(r"$\lambda$ at first T1", fontsize=8)
+    ax.set_title(rf"cells that changed neighbours, $\lambda$ = {s['stretch']:.2f}", fontsize=9)
+    ax = axes[1]
+    tau = s["cell_stress"][:, 0, 1]
+    lim = float(np.abs(tau).max()) or 1.0
+    pc = draw_tissue(ax, s["tissue"], tau, cmap="RdBu_r", norm=TwoSlopeNorm(0.0, -lim, lim), linewidth=0.2)
+    cb = fig.colorbar(pc, ax=ax, fraction=0.03, pad=0.01)
+    cb.set_label(r"$\tau = \sigma_{xy}$ ($K_A A_0$)", fontsize=8)
+    ax.set_title("shear stress", fontsize=9)
+    return _save(fig, path)
+
+
+def _subset(t: Tissue, cells: np.ndarray) -> Any:
+    """A lightweight stand-in holding only some cells, for drawing."""
+
+    class _View:
+        vertices = t.vertices
+        _cells = t.cells
+
+        @property
+        def cells(self):
+            return [self._cells[c] for c in cells]
+
+    return _View()
+
+
+def _save(fig, path: str | Path) -> Path:
+    from .io import atomic_write
+
+    path = Path(path)
+    atomic_write(path, lambda p: fig.savefig(p, dpi=200, bbox_inches="tight", format=path.suffix.lstrip(".") or "png"))
+    _plt().close(fig)
+    return path

@@ -1,0 +1,372 @@
+"""The uniaxial tensile test of the paper (Section 3, Figs 2-3).
+
+A hexagonal strip is relaxed to its stress-free state, its two ends are gripped, and the right
+grip is moved by ``step * L0`` per loading step (displacement control, L0 the relaxed length;
+the paper uses 0.1 %). After each step the tissue is relaxed to equilibrium with T1
+transitions (:meth:`tissue.Scene.solve`). The nominal stress is s = F / W0, with F the x-force
+the right grip exerts on the tissue and W0 the relaxed width.
+
+Grips (docs/tensile.md): the vertices within 0.75 cell lengths of each end, i.e. the outer
+vertical edge of the end cell of every row. ``grip="clamp"`` holds them in x and y (the
+default); ``grip="slide"`` holds x only, letting the ends contract laterally.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from ._tissue import Tissue
+from .builders import hexagonal_strip
+from .errors import InvalidParameterError
+from .scene import SOLVERS, T1_MODES, Scene
+
+T1_KINDS = ("bulk", "boundary_edge", "boundary_end", "rupture")
+GRIPS = ("clamp", "slide")
+PREDICTORS = ("affine", "none")
+
+
+@dataclass(frozen=True)
+class StretchConfig:
+    """Parameters of a tensile test (paper defaults). Lengths in sqrt(A0)."""
+
+    length: float = 30.0
+    width: float = 10.0
+    kappa: float = 0.16
+    chi: float = 3.7
+    d_t: float = 0.1
+    step: float = 0.001
+    max_stretch: float = 3.0
+    solver: str = "fire"
+    tol: float = 1e-7
+    max_iter: int = 2_000_000
+    grip: str = "clamp"
+    t1_mode: str = "sequential"
+    new_length_factor: float = 1.5
+    predictor: str = "affine"
+    snapshot_stretches: tuple[float, ...] = (1.0, 1.3, 1.5, 1.7, 1.9, 2.1)
+
+    def validate(self) -> StretchConfig:
+        """Raise InvalidParameterError (one line, naming the option) before any work starts."""
+        def positive(name: str) -> None:
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
+                raise InvalidParameterError(f"{name.replace('_', '-')} must be a finite number > 0, got {v!r}")
+
+        for name in ("length", "width", "kappa", "chi", "d_t", "step", "tol", "new_length_factor"):
+            positive(name)
+        if self.step >= 0.2:
+            raise InvalidParameterError(f"step is the displacement per step as a fraction of L; {self.step} is >= 0.2")
+        if not (isinstance(self.max_stretch, (int, float)) and math.isfinite(self.max_stretch) and self.max_stretch > 1 + self.step):
+            raise InvalidParameterError(f"max-stretch must exceed 1 + step = {1 + self.step}, got {self.max_stretch!r}")
+        if self.new_length_factor <= 1:
+            raise InvalidParameterError(f"new-length-factor must be > 1, got {self.new_length_factor}")
+        for name, allowed in (("solver", SOLVERS), ("grip", GRIPS), ("t1_mode", T1_MODES), ("predictor", PREDICTORS)):
+            if getattr(self, name) not in allowed:
+                raise InvalidParameterError(f"{name.replace('_', '-')} must be one of {', '.join(allowed)}; got {getattr(self, name)!r}")
+        if not isinstance(self.max_iter, int) or self.max_iter < 1:
+            raise InvalidParameterError(f"max-iter must be a positive integer, got {self.max_iter!r}")
+        if self.length < 2 or self.width < 1:
+            raise InvalidParameterError(f"the strip must be at least 2 x 1 (sqrt(A0)), got {self.length} x {self.width}")
+        if any(not math.isfinite(s) or s < 1 for s in self.snapshot_stretches):
+            raise InvalidParameterError(f"snapshot stretches must be >= 1, got {self.snapshot_stretches}")
+        return self
+
+
+CURVE_COLUMNS = (
+    "step", "stretch", "stress", "energy", "t1_count", "rearranged_fraction",
+    "min_width", "mid_width", "iterations", "transitions", "reaction_left",
+)
+
+
+@dataclass
+class StretchResult:
+    """A finished (or interrupted) tensile test: the curve, the events, snapshots, summary."""
+
+    config: StretchConfig
+    curve: dict[str, np.ndarray]
+    events: dict[str, np.ndarray]
+    snapshots: list[dict[str, Any]]
+    summary: dict[str, Any]
+    initial: Tissue
+    final: Tissue
+    rearranged: np.ndarray = field(repr=False)  # (C,) bool: cell changed neighbours
+
+    def write(self, out: str | Path, figures: bool = True) -> Path:
+        """Write curve.csv, events.csv, summary.json, snapshots/*.npz and (optionally) the
+        figures into ``out``; every file is written atomically."""
+        from . import io
+
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        header = ",".join(CURVE_COLUMNS)
+        rows = np.column_stack([self.curve[c] for c in CURVE_COLUMNS])
+        io.atomic_write(out / "curve.csv", lambda p: np.savetxt(p, rows, delimiter=",", header=header, comments="", fmt="%.10g"))
+        ev_cols = list(self.events)
+        ev_rows = [",".join(str(self.events[c][i]) for c in ev_cols) for i in range(len(self.events["step"]))]
+        io.atomic_write(out / "events.csv", lambda p: Path(p).write_text("\n".join([",".join(ev_cols), *ev_rows]) + "\n"))
+        io.atomic_write(out / "summary.json", lambda p: Path(p).write_text(json.dumps(self.summary, indent=2, default=_json_default) + "\n"))
+        for snap in self.snapshots:
+            io.save(out / "snapshots" / f"stretch_{snap['stretch']:.3f}.npz", snap["tissue"], cell_stress=snap["cell_stress"],
+                    meta={"stretch": snap["stretch"], "step": snap["step"], **dataclasses.asdict(self.config)})
+        if figures:
+            from . import plotting
+
+            plotting.fig2(self, out / "fig2_necking.png")
+            plotting.fig3(self, out / "fig3_slip_lines.png")
+        return out
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, tuple):
+        return list(o)
+    raise TypeError(type(o).__name__)
+
+
+def centroids(t: Tissue) -> np.ndarray:
+    """(C, 2) area centroids of the cells."""
+    offsets, flat = t._core.cells_csr()
+    v = t.vertices
+    n = np.diff(offsets)
+    nxt = np.arange(len(flat)) + 1
+    nxt[offsets[1:] - 1] = offsets[:-1]  # wrap each cell's last vertex to its first
+    p, q = v[flat], v[flat[nxt]]
+    cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
+    cell = np.repeat(np.arange(len(n)), n)
+    a = np.bincount(cell, cross) / 2
+    cx = np.bincount(cell, (p[:, 0] + q[:, 0]) * cross) / (6 * a)
+    cy = np.bincount(cell, (p[:, 1] + q[:, 1]) * cross) / (6 * a)
+    return np.column_stack([cx, cy])
+
+
+def local_stretch(x0: np.ndarray, x: np.ndarray, neighbours: int = 12) -> np.ndarray:
+    """Per-cell longitudinal stretch F_xx of the affine map that best takes the initial
+    centroids of a cell's ``neighbours`` nearest cells (initial configuration) to their current
+    centroids (least squares)."""
+    from scipy.spatial import cKDTree
+
+    k = min(neighbours, len(x0))
+    _, idx = cKDTree(x0).query(x0, k=k)
+    dX = x0[idx] - x0[idx].mean(axis=1, keepdims=True)
+    dx = x[idx] - x[idx].mean(axis=1, keepdims=True)
+    A = np.einsum("cni,cnj->cij", dX, dX)
+    B = np.einsum("cni,cnj->cij", dx, dX)
+    F = B @ np.linalg.inv(A)
+    return F[:, 0, 0]
+
+
+def width_profile(t: Tissue, x_left: float, x_right: float, bins: int) -> tuple[np.ndarray, np.ndarray]:
+    """Tissue width (y-extent of its vertices) in ``bins`` equal slices between the grips."""
+    v = t.vertices
+    edges = np.linspace(x_left, x_right, bins + 1)
+    b = np.clip(np.searchsorted(edges, v[:, 0]) - 1, 0, bins - 1)
+    hi = np.full(bins, -np.inf)
+    lo = np.full(bins, np.inf)
+    np.maximum.at(hi, b, v[:, 1])
+    np.minimum.at(lo, b, v[:, 1])
+    w = np.where(np.isfinite(hi), hi - lo, 0.0)
+    return 0.5 * (edges[1:] + edges[:-1]), w
+
+
+def uniaxial_stretch(
+    config: StretchConfig | None = None,
+    *,
+    progress: bool | Callable[[dict], None] = False,
+    **overrides: Any,
+) -> StretchResult:
+    """Run the tensile test. Keyword overrides replace fields of ``config`` (paper defaults).
+
+    ``progress=True`` shows a progress bar on the terminal; a callable is called with each
+    step's record instead. Ctrl-C stops the run early and returns what was computed so far
+    (``summary["interrupted"]`` is True).
+    """
+    cfg = dataclasses.replace(config or StretchConfig(), **overrides).validate()
+    wall0 = time.perf_counter()
+    t = hexagonal_strip(cfg.length, cfg.width)
+    t.relax(cfg.kappa, cfg.chi, solver=cfg.solver, tol=cfg.tol, max_iter=cfg.max_iter)
+    initial = t.copy()
+    x = t.vertices
+    x_min, x_max = x[:, 0].min(), x[:, 0].max()
+    L0, W0 = x_max - x_min, np.ptp(x[:, 1])
+    cols = round(cfg.length / (math.sqrt(3) * math.sqrt(2 / (3 * math.sqrt(3)))))
+    cell_length = L0 / (cols + 0.5)
+    left = np.flatnonzero(x[:, 0] < x_min + 0.75 * cell_length)
+    right = np.flatnonzero(x[:, 0] > x_max - 0.75 * cell_length)
+
+    scene = Scene(t, cfg.kappa, cfg.chi, solver=cfg.solver, tol=cfg.tol, max_iter=cfg.max_iter, t1=True,
+                  d_t=cfg.d_t, new_length_factor=cfg.new_length_factor, t1_mode=cfg.t1_mode)
+    scene.set_group("left", left)
+    scene.set_group("right", right)
+    hold_y = cfg.grip == "clamp"
+    scene.fix_group("left", True, hold_y)
+    scene.fix_group("right", True, hold_y)
+
+    x0 = centroids(t)
+    interior = (x0[:, 0] > x_min + 2 * cell_length) & (x0[:, 0] < x_max - 2 * cell_length)
+    rearranged = np.zeros(t.n_cells, dtype=bool)
+    snapshots: list[dict[str, Any]] = []
+    pending = sorted(set(cfg.snapshot_stretches))
+    rows: dict[str, list] = {c: [] for c in CURVE_COLUMNS}
+    n_bins = max(4, cols)
+
+    def record(step: int, stretch: float, rep: dict) -> dict:
+        f_right = scene.reaction("right")
+        f_left = scene.reaction("left")
+        ev = scene.events()
+        kinds = np.isin(ev["kind"], T1_KINDS)
+        involved = np.concatenate([ev[f"cell_{i}"][kinds] for i in range(1, 5)])
+        rearranged[involved[involved >= 0]] = True
+        xl = x_min
+        xr = x_min + L0 * stretch
+        _, w = width_profile(t, xl, xr, n_bins)
+        inner = w[1:-1] if len(w) > 2 else w
+        rec = {
+            "step": step, "stretch": stretch, "stress": f_right[0] / W0, "energy": scene.energy(),
+            "t1_count": int(kinds.sum()), "rearranged_fraction": float(rearranged[interior].mean()) if interior.any() else 0.0,
+            "min_width": float(inner.min()), "mid_width": float(w[len(w) // 2]), "iterations": rep["iterations"],
+            "transitions": rep["transitions"], "reaction_left": f_left[0] / W0,
+        }
+        for c in CURVE_COLUMNS:
+            rows[c].append(rec[c])
+        while pending and stretch >= pending[0] - 1e-9:
+            pending.pop(0)
+            snapshots.append({"stretch": stretch, "step": step, "tissue": t.copy(),
+                              "cell_stress": t.cell_stress(cfg.kappa, cfg.chi), "rearranged": rearranged.copy()})
+        return rec
+
+    record(0, 1.0, {"iterations": 0, "transitions": 0})
+    du = cfg.step * L0
+    n_steps = int(math.ceil((cfg.max_stretch - 1) / cfg.step - 1e-9))
+    bar = None
+    if progress is True:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_steps, unit="step", desc="stretch", leave=False, dynamic_ncols=True, mininterval=0.5, disable=None)
+    ruptured, interrupted, failure_stretch = False, False, float("nan")
+    try:
+        for step in range(1, n_steps + 1):
+            stretch = 1.0 + step * cfg.step
+            if cfg.predictor == "affine":
+                _affine_predict(scene, t, x_min, 1.0 + (step - 1) * cfg.step, stretch)
+            scene.move_group("right", du)
+            rep = scene.solve(step, stretch)
+            rec = record(step, stretch, rep)
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(stretch=f"{stretch:.3f}", s=f"{rec['stress']:.4f}", T1=rec["t1_count"])
+            elif callable(progress):
+                progress(rec)
+            if rep["transitions"] and "rupture" in scene.event_counts() and not scene.connected("left", "right"):
+                ruptured, failure_stretch = True, stretch
+                break
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if bar is not None:
+            bar.close()
+    curve = {c: np.asarray(v) for c, v in rows.items()}
+    events = scene.events()
+    summary = analyse(curve, rearranged_history=None)
+    summary.update(
+        failure_stretch=failure_stretch, ruptured=ruptured, interrupted=interrupted,
+        wall_seconds=time.perf_counter() - wall0, steps=int(curve["step"][-1]),
+        n_cells=t.n_cells, initial_length=float(L0), initial_width=float(W0),
+        event_counts=scene.event_counts(), parameters=dataclasses.asdict(cfg),
+    )
+    _add_region_stretches(summary, snapshots, x0, interior, curve)
+    _add_theory(summary, cfg)
+    return StretchResult(cfg, curve, events, snapshots, summary, initial, t, rearranged)
+
+
+def _affine_predict(scene: Scene, t: Tissue, x_left: float, lam_old: float, lam_new: float) -> None:
+    """Initial guess for the next step: stretch the free vertices affinely about the left grip."""
+    x = t.vertices
+    free = np.ones(len(x), dtype=bool)
+    free[scene.group("left")] = False
+    free[scene.group("right")] = False
+    x[free, 0] = x_left + (x[free, 0] - x_left) * (lam_new / lam_old)
+    t.vertices = x
+
+
+def analyse(curve: dict[str, np.ndarray], rearranged_history: Any = None) -> dict[str, Any]:
+    """Necking numbers from a stress-stretch curve (docs/tensile.md):
+
+    - lambda_T, s_T: the peak before the first T1 (the bifurcation);
+    - s_star: median stress while the neck propagates (rearranged fraction in [0.2, 0.8]);
+    - stages: elastic [1, lambda_T], propagation [lambda_T, first stretch with rearranged
+      fraction >= 0.9], stiffening [that, stretch of the stress maximum after it], failure
+      [that maximum, end].
+    """
+    lam, s, n_t1, frac = curve["stretch"], curve["stress"], curve["t1_count"], curve["rearranged_fraction"]
+    out: dict[str, Any] = {}
+    first = np.flatnonzero(n_t1 > 0)
+    if len(first) == 0:
+        out.update(lambda_T=float("nan"), s_T=float("nan"), s_star=float("nan"), stages={})
+        return out
+    i_t = int(first[0])
+    i_peak = int(np.argmax(s[:i_t])) if i_t > 0 else 0
+    out["lambda_T"], out["s_T"] = float(lam[i_peak]), float(s[i_peak])
+    plateau = (frac >= 0.2) & (frac <= 0.8)
+    out["s_star"] = float(np.median(s[plateau])) if plateau.any() else float("nan")
+    stages = {"elastic": [1.0, float(lam[i_peak])]}
+    spans = np.flatnonzero(frac >= 0.9)
+    if len(spans):
+        i_span = int(spans[0])
+        stages["propagation"] = [float(lam[i_peak]), float(lam[i_span])]
+        i_max = i_span + int(np.argmax(s[i_span:]))
+        stages["stiffening"] = [float(lam[i_span]), float(lam[i_max])]
+        stages["failure"] = [float(lam[i_max]), float(lam[-1])]
+    else:
+        stages["propagation"] = [float(lam[i_peak]), float(lam[-1])]
+    out["stages"] = stages
+    return out
+
+
+def _add_region_stretches(summary: dict, snapshots: list, x0: np.ndarray, interior: np.ndarray, curve: dict) -> None:
+    """lambda_U, lambda_N from the cells themselves, in the snapshot nearest to the middle of
+    neck propagation: the median local stretch F_xx of interior cells that kept their neighbours
+    (un-necked) and of those that changed them (necked)."""
+    summary["lambda_U"] = summary["lambda_N"] = float("nan")
+    frac_at = {int(st): f for st, f in zip(curve["step"], curve["rearranged_fraction"])}
+    best = None
+    for snap in snapshots:
+        f = frac_at.get(int(snap["step"]), 0.0)
+        if 0.2 <= f <= 0.8 and (best is None or abs(f - 0.5) < abs(frac_at[int(best["step"])] - 0.5)):
+            best = snap
+    if best is None:
+        return
+    lam_local = local_stretch(x0, centroids(best["tissue"]))
+    necked = best["rearranged"] & interior
+    unnecked = ~best["rearranged"] & interior
+    if necked.any() and unnecked.any():
+        summary["lambda_U"] = float(np.median(lam_local[unnecked]))
+        summary["lambda_N"] = float(np.median(lam_local[necked]))
+        summary["region_stretch_at"] = float(best["stretch"])
+
+
+def _add_theory(summary: dict, cfg: StretchConfig) -> None:
+    """The constitutive theory's predictions beside the measured values, with relative
+    differences (measured / theory - 1)."""
+    from . import theory
+
+    try:
+        pred = theory.necking(cfg.kappa, cfg.chi, cfg.d_t).as_dict()
+    except theory.TheoryError as exc:
+        summary["theory"] = {"error": str(exc)}
+        return
+    th = {key: pred[key] for key in ("lambda_T", "s_T", "s_star", "lambda_U", "lambda_N")}
+    summary["theory"] = th
+    summary["relative_difference"] = {
+        key: (summary[key] / th[key] - 1.0) if math.isfinite(summary.get(key, float("nan"))) else float("nan") for key in th
+    }

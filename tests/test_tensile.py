@@ -1,0 +1,159 @@
+"""The uniaxial tensile test (Figs 2-3) on a short strip: stages, measurements, outputs, CLI."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import tissue
+from tissue import theory
+from tissue.tensile import StretchConfig, uniaxial_stretch
+
+SMALL = dict(length=12, width=5, step=0.004, snapshot_stretches=(1.0, 1.2, 1.5, 1.8, 2.1))
+
+
+@pytest.fixture(scope="module")
+def run():
+    return uniaxial_stretch(**SMALL)
+
+
+def test_nominal_stress_equals_sigma_times_lateral_stretch_while_elastic(run):
+    """s = sigma lambda' during homogeneous elastic stretching (Section 4.1.2). Across a slab of
+    one cell per row (initial length l0, current length lambda l0) the x-force balance gives
+    F = sum_c a_c sigma_xx,c / (lambda l0), i.e. s = sigma_xx * (width now / W0)."""
+    snap = next(s for s in run.snapshots if abs(s["stretch"] - 1.2) < 1e-6)
+    t, sig = snap["tissue"], snap["cell_stress"]
+    c0, c = tissue.tensile.centroids(run.initial), tissue.tensile.centroids(t)
+    l0 = np.sqrt(3) * np.sqrt(2 / (3 * np.sqrt(3))) * theory.k(0.16, 3.7)  # relaxed cell length
+    x_mid = 0.5 * (c0[:, 0].min() + c0[:, 0].max())
+    slab = (c0[:, 0] >= x_mid - 0.5 * l0) & (c0[:, 0] < x_mid + 0.5 * l0)
+    rows = np.round((c0[:, 1] - c0[:, 1].min()) / (0.5 * np.sqrt(3) * l0)).astype(int)
+    assert len(np.unique(rows[slab])) == slab.sum(), "one cell per row"
+    lam = np.median(tissue.tensile.local_stretch(c0, c)[slab])
+    a = t.areas()[slab]
+    sigma_xx = (a * sig[slab, 0, 0]).sum() / a.sum()
+    lam_lateral = a.sum() / (lam * l0) / run.summary["initial_width"]
+    s = run.curve["stress"][np.argmin(np.abs(run.curve["stretch"] - 1.2))]
+    assert sigma_xx * lam_lateral == pytest.approx(s, rel=0.02)
+
+
+def test_grip_forces_balance(run):
+    np.testing.assert_allclose(run.curve["stress"], -run.curve["reaction_left"], atol=1e-6)
+
+
+def test_four_stages_and_rupture(run):
+    sm = run.summary
+    assert sm["ruptured"] and np.isfinite(sm["failure_stretch"])
+    assert 1.2 < sm["lambda_T"] < 1.7
+    # A stress drop at the first T1s, then a plateau well below the peak.
+    assert sm["s_star"] < 0.8 * sm["s_T"]
+    assert {"elastic", "propagation"} <= set(sm["stages"])
+    # Elastic stage: monotone stress, no transitions.
+    el = run.curve["stretch"] <= sm["lambda_T"]
+    assert (np.diff(run.curve["stress"][el]) > 0).all()
+    assert (run.curve["t1_count"][el] == 0).all()
+    # After rupture the grip carries no load.
+    assert abs(run.curve["stress"][-1]) < 1e-6
+
+
+def test_necked_cells_changed_neighbours_unnecked_did_not(run):
+    """During propagation, the cells inside the neck all changed neighbours, those in the
+    un-necked region none (paper Section 3)."""
+    snap = next(s for s in run.snapshots if abs(s["stretch"] - 1.8) < 1e-6)
+    t = snap["tissue"]
+    c = tissue.tensile.centroids(t)
+    x0 = tissue.tensile.centroids(run.initial)
+    interior = (x0[:, 0] > x0[:, 0].min() + 2) & (x0[:, 0] < x0[:, 0].max() - 2)
+    lam = tissue.tensile.local_stretch(x0, c)
+    necked = interior & (lam > 0.5 * (run.summary["lambda_U"] + run.summary["lambda_N"]))
+    unnecked = interior & (lam < run.summary["lambda_U"] * 1.05)
+    assert necked.sum() >= 3 and unnecked.sum() >= 10
+    assert snap["rearranged"][necked].all()
+    assert not snap["rearranged"][unnecked].any()
+
+
+def test_summary_has_theory_beside_measurement(run):
+    sm = run.summary
+    pred = theory.necking(0.16, 3.7, 0.1)
+    for key in ("lambda_T", "s_T", "s_star", "lambda_U", "lambda_N"):
+        assert sm["theory"][key] == pytest.approx(getattr(pred, key))
+        assert sm["relative_difference"][key] == pytest.approx(sm[key] / sm["theory"][key] - 1)
+    # The propagation stress is the theory's prediction to within 10 % even on this short strip.
+    assert abs(sm["relative_difference"]["s_star"]) < 0.10
+
+
+def test_outputs_load_back(run, tmp_path):
+    run.write(tmp_path)
+    sm = json.loads((tmp_path / "summary.json").read_text())
+    for key in ("lambda_T", "s_T", "s_star", "lambda_U", "lambda_N", "failure_stretch", "wall_seconds", "parameters"):
+        assert key in sm
+    curve = np.genfromtxt(tmp_path / "curve.csv", delimiter=",", names=True)
+    np.testing.assert_allclose(curve["stress"], run.curve["stress"], rtol=1e-9, atol=1e-14)
+    snaps = sorted((tmp_path / "snapshots").glob("*.npz"))
+    assert len(snaps) == len(run.snapshots)
+    t = tissue.load(snaps[-1])
+    np.testing.assert_array_equal(t.vertices, run.snapshots[-1]["tissue"].vertices)
+    assert [list(c) for c in t.cells] == [list(c) for c in run.snapshots[-1]["tissue"].cells]
+    assert (tmp_path / "fig2_necking.png").stat().st_size > 10_000
+    assert (tmp_path / "fig3_slip_lines.png").stat().st_size > 10_000
+
+
+def test_same_input_same_output():
+    a = uniaxial_stretch(length=8, width=4, step=0.01, max_stretch=1.8)
+    b = uniaxial_stretch(length=8, width=4, step=0.01, max_stretch=1.8)
+    np.testing.assert_array_equal(a.curve["stress"], b.curve["stress"])
+    np.testing.assert_array_equal(a.final.vertices, b.final.vertices)
+
+
+@pytest.mark.parametrize(
+    "kwargs, words",
+    [
+        (dict(kappa=-1), "kappa"),
+        (dict(step=0), "step"),
+        (dict(step=0.5), "step"),
+        (dict(max_stretch=1.0), "max-stretch"),
+        (dict(solver="newton"), "solver"),
+        (dict(grip="glue"), "grip"),
+        (dict(length=float("nan")), "length"),
+        (dict(snapshot_stretches=(0.5,)), "snapshot"),
+    ],
+)
+def test_bad_config_is_refused_before_work(kwargs, words):
+    with pytest.raises(tissue.InvalidParameterError, match=words):
+        StretchConfig(**kwargs).validate()
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "tissue", *args], capture_output=True, text=True)
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["stretch", "--kappa", "-1"], "kappa"),
+        (["stretch", "--step", "abc"], "--step"),
+        (["stretch", "--solver", "newton"], "--solver"),
+        (["stretch", "--snapshots", "1,x"], "--snapshots"),
+        (["stretch", "--out", "/proc/nope/out"], "--out"),
+        (["theory", "--chi", "5"], "chi"),
+    ],
+)
+def test_cli_refuses_bad_options_with_one_line(args, words):
+    r = _cli(*args)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert "Traceback" not in r.stderr
+    assert words in lines[-1]
+
+
+def test_cli_stretch_and_theory(tmp_path):
+    r = _cli("stretch", "--length", "8", "--width", "4", "--step", "0.01", "--max-stretch", "1.6", "--out", str(tmp_path), "--quiet", "--no-figures")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "summary.json").exists() and (tmp_path / "curve.csv").exists()
+    r = _cli("theory", "--chi", "3.7", "--kappa", "0.16", "--d-t", "0.1")
+    out = json.loads(r.stdout)
+    assert out["s_star"] == pytest.approx(theory.necking(0.16, 3.7, 0.1).s_star)

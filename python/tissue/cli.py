@@ -93,6 +93,8 @@ def run_stretch(args: argparse.Namespace) -> int:
     except TissueError as exc:
         return _fail(f"the run stopped: {exc}")
     result.write(args.out, figures=False)
+    if result.summary.get("stopped"):
+        print(f"tissue: warning: the run stopped early: {result.summary['stopped']}", file=sys.stderr)
     if not args.no_figures:
         from . import plotting
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from ._tissue import Tissue
 from .builders import hexagonal_strip
-from .errors import InvalidParameterError
+from .errors import InvalidParameterError, TissueError
 from .scene import SOLVERS, T1_MODES, Scene
 
 T1_KINDS = ("bulk", "boundary_edge", "boundary_end", "rupture")
@@ -189,7 +189,8 @@ def uniaxial_stretch(
 
     ``progress=True`` shows a progress bar on the terminal; a callable is called with each
     step's record instead. Ctrl-C stops the run early and returns what was computed so far
-    (``summary["interrupted"]`` is True).
+    (``summary["interrupted"]`` is True); so does a solver or topology error during loading
+    (``summary["stopped"]`` says which, at what step).
     """
     cfg = dataclasses.replace(config or StretchConfig(), **overrides).validate()
     wall0 = time.perf_counter()
@@ -253,7 +254,7 @@ def uniaxial_stretch(
         from tqdm import tqdm
 
         bar = tqdm(total=n_steps, unit="step", desc="stretch", leave=False, dynamic_ncols=True, mininterval=0.5, disable=None)
-    ruptured, interrupted, failure_stretch = False, False, float("nan")
+    ruptured, interrupted, failure_stretch, stopped = False, False, float("nan"), None
     try:
         for step in range(1, n_steps + 1):
             stretch = 1.0 + step * cfg.step
@@ -272,6 +273,9 @@ def uniaxial_stretch(
                 break
     except KeyboardInterrupt:
         interrupted = True
+    except TissueError as exc:
+        # Keep everything computed so far; the caller sees why the run stopped.
+        stopped = f"{type(exc).__name__} at step {step} (stretch {stretch:.4f}): {exc}"
     finally:
         if bar is not None:
             bar.close()
@@ -279,7 +283,7 @@ def uniaxial_stretch(
     events = scene.events()
     summary = analyse(curve, rearranged_history=None)
     summary.update(
-        failure_stretch=failure_stretch, ruptured=ruptured, interrupted=interrupted,
+        failure_stretch=failure_stretch, ruptured=ruptured, interrupted=interrupted, stopped=stopped,
         wall_seconds=time.perf_counter() - wall0, steps=int(curve["step"][-1]),
         n_cells=t.n_cells, initial_length=float(L0), initial_width=float(W0),
         event_counts=scene.event_counts(), parameters=dataclasses.asdict(cfg),

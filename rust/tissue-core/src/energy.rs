@@ -74,13 +74,23 @@ impl VertexModel {
                     let c = k.cell as usize;
                     // dA/dr_v = 1/2 perp(r_prev - r_next) for a ccw loop.
                     let da = 0.5 * Vec2::new(rn.y - rp.y, rp.x - rn.x);
-                    // dP/dr_v = unit(r_v - r_prev) + unit(r_v - r_next).
-                    let (dp1, dp2) = (r - rp, r - rn);
-                    let dp = dp1 / dp1.norm() + dp2 / dp2.norm();
+                    // dP/dr_v = unit(r_v - r_prev) + unit(r_v - r_next); a zero-length edge
+                    // contributes its zero subgradient instead of 0/0.
+                    let dp = unit_or_zero(r - rp) + unit_or_zero(r - rn);
                     g += pressure[c] * da + tension[c] * dp;
                 }
                 *f = -g;
             });
+    }
+}
+
+#[inline]
+fn unit_or_zero(d: Vec2) -> Vec2 {
+    let n = d.norm();
+    if n > 0.0 {
+        d / n
+    } else {
+        Vec2::zeros()
     }
 }
 

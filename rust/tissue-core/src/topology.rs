@@ -67,8 +67,8 @@ pub struct Transition {
 /// Why a transition cannot be done on an edge; the edge is then left as it is.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Refusal {
-    /// A cell would be left with fewer than 3 sides.
-    Triangle(CellKey),
+    /// A cell (or, for `None`, a boundary loop) would be left with fewer than 3 sides.
+    Triangle(Option<CellKey>),
     /// An end vertex is held by a constraint (a clamp): moving it would break the clamp.
     Constrained(VertexKey),
     /// The same cell lies on both ends (C3 == C4): the new edge would border one cell twice.
@@ -80,7 +80,8 @@ pub enum Refusal {
 impl std::fmt::Display for Refusal {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Refusal::Triangle(_) => write!(f, "a cell would be left with fewer than 3 sides"),
+            Refusal::Triangle(Some(_)) => write!(f, "a cell would be left with fewer than 3 sides"),
+            Refusal::Triangle(None) => write!(f, "a boundary loop would be left with fewer than 3 edges"),
             Refusal::Constrained(_) => write!(f, "an end vertex is held by a constraint"),
             Refusal::SameCell => write!(f, "the same cell lies on both ends of the edge"),
             Refusal::Degree(_, d) => write!(f, "an end vertex has degree {d}"),
@@ -89,9 +90,9 @@ impl std::fmt::Display for Refusal {
 }
 
 impl Tissue {
-    /// Cells of a face (None = outside) and its side count.
-    fn sides(&self, c: Option<CellKey>) -> usize {
-        c.map_or(usize::MAX, |c| self.cell_loop(c).count())
+    /// Side count of the face of half-edge `h` (a cell or a boundary loop).
+    fn loop_len(&self, h: HalfEdgeKey) -> usize {
+        self.face_loop(h).count()
     }
 
     /// The transition an edge would undergo, or why none is possible. `held` tells whether a
@@ -111,10 +112,12 @@ impl Tissue {
         }
         let (da, db) = (self.degree(a), self.degree(b));
         if da == 2 || db == 2 {
-            // A boundary corner: merge it away unless its cell is a triangle.
-            let inner = if he.cell.is_some() { he.cell } else { self.halfedges[t].cell };
-            if self.sides(inner) <= 3 {
-                return Err(Refusal::Triangle(inner.expect("an edge has a cell on one side")));
+            // A boundary corner: merge it away unless its cell, or the boundary loop, would be
+            // left with fewer than 3 sides.
+            for k in [h, t] {
+                if self.loop_len(k) <= 3 {
+                    return Err(Refusal::Triangle(self.halfedges[k].cell));
+                }
             }
             return Ok(TransitionKind::Merge);
         }
@@ -124,9 +127,10 @@ impl Tissue {
             }
         }
         let [c1, c2, c3, c4] = self.t1_faces(h);
-        for c in [c1, c2].into_iter().flatten() {
-            if self.sides(Some(c)) <= 3 {
-                return Err(Refusal::Triangle(c));
+        // C1 and C2 each lose a side; a boundary loop of 3 edges would become a double edge.
+        for k in [h, t] {
+            if self.loop_len(k) <= 3 {
+                return Err(Refusal::Triangle(self.halfedges[k].cell));
             }
         }
         if c3.is_some() && c3 == c4 {
@@ -187,8 +191,15 @@ impl Tissue {
         match kind {
             TransitionKind::Merge => self.merge_corner(h),
             _ => {
+                // Direction of the old edge; for a collapsed edge, that of its neighbours in C1.
+                let u = if length > 1e-12 {
+                    (rb - ra) / length
+                } else {
+                    let x = self.vertices[self.halfedges[self.halfedges[h].prev].origin].pos;
+                    let y = self.vertices[self.dest(self.halfedges[h].next)].pos;
+                    (y - x).try_normalize(0.0).unwrap_or_else(|| Vec2::new(1.0, 0.0))
+                };
                 self.t1_surgery(h);
-                let u = (rb - ra) / length;
                 let (pa, pb) = (
                     position + 0.5 * new_length * perp(u),
                     position - 0.5 * new_length * perp(u),

@@ -99,15 +99,18 @@ def components(t: tissue.Tissue) -> np.ndarray:
 
 def piece_tissues(t: tissue.Tissue) -> list[tissue.Tissue]:
     """Every connected piece rebuilt as its own Tissue (from_polygons validates it fully)."""
-    comp, out = components(t), []
-    cells = t.cells
-    for label in np.unique(comp):
-        mine = [c for c in cells if comp[c[0]] == label]
-        used = np.unique(np.concatenate(mine))
-        remap = np.full(t.n_vertices, -1)
-        remap[used] = np.arange(len(used))
-        out.append(tissue.Tissue.from_polygons(t.vertices[used], [remap[c] for c in mine]))
-    return out
+    comp = components(t)
+    label = np.array([comp[c[0]] for c in t.cells])
+    return [without_cells(t, set(np.flatnonzero(label != k))) for k in np.unique(label)]
+
+
+def without_cells(t: tissue.Tissue, drop: set[int]) -> tissue.Tissue:
+    """The tissue rebuilt without the cells in `drop` (and the vertices only they used)."""
+    cells = [c for i, c in enumerate(t.cells) if i not in drop]
+    used = np.unique(np.concatenate(cells))
+    remap = np.full(t.n_vertices, -1)
+    remap[used] = np.arange(len(used))
+    return tissue.Tissue.from_polygons(t.vertices[used], [remap[c] for c in cells])
 
 
 def strip_scene(length: float, width: float, **kw) -> tuple[tissue.Tissue, tissue.Scene]:
@@ -179,27 +182,58 @@ def apply_checked(t: tissue.Tissue, e: int, new_length: float = NEW_LENGTH, fixe
 # -- property tests on random tissues ---------------------------------------------------------
 
 
+@st.composite
+def holed_patches(draw) -> tissue.Tissue:
+    """A perturbed hexagonal patch with one cell away from its rim removed: one hole."""
+    cols, rows = draw(st.integers(3, 6)), draw(st.integers(3, 6))
+    t = perturbed(tissue.hexagonal_patch(cols, rows), draw(st.floats(0.0, 0.1)), draw(st.integers(0, 2**31)))
+    rim = t.boundary_vertices()
+    inner = [c for c, cell in enumerate(t.cells) if not rim[cell].any()]
+    return without_cells(t, {draw(st.sampled_from(inner))})
+
+
+def boundary_loops(t: tissue.Tissue) -> int:
+    """Number of boundary loops from the Euler characteristic: V - E + F = 2 pieces - loops."""
+    return 2 * t.topology()[0] - (t.n_vertices - t.n_edges + t.n_cells)
+
+
 @settings(suppress_health_check=[HealthCheck.too_slow])
-@given(random_tissues(), st.data())
+@given(st.one_of(random_tissues(), holed_patches()), st.data())
 def test_random_transition_sequences_keep_invariants(t, data):
-    """Random sequences of transitions on random edges, bulk and boundary, all kinds: every
-    step keeps a valid tissue (adjacency, closed loops of >= 3 sides, degrees 2-3, Euler
-    characteristic V - E + F = pieces - holes), keeps the count changes of its kind, and a
-    bulk T1 keeps V, E, C and the total side count. Starting simply connected, every rupture
-    splits off exactly one piece and nothing else changes the number of pieces."""
+    """Random sequences of transitions on random edges, bulk and boundary, all kinds, on
+    random tissues (some with a hole): every step keeps a valid tissue (adjacency, closed
+    loops of >= 3 sides, degrees 2-3, Euler characteristic V - E + F = pieces - holes, no
+    double edges), keeps the count changes of its kind, and a bulk T1 keeps V, E, C and the
+    total side count. Only a rupture changes the number of pieces and boundary loops: it
+    either splits off a piece (one more piece, one more loop) or opens a hole to the outside
+    (one loop fewer)."""
     t.check(geometry=False)
     for _ in range(data.draw(st.integers(1, 25), label="steps")):
         groups = edges_by_kind(t)
         e = data.draw(st.sampled_from(groups[data.draw(st.sampled_from(sorted(groups)), label="kind")]), label="edge")
-        before = (t.n_vertices, t.n_edges, t.n_cells, t.side_counts().sum(), t.topology()[0])
+        before = (t.n_vertices, t.n_edges, t.n_cells, t.side_counts().sum(), t.topology()[0], boundary_loops(t))
         kind = apply_checked(t, e, data.draw(st.floats(0.01, 1.0), label="new_length"))
-        after = (t.n_vertices, t.n_edges, t.n_cells, t.side_counts().sum(), t.topology()[0])
+        after = (t.n_vertices, t.n_edges, t.n_cells, t.side_counts().sum(), t.topology()[0], boundary_loops(t))
         if kind == "bulk" or kind.startswith("refused"):
             assert after == before
-        if kind == "rupture":
-            assert after[4] == before[4] + 1
-        else:
-            assert after[4] == before[4]
+        change = (after[4] - before[4], after[5] - before[5])
+        assert change in ([(1, 1), (0, -1)] if kind == "rupture" else [(0, 0)])
+
+
+def test_rupture_opens_a_hole_to_the_outside():
+    """An edge with one end on a hole and the other on the outer boundary is a rupture too:
+    removing it joins the hole to the outside (one piece, no hole), and the next rupture then
+    splits the ring into two pieces."""
+    t = without_cells(tissue.hexagonal_patch(3, 3), {4})
+    assert t.topology() == (1, 1)
+    ruptures = edges_by_kind(t)["rupture"]
+    assert len(ruptures) == 4
+    assert apply_checked(t, ruptures[0]) == "rupture"
+    t.check()
+    assert t.topology() == (1, 0)
+    assert apply_checked(t, edges_by_kind(t)["rupture"][0]) == "rupture"
+    t.check()
+    assert t.topology() == (2, 0)
 
 
 @settings(suppress_health_check=[HealthCheck.too_slow])
@@ -380,9 +414,9 @@ def test_t1_on_an_edge_of_a_triangle_is_refused():
     spoke = edge_between(t, 0, 3)
     assert t.classify_edge(spoke) == "boundary_end"
     lone = tissue.Tissue.from_polygons([[0, 0], [1, 0], [0, 1]], [[0, 1, 2]])
-    assert {lone.classify_edge(e) for e in range(3)} == {"refused: " + REASONS["triangle"]}
-    with pytest.raises(tissue.TopologyError, match="fewer than 3 sides"):
-        lone.t1(0)
+    for e in range(3):  # the cell and its outline are both triangles: either reason is right
+        assert lone.classify_edge(e) in {"refused: " + REASONS["triangle"], "refused: " + REASONS["loop"]}
+        apply_checked(lone, e)
 
 
 def test_t1_touching_a_clamped_vertex_is_refused():

@@ -443,17 +443,14 @@ def test_t1_touching_a_clamped_vertex_is_refused():
     t.check()
 
 
-def test_t1_at_a_fourfold_vertex_is_refused():
-    """The T1 surgery is defined for ends of degree 3 (degree 2: a merge). An edge ending at
-    a 4-fold vertex (the centre of a 2 x 2 grid of squares) is refused with its degree."""
+def test_fourfold_vertex_never_enters_a_tissue():
+    """The T1 surgery is defined for ends of degree 3 (degree 2: a merge); a 4-fold vertex (the
+    centre of a 2 x 2 grid of squares) is refused when the tissue is built, so no transition
+    ever meets one."""
     grid = np.array([[x, y] for y in range(3) for x in range(3)], float)
-    t = tissue.Tissue.from_polygons(grid, [[3 * y + x, 3 * y + x + 1, 3 * y + x + 4, 3 * y + x + 3]
+    with pytest.raises(tissue.InvalidTissueError, match="degree 2 or 3"):
+        tissue.Tissue.from_polygons(grid, [[3 * y + x, 3 * y + x + 1, 3 * y + x + 4, 3 * y + x + 3]
                                            for y in range(2) for x in range(2)])
-    spokes = [e for e, (u, v) in enumerate(t.edges()) if 4 in (u, v)]
-    assert len(spokes) == 4
-    for e in spokes:
-        assert t.classify_edge(e) == "refused: an end vertex has degree 4"
-        apply_checked(t, e)
 
 
 @pytest.mark.parametrize("mode", ["sequential", "simultaneous"])

@@ -74,9 +74,8 @@ def test_fourfold_vertex_is_refused():
     # Four squares meeting at the centre vertex 4.
     v = np.array([[x, y] for y in range(3) for x in range(3)], dtype=float)
     cells = [[0, 1, 4, 3], [1, 2, 5, 4], [3, 4, 7, 6], [4, 5, 8, 7]]
-    with pytest.raises((InvalidTissueError, tissue.TopologyError), match="degree|4"):
-        t = tissue.Tissue.from_polygons(v, cells)
-        t.check()
+    with pytest.raises(InvalidTissueError, match="vertex 4 joins 4 edges"):
+        tissue.Tissue.from_polygons(v, cells)
 
 
 @pytest.mark.parametrize(

@@ -26,7 +26,8 @@ class Scene:
     ``solve()`` relaxes to max |F| < ``tol`` over free degrees of freedom; with ``t1=True`` it
     then replaces every edge shorter than ``d_t`` (the paper's d_T = 0.1) by a perpendicular one
     of length ``new_length_factor * d_t`` and relaxes again, until no transformable edge is
-    short. ``t1_mode`` "sequential" transforms the shortest edge and relaxes before the next;
+    short; an edge that shrinks below ``collapse_fraction * d_t`` during a relaxation is
+    transformed at once (docs/topology.md). ``t1_mode`` "sequential" transforms the shortest edge and relaxes before the next;
     "simultaneous" transforms all short edges that share no cell at once (docs/topology.md).
     """
 
@@ -45,6 +46,7 @@ class Scene:
         new_length_factor: float = 1.5,
         t1_mode: str = "sequential",
         max_transitions_per_solve: int = 10_000,
+        collapse_fraction: float = 0.5,
     ):
         if not isinstance(tissue, Tissue):
             raise InvalidParameterError(f"tissue must be a tissue.Tissue, got {type(tissue).__name__}")
@@ -63,6 +65,7 @@ class Scene:
             t1=bool(t1), d_t=self.d_t,
             new_length_factor=check_parameter("new_length_factor", new_length_factor),
             t1_mode=t1_mode, max_transitions_per_solve=int(max_transitions_per_solve),
+            collapse_fraction=check_parameter("collapse_fraction", collapse_fraction),
         )
 
     # -- grips -----------------------------------------------------------------------------

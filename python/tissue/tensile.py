@@ -182,10 +182,15 @@ def width_profile(t: Tissue, x_left: float, x_right: float, bins: int) -> tuple[
 def uniaxial_stretch(
     config: StretchConfig | None = None,
     *,
+    tissue: Tissue | None = None,
     progress: bool | Callable[[dict], None] = False,
     **overrides: Any,
 ) -> StretchResult:
     """Run the tensile test. Keyword overrides replace fields of ``config`` (paper defaults).
+
+    ``tissue`` replaces the default hexagonal strip (e.g. a strip with a defect pair, or a
+    Voronoi tissue); it is copied, relaxed free, and gripped at both ends in x. ``length`` and
+    ``width`` are then ignored.
 
     ``progress=True`` shows a progress bar on the terminal; a callable is called with each
     step's record instead. Ctrl-C stops the run early and returns what was computed so far
@@ -194,14 +199,17 @@ def uniaxial_stretch(
     """
     cfg = dataclasses.replace(config or StretchConfig(), **overrides).validate()
     wall0 = time.perf_counter()
-    t = hexagonal_strip(cfg.length, cfg.width)
+    if tissue is not None and not isinstance(tissue, Tissue):
+        raise InvalidParameterError(f"tissue must be a tissue.Tissue, got {type(tissue).__name__}")
+    t = hexagonal_strip(cfg.length, cfg.width) if tissue is None else tissue.copy()
     t.relax(cfg.kappa, cfg.chi, solver=cfg.solver, tol=cfg.tol, max_iter=cfg.max_iter)
     initial = t.copy()
     x = t.vertices
     x_min, x_max = x[:, 0].min(), x[:, 0].max()
     L0, W0 = x_max - x_min, np.ptp(x[:, 1])
-    cols = round(cfg.length / (math.sqrt(3) * math.sqrt(2 / (3 * math.sqrt(3)))))
-    cell_length = L0 / (cols + 0.5)
+    # Length along x of a regular hexagon of the tissue's mean cell area (sqrt(3) d).
+    cell_length = math.sqrt(2 * math.sqrt(3) / 3 * float(t.areas().mean()))
+    cols = max(1, round(L0 / cell_length))
     left = np.flatnonzero(x[:, 0] < x_min + 0.75 * cell_length)
     right = np.flatnonzero(x[:, 0] > x_max - 0.75 * cell_length)
 

@@ -25,8 +25,8 @@ fn sampling(cells: usize) -> (usize, Duration, Duration) {
     match cells {
         c if c <= 20_000 => (50, Duration::from_millis(1000), Duration::from_secs(3)),
         c if c <= 200_000 => (20, Duration::from_millis(1000), Duration::from_secs(4)),
-        // 10 linear samples of a ~80 ms pass need 55 passes: ~4.5 s on one thread.
-        _ => (10, Duration::from_millis(1000), Duration::from_secs(5)),
+        // 10 linear samples of an ~80-100 ms pass need 55 passes: ~4.5-5.5 s on one thread.
+        _ => (10, Duration::from_millis(1000), Duration::from_secs(6)),
     }
 }
 

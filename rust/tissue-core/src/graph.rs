@@ -167,6 +167,13 @@ impl Tissue {
             *total.entry(he.origin).or_default() += 1;
         }
         for (vi, &vk) in vkeys.iter().enumerate() {
+            if total[&vk] > 3 {
+                return invalid(format!(
+                    "vertex {vi} joins {} edges; vertex-model junctions have degree 2 or 3 \
+                     (split it into tricellular vertices)",
+                    total[&vk]
+                ));
+            }
             if t.outgoing(vk).count() != total[&vk] {
                 return invalid(format!(
                     "vertex {vi} joins cells that do not form one fan around it (the tissue \

@@ -468,7 +468,7 @@ def test_two_adjacent_short_edges(mode):
     x = t.vertices
     for k in pair:
         w = E[k][0] if E[k][1] == v else E[k][1]
-        x[w] = x[v] + 0.05 * (x[w] - x[v]) / np.linalg.norm(x[w] - x[v])
+        x[w] = x[v] + 0.03 * (x[w] - x[v]) / np.linalg.norm(x[w] - x[v])
     t.vertices = x
     t.check()
     assert [t.classify_edge(k) for k in pair] == ["bulk", "bulk"]

@@ -5,7 +5,7 @@
 use rayon::prelude::*;
 
 use crate::error::{bad_param, Result};
-use crate::geometry::Vec2;
+use crate::geometry::{perp, Vec2};
 use crate::mesh::Mesh;
 
 /// Parameters of Eq (2): e_i = 1/2 [(a_i - 1)^2 + kappa (p_i - chi)^2].
@@ -50,34 +50,44 @@ impl VertexModel {
 
     /// Forces F = -grad E into `out` (dense vertex order), Eq (3). `geo` is refreshed on the
     /// way and left holding every cell's area and perimeter.
+    ///
+    /// Edge form of the gradient: an edge a->b (unit u, vector d) between cells L (left) and R
+    /// contributes -1/2 (P_L - P_R) perp(d) -/+ Lambda u at a / b, with P = a - 1 the cells'
+    /// pressure and Lambda = T_L + T_R, T = kappa (p - chi), the edge's line tension. Each edge
+    /// length is computed once; each vertex then gathers its own edges.
     pub fn forces(&self, mesh: &Mesh, pos: &[Vec2], geo: &mut CellGeometry, out: &mut [Vec2]) {
         geo.update(mesh, pos);
         let (kappa, chi) = (self.kappa, self.chi);
-        geo.pressure
+        let n = mesh.n_cells();
+        geo.pressure.resize(n + 1, 0.0);
+        geo.tension.resize(n + 1, 0.0);
+        geo.pressure[..n]
             .par_iter_mut()
-            .zip(geo.tension.par_iter_mut())
+            .zip(geo.tension[..n].par_iter_mut())
             .zip(geo.area.par_iter().zip(geo.perimeter.par_iter()))
             .with_min_len(PAR_MIN_LEN)
             .for_each(|((pr, te), (&a, &p))| {
                 *pr = a - 1.0; // de/da
                 *te = kappa * (p - chi); // de/dp
             });
+        geo.pressure[n] = 0.0; // the outside
+        geo.tension[n] = 0.0;
         let (pressure, tension) = (&geo.pressure, &geo.tension);
+        let (len, unit) = (&geo.edge_len, &geo.edge_unit);
         out.par_iter_mut()
             .enumerate()
             .with_min_len(PAR_MIN_LEN)
             .for_each(|(v, f)| {
-                let r = pos[v];
                 let mut g = Vec2::zeros();
-                for k in mesh.corners(v) {
-                    let (rp, rn) = (pos[k.prev as usize], pos[k.next as usize]);
-                    let c = k.cell as usize;
-                    // dA/dr_v = 1/2 perp(r_prev - r_next) for a ccw loop.
-                    let da = 0.5 * Vec2::new(rn.y - rp.y, rp.x - rn.x);
-                    // dP/dr_v = unit(r_v - r_prev) + unit(r_v - r_next); a zero-length edge
-                    // contributes its zero subgradient instead of 0/0.
-                    let dp = unit_or_zero(r - rp) + unit_or_zero(r - rn);
-                    g += pressure[c] * da + tension[c] * dp;
+                for &ee in mesh.vertex_edge_list(v) {
+                    let e = (ee >> 1) as usize;
+                    let [l, r] = mesh.edge_cells[e];
+                    let (l, r) = (l as usize, r as usize);
+                    let u = unit[e];
+                    let dp = pressure[l] - pressure[r];
+                    let lambda = tension[l] + tension[r];
+                    g += -0.5 * dp * len[e] * perp(u);
+                    g += if ee & 1 == 0 { -lambda * u } else { lambda * u };
                 }
                 *f = -g;
             });
@@ -100,6 +110,8 @@ fn unit_or_zero(d: Vec2) -> Vec2 {
 pub struct CellGeometry {
     pub area: Vec<f64>,
     pub perimeter: Vec<f64>,
+    pub edge_len: Vec<f64>,
+    pub edge_unit: Vec<Vec2>,
     pressure: Vec<f64>,
     tension: Vec<f64>,
 }
@@ -107,9 +119,21 @@ pub struct CellGeometry {
 impl CellGeometry {
     pub fn update(&mut self, mesh: &Mesh, pos: &[Vec2]) {
         let n = mesh.n_cells();
-        for v in [&mut self.area, &mut self.perimeter, &mut self.pressure, &mut self.tension] {
-            v.resize(n, 0.0);
-        }
+        self.area.resize(n, 0.0);
+        self.perimeter.resize(n, 0.0);
+        self.edge_len.resize(mesh.edges.len(), 0.0);
+        self.edge_unit.resize(mesh.edges.len(), Vec2::zeros());
+        self.edge_len
+            .par_iter_mut()
+            .zip(self.edge_unit.par_iter_mut())
+            .zip(mesh.edges.par_iter())
+            .with_min_len(PAR_MIN_LEN)
+            .for_each(|((l, u), e)| {
+                let d = pos[e[1] as usize] - pos[e[0] as usize];
+                *l = d.norm();
+                *u = unit_or_zero(d);
+            });
+        let len = &self.edge_len;
         self.area
             .par_iter_mut()
             .zip(self.perimeter.par_iter_mut())
@@ -118,16 +142,15 @@ impl CellGeometry {
             .for_each(|(c, (a, p))| {
                 let vs = mesh.cell(c);
                 let o = pos[vs[0] as usize];
-                let (mut twice, mut per) = (0.0, 0.0);
+                let mut twice = 0.0;
                 let mut prev = Vec2::zeros();
-                for i in 1..=vs.len() {
-                    let cur = pos[vs[i % vs.len()] as usize] - o;
+                for &v in &vs[1..] {
+                    let cur = pos[v as usize] - o;
                     twice += prev.x * cur.y - prev.y * cur.x;
-                    per += (cur - prev).norm();
                     prev = cur;
                 }
                 *a = 0.5 * twice;
-                *p = per;
+                *p = mesh.cell_edge_list(c).iter().map(|&e| len[e as usize]).sum();
             });
     }
 }

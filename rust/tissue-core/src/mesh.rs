@@ -33,6 +33,14 @@ pub struct Mesh {
     /// Each undirected edge once, as (origin, dest) of its lower-keyed half-edge.
     pub edges: Vec<[u32; 2]>,
     pub edge_halfedges: Vec<HalfEdgeKey>,
+    /// (left, right) cell of each edge as oriented in `edges`; `n_cells()` stands for the
+    /// outside, so per-cell arrays with one extra zero slot need no branch.
+    pub edge_cells: Vec<[u32; 2]>,
+    /// Edges of each cell (CSR, same offsets as `cell_vertices`): the edge leaving each vertex.
+    pub cell_edges: Vec<u32>,
+    /// Edges at each vertex (CSR): `edge << 1 | end`, end 0 = origin, 1 = dest.
+    pub vertex_edge_offsets: Vec<u32>,
+    pub vertex_edges: Vec<u32>,
     pub on_boundary: Vec<bool>,
 }
 
@@ -68,12 +76,34 @@ impl Mesh {
             }
             m.corner_offsets.push(m.corners.len() as u32);
         }
+        let outside = m.cell_keys.len() as u32;
+        let face = |c: Option<CellKey>, m: &Mesh| c.map_or(outside, |c| m.cell_index[c]);
+        let mut edge_of: SecondaryMap<HalfEdgeKey, u32> = SecondaryMap::new();
         for (h, he) in t.halfedges.iter() {
             if h < he.twin {
+                let e = m.edges.len() as u32;
                 m.edges
                     .push([m.vertex_index[he.origin], m.vertex_index[t.dest(h)]]);
                 m.edge_halfedges.push(h);
+                m.edge_cells
+                    .push([face(he.cell, &m), face(t.halfedges[he.twin].cell, &m)]);
+                edge_of.insert(h, e);
+                edge_of.insert(he.twin, e);
             }
+        }
+        for &c in &m.cell_keys {
+            for h in t.cell_loop(c) {
+                m.cell_edges.push(edge_of[h]);
+            }
+        }
+        m.vertex_edge_offsets.push(0);
+        for &v in &m.vertex_keys {
+            for h in t.outgoing(v) {
+                let e = edge_of[h];
+                let end = u32::from(m.edge_halfedges[e as usize] != h);
+                m.vertex_edges.push(e << 1 | end);
+            }
+            m.vertex_edge_offsets.push(m.vertex_edges.len() as u32);
         }
         m
     }
@@ -89,6 +119,15 @@ impl Mesh {
     #[inline]
     pub fn cell(&self, c: usize) -> &[u32] {
         &self.cell_vertices[self.cell_offsets[c] as usize..self.cell_offsets[c + 1] as usize]
+    }
+    #[inline]
+    pub fn cell_edge_list(&self, c: usize) -> &[u32] {
+        &self.cell_edges[self.cell_offsets[c] as usize..self.cell_offsets[c + 1] as usize]
+    }
+    #[inline]
+    pub fn vertex_edge_list(&self, v: usize) -> &[u32] {
+        &self.vertex_edges
+            [self.vertex_edge_offsets[v] as usize..self.vertex_edge_offsets[v + 1] as usize]
     }
     #[inline]
     pub fn corners(&self, v: usize) -> &[Corner] {

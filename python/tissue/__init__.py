@@ -9,7 +9,7 @@ from . import errors, io, plotting, theory
 from ._core import __version__
 from ._tissue import Tissue
 from .scene import Scene
-from .io import load, save
+from .io import export_vtk, load, read_trajectory, save, write_trajectory
 from .tensile import StretchConfig, StretchResult, uniaxial_stretch
 from .builders import hexagonal_patch, hexagonal_strip, voronoi_tissue
 from .errors import (
@@ -29,6 +29,9 @@ __all__ = [
     "Tissue",
     "Scene",
     "load",
+    "read_trajectory",
+    "write_trajectory",
+    "export_vtk",
     "save",
     "StretchConfig",
     "StretchResult",

@@ -234,8 +234,8 @@ class Tissue:
     ) -> tuple[int, float]:
         """Relax in place to mechanical equilibrium; returns (iterations, residual).
 
-        ``solver`` is ``"fire"`` (Bitzek et al. 2006) or ``"euler"`` (forward Euler on Eq (3),
-        ``dt`` default 0.1). Converged when max |F| over free degrees of freedom < ``tol``.
+        ``solver`` is ``"fire"`` (Bitzek et al. 2006), ``"euler"`` (forward Euler on Eq (3),
+        ``dt`` default 0.1) or ``"lbfgs"`` (limited-memory BFGS with an Armijo line search). Converged when max |F| over free degrees of freedom < ``tol``.
         ``fixed`` is an optional (V, 2) bool array: True holds that coordinate of that vertex.
         Raises ConvergenceError, NonFiniteError or InvertedCellError (naming the cell).
         """

@@ -16,7 +16,7 @@ from . import _core
 from ._tissue import Tissue, check_parameter
 from .errors import InvalidParameterError
 
-SOLVERS = ("fire", "euler")
+SOLVERS = ("fire", "euler", "lbfgs")
 T1_MODES = ("sequential", "simultaneous")
 
 

@@ -30,7 +30,7 @@ from .scene import SOLVERS, T1_MODES, Scene
 
 T1_KINDS = ("bulk", "boundary_edge", "boundary_end", "rupture")
 GRIPS = ("clamp", "slide")
-PREDICTORS = ("affine", "none")
+PREDICTORS = ("secant", "affine", "none")
 
 
 @dataclass(frozen=True)
@@ -50,7 +50,7 @@ class StretchConfig:
     grip: str = "clamp"
     t1_mode: str = "sequential"
     new_length_factor: float = 1.5
-    predictor: str = "affine"
+    predictor: str = "secant"
     snapshot_stretches: tuple[float, ...] = (1.0, 1.3, 1.5, 1.7, 1.9, 2.1)
 
     def validate(self) -> StretchConfig:
@@ -264,12 +264,20 @@ def uniaxial_stretch(
         bar = tqdm(total=n_steps, unit="step", desc="stretch", leave=False, dynamic_ncols=True, mininterval=0.5, disable=None)
     ruptured, interrupted, failure_stretch, stopped = False, False, float("nan"), None
     try:
+        x_prev = None  # converged positions of the previous step, while the topology is unchanged
         for step in range(1, n_steps + 1):
             stretch = 1.0 + step * cfg.step
-            if cfg.predictor == "affine":
-                _affine_predict(scene, t, x_min, 1.0 + (step - 1) * cfg.step, stretch)
-            scene.move_group("right", du)
+            x_now = t.vertices
+            if cfg.predictor == "secant" and x_prev is not None:
+                # Linear extrapolation of the last two equilibria (grips included: they move
+                # by exactly du per step).
+                t.vertices = 2 * x_now - x_prev
+            else:
+                if cfg.predictor in ("affine", "secant"):
+                    _affine_predict(scene, t, x_min, 1.0 + (step - 1) * cfg.step, stretch)
+                scene.move_group("right", du)
             rep = scene.solve(step, stretch)
+            x_prev = x_now if rep["transitions"] == 0 else None
             rec = record(step, stretch, rep)
             if bar is not None:
                 bar.update(1)

@@ -284,9 +284,10 @@ pub(crate) fn solver_options(solver: &str, tol: f64, max_iter: usize, dt: Option
             }
             Solver::Fire(p)
         }
+        "lbfgs" => Solver::lbfgs(),
         other => {
             return Err(CoreError::InvalidParameter(format!(
-                "solver must be 'fire' or 'euler', got {other:?}"
+                "solver must be 'fire', 'euler' or 'lbfgs', got {other:?}"
             )))
         }
     };

@@ -151,3 +151,16 @@ def test_tissue_stress_equals_virial_of_clamp_forces():
     total = t.tissue_stress(KAPPA, CHI) * t.areas().sum()
     np.testing.assert_allclose(total, virial, atol=1e-9 * np.abs(virial).max())
     assert total[0, 0] > 0
+
+
+@given(random_tissues(max_side=6, max_cells=60))
+def test_rust_forces_agree_with_the_numpy_reference(t):
+    """Two independent implementations of Eq (3): the Rust edge-form gather and a plain
+    corner-form numpy scatter (tissue.reference)."""
+    from tissue.reference import NumpyVertexModel
+
+    ref = NumpyVertexModel.from_tissue(t)
+    x = t.vertices
+    scale = max(1.0, np.abs(t.forces(KAPPA, CHI)).max())
+    np.testing.assert_allclose(t.forces(KAPPA, CHI), ref.forces(x, KAPPA, CHI), rtol=0, atol=1e-12 * scale)
+    assert t.energy(KAPPA, CHI) == pytest.approx(ref.energy(x, KAPPA, CHI), rel=1e-12)

@@ -46,6 +46,7 @@ class StretchConfig:
     max_stretch: float = 3.0
     solver: str = "fire"
     tol: float = 1e-7
+    dt: float | None = None
     max_iter: int = 2_000_000
     grip: str = "clamp"
     t1_mode: str = "sequential"
@@ -62,6 +63,8 @@ class StretchConfig:
 
         for name in ("length", "width", "kappa", "chi", "d_t", "step", "tol", "new_length_factor"):
             positive(name)
+        if self.dt is not None:
+            positive("dt")
         if self.step >= 0.2:
             raise InvalidParameterError(f"step is the displacement per step as a fraction of L; {self.step} is >= 0.2")
         if not (isinstance(self.max_stretch, (int, float)) and math.isfinite(self.max_stretch) and self.max_stretch > 1 + self.step):
@@ -213,7 +216,7 @@ def uniaxial_stretch(
     left = np.flatnonzero(x[:, 0] < x_min + 0.75 * cell_length)
     right = np.flatnonzero(x[:, 0] > x_max - 0.75 * cell_length)
 
-    scene = Scene(t, cfg.kappa, cfg.chi, solver=cfg.solver, tol=cfg.tol, max_iter=cfg.max_iter, t1=True,
+    scene = Scene(t, cfg.kappa, cfg.chi, solver=cfg.solver, tol=cfg.tol, max_iter=cfg.max_iter, dt=cfg.dt, t1=True,
                   d_t=cfg.d_t, new_length_factor=cfg.new_length_factor, t1_mode=cfg.t1_mode)
     scene.set_group("left", left)
     scene.set_group("right", right)
@@ -323,7 +326,9 @@ def analyse(curve: dict[str, np.ndarray], rearranged_history: Any = None) -> dic
     """Necking numbers from a stress-stretch curve (docs/tensile.md):
 
     - lambda_T, s_T: the peak before the first T1 (the bifurcation);
-    - s_star: median stress while the neck propagates (rearranged fraction in [0.2, 0.8]);
+    - s_star: mean stress over the middle half (in stretch) of the propagation stage; the mean
+      over a window fixed in stretch, rather than a window picked by cell counts, is insensitive
+      to the sawtooth of individual T1s (docs/tensile.md);
     - stages: elastic [1, lambda_T], propagation [lambda_T, first stretch with rearranged
       fraction >= 0.9], stiffening [that, stretch of the stress maximum after it], failure
       [that maximum, end].
@@ -337,10 +342,12 @@ def analyse(curve: dict[str, np.ndarray], rearranged_history: Any = None) -> dic
     i_t = int(first[0])
     i_peak = int(np.argmax(s[:i_t])) if i_t > 0 else 0
     out["lambda_T"], out["s_T"] = float(lam[i_peak]), float(s[i_peak])
-    plateau = (frac >= 0.2) & (frac <= 0.8)
-    out["s_star"] = float(np.median(s[plateau])) if plateau.any() else float("nan")
     stages = {"elastic": [1.0, float(lam[i_peak])]}
     spans = np.flatnonzero(frac >= 0.9)
+    lam_end = float(lam[int(spans[0])]) if len(spans) else float(lam[-1])
+    a, b = lam[i_peak] + 0.25 * (lam_end - lam[i_peak]), lam[i_peak] + 0.75 * (lam_end - lam[i_peak])
+    plateau = (lam >= a) & (lam <= b) & (np.arange(len(lam)) > i_t)
+    out["s_star"] = float(np.mean(s[plateau])) if plateau.sum() >= 3 else float("nan")
     if len(spans):
         i_span = int(spans[0])
         stages["propagation"] = [float(lam[i_peak]), float(lam[i_span])]

@@ -1,0 +1,139 @@
+"""Speed against error for the default tensile test (Fig 2, to rupture).
+
+One command regenerates the table and the Pareto plot of docs/performance.md:
+
+    .venv/bin/python benchmarks/speed_vs_error.py            # full size, ~30-40 min on 2 cores
+    .venv/bin/python benchmarks/speed_vs_error.py --quick    # 12 x 5 strip, ~2 min
+
+Every run is the same protocol with one setting changed (solver, tolerance, Euler step,
+loading step). Errors are relative to a converged reference: FIRE to max |F| < 1e-10 at the
+paper's loading step (0.1 % of L per step); the loading-step runs are compared with a reference
+at that step. "curve" is the RMS difference of s(lambda) on a common grid up to the earlier
+failure stretch, divided by the reference s_T. Runs execute one after the other so their wall
+times are comparable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from tissue.tensile import uniaxial_stretch
+
+RUNS = [
+    # label, overrides
+    ("FIRE tol 1e-5", dict(solver="fire", tol=1e-5)),
+    ("FIRE tol 1e-6", dict(solver="fire", tol=1e-6)),
+    ("FIRE tol 1e-7", dict(solver="fire", tol=1e-7)),
+    ("FIRE tol 1e-8", dict(solver="fire", tol=1e-8)),
+    ("L-BFGS tol 1e-6", dict(solver="lbfgs", tol=1e-6)),
+    ("L-BFGS tol 1e-7", dict(solver="lbfgs", tol=1e-7)),
+    ("L-BFGS tol 1e-8", dict(solver="lbfgs", tol=1e-8)),
+    ("FIRE tol 1e-7, affine predictor", dict(solver="fire", tol=1e-7, predictor="affine")),
+    ("Euler dt 0.2 tol 1e-6", dict(solver="euler", dt=0.2, tol=1e-6)),
+    ("Euler dt 0.1 tol 1e-7", dict(solver="euler", dt=0.1, tol=1e-7)),
+]
+STEP_RUNS = [
+    ("step 0.2 %", dict(step=0.002)),
+    ("step 0.05 %", dict(step=0.0005)),
+]
+
+
+def measure(label: str, base: dict, over: dict) -> dict:
+    t0 = time.perf_counter()
+    r = uniaxial_stretch(**{**base, **over})
+    wall = time.perf_counter() - t0
+    sm = r.summary
+    out = {"label": label, "wall": wall, "iterations": int(r.curve["iterations"].sum()), "stopped": sm["stopped"]}
+    for k in ("lambda_T", "s_T", "s_star", "lambda_N", "failure_stretch"):
+        out[k] = sm.get(k, float("nan"))
+    out["curve"] = (r.curve["stretch"].tolist(), r.curve["stress"].tolist())
+    print(f"{label:34s} {wall:8.2f} s  s_T={out['s_T']:.6f} s*={out['s_star']:.6f} lamN={out['lambda_N']:.4f} "
+          f"fail={out['failure_stretch']}  {sm['stopped'] or ''}", flush=True)
+    return out
+
+
+def errors(run: dict, ref: dict) -> dict:
+    rel = {k: abs(run[k] / ref[k] - 1) if np.isfinite(run[k]) and np.isfinite(ref[k]) else float("nan")
+           for k in ("s_T", "s_star", "lambda_N")}
+    lam_r, s_r = map(np.asarray, ref["curve"])
+    lam, s = map(np.asarray, run["curve"])
+    top = min(lam_r[-1], lam[-1])
+    grid = np.linspace(1.0, top, 2000)
+    rel["curve"] = float(np.sqrt(np.mean((np.interp(grid, lam, s) - np.interp(grid, lam_r, s_r)) ** 2)) / ref["s_T"])
+    return rel
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--quick", action="store_true", help="a 12 x 5 strip at 0.4 %% per step instead of the default test")
+    p.add_argument("--out", type=Path, default=Path("docs/performance-data"))
+    p.add_argument("--skip-euler", action="store_true")
+    a = p.parse_args()
+    base = dict(snapshot_stretches=(1.9,), max_iter=400_000)  # one snapshot for lambda_N
+    if a.quick:
+        base.update(length=12, width=5, step=0.004)
+    step = base.get("step", 0.001)
+    ref = measure("reference: FIRE tol 1e-10", base, dict(solver="fire", tol=1e-10))
+    rows = []
+    for label, over in RUNS:
+        if a.skip_euler and over["solver"] == "euler":
+            continue
+        rows.append({**measure(label, base, over), "ref": "reference"})
+    ref_fine = measure("reference: step/2, FIRE tol 1e-10", base, dict(solver="fire", tol=1e-10, step=step / 2))
+    for label, over in STEP_RUNS:
+        over = dict(over, step=step * over["step"] / 0.001)
+        rows.append({**measure(label, base, over), "ref": "reference at step/2"})
+    rows.append({**ref, "label": f"step {step * 100:g} % (reference)", "ref": "reference at step/2"})
+    for r in rows:
+        r["errors"] = errors(r, ref_fine if r["ref"] == "reference at step/2" else ref)
+    a.out.mkdir(parents=True, exist_ok=True)
+    data = {"quick": a.quick, "reference": {k: v for k, v in ref.items() if k != "curve"},
+            "reference_fine": {k: v for k, v in ref_fine.items() if k != "curve"},
+            "runs": [{k: v for k, v in r.items() if k != "curve"} for r in rows]}
+    name = "speed_vs_error_quick" if a.quick else "speed_vs_error"
+    (a.out / f"{name}.json").write_text(json.dumps(data, indent=1, default=float))
+    pareto(rows, ref, a.out / f"{name}.png")
+    print(table(rows, ref))
+
+
+def table(rows: list, ref: dict) -> str:
+    lines = [f"reference (FIRE tol 1e-10): {ref['wall']:.1f} s, s_T = {ref['s_T']:.6f}, s_* = {ref['s_star']:.6f}, "
+             f"lambda_N = {ref['lambda_N']:.4f}", "",
+             "| run | wall (s) | iterations | err s_T | err s_* | err lambda_N | err curve | compared with |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        e = r["errors"]
+        note = f" (stopped: {r['stopped'].split(':')[0]})" if r["stopped"] else ""
+        lines.append(f"| {r['label']}{note} | {r['wall']:.1f} | {r['iterations']} | {e['s_T']:.1e} | {e['s_star']:.1e} | "
+                     f"{e['lambda_N']:.1e} | {e['curve']:.1e} | {r['ref']} |")
+    return "\n".join(lines)
+
+
+def pareto(rows: list, ref: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6), sharex=True)
+    for ax, key, name in ((axes[0], "s_T", "$s_T$"), (axes[1], "s_star", "$s_*$")):
+        for r in rows:
+            err = max(r["errors"][key], 1e-12)
+            marker = {"F": "o", "L": "s", "E": "^", "s": "D"}.get(r["label"][0], "x")
+            ax.loglog(r["wall"], err, marker, label=r["label"])
+        ax.axhline(1e-3, color="0.5", ls="--", lw=0.8)
+        ax.set_xlabel("wall time (s)")
+        ax.set_ylabel(f"relative error in {name}")
+    axes[1].legend(fontsize=6, loc="best")
+    fig.suptitle("Tensile test: speed against error (dashed: the 1e-3 target)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=160)
+
+
+if __name__ == "__main__":
+    main()

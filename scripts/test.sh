@@ -5,4 +5,6 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 cargo test -p tissue-core --release --quiet
+# The hand-written stub of the extension must match it.
+.venv/bin/python -m mypy.stubtest tissue._core
 .venv/bin/python -m pytest "$@"

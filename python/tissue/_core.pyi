@@ -1,10 +1,15 @@
 """Type stub of the Rust extension `tissue._core` (use the wrappers in `tissue` instead)."""
 
+from typing import final
+
 import numpy as np
 import numpy.typing as npt
 
+__all__ = ["Scene", "Tissue", "__version__"]
+
 __version__: str
 
+@final
 class Tissue:
     @staticmethod
     def from_polygons(vertices: npt.NDArray[np.float64], cells: list[list[int]]) -> Tissue: ...
@@ -45,9 +50,10 @@ class Tissue:
         fixed: npt.NDArray[np.bool_] | None = None,
     ) -> tuple[int, float]: ...
 
+@final
 class Scene:
-    def __init__(
-        self,
+    def __new__(
+        cls,
         kappa: float,
         chi: float,
         solver: str = "fire",
@@ -60,7 +66,7 @@ class Scene:
         t1_mode: str = "sequential",
         max_transitions_per_solve: int = 10000,
         collapse_fraction: float = 0.5,
-    ) -> None: ...
+    ) -> Scene: ...
     def set_group(self, tissue: Tissue, name: str, vertices: list[int]) -> None: ...
     def group(self, tissue: Tissue, name: str) -> list[int]: ...
     def fix_group(self, name: str, x: bool, y: bool) -> None: ...

@@ -36,8 +36,6 @@ import json
 import math
 import os
 import tempfile
-import zipfile
-import zlib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -432,7 +430,7 @@ def _read_npz(path: Path) -> tuple[Tissue, dict[str, Any]]:
         # Our own handle: np.load(path) leaks its file when the zip is corrupt.
         with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
-    except (zipfile.BadZipFile, zlib.error, ValueError, OSError, EOFError, KeyError) as exc:
+    except Exception as exc:  # corrupt archives fail in many ways (zlib, struct, unsupported method, ...)
         raise InvalidTissueError(f"{path} is not a readable tissue snapshot (.npz; truncated or corrupt?): {exc}") from None
     if _text(data.get("format")) != FORMAT:
         raise InvalidTissueError(f"{path} is not a tissue snapshot (no format={FORMAT!r} field)")
@@ -491,7 +489,7 @@ def _read_h5_raw(path: Path) -> dict[str, Any]:
                 raw["fields"] = _h5_fields(f)
     except InvalidTissueError:
         raise
-    except (OSError, KeyError, ValueError, TypeError, RuntimeError) as exc:
+    except Exception as exc:  # h5py raises many types on corrupt files
         raise InvalidTissueError(f"{path} is not a readable HDF5 file (truncated or corrupt?): {exc}") from None
     return raw
 

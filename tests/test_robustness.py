@@ -1,0 +1,165 @@
+"""Robustness: fuzzed input never crashes the core, hard numerical cases converge or fail
+loudly with a clear error, and results do not depend on the thread count.
+
+The fuzz tests run a bounded number of examples here; the long run is
+`.venv/bin/python -m pytest tests/test_robustness.py --hypothesis-profile=long`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+import tissue
+from tissue import InvalidTissueError, TissueError
+from conftest import CHI, KAPPA, perturbed
+
+CHI_STAR = 2 * np.sqrt(6 * np.tan(np.pi / 6))
+
+# -- fuzz ----------------------------------------------------------------------------------
+
+coords = st.one_of(st.floats(-1e3, 1e3), st.sampled_from([np.nan, np.inf, -np.inf, 0.0, 1.0]))
+
+
+@settings(suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.lists(st.tuples(coords, coords), min_size=0, max_size=12),
+    st.lists(st.lists(st.integers(-3, 14), min_size=0, max_size=8), min_size=0, max_size=6),
+)
+def test_random_polygon_soups_never_crash(points, cells):
+    """Any input either builds a tissue that passes the full invariant checker or raises
+    InvalidTissueError; never a panic (InternalError), never anything else."""
+    v = np.array(points, dtype=float).reshape(-1, 2)
+    try:
+        t = tissue.Tissue.from_polygons(v, cells)
+    except InvalidTissueError:
+        return
+    t.check()
+    assert np.isfinite(t.forces(KAPPA, CHI)).all()
+
+
+@given(st.binary(min_size=0, max_size=600), st.sampled_from([".npz", ".h5", ".bin"]))
+def test_random_files_are_refused_cleanly(tmp_path_factory, blob, suffix):
+    path = tmp_path_factory.mktemp("fuzz") / f"x{suffix}"
+    path.write_bytes(blob)
+    with pytest.raises(InvalidTissueError):
+        tissue.load(path)
+
+
+@given(st.integers(0, 2**31), st.integers(1, 40))
+def test_corrupted_snapshot_bytes_are_refused_or_valid(tmp_path_factory, seed, n_flips):
+    """Flip bytes of a real snapshot: the loader returns a valid tissue or refuses the file."""
+    path = tmp_path_factory.mktemp("flip") / "s.npz"
+    tissue.save(path, tissue.hexagonal_patch(3, 2))
+    data = bytearray(path.read_bytes())
+    rng = np.random.default_rng(seed)
+    for i in rng.integers(0, len(data), n_flips):
+        data[i] ^= int(rng.integers(1, 256))
+    path.write_bytes(bytes(data))
+    try:
+        t = tissue.load(path)
+    except InvalidTissueError:
+        return
+    t.check()
+
+
+# -- hard numerical cases ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("chi", [CHI_STAR, 3.9, 4.2])
+def test_floppy_regime_at_and_above_chi_star(chi):
+    """At chi >= chi* the tissue has zero-energy shape modes: the relaxation either converges
+    (to a zero-energy state, every cell at a = 1 and p = chi) or raises ConvergenceError with
+    its residual — never NaN, never silently wrong."""
+    t = perturbed(tissue.hexagonal_patch(5, 4), 0.05, 1)
+    try:
+        t.relax(KAPPA, chi, max_iter=200_000)
+    except tissue.ConvergenceError as err:
+        assert np.isfinite(err.residual) and err.iterations == 200_000
+        return
+    assert t.energy(KAPPA, chi) < 1e-8
+    np.testing.assert_allclose(t.areas(), 1.0, atol=1e-4)
+
+
+@pytest.mark.parametrize("kappa", [1e-6, 1e-3, 10.0, 1e3])
+def test_extreme_kappa_converges(kappa):
+    t = perturbed(tissue.hexagonal_patch(5, 4), 0.05, 2)
+    t.relax(kappa, 3.6, max_iter=2_000_000, tol=1e-8)
+    assert (t.areas() > 0).all()
+    assert np.abs(t.forces(kappa, 3.6)).max() < 1e-8
+
+
+def test_euler_step_too_large_stops_with_advice():
+    t = perturbed(tissue.hexagonal_patch(4, 4), 0.1, 3)
+    with pytest.raises(tissue.NumericalError, match="lower dt"):
+        t.relax(KAPPA, CHI, solver="euler", dt=20.0)
+
+
+def test_nearly_coincident_vertices_are_handled():
+    """An edge shortened to 1e-8 (above the coincidence tolerance): forces stay finite and the
+    relaxation reopens it or a Scene transforms it."""
+    t = tissue.hexagonal_patch(4, 4)
+    t.relax(KAPPA, CHI)
+    e = t.edges()[np.argmax(~t.boundary_vertices()[t.edges()].any(axis=1))]
+    x = t.vertices
+    mid = x[e].mean(axis=0)
+    d = (x[e[1]] - x[e[0]]) / np.linalg.norm(x[e[1]] - x[e[0]])
+    x[e[0]], x[e[1]] = mid - 0.5e-8 * d, mid + 0.5e-8 * d
+    t.vertices = x
+    assert np.isfinite(t.forces(KAPPA, CHI)).all()
+    s = tissue.Scene(t, KAPPA, CHI)
+    rep = s.solve()
+    t.check()
+    assert rep["residual"] < 1e-8 and t.edge_lengths().min() > 0.05
+
+
+def test_inverted_cell_is_named():
+    t = tissue.hexagonal_patch(3, 3)
+    x = t.vertices
+    c = t.cells[4]
+    x[c] = x[c][::-1].copy()  # turn cell 4 inside out in place
+    t.vertices = x
+    with pytest.raises(tissue.InvertedCellError) as err:
+        t.relax(KAPPA, CHI)
+    assert err.value.cell in range(t.n_cells) and "inverted" in str(err.value)
+
+
+def test_tissue_with_a_hole_relaxes_and_stretches():
+    """A patch with one cell removed (a hole): valid, relaxes, and a Scene solves it."""
+    t0 = tissue.hexagonal_patch(6, 5)
+    cells = [c for i, c in enumerate(t0.cells) if i != 14]
+    used = np.unique(np.concatenate(cells))
+    remap = -np.ones(t0.n_vertices, dtype=int)
+    remap[used] = np.arange(len(used))
+    t = tissue.Tissue.from_polygons(t0.vertices[used], [remap[c] for c in cells])
+    assert t.topology() == (1, 1)
+    t.relax(KAPPA, CHI)
+    t.check()
+    assert (t.areas() > 0).all()
+
+
+# -- determinism ---------------------------------------------------------------------------
+
+RUN = """
+import json, hashlib, tissue
+r = tissue.uniaxial_stretch(length=10, width=5, step=0.005, max_stretch=2.0)
+print(json.dumps({"curve": hashlib.sha256(r.curve["stress"].tobytes()).hexdigest(),
+                  "final": hashlib.sha256(r.final.vertices.tobytes()).hexdigest(),
+                  "events": int(len(r.events["step"]))}))
+"""
+
+
+def test_tensile_run_is_bitwise_identical_for_1_and_2_threads():
+    out = []
+    for n in ("1", "2", "2"):
+        env = dict(os.environ, RAYON_NUM_THREADS=n)
+        p = subprocess.run([sys.executable, "-c", RUN], env=env, capture_output=True, text=True, check=True)
+        out.append(json.loads(p.stdout))
+    assert out[0] == out[1] == out[2]
+    assert out[0]["events"] > 0

@@ -200,9 +200,8 @@ pub fn relax(
     interrupt: &mut dyn FnMut() -> bool,
 ) -> Result<RelaxReport> {
     opts.validate()?;
-    let mesh = tissue.mesh().clone();
     let mut pos = tissue.positions();
-    let result = relax_positions(&mesh, &mut pos, model, constraints, opts, None, interrupt);
+    let result = relax_positions(tissue.mesh(), &mut pos, model, constraints, opts, None, interrupt);
     tissue.set_positions(&pos);
     result
 }

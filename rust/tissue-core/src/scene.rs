@@ -245,10 +245,9 @@ impl Scene {
         self.relax.validate()?;
         loop {
             let watch = self.t1.map(|o| self.watch_list(tissue, o.collapse_fraction * o.d_t));
-            let mesh = tissue.mesh().clone();
             let mut pos = tissue.positions();
             let r = relax_positions(
-                &mesh,
+                tissue.mesh(),
                 &mut pos,
                 &self.model,
                 &self.constraints,

@@ -5,7 +5,7 @@ transition". Units: A0 = 1 (areas), sqrt(A0) (lengths), K_A A0^2 (energies), K_A
 tension positive).
 """
 
-from . import errors, io, plotting, theory
+from . import errors, io, plotting, sweep, theory
 from ._core import __version__
 from ._tissue import Tissue
 from .scene import Scene

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tissue.errors import TissueError
 from tissue.tensile import uniaxial_stretch
 
 RUNS = [
@@ -35,7 +36,7 @@ RUNS = [
     ("L-BFGS tol 1e-8", dict(solver="lbfgs", tol=1e-8)),
     ("FIRE tol 1e-7, affine predictor", dict(solver="fire", tol=1e-7, predictor="affine")),
     ("Euler dt 0.2 tol 1e-6", dict(solver="euler", dt=0.2, tol=1e-6)),
-    ("Euler dt 0.1 tol 1e-7", dict(solver="euler", dt=0.1, tol=1e-7)),
+    ("Euler dt 0.2 tol 1e-7", dict(solver="euler", dt=0.2, tol=1e-7)),
 ]
 STEP_RUNS = [
     ("step 0.2 %", dict(step=0.002)),
@@ -45,7 +46,15 @@ STEP_RUNS = [
 
 def measure(label: str, base: dict, over: dict) -> dict:
     t0 = time.perf_counter()
-    r = uniaxial_stretch(**{**base, **over})
+    try:
+        r = uniaxial_stretch(**{**base, **over})
+    except TissueError as exc:  # e.g. forward Euler not converging in the stress-free relaxation
+        wall = time.perf_counter() - t0
+        print(f"{label:34s} {wall:8.2f} s  failed: {exc}", flush=True)
+        nan = float("nan")
+        return {"label": label, "wall": wall, "iterations": 0, "stopped": f"{type(exc).__name__}: {exc}",
+                "lambda_T": nan, "s_T": nan, "s_star": nan, "lambda_N": nan, "failure_stretch": nan,
+                "curve": ([1.0], [0.0])}
     wall = time.perf_counter() - t0
     sm = r.summary
     out = {"label": label, "wall": wall, "iterations": int(r.curve["iterations"].sum()), "stopped": sm["stopped"]}
@@ -63,6 +72,9 @@ def errors(run: dict, ref: dict) -> dict:
     lam_r, s_r = map(np.asarray, ref["curve"])
     lam, s = map(np.asarray, run["curve"])
     top = min(lam_r[-1], lam[-1])
+    if top <= 1.0:
+        rel["curve"] = float("nan")
+        return rel
     grid = np.linspace(1.0, top, 2000)
     rel["curve"] = float(np.sqrt(np.mean((np.interp(grid, lam, s) - np.interp(grid, lam_r, s_r)) ** 2)) / ref["s_T"])
     return rel

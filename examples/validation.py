@@ -44,6 +44,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("results/validation"))
     ap.add_argument("--figures", type=Path, default=Path("figures"))
     ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--doc", type=Path, default=None, help="where to write the report (default docs/validation[-quick].md)")
     a = ap.parse_args()
     size = dict(length=12, width=5, step=0.004) if a.quick else {}
     chis = [3.5, 3.6, 3.7] if a.quick else [3.40, 3.45, 3.50, 3.55, 3.60, 3.65, 3.70]
@@ -60,7 +61,7 @@ def main() -> None:
             pred = {k: math.nan for k in KEYS} | {"error": str(exc)}
         rows.append((r, pred))
     md = report(rows, table, a.quick)
-    doc = Path("docs/validation-quick.md" if a.quick else "docs/validation.md")
+    doc = a.doc or Path("docs/validation-quick.md" if a.quick else "docs/validation.md")
     doc.write_text(md)
     print(md)
     figures(rows, a)

@@ -1,0 +1,54 @@
+"""Every figure script runs: a small version here on every submission, the full-size
+reproduction behind the `slow` marker (`bash scripts/test.sh -m slow`)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run(script: str, *args: str) -> subprocess.CompletedProcess:
+    p = subprocess.run([sys.executable, str(ROOT / "examples" / script), *args], cwd=ROOT,
+                       capture_output=True, text=True, timeout=1800)
+    assert p.returncode == 0, p.stderr[-2000:]
+    return p
+
+
+def test_validation_quick(tmp_path):
+    p = run("validation.py", "--quick", "--workers", "2", "--out", str(tmp_path / "v"),
+            "--figures", str(tmp_path / "fig"), "--doc", str(tmp_path / "validation.md"))
+    doc = (tmp_path / "validation.md").read_text()
+    assert doc.count("\n| 3.") == 3 and "Differences above 3 %" in doc
+    assert (tmp_path / "fig" / "fig7_chi_sweep.png").stat().st_size > 20_000
+    assert (tmp_path / "fig" / "fig4_elastic.png").stat().st_size > 10_000
+
+
+def test_fig8_quick(tmp_path):
+    p = run("fig8_size.py", "--quick", "--workers", "2", "--out", str(tmp_path / "r"), "--figure", str(tmp_path / "f.png"))
+    assert p.stdout.count("symmetric") >= 4
+    assert (tmp_path / "f.png").stat().st_size > 10_000
+
+
+def test_fig6_theory(tmp_path):
+    run("fig5_fig6_theory.py", "--out", str(tmp_path / "fig6.png"))
+    assert (tmp_path / "fig6.png").stat().st_size > 10_000
+
+
+def test_fig2_quick(tmp_path):
+    run("fig2_necking.py", "--length", "8", "--width", "4", "--step", "0.01", "--max-stretch", "2", "--quiet", "--out", str(tmp_path))
+    assert (tmp_path / "fig2_necking.png").stat().st_size > 20_000
+
+
+@pytest.mark.slow
+def test_validation_full(tmp_path):
+    run("validation.py", "--out", str(tmp_path / "v"), "--figures", str(tmp_path / "fig"), "--doc", str(tmp_path / "validation.md"))
+
+
+@pytest.mark.slow
+def test_fig8_full(tmp_path):
+    run("fig8_size.py", "--out", str(tmp_path / "r"), "--figure", str(tmp_path / "f.png"))

@@ -12,6 +12,7 @@ from .scene import Scene
 from .io import export_vtk, load, read_trajectory, save, write_trajectory
 from .tensile import StretchConfig, StretchResult, uniaxial_stretch
 from .builders import hexagonal_patch, hexagonal_strip, voronoi_tissue
+from .periodic import PeriodicResult, hexagonal_periodic, hexagonal_periodic_rotated, periodic_uniaxial
 from .errors import (
     ConvergenceError,
     InvalidParameterError,
@@ -39,6 +40,11 @@ __all__ = [
     "hexagonal_patch",
     "hexagonal_strip",
     "voronoi_tissue",
+    "periodic",
+    "PeriodicResult",
+    "hexagonal_periodic",
+    "hexagonal_periodic_rotated",
+    "periodic_uniaxial",
     "TissueError",
     "InvalidTissueError",
     "InvalidParameterError",

@@ -3,11 +3,13 @@
 //!
 //!     cargo bench -p tissue-core --bench forces            # full run (~1-2 min on 2 cores)
 //!     cargo bench -p tissue-core --bench forces -- --test  # smoke test: one pass per case
-//!     cargo bench -p tissue-core --bench forces -- 1000000 # only the 1e6-cell cases
+//!     cargo bench -p tissue-core --bench forces -- 1000000cells  # only the 1e6-cell cases
 //!
 //! Throughput is reported in elements = vertices, so criterion's `thrpt` line is vertices per
 //! second. At the end a plain table of ns per vertex per force pass is printed, computed from
-//! the very samples criterion measured (median over samples of elapsed / iterations).
+//! the very samples criterion measured (elapsed / iterations of each sample): the median, and
+//! the fastest sample, which is the least disturbed estimate on a machine shared with other
+//! jobs (with 2 cores, any other busy process makes the 2-thread case fall back to ~1 thread).
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -58,25 +60,33 @@ struct Row {
 }
 
 impl Row {
-    /// Median over criterion's measurement samples (the last `sample_size` calls; warm-up
-    /// calls come first) of nanoseconds per force pass.
-    fn ns_per_pass(&self) -> Option<f64> {
+    /// Nanoseconds per force pass of each of criterion's measurement samples (the last
+    /// `sample_size` calls; warm-up calls come first), sorted.
+    fn per_pass(&self) -> Vec<f64> {
         let skip = self.calls.len().saturating_sub(self.sample_size);
         let mut per: Vec<f64> = self.calls[skip..]
             .iter()
             .filter(|(n, _)| *n > 0)
             .map(|(n, d)| d.as_nanos() as f64 / *n as f64)
             .collect();
-        if per.is_empty() {
-            return None;
-        }
         per.sort_by(f64::total_cmp);
+        per
+    }
+
+    /// Median over the samples of ns per pass.
+    fn median(&self) -> Option<f64> {
+        let per = self.per_pass();
         let m = per.len() / 2;
-        Some(if per.len() % 2 == 1 {
-            per[m]
-        } else {
-            0.5 * (per[m - 1] + per[m])
-        })
+        match per.len() {
+            0 => None,
+            n if n % 2 == 1 => Some(per[m]),
+            _ => Some(0.5 * (per[m - 1] + per[m])),
+        }
+    }
+
+    /// Fastest sample's ns per pass: on a shared machine the least disturbed estimate.
+    fn best(&self) -> Option<f64> {
+        self.per_pass().first().copied()
     }
 }
 
@@ -193,31 +203,36 @@ fn print_table(rows: &[Row]) {
         return;
     }
     println!();
-    println!("force pass, ns per vertex (median over criterion's samples)");
+    println!("force pass, ns per vertex: median and fastest of criterion's samples");
     println!(
-        "{:>9}  {:>9}  {:>7}  {:>10}  {:>12}  {:>8}",
-        "cells", "vertices", "threads", "ns/vertex", "ms/pass", "speed-up"
+        "{:>9}  {:>9}  {:>7}  {:>10}  {:>10}  {:>10}  {:>8}",
+        "cells", "vertices", "threads", "ns/vertex", "best ns/v", "ms/pass", "speed-up"
     );
     for r in rows {
-        let Some(ns) = r.ns_per_pass() else { continue };
+        let (Some(med), Some(best)) = (r.median(), r.best()) else {
+            continue;
+        };
         let one = rows
             .iter()
             .find(|o| o.cells == r.cells && o.threads == 1)
-            .and_then(Row::ns_per_pass);
+            .and_then(Row::median);
         let speed = match one {
-            Some(t1) if r.threads != 1 => format!("{:.2}x", t1 / ns),
+            Some(t1) if r.threads != 1 => format!("{:.2}x", t1 / med),
             _ => "-".to_string(),
         };
+        let nv = r.vertices as f64;
         println!(
-            "{:>9}  {:>9}  {:>7}  {:>10.2}  {:>12.4}  {:>8}",
+            "{:>9}  {:>9}  {:>7}  {:>10.2}  {:>10.2}  {:>10.4}  {:>8}",
             r.cells,
             r.vertices,
             r.threads,
-            ns / r.vertices as f64,
-            ns * 1e-6,
+            med / nv,
+            best / nv,
+            med * 1e-6,
             speed
         );
     }
+    println!("(speed-up: median 1-thread time / median time; ms/pass is the median)");
 }
 
 fn main() {

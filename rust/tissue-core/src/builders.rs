@@ -1,10 +1,11 @@
-//! Tissue builders: regular hexagonal strips in the paper's orientation.
+//! Tissue builders: regular hexagonal strips in the paper's orientation, and periodic
+//! hexagonal lattices (docs/periodic.md).
 
 use std::collections::HashMap;
 
 use crate::error::{bad_param, Result};
 use crate::geometry::Vec2;
-use crate::graph::Tissue;
+use crate::graph::{Shift, Tissue};
 
 /// Edge length of the regular hexagon of unit area: (3 sqrt 3 / 2) d^2 = 1.
 pub fn unit_hexagon_edge() -> f64 {
@@ -66,4 +67,86 @@ pub fn strip_shape(length: f64, width: f64) -> Result<(usize, usize)> {
         return bad_param(format!("a {cols} x {rows} strip is too large"));
     }
     Ok((cols, rows))
+}
+
+/// A periodic `cols` x `rows` lattice of unit-area regular hexagons in the paper's orientation
+/// (two edges of every cell perpendicular to x; odd rows shifted by half a cell in +x) on the
+/// box (cols sqrt(3) d, rows 1.5 d), d the unit hexagon's edge. `rows` must be even (the row
+/// shift repeats every two rows) and `cols`, `rows` >= 2. The box boundaries are placed so that
+/// only oblique edges cross them: the edges perpendicular to x, which shorten under load along
+/// x, all have image shift zero. Cells are numbered row by row from the bottom left.
+pub fn hexagonal_periodic(cols: usize, rows: usize) -> Result<Tissue> {
+    periodic_lattice(cols, rows, false)
+}
+
+/// The same lattice turned by 90 degrees: two edges of every cell *parallel* to x (the lattice
+/// after the zigzag-to-armchair transition, Sec 4.1.3). `cols` columns of cells along x (even,
+/// adjacent columns offset by half a cell in y), `rows` cells per column (>= 2), box
+/// (cols 1.5 d, rows sqrt(3) d).
+pub fn hexagonal_periodic_rotated(cols: usize, rows: usize) -> Result<Tissue> {
+    periodic_lattice(rows, cols, true)
+}
+
+/// The periodic lattice on the integer grid of [`hexagonal_patch`]; `rotated` maps the paper
+/// orientation (X, Y) to (Y, X) and reverses each cell so it stays counterclockwise.
+fn periodic_lattice(cols: usize, rows: usize, rotated: bool) -> Result<Tissue> {
+    let (what, c_name, r_name) = if rotated {
+        ("rotated periodic", "rows", "cols")
+    } else {
+        ("periodic", "cols", "rows")
+    };
+    if cols < 2 || rows < 2 || rows & 1 == 1 {
+        return bad_param(format!(
+            "a {what} hexagonal lattice needs {c_name} >= 2 and an even {r_name} >= 2, got \
+             {c_name} = {cols}, {r_name} = {rows}"
+        ));
+    }
+    if cols * rows > 50_000_000 {
+        return bad_param(format!("a {cols} x {rows} lattice is too large"));
+    }
+    let d = unit_hexagon_edge();
+    let (ux, uy) = (3f64.sqrt() * d / 2.0, d / 2.0);
+    let (px, py) = (2 * cols as i64, 3 * rows as i64); // periods on the integer grid
+    const CORNERS: [(i64, i64); 6] = [(1, 1), (0, 2), (-1, 1), (-1, -1), (0, -2), (1, -1)];
+    let mut index: HashMap<(i64, i64), usize> = HashMap::new();
+    let mut verts: Vec<Vec2> = Vec::new();
+    let mut cells: Vec<Vec<i64>> = Vec::with_capacity(cols * rows);
+    let mut images: Vec<Vec<Shift>> = Vec::with_capacity(cols * rows);
+    for j in 0..rows as i64 {
+        for i in 0..cols as i64 {
+            let (cx, cy) = (2 * i + (j & 1), 3 * j);
+            let mut cell = Vec::with_capacity(6);
+            let mut img = Vec::with_capacity(6);
+            for &(dx, dy) in &CORNERS {
+                let (kx, ky) = (cx + dx, cy + dy);
+                // x wraps on [0, px) (vertical edges sit at integer x, so none crosses), y on
+                // [-1, py - 1) (the cut at y = -1.5 crosses oblique edges only).
+                let (ix, iy) = (kx.div_euclid(px), (ky + 1).div_euclid(py));
+                let key = (kx - ix * px, ky - iy * py);
+                let v = *index.entry(key).or_insert_with(|| {
+                    verts.push(Vec2::new(key.0 as f64 * ux, key.1 as f64 * uy));
+                    verts.len() - 1
+                });
+                cell.push(v as i64);
+                img.push([ix as i32, iy as i32]);
+            }
+            cells.push(cell);
+            images.push(img);
+        }
+    }
+    let mut box_len = Vec2::new(px as f64 * ux, py as f64 * uy);
+    if rotated {
+        for v in &mut verts {
+            *v = Vec2::new(v.y, v.x);
+        }
+        for (c, img) in cells.iter_mut().zip(&mut images) {
+            c.reverse();
+            img.reverse();
+            for s in img.iter_mut() {
+                *s = [s[1], s[0]];
+            }
+        }
+        box_len = Vec2::new(box_len.y, box_len.x);
+    }
+    Tissue::from_periodic_polygons(&verts, &cells, &images, box_len)
 }

@@ -6,7 +6,7 @@ use rayon::prelude::*;
 
 use crate::error::{bad_param, Result};
 use crate::geometry::{perp, Vec2};
-use crate::mesh::Mesh;
+use crate::mesh::{Mesh, Periodic};
 
 /// Parameters of Eq (2): e_i = 1/2 [(a_i - 1)^2 + kappa (p_i - chi)^2].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -112,12 +112,20 @@ pub struct CellGeometry {
     pub perimeter: Vec<f64>,
     pub edge_len: Vec<f64>,
     pub edge_unit: Vec<Vec2>,
+    /// Edge vectors d_e (periodic meshes only; empty otherwise).
+    pub edge_vec: Vec<Vec2>,
     pressure: Vec<f64>,
     tension: Vec<f64>,
 }
 
 impl CellGeometry {
+    /// Edge lengths and unit vectors, then cell areas (shoelace) and perimeters (sums of edge
+    /// lengths). A periodic mesh takes the edge vectors with their image offsets and each
+    /// cell's area from its unwrapped polygon; otherwise the areas come from the positions.
     pub fn update(&mut self, mesh: &Mesh, pos: &[Vec2]) {
+        if let Some(per) = &mesh.periodic {
+            return self.update_periodic(mesh, per, pos);
+        }
         let n = mesh.n_cells();
         self.area.resize(n, 0.0);
         self.perimeter.resize(n, 0.0);
@@ -151,6 +159,49 @@ impl CellGeometry {
                 }
                 *a = 0.5 * twice;
                 *p = mesh.cell_edge_list(c).iter().map(|&e| len[e as usize]).sum();
+            });
+    }
+
+    fn update_periodic(&mut self, mesh: &Mesh, per: &Periodic, pos: &[Vec2]) {
+        let n = mesh.n_cells();
+        let ne = mesh.edges.len();
+        self.area.resize(n, 0.0);
+        self.perimeter.resize(n, 0.0);
+        self.edge_len.resize(ne, 0.0);
+        self.edge_unit.resize(ne, Vec2::zeros());
+        self.edge_vec.resize(ne, Vec2::zeros());
+        self.edge_len
+            .par_iter_mut()
+            .zip(self.edge_unit.par_iter_mut())
+            .zip(self.edge_vec.par_iter_mut())
+            .zip(mesh.edges.par_iter().zip(per.edge_offset.par_iter()))
+            .with_min_len(PAR_MIN_LEN)
+            .for_each(|(((l, u), dv), (e, off))| {
+                let d = pos[e[1] as usize] - pos[e[0] as usize] + off;
+                *dv = d;
+                *l = d.norm();
+                *u = unit_or_zero(d);
+            });
+        let (len, vecs) = (&self.edge_len, &self.edge_vec);
+        self.area
+            .par_iter_mut()
+            .zip(self.perimeter.par_iter_mut())
+            .enumerate()
+            .with_min_len(PAR_MIN_LEN / 4)
+            .for_each(|(c, (a, p))| {
+                // Unwrapped polygon q_0 = 0, q_{k+1} = q_k + d_k: twice the area is
+                // sum_k q_k x q_{k+1} = sum_k q_k x d_k.
+                let (lo, hi) = (mesh.cell_offsets[c] as usize, mesh.cell_offsets[c + 1] as usize);
+                let (mut q, mut twice, mut per_len) = (Vec2::zeros(), 0.0, 0.0);
+                for k in lo..hi {
+                    let e = mesh.cell_edges[k] as usize;
+                    let d = per.cell_edge_sign[k] * vecs[e];
+                    twice += q.x * d.y - q.y * d.x;
+                    q += d;
+                    per_len += len[e];
+                }
+                *a = 0.5 * twice;
+                *p = per_len;
             });
     }
 }

@@ -7,13 +7,21 @@
 //!
 //! The graph is the source of truth. Hot loops run on a flat [`Mesh`] compiled from it, which
 //! is rebuilt only when the topology changes (see [`Tissue::mesh`]).
+//!
+//! **Periodic tissues** (docs/periodic.md) tile a rectangular box L = (Lx, Ly) with periodic
+//! boundaries: the surface is a torus, there is no outside, and V - E + F = 0. Each half-edge
+//! carries an integer image shift S in Z^2 (the image of its destination minus that of its
+//! origin; the twin has -S), so its vector is d = r_dest - r_origin + S L (componentwise).
+//! Vertex positions are stored unwrapped in any image; [`Tissue::rebase_images`] re-chooses the
+//! images so that the shortest edges have S = 0. Non-periodic tissues have no box and S = 0
+//! everywhere, and every computation on them keeps the plain arithmetic r_dest - r_origin.
 
 use std::collections::HashMap;
 use std::sync::OnceLock;
 
 use slotmap::{new_key_type, SlotMap};
 
-use crate::error::{invalid, CoreError, Result};
+use crate::error::{bad_param, invalid, CoreError, Result};
 use crate::geometry::{point_in_polygon, segments_intersect, signed_area, Vec2};
 use crate::mesh::Mesh;
 
@@ -38,6 +46,27 @@ pub struct HalfEdge {
     pub prev: HalfEdgeKey,
     /// The cell on this half-edge's left; `None` is the outside of the tissue.
     pub cell: Option<CellKey>,
+    /// Image shift of a periodic tissue (dest image - origin image); always [0, 0] otherwise.
+    pub shift: Shift,
+}
+
+/// Integer image shift of a half-edge in units of the periodic box.
+pub type Shift = [i32; 2];
+
+#[inline]
+pub(crate) fn shift_add(a: Shift, b: Shift) -> Shift {
+    [a[0] + b[0], a[1] + b[1]]
+}
+
+#[inline]
+pub(crate) fn shift_neg(a: Shift) -> Shift {
+    [-a[0], -a[1]]
+}
+
+/// S L (componentwise).
+#[inline]
+pub fn shift_offset(s: Shift, l: Vec2) -> Vec2 {
+    Vec2::new(f64::from(s[0]) * l.x, f64::from(s[1]) * l.y)
 }
 
 #[derive(Debug, Clone)]
@@ -51,6 +80,8 @@ pub struct Tissue {
     pub(crate) vertices: SlotMap<VertexKey, Vertex>,
     pub(crate) halfedges: SlotMap<HalfEdgeKey, HalfEdge>,
     pub(crate) cells: SlotMap<CellKey, Cell>,
+    /// The periodic box (Lx, Ly); `None` for an ordinary tissue with free boundaries.
+    pub(crate) periodic_box: Option<Vec2>,
     /// Flat snapshot for the hot loops; cleared by every topology change.
     mesh: OnceLock<Mesh>,
 }
@@ -77,10 +108,68 @@ impl Tissue {
         Ok(t)
     }
 
+    /// Build a periodic tissue on the box `box_len` = (Lx, Ly): corner `j` of cell `c` is vertex
+    /// `cells[c][j]` in image `images[c][j]`, i.e. at `vertices[v] + images[c][j] * L`, and the
+    /// unwrapped corners are counterclockwise. The cells must tile the torus exactly once: every
+    /// edge is shared by two cells (with opposite shifts), the areas are positive and sum to
+    /// Lx Ly, and the corners around each vertex sum to 2 pi. (Edge-crossing tests are for
+    /// planar input only and are not run.)
+    pub fn from_periodic_polygons(
+        vertices: &[Vec2],
+        cells: &[Vec<i64>],
+        images: &[Vec<Shift>],
+        box_len: Vec2,
+    ) -> Result<Tissue> {
+        if !(box_len.x.is_finite() && box_len.y.is_finite() && box_len.x > 0.0 && box_len.y > 0.0) {
+            return invalid(format!(
+                "the periodic box must be finite and positive, got ({}, {})",
+                box_len.x, box_len.y
+            ));
+        }
+        validate_polygons(vertices, cells)?;
+        if images.len() != cells.len() {
+            return invalid(format!(
+                "{} cells but {} image lists",
+                cells.len(),
+                images.len()
+            ));
+        }
+        for (c, (cell, img)) in cells.iter().zip(images).enumerate() {
+            if cell.len() != img.len() {
+                return invalid(format!(
+                    "cell {c} has {} vertices but {} image shifts",
+                    cell.len(),
+                    img.len()
+                ));
+            }
+        }
+        let cells: Vec<Vec<usize>> = cells
+            .iter()
+            .map(|c| c.iter().map(|&i| i as usize).collect())
+            .collect();
+        let t = Self::build_impl(vertices, &cells, Some((images, box_len)))?;
+        t.validate_periodic_geometry()?;
+        Ok(t)
+    }
+
     /// Build the half-edge structure from already index-checked polygons. Refuses edges used
     /// twice in one direction, pinch vertices and unused vertices (topological checks only).
     pub(crate) fn build(vertices: &[Vec2], cells: &[Vec<usize>]) -> Result<Tissue> {
-        let mut t = Tissue::default();
+        Self::build_impl(vertices, cells, None)
+    }
+
+    /// [`Tissue::build`], or with `periodic = (corner images, box)` the periodic version: a
+    /// directed edge is then identified by its end vertices *and* its shift, and every
+    /// half-edge must have a twin (a torus has no boundary).
+    pub(crate) fn build_impl(
+        vertices: &[Vec2],
+        cells: &[Vec<usize>],
+        periodic: Option<(&[Vec<Shift>], Vec2)>,
+    ) -> Result<Tissue> {
+        let mut t = Tissue {
+            periodic_box: periodic.map(|p| p.1),
+            ..Default::default()
+        };
         let vkeys: Vec<VertexKey> = vertices
             .iter()
             .map(|&pos| {
@@ -90,7 +179,7 @@ impl Tissue {
                 })
             })
             .collect();
-        let mut directed: HashMap<(usize, usize), HalfEdgeKey> = HashMap::new();
+        let mut directed: HashMap<(usize, usize, Shift), HalfEdgeKey> = HashMap::new();
         for (ci, cell) in cells.iter().enumerate() {
             let ckey = t.cells.insert(Cell {
                 halfedge: HalfEdgeKey::default(),
@@ -99,7 +188,14 @@ impl Tissue {
             let mut loop_keys = Vec::with_capacity(n);
             for j in 0..n {
                 let (a, b) = (cell[j], cell[(j + 1) % n]);
-                if directed.contains_key(&(a, b)) {
+                let shift = match periodic {
+                    Some((img, _)) => {
+                        let (ia, ib) = (img[ci][j], img[ci][(j + 1) % n]);
+                        [ib[0] - ia[0], ib[1] - ia[1]]
+                    }
+                    None => [0, 0],
+                };
+                if directed.contains_key(&(a, b, shift)) {
                     return invalid(format!(
                         "edge {a}->{b} is used twice in the same direction (second time by cell \
                          {ci}): two cells overlap or one of them is clockwise"
@@ -111,8 +207,9 @@ impl Tissue {
                     next: HalfEdgeKey::default(),
                     prev: HalfEdgeKey::default(),
                     cell: Some(ckey),
+                    shift,
                 });
-                directed.insert((a, b), h);
+                directed.insert((a, b, shift), h);
                 t.vertices[vkeys[a]].halfedge = h;
                 loop_keys.push(h);
             }
@@ -124,15 +221,21 @@ impl Tissue {
             t.cells[ckey].halfedge = loop_keys[0];
         }
         // Twins; a missing twin is a boundary half-edge on the outside.
-        let mut pairs: Vec<((usize, usize), HalfEdgeKey)> =
+        let mut pairs: Vec<((usize, usize, Shift), HalfEdgeKey)> =
             directed.iter().map(|(&k, &h)| (k, h)).collect();
         pairs.sort_unstable_by_key(|&(k, _)| k); // deterministic key allocation
         let mut boundary_from: HashMap<usize, HalfEdgeKey> = HashMap::new();
         let mut outs: Vec<(HalfEdgeKey, usize)> = Vec::new(); // (outside half-edge, its dest)
-        for &((a, b), h) in &pairs {
-            if let Some(&tw) = directed.get(&(b, a)) {
+        for &((a, b, s), h) in &pairs {
+            if let Some(&tw) = directed.get(&(b, a, shift_neg(s))) {
                 t.halfedges[h].twin = tw;
                 continue;
+            }
+            if periodic.is_some() {
+                return invalid(format!(
+                    "edge {a}->{b} (image shift {s:?}) has no twin: a periodic tissue must cover \
+                     the torus, every edge shared by two cells with opposite shifts"
+                ));
             }
             let out = t.halfedges.insert(HalfEdge {
                 origin: vkeys[b],
@@ -140,6 +243,7 @@ impl Tissue {
                 next: HalfEdgeKey::default(),
                 prev: HalfEdgeKey::default(),
                 cell: None,
+                shift: [0, 0],
             });
             t.halfedges[h].twin = out;
             outs.push((out, a));
@@ -429,17 +533,31 @@ impl Tissue {
     // ----------------------------------------------------------------------------------------
 
     /// Check every invariant of a valid tissue: [`Tissue::check_topology`] and positive cell
-    /// areas. The first violation is returned as a [`CoreError::Topology`] that names it.
+    /// areas (of the unwrapped polygons on a periodic tissue, whose areas must also sum to the
+    /// box area). The first violation is returned as a [`CoreError::Topology`] that names it.
     pub fn check(&self) -> Result<()> {
         self.check_topology()?;
         let mesh = self.mesh();
         let pos = self.positions();
+        let mut total = 0.0;
         for c in 0..mesh.n_cells() {
-            let pts: Vec<Vec2> = mesh.cell(c).iter().map(|&v| pos[v as usize]).collect();
+            let pts = mesh.cell_polygon(c, &pos);
             let a = signed_area(&pts);
             if !(a > 0.0) {
                 return Err(CoreError::Topology(format!("cell {c} has non-positive area {a:.3e}")));
             }
+            total += a;
+        }
+        if let Some(l) = self.periodic_box {
+            // The cells tile the torus exactly once (wrong image shifts change this sum).
+            let box_area = l.x * l.y;
+            if (total - box_area).abs() > 1e-9 * box_area {
+                return Err(CoreError::Topology(format!(
+                    "the cells' areas sum to {total:.12} but the periodic box has area \
+                     {box_area:.12}: the image shifts are inconsistent"
+                )));
+            }
+            return Ok(());
         }
         // With valid geometry, outer loops run clockwise: exactly one per piece.
         let topo = self.topology_summary();
@@ -454,8 +572,10 @@ impl Tissue {
 
     /// The combinatorial invariants: consistent adjacency, closed cell loops of >= 3 distinct
     /// vertices, vertex degree 2 or 3 with a single fan, no pinch points, and the Euler
-    /// characteristic V - E + F = pieces - holes. Cheap enough to run after every topology
-    /// change in tests and debug runs.
+    /// characteristic V - E + F = pieces - holes. Image shifts: twins opposite, zero on a
+    /// non-periodic tissue, summing to zero around every cell; a periodic tissue has no outside
+    /// and V - E + F = 0 (a torus). Cheap enough to run after every topology change in tests
+    /// and debug runs.
     pub fn check_topology(&self) -> Result<()> {
         let bad = |m: String| Err(CoreError::Topology(m));
         for (h, he) in self.halfedges.iter() {
@@ -470,6 +590,18 @@ impl Tissue {
             }
             if he.cell.is_none() && tw.cell.is_none() {
                 return bad(format!("edge {h:?} has the outside on both sides"));
+            }
+            if tw.shift != shift_neg(he.shift) {
+                return bad(format!(
+                    "half-edge {h:?} has image shift {:?} but its twin {:?}",
+                    he.shift, tw.shift
+                ));
+            }
+            if self.periodic_box.is_none() && he.shift != [0, 0] {
+                return bad(format!("half-edge {h:?} of a non-periodic tissue has shift {:?}", he.shift));
+            }
+            if self.periodic_box.is_some() && he.cell.is_none() {
+                return bad(format!("half-edge {h:?} borders the outside, but a periodic tissue has no boundary"));
             }
             let (Some(nx), Some(_)) = (self.halfedges.get(he.next), self.halfedges.get(he.prev))
             else {
@@ -509,6 +641,13 @@ impl Tissue {
             if sorted.len() != vs.len() {
                 return bad(format!("cell {ci} visits a vertex twice"));
             }
+            let net = self.cell_loop(c).fold([0, 0], |acc, h| shift_add(acc, self.halfedges[h].shift));
+            if net != [0, 0] {
+                return bad(format!(
+                    "cell {ci}: its image shifts sum to {net:?}, so it does not close (it winds \
+                     around the periodic box)"
+                ));
+            }
         }
         let mut outgoing_total: HashMap<VertexKey, usize> = HashMap::new();
         for he in self.halfedges.values() {
@@ -537,10 +676,19 @@ impl Tissue {
                 return bad(format!("vertex {vi} is a pinch point of the boundary"));
             }
         }
+        let chi = self.n_vertices() as i64 - self.n_edges() as i64 + self.n_cells() as i64;
+        if self.periodic_box.is_some() {
+            // A torus: V - E + F = 0.
+            if chi != 0 {
+                return bad(format!(
+                    "Euler characteristic V - E + F = {chi}, but a periodic tissue is a torus (0)"
+                ));
+            }
+            return Ok(());
+        }
         // Euler characteristic: V - E + F = pieces - holes, every piece having one outer loop.
         let topo = self.topology_summary();
         let loops = topo.outer_loops + topo.holes;
-        let chi = self.n_vertices() as i64 - self.n_edges() as i64 + self.n_cells() as i64;
         if chi != 2 * topo.pieces as i64 - loops as i64 {
             return bad(format!(
                 "Euler characteristic V - E + F = {chi} but pieces - holes = {} - {}",
@@ -608,6 +756,181 @@ pub struct TopologySummary {
     pub pieces: usize,
     pub outer_loops: usize,
     pub holes: usize,
+}
+
+// --------------------------------------------------------------------------------------------
+// Periodic tissues
+// --------------------------------------------------------------------------------------------
+
+impl Tissue {
+    /// The periodic box (Lx, Ly), or `None` for a tissue with free boundaries.
+    #[inline]
+    pub fn periodic_box(&self) -> Option<Vec2> {
+        self.periodic_box
+    }
+
+    /// Image shift S of a half-edge (dest image - origin image); [0, 0] if not periodic.
+    #[inline]
+    pub fn shift(&self, h: HalfEdgeKey) -> Shift {
+        self.halfedges[h].shift
+    }
+
+    /// The vector of half-edge `h`: r_dest - r_origin (+ S L on a periodic tissue).
+    pub fn edge_vector(&self, h: HalfEdgeKey) -> Vec2 {
+        let he = &self.halfedges[h];
+        let d = self.vertices[self.dest(h)].pos - self.vertices[he.origin].pos;
+        match self.periodic_box {
+            Some(l) => d + shift_offset(he.shift, l),
+            None => d,
+        }
+    }
+
+    /// Change the periodic box to `box_len`. With `affine`, every vertex moves with the box
+    /// (fixed scaled coordinates r / L), so every edge vector is stretched componentwise by
+    /// L_new / L_old; otherwise positions stay and only the wrapped edges change.
+    pub fn set_box(&mut self, box_len: Vec2, affine: bool) -> Result<()> {
+        let Some(old) = self.periodic_box else {
+            return bad_param("set_box: the tissue is not periodic");
+        };
+        if !(box_len.x.is_finite() && box_len.y.is_finite() && box_len.x > 0.0 && box_len.y > 0.0) {
+            return bad_param(format!(
+                "the periodic box must be finite and positive, got ({}, {})",
+                box_len.x, box_len.y
+            ));
+        }
+        if affine {
+            let (fx, fy) = (box_len.x / old.x, box_len.y / old.y);
+            for v in self.vertices.values_mut() {
+                v.pos = Vec2::new(v.pos.x * fx, v.pos.y * fy);
+            }
+        }
+        self.periodic_box = Some(box_len);
+        if let Some(m) = self.mesh.get_mut() {
+            m.set_box(box_len);
+        }
+        Ok(())
+    }
+
+    /// Re-choose the image of every vertex (r -> r + n L, shifts adjusted so no edge vector
+    /// changes) so that the edges of a minimum spanning tree by length, and hence all short
+    /// edges, have shift zero; the first vertex is wrapped into the box. Code that measures an
+    /// edge as r_dest - r_origin is then right for every edge shorter than the shortest
+    /// non-contractible cycle's longest edge. No-op for a non-periodic tissue.
+    pub fn rebase_images(&mut self) {
+        let Some(l) = self.periodic_box else { return };
+        let mesh = self.mesh();
+        let pos = self.positions();
+        let nv = mesh.n_vertices();
+        let mut order: Vec<(f64, usize)> = (0..mesh.edges.len())
+            .map(|e| (mesh.edge_vector(e, &pos).norm(), e))
+            .collect();
+        order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut parent: Vec<usize> = (0..nv).collect();
+        fn find(p: &mut [usize], mut i: usize) -> usize {
+            while p[i] != i {
+                p[i] = p[p[i]];
+                i = p[i];
+            }
+            i
+        }
+        // Tree adjacency: (neighbour, shift from this vertex to it).
+        let mut adj: Vec<Vec<(usize, Shift)>> = vec![Vec::new(); nv];
+        for &(_, e) in &order {
+            let [a, b] = mesh.edges[e];
+            let (a, b) = (a as usize, b as usize);
+            let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+            if ra == rb {
+                continue;
+            }
+            parent[ra.max(rb)] = ra.min(rb);
+            let s = self.halfedges[mesh.edge_halfedges[e]].shift;
+            adj[a].push((b, s));
+            adj[b].push((a, shift_neg(s)));
+        }
+        // Integer images along the tree: n_b = n_a + S(a->b).
+        let mut img: Vec<Option<Shift>> = vec![None; nv];
+        let p0 = pos[0];
+        let root = [-(p0.x / l.x).floor() as i32, -(p0.y / l.y).floor() as i32];
+        for start in 0..nv {
+            if img[start].is_some() {
+                continue;
+            }
+            img[start] = Some(if start == 0 { root } else { [0, 0] });
+            let mut stack = vec![start];
+            while let Some(a) = stack.pop() {
+                let na = img[a].expect("visited");
+                for &(b, s) in &adj[a] {
+                    if img[b].is_none() {
+                        img[b] = Some(shift_add(na, s));
+                        stack.push(b);
+                    }
+                }
+            }
+        }
+        let keys = mesh.vertex_keys.clone();
+        let index = mesh.vertex_index.clone();
+        for (i, k) in keys.iter().enumerate() {
+            let n = img[i].expect("every vertex visited");
+            if n != [0, 0] {
+                self.vertices[*k].pos += shift_offset(n, l);
+            }
+        }
+        // S'(a->b) = S + n_a - n_b, exact in integers.
+        let shifts: Vec<(HalfEdgeKey, Shift)> = self
+            .halfedges
+            .iter()
+            .map(|(h, he)| {
+                let na = img[index[he.origin] as usize].expect("visited");
+                let nb = img[index[self.dest(h)] as usize].expect("visited");
+                (h, [he.shift[0] + na[0] - nb[0], he.shift[1] + na[1] - nb[1]])
+            })
+            .collect();
+        for (h, s) in shifts {
+            self.halfedges[h].shift = s;
+        }
+        self.topology_changed();
+    }
+
+    /// Geometric validation of periodic input: positive unwrapped areas summing to the box
+    /// area, and corners that sum to 2 pi around every vertex (no folds).
+    fn validate_periodic_geometry(&self) -> Result<()> {
+        let l = self.periodic_box.expect("periodic");
+        let mesh = self.mesh();
+        let pos = self.positions();
+        let mut total = 0.0;
+        for c in 0..mesh.n_cells() {
+            let a = signed_area(&mesh.cell_polygon(c, &pos));
+            if a <= 0.0 {
+                return invalid(format!(
+                    "cell {c} is clockwise or degenerate (signed area {a:.3e}); cells must be \
+                     counterclockwise"
+                ));
+            }
+            total += a;
+        }
+        if (total - l.x * l.y).abs() > 1e-9 * l.x * l.y {
+            return invalid(format!(
+                "the cells cover an area of {total:.9} but the box has area {:.9}: they do not \
+                 tile the torus exactly once (wrong images, overlaps or gaps)",
+                l.x * l.y
+            ));
+        }
+        for (vi, &v) in mesh.vertex_keys.iter().enumerate() {
+            let mut sum = 0.0;
+            for h in self.outgoing(v) {
+                let (u, w) = (self.edge_vector(h), -self.edge_vector(self.halfedges[h].prev));
+                let ang = (u.x * w.y - u.y * w.x).atan2(u.dot(&w));
+                sum += if ang < 0.0 { ang + std::f64::consts::TAU } else { ang };
+            }
+            if (sum - std::f64::consts::TAU).abs() > 1e-6 {
+                return invalid(format!(
+                    "cells around vertex {vi} overlap: their angles there sum to {sum:.4} rad \
+                     (expected exactly 2 pi)"
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Index-level checks that need no graph: finite coordinates, >= 3 distinct in-range indices

@@ -6,6 +6,10 @@
 //!
 //! Units everywhere: areas in A0, lengths in sqrt(A0), energies in K_A A0^2, forces in
 //! K_A A0^(3/2), stresses in K_A A0. Tension is positive.
+//!
+//! Tissues have free boundaries, or are periodic on a rectangular box (a torus; see
+//! [`graph`] and docs/periodic.md), which [`periodic::PeriodicUniaxial`] uses for the
+//! homogeneous constitutive test of Sec 4.1.
 
 pub mod builders;
 pub mod energy;
@@ -13,6 +17,7 @@ pub mod error;
 pub mod geometry;
 pub mod graph;
 pub mod mesh;
+pub mod periodic;
 pub mod relax;
 pub mod scene;
 pub mod stress;
@@ -21,6 +26,7 @@ pub mod topology;
 pub use energy::{CellGeometry, VertexModel};
 pub use error::{CoreError, Result};
 pub use geometry::Vec2;
-pub use graph::{CellKey, HalfEdgeKey, Tissue, VertexKey};
+pub use nalgebra::Matrix2;
+pub use graph::{CellKey, HalfEdgeKey, Shift, Tissue, VertexKey};
 pub use mesh::Mesh;
 pub use relax::{relax, Constraints, FireParams, RelaxOptions, RelaxReport, Solver};

@@ -4,10 +4,29 @@
 //! input order. Forces are assembled as a *gather*: each vertex sums the contributions of its
 //! own corners, so no two threads write the same memory and the result is bitwise independent
 //! of the thread count.
+//!
+//! A periodic tissue's mesh also carries [`Periodic`]: the box, each edge's image shift and
+//! the orientation in which each cell uses its edges, so edge vectors and unwrapped cell
+//! polygons can be formed without the graph.
 
 use slotmap::SecondaryMap;
 
-use crate::graph::{CellKey, HalfEdgeKey, Tissue, VertexKey};
+use crate::geometry::Vec2;
+use crate::graph::{shift_offset, CellKey, HalfEdgeKey, Shift, Tissue, VertexKey};
+
+/// The periodic part of a mesh (docs/periodic.md).
+#[derive(Debug, Clone, Default)]
+pub struct Periodic {
+    /// The box (Lx, Ly).
+    pub box_len: Vec2,
+    /// Image shift of each edge as oriented in `Mesh::edges`.
+    pub edge_shift: Vec<Shift>,
+    /// S L of each edge, so the edge vector is `pos[dest] - pos[origin] + offset`.
+    pub edge_offset: Vec<Vec2>,
+    /// Per entry of `Mesh::cell_edges`: +1 if the cell runs along the edge as oriented in
+    /// `Mesh::edges`, -1 if against it.
+    pub cell_edge_sign: Vec<f64>,
+}
 
 /// One corner of a cell at a vertex: the cell and the vertex's two neighbours along the cell's
 /// counterclockwise loop.
@@ -42,6 +61,8 @@ pub struct Mesh {
     pub vertex_edge_offsets: Vec<u32>,
     pub vertex_edges: Vec<u32>,
     pub on_boundary: Vec<bool>,
+    /// Box and image shifts of a periodic tissue; `None` otherwise.
+    pub periodic: Option<Periodic>,
 }
 
 impl Mesh {
@@ -96,6 +117,24 @@ impl Mesh {
                 m.cell_edges.push(edge_of[h]);
             }
         }
+        if let Some(l) = t.periodic_box() {
+            let edge_shift: Vec<Shift> = m.edge_halfedges.iter().map(|&h| t.shift(h)).collect();
+            let mut sign = Vec::with_capacity(m.cell_edges.len());
+            for &c in &m.cell_keys {
+                for h in t.cell_loop(c) {
+                    let e = edge_of[h] as usize;
+                    sign.push(if m.edge_halfedges[e] == h { 1.0 } else { -1.0 });
+                }
+            }
+            let mut p = Periodic {
+                box_len: l,
+                edge_offset: Vec::new(),
+                edge_shift,
+                cell_edge_sign: sign,
+            };
+            p.set_box(l);
+            m.periodic = Some(p);
+        }
         m.vertex_edge_offsets.push(0);
         for &v in &m.vertex_keys {
             for h in t.outgoing(v) {
@@ -129,8 +168,56 @@ impl Mesh {
         &self.vertex_edges
             [self.vertex_edge_offsets[v] as usize..self.vertex_edge_offsets[v + 1] as usize]
     }
+    /// Vector of edge `e` as oriented in `edges` (with the image offset if periodic).
+    #[inline]
+    pub fn edge_vector(&self, e: usize, pos: &[Vec2]) -> Vec2 {
+        let [a, b] = self.edges[e];
+        let d = pos[b as usize] - pos[a as usize];
+        match &self.periodic {
+            Some(p) => d + p.edge_offset[e],
+            None => d,
+        }
+    }
+
+    /// Corner positions of cell `c`, counterclockwise. Periodic: the unwrapped polygon, from
+    /// the stored position of its first vertex on by the cell's edge vectors.
+    pub fn cell_polygon(&self, c: usize, pos: &[Vec2]) -> Vec<Vec2> {
+        let vs = self.cell(c);
+        let Some(p) = &self.periodic else {
+            return vs.iter().map(|&v| pos[v as usize]).collect();
+        };
+        let (lo, hi) = (self.cell_offsets[c] as usize, self.cell_offsets[c + 1] as usize);
+        let mut out = Vec::with_capacity(hi - lo);
+        let mut q = pos[vs[0] as usize];
+        for k in lo..hi {
+            out.push(q);
+            q += p.cell_edge_sign[k] * self.edge_vector(self.cell_edges[k] as usize, pos);
+        }
+        out
+    }
+
+    /// The periodic box, if any.
+    #[inline]
+    pub fn periodic_box(&self) -> Option<Vec2> {
+        self.periodic.as_ref().map(|p| p.box_len)
+    }
+
+    /// Change the box of a periodic mesh (no-op otherwise).
+    pub fn set_box(&mut self, l: Vec2) {
+        if let Some(p) = &mut self.periodic {
+            p.set_box(l);
+        }
+    }
+
     #[inline]
     pub fn corners(&self, v: usize) -> &[Corner] {
         &self.corners[self.corner_offsets[v] as usize..self.corner_offsets[v + 1] as usize]
+    }
+}
+
+impl Periodic {
+    fn set_box(&mut self, l: Vec2) {
+        self.box_len = l;
+        self.edge_offset = self.edge_shift.iter().map(|&s| shift_offset(s, l)).collect();
     }
 }

@@ -3,6 +3,12 @@
 //! Sign convention: tension positive. sigma_i = (1/a_i) sum_beta r_beta (x) f_beta,i with
 //! f_beta,i = de_i/dr_beta (Eq 5); for Eq (2) this is Eq (6):
 //! sigma_i = (a_i - 1) I + kappa p_i (p_i - chi) / a_i M_i, M_i from Eq (7).
+//!
+//! On a periodic tissue every cell is taken as its unwrapped polygon
+//! ([`Mesh::cell_polygon`]). Then sum_i a_i sigma_i is also the box virial: at fixed scaled
+//! coordinates r / L, dE/dL_x = (sum_i a_i sigma_i)_xx / L_x and likewise for y, so the force
+//! conjugate to L_y is -(sum_i a_i sigma_i)_yy / L_y and a box free in y has
+//! sum_i a_i sigma_i,yy = 0 (docs/periodic.md).
 
 use nalgebra::Matrix2;
 use rayon::prelude::*;
@@ -57,24 +63,32 @@ impl VertexModel {
         (0..mesh.n_cells())
             .into_par_iter()
             .with_min_len(PAR_MIN_LEN / 4)
-            .map(|c| {
-                let pts: Vec<Vec2> = mesh.cell(c).iter().map(|&v| pos[v as usize]).collect();
-                self.cell_stress_eq6(&pts)
-            })
+            .map(|c| self.cell_stress_eq6(&mesh.cell_polygon(c, pos)))
             .collect()
     }
 
     /// Area-weighted tissue stress sum_i a_i sigma_i / sum_i a_i, and the total area.
     pub fn tissue_stress(&self, mesh: &Mesh, pos: &[Vec2]) -> (Matrix2<f64>, f64) {
+        let (sum, area) = self.stress_and_area(mesh, pos);
+        (sum / area, area)
+    }
+
+    fn stress_and_area(&self, mesh: &Mesh, pos: &[Vec2]) -> (Matrix2<f64>, f64) {
         let mut sum = Matrix2::zeros();
         let mut area = 0.0;
         for c in 0..mesh.n_cells() {
-            let pts: Vec<Vec2> = mesh.cell(c).iter().map(|&v| pos[v as usize]).collect();
+            let pts = mesh.cell_polygon(c, pos);
             let (_, a, _) = shape_tensor(&pts);
             sum += self.cell_stress_eq6(&pts) * a;
             area += a;
         }
-        (sum / area, area)
+        (sum, area)
+    }
+
+    /// sum_i a_i sigma_i (Eq 6 per cell), in K_A A0^2: on a periodic tissue the box virial,
+    /// with dE/dL_x = result_xx / L_x and dE/dL_y = result_yy / L_y at fixed r / L.
+    pub fn stress_sum(&self, mesh: &Mesh, pos: &[Vec2]) -> Matrix2<f64> {
+        self.stress_and_area(mesh, pos).0
     }
 }
 

@@ -18,10 +18,16 @@
 //! - C3 (or C4) outside: one end on the boundary; C4 (or C3) reaches the boundary.
 //! - C3 and C4 outside: both ends on the boundary (a one-cell-wide neck). The new edge would
 //!   have the outside on both sides, so it is removed instead: the tissue ruptures there.
+//!
+//! On a periodic tissue (no outside, so only bulk T1s) the image shifts follow the surgery:
+//! b->y becomes a->y with shift S(a->b) + S(b->y), a->x' becomes b->x' with
+//! S(b->a) + S(a->x'), twins negated. The new edge is placed with the unwrapped edge vector:
+//! midpoint in a's frame, b put back in its own frame (minus S(a->b) L) so its other shifts
+//! stay valid. A merge re-origins the removed vertex's edges the same way.
 
 use crate::error::{CoreError, Result};
 use crate::geometry::{perp, Vec2};
-use crate::graph::{CellKey, HalfEdgeKey, Tissue, VertexKey};
+use crate::graph::{shift_add, shift_neg, shift_offset, CellKey, HalfEdgeKey, Tissue, VertexKey};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum TransitionKind {
@@ -58,7 +64,7 @@ pub struct Transition {
     pub vertices: [VertexKey; 2],
     /// [C1, C2, C3, C4]: C1, C2 lost contact, C3, C4 gained it (`None` = outside).
     pub cells: [Option<CellKey>; 4],
-    /// Midpoint of the old edge.
+    /// Midpoint of the old edge (wrapped into the box on a periodic tissue).
     pub position: Vec2,
     /// Length of the old edge.
     pub length: f64,
@@ -181,8 +187,16 @@ impl Tissue {
         let t = self.halfedges[h].twin;
         let (a, b) = (self.halfedges[h].origin, self.halfedges[t].origin);
         let (ra, rb) = (self.vertices[a].pos, self.vertices[b].pos);
-        let position = 0.5 * (ra + rb);
-        let length = (rb - ra).norm();
+        let periodic = self.periodic_box;
+        // The old edge's vector, midpoint (a's frame) and length.
+        let (d, position) = match periodic {
+            None => (rb - ra, 0.5 * (ra + rb)),
+            Some(_) => {
+                let d = self.edge_vector(h);
+                (d, ra + 0.5 * d)
+            }
+        };
+        let length = d.norm();
         let cells = if kind == TransitionKind::Merge {
             [self.halfedges[h].cell, self.halfedges[t].cell, None, None]
         } else {
@@ -193,11 +207,18 @@ impl Tissue {
             _ => {
                 // Direction of the old edge; for a collapsed edge, that of its neighbours in C1.
                 let u = if length > 1e-12 {
-                    (rb - ra) / length
+                    d / length
                 } else {
-                    let x = self.vertices[self.halfedges[self.halfedges[h].prev].origin].pos;
-                    let y = self.vertices[self.dest(self.halfedges[h].next)].pos;
-                    (y - x).try_normalize(0.0).unwrap_or_else(|| Vec2::new(1.0, 0.0))
+                    let (p1, n1) = (self.halfedges[h].prev, self.halfedges[h].next);
+                    let xy = match periodic {
+                        None => {
+                            let x = self.vertices[self.halfedges[p1].origin].pos;
+                            let y = self.vertices[self.dest(n1)].pos;
+                            y - x
+                        }
+                        Some(_) => self.edge_vector(p1) + d + self.edge_vector(n1),
+                    };
+                    xy.try_normalize(0.0).unwrap_or_else(|| Vec2::new(1.0, 0.0))
                 };
                 self.t1_surgery(h);
                 let (pa, pb) = (
@@ -205,13 +226,22 @@ impl Tissue {
                     position - 0.5 * new_length * perp(u),
                 );
                 self.vertices[a].pos = pa;
-                self.vertices[b].pos = pb;
+                // b back in its own frame: S(a->b) is unchanged by the surgery.
+                self.vertices[b].pos = match periodic {
+                    None => pb,
+                    Some(l) => pb - shift_offset(self.halfedges[h].shift, l),
+                };
                 if kind == TransitionKind::Rupture {
                     self.remove_bridge(h);
                 }
             }
         }
         self.topology_changed();
+        // Report the midpoint inside the box on a periodic tissue.
+        let position = match periodic {
+            None => position,
+            Some(l) => Vec2::new(position.x.rem_euclid(l.x), position.y.rem_euclid(l.y)),
+        };
         Ok(Transition {
             kind,
             halfedge: h,
@@ -234,6 +264,15 @@ impl Tissue {
         // a takes y, b takes x'.
         self.halfedges[n1].origin = a;
         self.halfedges[n2].origin = b;
+        if self.periodic_box.is_some() {
+            let s_ab = self.halfedges[h].shift;
+            let s_ay = shift_add(s_ab, self.halfedges[n1].shift); // a->b->y
+            let s_bx = shift_add(shift_neg(s_ab), self.halfedges[n2].shift); // b->a->x'
+            self.halfedges[n1].shift = s_ay;
+            self.halfedges[tn1].shift = shift_neg(s_ay);
+            self.halfedges[n2].shift = s_bx;
+            self.halfedges[tn2].shift = shift_neg(s_bx);
+        }
         // C1: x->a->y.   C2: y'->b->x'.
         self.link(p1, n1);
         self.link(p2, n2);
@@ -276,15 +315,27 @@ impl Tissue {
         let h = if self.halfedges[h].cell.is_some() { h } else { self.halfedges[h].twin };
         let t = self.halfedges[h].twin;
         let (a, b) = (self.halfedges[h].origin, self.halfedges[t].origin);
-        let mid = 0.5 * (self.vertices[a].pos + self.vertices[b].pos);
         let cell = self.halfedges[h].cell.expect("oriented inside");
         let (hp, hn) = (self.halfedges[h].prev, self.halfedges[h].next);
         let (tp, tn) = (self.halfedges[t].prev, self.halfedges[t].next);
         let (keep, gone) = if self.degree(a) == 2 { (b, a) } else { (a, b) };
+        // keep -> gone, to re-origin gone's edges and to take the midpoint in keep's frame.
+        let to_gone = if keep == a { h } else { t };
+        let mid = match self.periodic_box {
+            None => 0.5 * (self.vertices[a].pos + self.vertices[b].pos),
+            Some(_) => self.vertices[keep].pos + 0.5 * self.edge_vector(to_gone),
+        };
+        let s_kg = self.halfedges[to_gone].shift;
         // Every half-edge leaving `gone` (other than h/t) now leaves `keep`.
         let leaving: Vec<HalfEdgeKey> = self.outgoing(gone).filter(|&k| k != h && k != t).collect();
         for k in leaving {
             self.halfedges[k].origin = keep;
+            if self.periodic_box.is_some() {
+                let s = shift_add(s_kg, self.halfedges[k].shift);
+                let tw = self.halfedges[k].twin;
+                self.halfedges[k].shift = s;
+                self.halfedges[tw].shift = shift_neg(s);
+            }
         }
         self.link(hp, hn);
         self.link(tp, tn);

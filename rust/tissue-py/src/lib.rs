@@ -3,10 +3,12 @@
 //! validates everything else and its errors become `tissue.errors` exceptions.
 
 mod errors;
+mod periodic;
 mod scene;
 
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray2};
+use tissue_core::Shift;
 use pyo3::prelude::*;
 
 use errors::guard;
@@ -59,6 +61,86 @@ impl PyTissue {
     #[staticmethod]
     fn hexagonal_strip(length: f64, width: f64) -> PyResult<Self> {
         guard(|| builders::hexagonal_strip(length, width)).map(|inner| Self { inner })
+    }
+
+    /// Periodic tissue: corner j of cell c is vertex cells[c][j] in image images[c][j].
+    #[staticmethod]
+    fn from_periodic_polygons(
+        vertices: PyReadonlyArray2<'_, f64>,
+        cells: Vec<Vec<i64>>,
+        images: Vec<Vec<Shift>>,
+        box_len: (f64, f64),
+    ) -> PyResult<Self> {
+        let v = to_vec2(&vertices);
+        let l = Vec2::new(box_len.0, box_len.1);
+        guard(|| Tissue::from_periodic_polygons(&v, &cells, &images, l)).map(|inner| Self { inner })
+    }
+
+    #[staticmethod]
+    fn hexagonal_periodic(cols: usize, rows: usize) -> PyResult<Self> {
+        guard(|| builders::hexagonal_periodic(cols, rows)).map(|inner| Self { inner })
+    }
+
+    #[staticmethod]
+    fn hexagonal_periodic_rotated(cols: usize, rows: usize) -> PyResult<Self> {
+        guard(|| builders::hexagonal_periodic_rotated(cols, rows)).map(|inner| Self { inner })
+    }
+
+    /// (Lx, Ly) of a periodic tissue, else None.
+    fn periodic_box(&self) -> Option<(f64, f64)> {
+        self.inner.periodic_box().map(|l| (l.x, l.y))
+    }
+
+    #[pyo3(signature = (lx, ly, affine=true))]
+    fn set_box(&mut self, lx: f64, ly: f64, affine: bool) -> PyResult<()> {
+        guard(|| self.inner.set_box(Vec2::new(lx, ly), affine))
+    }
+
+    fn rebase_images(&mut self) {
+        self.inner.rebase_images();
+    }
+
+    /// (E, 2) edge vectors r_dest - r_origin (+ S L if periodic), edges as in `edges()`.
+    fn edge_vectors<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let (m, pos) = (self.inner.mesh(), self.inner.positions());
+        let v: Vec<Vec2> = (0..m.edges.len()).map(|e| m.edge_vector(e, &pos)).collect();
+        from_vec2(py, &v)
+    }
+
+    /// (E, 2) integer image shifts of the edges (zeros if not periodic).
+    fn edge_shifts<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i32>> {
+        let m = self.inner.mesh();
+        let mut a = Array2::zeros((m.edges.len(), 2));
+        if let Some(p) = &m.periodic {
+            for (i, s) in p.edge_shift.iter().enumerate() {
+                a[[i, 0]] = s[0];
+                a[[i, 1]] = s[1];
+            }
+        }
+        a.into_pyarray(py)
+    }
+
+    /// (offsets, (sum of sides, 2) corners): cell c's polygon is corners[offsets[c]:offsets[c+1]],
+    /// unwrapped on a periodic tissue (from the stored position of its first vertex).
+    fn cell_polygons<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<u32>>, Bound<'py, PyArray2<f64>>) {
+        let (m, pos) = (self.inner.mesh(), self.inner.positions());
+        let pts: Vec<Vec2> = (0..m.n_cells()).flat_map(|c| m.cell_polygon(c, &pos)).collect();
+        (m.cell_offsets.clone().into_pyarray(py), from_vec2(py, &pts))
+    }
+
+    /// (offsets, flat edge indices): the edge leaving each corner of each cell.
+    fn cell_edges_csr<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<u32>>, Bound<'py, PyArray1<u32>>) {
+        let m = self.inner.mesh();
+        (m.cell_offsets.clone().into_pyarray(py), m.cell_edges.clone().into_pyarray(py))
+    }
+
+    /// (2, 2) sum_i a_i sigma_i (Eq 6; the box virial of a periodic tissue).
+    fn stress_sum<'py>(&self, py: Python<'py>, kappa: f64, chi: f64) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let s = guard(|| {
+            let m = VertexModel::new(kappa, chi)?;
+            Ok(m.stress_sum(self.inner.mesh(), &self.inner.positions()))
+        })?;
+        Ok(matrix2(py, &s))
     }
 
     fn copy(&self) -> Self {
@@ -171,8 +253,7 @@ impl PyTissue {
         let pos = self.inner.positions();
         let mut a = numpy::ndarray::Array3::zeros((mesh.n_cells(), 2, 2));
         for c in 0..mesh.n_cells() {
-            let pts: Vec<Vec2> = mesh.cell(c).iter().map(|&v| pos[v as usize]).collect();
-            let s = m.cell_stress_eq5(&pts);
+            let s = m.cell_stress_eq5(&mesh.cell_polygon(c, &pos));
             for i in 0..2 {
                 for j in 0..2 {
                     a[[c, i, j]] = s[(i, j)];
@@ -262,6 +343,16 @@ impl PyTissue {
     }
 }
 
+pub(crate) fn matrix2<'py>(py: Python<'py>, s: &tissue_core::Matrix2<f64>) -> Bound<'py, PyArray2<f64>> {
+    let mut a = Array2::zeros((2, 2));
+    for i in 0..2 {
+        for j in 0..2 {
+            a[[i, j]] = s[(i, j)];
+        }
+    }
+    a.into_pyarray(py)
+}
+
 fn edge_key(t: &Tissue, edge: usize) -> Result<tissue_core::HalfEdgeKey, CoreError> {
     t.edge_halfedge(edge).ok_or_else(|| {
         CoreError::InvalidParameter(format!("edge {edge} out of range ({} edges)", t.n_edges()))
@@ -300,6 +391,7 @@ pub(crate) fn solver_options(solver: &str, tol: f64, max_iter: usize, dt: Option
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyTissue>()?;
     m.add_class::<scene::PyScene>()?;
+    m.add_class::<periodic::PyPeriodicUniaxial>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

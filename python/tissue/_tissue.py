@@ -140,10 +140,13 @@ class Tissue:
         """(E, 2) vertex indices of every edge (each once)."""
         return self._core.edges().astype(np.int64)
 
+    def edge_vectors(self) -> np.ndarray:
+        """(E, 2) dest - origin of every edge, periodic images included (edges() order)."""
+        return self._core.edge_vectors()
+
     def edge_lengths(self) -> np.ndarray:
-        e = self.edges()
-        v = self.vertices
-        return np.linalg.norm(v[e[:, 1]] - v[e[:, 0]], axis=1)
+        """(E,) edge lengths (through periodic boundaries for a periodic tissue)."""
+        return np.linalg.norm(self.edge_vectors(), axis=1)
 
     def boundary_vertices(self) -> np.ndarray:
         """(V,) bool: vertices on a free boundary (outer or hole)."""

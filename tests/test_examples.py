@@ -52,3 +52,32 @@ def test_validation_full(tmp_path):
 @pytest.mark.slow
 def test_fig8_full(tmp_path):
     run("fig8_size.py", "--out", str(tmp_path / "r"), "--figure", str(tmp_path / "f.png"))
+
+
+@pytest.mark.parametrize("script", ["fig9_defect_pair.py", "fig10_disordered.py", "figS1_elastic.py"])
+def test_defect_and_disorder_figures_quick(tmp_path, script):
+    run(script, "--quick", "--out", str(tmp_path))
+    assert any(p.suffix == ".png" and p.stat().st_size > 10_000 for p in tmp_path.rglob("*"))
+
+
+def test_fig11_ensemble_quick(tmp_path):
+    run("fig11_ensemble.py", "--quick", "--samples", "3", "--chi-samples", "1", "--data", str(tmp_path / "d"), "--out", str(tmp_path / "f"))
+    assert any(p.suffix == ".png" for p in (tmp_path / "f").rglob("*"))
+
+
+def test_ensemble_cli_resumes(tmp_path):
+    """`tissue ensemble` writes one row per sample and a second call computes nothing new."""
+    out = tmp_path / "e.csv"
+    args = [sys.executable, "-m", "tissue", "ensemble", "--samples", "2", "--cells", "40", "--aspect", "2",
+            "--step", "0.01", "--workers", "1", "--quiet", "--out", str(out)]
+    subprocess.run(args, check=True, timeout=600, cwd=ROOT)
+    first = out.read_text()
+    assert len(first.strip().splitlines()) == 3
+    subprocess.run(args, check=True, timeout=600, cwd=ROOT)
+    assert out.read_text() == first
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("script", ["fig9_defect_pair.py", "fig10_disordered.py", "fig11_ensemble.py", "figS1_elastic.py", "figS2_modes.py"])
+def test_defect_and_disorder_figures_full(tmp_path, script):
+    run(script, "--out", str(tmp_path))

@@ -54,6 +54,53 @@ def _theory_parser(sub) -> None:
     p.add_argument("--plot", type=Path, default=None, help="also draw the Fig 5b/6b curve with the Maxwell lobes to this file")
 
 
+def _ensemble_parser(sub) -> None:
+    p = sub.add_parser("ensemble", help="tensile tests of many disordered (Voronoi) strips, one row per sample (Figs 10-11)",
+                       description="Stretch many disordered strips (one seed each) to failure through the sweep runner; "
+                                   "one tidy CSV of per-sample results. Re-running the same command resumes where it stopped.",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--samples", type=int, default=50, help="number of samples (seeds first-seed, first-seed + 1, ...)")
+    p.add_argument("--first-seed", type=int, default=0, help="seed of the first sample")
+    p.add_argument("--cells", type=int, default=300, help="cells per sample, N")
+    p.add_argument("--aspect", type=float, default=3.0, help="aspect ratio L/W of each sample")
+    p.add_argument("--lloyd", type=int, default=0, help="Lloyd iterations (more regular tissues)")
+    p.add_argument("--kappa", type=float, default=0.16, help="rigidity ratio")
+    p.add_argument("--chi", type=float, default=3.5, help="shape index (the paper uses 3.5 for disordered tissues)")
+    p.add_argument("--step", type=float, default=0.001, help="grip displacement per loading step, fraction of L")
+    p.add_argument("--max-stretch", type=float, default=3.0, help="stop a sample at this stretch")
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
+    p.add_argument("--curves", type=Path, default=None, help="also keep every sample's curve in this folder")
+    p.add_argument("--out", type=Path, default=Path("results/ensemble.csv"), help="the per-sample table (CSV)")
+    p.add_argument("--no-resume", action="store_true", help="recompute samples already in --out")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run_ensemble(args: argparse.Namespace) -> int:
+    from . import disorder
+
+    for name in ("samples", "cells"):
+        if getattr(args, name) < 1:
+            return _fail(f"--{name} must be >= 1, got {getattr(args, name)}")
+    if args.workers is not None and args.workers < 1:
+        return _fail(f"--workers must be >= 1, got {args.workers}")
+    if args.out.suffix != ".csv":
+        return _fail(f"--out must name a .csv file, got {args.out}")
+    if (msg := _check_out(args.out.parent)) is not None:
+        return _fail(msg)
+    try:
+        table = disorder.ensemble(args.samples, args.cells, args.aspect, args.chi, args.kappa, lloyd=args.lloyd,
+                                  step=args.step, max_stretch=args.max_stretch, first_seed=args.first_seed,
+                                  curves=args.curves, out=args.out, resume=not args.no_resume,
+                                  workers=args.workers, progress=not args.quiet)
+    except TissueError as exc:
+        return _fail(str(exc))
+    if not args.quiet:
+        print(f"{len(table.ok)} samples ok, {len(table.failed)} failed; table in {args.out}")
+        for r in table.failed:
+            print(f"  failed seed {r.get('seed')}: {r.get('error')}", file=sys.stderr)
+    return 0 if not table.failed else 1
+
+
 def _fail(msg: str) -> int:
     print(f"tissue: error: {msg}", file=sys.stderr)
     return 2
@@ -144,8 +191,9 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     _stretch_parser(sub)
     _theory_parser(sub)
+    _ensemble_parser(sub)
     args = parser.parse_args(argv)
-    return {"stretch": run_stretch, "theory": run_theory}[args.command](args)
+    return {"stretch": run_stretch, "theory": run_theory, "ensemble": run_ensemble}[args.command](args)
 
 
 if __name__ == "__main__":

@@ -453,7 +453,7 @@ def _restore(params: Mapping[str, Any], stored: Row) -> Row:
     """A stored row under the current parameters (which stay as given: the CSV loses types)."""
     row = {k: _plain(v) for k, v in params.items()}
     for k, v in stored.items():
-        if k not in row and k not in STATUS_COLUMNS and v is not None:
+        if k not in row and k not in STATUS_COLUMNS:
             row[k] = v
     row.update(status="ok", error=None, seconds=stored.get("seconds"))
     return row

@@ -1,0 +1,357 @@
+"""Topological defects (Section 5): the pentagon-heptagon pair of Fig 9, disordered Voronoi strips,
+defect statistics, and the necking analysis of disordered runs (failure mode, necks, positions)."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+import tissue
+from tissue import defects, disorder
+from tissue.tensile import centroids, uniaxial_stretch
+
+
+@pytest.fixture(autouse=True)
+def _slow_only_when_asked(request):
+    """Full-size runs only with ``-m slow`` (as in test_topology.py)."""
+    if request.node.get_closest_marker("slow") and "slow" not in (request.config.getoption("markexpr") or ""):
+        pytest.skip("full-size run: select with -m slow")
+
+
+# --------------------------------------------------------------------------- the defect pair
+
+
+@pytest.mark.parametrize("orientation", defects.ORIENTATIONS)
+def test_defect_pair_is_one_pentagon_and_one_heptagon(orientation):
+    """Inside the strip (cells with no vertex on the free boundary): exactly one 5-sided and
+    one 7-sided cell, adjacent, every other cell a hexagon. On the free boundary: the kink
+    where the slip line left the lattice, one 5-sided boundary cell; every other boundary cell
+    is a hexagon as in the ordered strip."""
+    t, site = defects.defect_pair(30, 10, orientation=orientation)
+    t.check()
+    sides = t.side_counts()
+    inner = defects.interior_cells(t)
+    assert sorted(sides[inner & (sides != 6)].tolist()) == [5, 7]
+    assert sides[site.pentagon] == 5 and sides[site.heptagon] == 7
+    assert inner[site.pentagon] and inner[site.heptagon]
+    assert defects.edge_between(t, site.pentagon, site.heptagon) is not None  # a bound pair
+    assert site.boundary_defects == {int(i): 5 for i in np.flatnonzero(~inner & (sides != 6))}
+    assert list(site.boundary_defects.values()) == [5]
+    assert t.n_cells == tissue.hexagonal_strip(30, 10).n_cells  # T1s add and remove nothing
+
+
+def test_slip_step_control_has_no_interior_defect():
+    """The same slip line run through the whole strip: a perfect interior, one kink on each free
+    edge (the control of Fig 9 for the effect of the kink)."""
+    t, kinks = defects.slip_step(30, 10)
+    t.check()
+    sides, inner = t.side_counts(), defects.interior_cells(t)
+    assert (sides[inner] == 6).all()
+    assert sorted(kinks.values()) == [5, 5]
+    _, site = defects.defect_pair(30, 10)
+    assert set(site.boundary_defects) <= set(kinks)  # the defect pair's kink is one of them
+
+
+@pytest.mark.parametrize("where", [None, (8.0, 4.6), (22.0, 6.0), (15.0, 2.0)])
+def test_defect_pair_sits_at_the_requested_site(where):
+    ref = tissue.hexagonal_strip(30, 10)
+    v = ref.vertices
+    want = (0.5 * (v[:, 0].min() + v[:, 0].max()), 0.5 * (centroids(ref)[:, 1].min() + centroids(ref)[:, 1].max())) \
+        if where is None else where
+    t, site = defects.defect_pair(30, 10, site=where, relax=False)
+    c = centroids(t)
+    assert site.x == pytest.approx(0.5 * (c[site.pentagon, 0] + c[site.heptagon, 0]))
+    # within one cell length along x and one row across
+    assert abs(site.x - want[0]) < 1.1
+    assert abs(site.y - want[1]) < 1.0
+
+
+def test_defect_pair_relaxes_to_equilibrium_and_keeps_its_topology():
+    t, site = defects.defect_pair(16, 6, chi=3.7, tol=1e-9)
+    f = t.forces(0.16, 3.7)
+    assert np.abs(f).max() < 1e-8
+    assert t.edge_lengths().min() > 0.1  # nothing left for a T1 to act on at rest
+    assert sorted(t.side_counts()[defects.interior_cells(t) & (t.side_counts() != 6)].tolist()) == [5, 7]
+
+
+@pytest.mark.parametrize(
+    "kwargs, words",
+    [
+        (dict(orientation=45), "orientation"),
+        (dict(site=(0.5, 4.0)), "grip"),
+        (dict(site=(100.0, 4.0)), "off the strip"),
+        (dict(site="middle"), "site"),
+        (dict(width=1.5), "rows"),
+    ],
+)
+def test_defect_pair_refuses_what_it_cannot_build(kwargs, words):
+    with pytest.raises(tissue.InvalidParameterError, match=words):
+        defects.defect_pair(**{"length": 30, "width": 10, **kwargs})
+
+
+def test_defect_sets_where_the_first_transitions_happen():
+    """On a short strip the first T1s of the tensile test start at the defect (the slip line
+    from its heptagon), and much earlier in stretch than in the ordered strip."""
+    t, site = defects.defect_pair(20, 6, site=(7.0, 2.8))
+    x_site = centroids(t)[[site.pentagon, site.heptagon], 0].mean()
+    r = uniaxial_stretch(tissue=t, step=0.004, max_stretch=1.42, snapshot_stretches=(1.0,))
+    pos = disorder.neck_position(r, site=x_site)
+    assert abs(pos["x_first_t1_offset"]) < 2.5
+    ordered = uniaxial_stretch(length=20, width=6, step=0.004, max_stretch=1.6, snapshot_stretches=(1.0,))
+    first = lambda res: res.curve["stretch"][np.flatnonzero(res.curve["t1_count"] > 0)[0]]  # noqa: E731
+    assert first(r) < first(ordered) - 0.05
+
+
+# --------------------------------------------------------------------------- Voronoi strips
+
+
+GRID = [(n, a) for n in (150, 300, 600) for a in (1, 2, 3, 4)]
+
+
+@pytest.mark.parametrize("n, aspect", GRID)
+def test_voronoi_strip_raw_is_valid_reproducible_with_unit_mean_area(n, aspect):
+    t = disorder.voronoi_strip(n, aspect, seed=7, relax=False)
+    t.check()
+    assert t.n_cells == n
+    assert t.areas().mean() == pytest.approx(1.0, abs=1e-12)
+    v = t.vertices
+    assert np.ptp(v[:, 0]) / np.ptp(v[:, 1]) == pytest.approx(aspect, rel=1e-9)  # length along x
+    again = disorder.voronoi_strip(n, aspect, seed=7, relax=False)
+    np.testing.assert_array_equal(t.vertices, again.vertices)
+    assert [list(c) for c in t.cells] == [list(c) for c in again.cells]
+
+
+def _check_relaxed(n, aspect):
+    a = disorder.voronoi_strip(n, aspect, seed=3)
+    b = disorder.voronoi_strip(n, aspect, seed=3)
+    a.check()
+    assert a.n_cells == n
+    np.testing.assert_array_equal(a.vertices, b.vertices)
+    assert [list(c) for c in a.cells] == [list(c) for c in b.cells]
+    assert np.abs(a.forces(0.16, 3.5)).max() < 1e-7  # stress-free: uniaxial_stretch's relax is a no-op
+    # relaxed from 1 towards the ordered k^2 = 0.957 (chi = 3.5); irregular cells end a little lower
+    assert 0.9 < a.areas().mean() < 1.0
+
+
+@pytest.mark.parametrize("n, aspect", [(150, 1), (150, 2), (150, 3), (150, 4), (300, 3)])
+def test_voronoi_strip_relaxed_is_valid_and_bitwise_reproducible(n, aspect):
+    _check_relaxed(n, aspect)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n, aspect", [g for g in GRID if g[0] != 150 and g != (300, 3)])
+def test_voronoi_strip_relaxed_is_valid_and_bitwise_reproducible_large(n, aspect):
+    _check_relaxed(n, aspect)
+
+
+def test_mean_width_of_strips():
+    """The area-equivalent width the stresses are taken over: for the hexagonal strip 5 % below
+    its y-extent (the zigzag free edges), for a relaxed Voronoi strip a quarter below (wavy
+    free edges, docs/disorder.md)."""
+    h = tissue.hexagonal_strip(30, 10)
+    assert np.ptp(h.vertices[:, 1]) / disorder.mean_width(h) == pytest.approx(1.05, abs=0.01)
+    v = disorder.voronoi_strip(300, 3, seed=1)
+    assert 1.15 < np.ptp(v.vertices[:, 1]) / disorder.mean_width(v) < 1.45
+
+
+def test_grip_coverage_of_a_hexagonal_strip_is_complete():
+    # the grips hold the end cell of every row; the span near the end also counts the corner
+    # vertex of the end cells on the free edges, which sticks out by half an edge
+    assert min(disorder.grip_coverage(tissue.hexagonal_strip(30, 10))) > 0.9
+
+
+@pytest.mark.slow
+def test_voronoi_strip_ends_are_cut_straight_enough_to_grip():
+    """Cutting the relaxed strip straight (docs/disorder.md) lets the grips hold more of each
+    end than relaxing the plain Voronoi strip does (10 seeds, N = 300, L/W = 3; measured median
+    coverage 0.78 against 0.69)."""
+    from tissue.scene import Scene
+
+    cut, plain = [], []
+    for s in range(10):
+        cut += disorder.grip_coverage(disorder.voronoi_strip(300, 3, seed=s))
+        t = disorder.voronoi_strip(300, 3, seed=s, relax=False)
+        Scene(t, 0.16, 3.5, tol=1e-8, t1=True).solve()
+        plain += disorder.grip_coverage(t)
+    assert np.median(cut) >= 0.75  # measured 0.78 (plain: 0.69)
+    assert np.median(cut) > np.median(plain)
+
+
+# --------------------------------------------------------------------------- defect statistics
+
+
+def test_defect_statistics_of_a_perfect_patch_is_zero():
+    d = disorder.defect_statistics(tissue.hexagonal_patch(9, 7))
+    assert d["n_defects"] == 0 and d["defect_fraction"] == 0.0 and d["defect_fraction_all"] == 0.0
+    assert d["sides_interior"] == {6: d["n_interior"]} and d["n_interior"] > 0
+    assert d["mean_sides"] == 6.0
+
+
+def test_defect_statistics_of_a_voronoi_strip():
+    t = disorder.voronoi_strip(300, 3, seed=1)
+    d = disorder.defect_statistics(t)
+    sides, inner = t.side_counts(), defects.interior_cells(t)
+    assert d["n_cells"] == 300 and d["n_interior"] == int(inner.sum())
+    assert d["n_defects"] == int((sides[inner] != 6).sum())
+    assert sum(d["sides_interior"].values()) == d["n_interior"]
+    assert sum(d["sides_all"].values()) == 300
+    assert 0.2 < d["defect_fraction"] < 0.8
+    # Euler: the mean side number of cells deep inside a tiling of degree-3 vertices is ~6.
+    assert d["mean_sides"] == pytest.approx(6.0, abs=0.15)
+
+
+def test_defect_statistics_of_the_defect_pair():
+    t, _ = defects.defect_pair(30, 10)
+    d = disorder.defect_statistics(t)
+    assert d["n_defects"] == 2 and d["sides_interior"][5] == 1 and d["sides_interior"][7] == 1
+
+
+# --------------------------------------------------------------------------- the analysis rules
+
+
+def _fake(lam, s, width, ruptured=True):
+    """A result-like object: a curve, no events, no snapshots, a hexagonal patch as 'initial'
+    (cell width 0.93)."""
+    lam = np.asarray(lam, float)
+    curve = {"stretch": lam, "stress": np.asarray(s, float), "min_width": np.asarray(width, float),
+             "t1_count": np.zeros(len(lam), int), "rearranged_fraction": np.zeros(len(lam))}
+    initial = tissue.hexagonal_patch(4, 4)
+    summary = {"ruptured": ruptured, "failure_stretch": float(lam[-1]) if ruptured else math.nan,
+               "initial_width": disorder.mean_width(initial)}  # stress scale 1: the curve's stress is used as is
+    return SimpleNamespace(curve=curve, summary=summary, initial=initial, events={}, snapshots=[])
+
+
+LAM = np.round(np.arange(1.0, 2.6005, 0.001), 6)
+
+
+def _catastrophic():
+    s = np.where(LAM <= 1.5, 0.05 * (LAM - 1) / 0.5, 0.02)
+    w = np.where(LAM <= 1.52, 8.0, 0.4)
+    keep = LAM <= 1.56
+    return _fake(LAM[keep], s[keep], w[keep])
+
+
+def _propagating():
+    s = np.where(LAM <= 1.45, 0.047 * (LAM - 1) / 0.45, 0.021)
+    s = s + 0.0005 * np.sin(40 * LAM) * (LAM > 1.45)  # plateau wiggles below the 25 % drop
+    w = np.where(LAM <= 2.45, 5.0, 0.4)
+    return _fake(LAM, s, w)
+
+
+def test_failure_mode_on_constructed_curves():
+    cat, prop = _catastrophic(), _propagating()
+    assert disorder.failure_mode(cat) == "catastrophic"
+    assert disorder.failure_mode(prop) == "propagating"
+    a = disorder.analyse_curve(prop)
+    assert a["lambda_T"] == pytest.approx(1.45, abs=2e-3) and a["s_T"] == pytest.approx(0.047, rel=1e-3)
+    assert a["lambda_thread"] == pytest.approx(2.451, abs=2e-3)
+    assert a["s_star"] == pytest.approx(0.021, abs=1e-3)
+    c = disorder.analyse_curve(cat)
+    assert c["lambda_T"] == pytest.approx(1.5, abs=2e-3) and c["lambda_thread"] == pytest.approx(1.521, abs=2e-3)
+    # the threshold is what decides: a neck living 0.021 is catastrophic up to a threshold of 0.021
+    assert disorder.classify_failure(1.5, 1.521, 1.56, True, threshold=0.02) == "propagating"
+
+
+def test_failure_mode_unresolved_and_none():
+    lam = LAM[LAM <= 1.55]
+    s = np.where(lam <= 1.5, 0.05 * (lam - 1) / 0.5, 0.02)
+    assert disorder.failure_mode(_fake(lam, s, np.full(len(lam), 8.0), ruptured=False)) == "unresolved"
+    assert disorder.classify_failure(math.nan, math.nan, 2.0) == "none"
+
+
+def test_bifurcation_skips_small_drops_and_round_off():
+    lam = np.linspace(1, 2, 1001)
+    s = 0.04 * (lam - 1)
+    s[100] = 0.5 * s[99]  # a 50 % drop, but at a tenth of the final load: not a bifurcation
+    s[500:] -= 0.002  # a 10 % drop at lambda 1.5: a T1 before the bifurcation
+    s[800:] = 0.01  # the bifurcation: a 70 % drop after lambda 1.799
+    i, lam_T, s_T = disorder.bifurcation({"stretch": lam, "stress": s})
+    assert lam_T == pytest.approx(lam[799]) and s_T == pytest.approx(s[799])
+    assert disorder.bifurcation({"stretch": lam, "stress": s}, until=1.7)[1] == pytest.approx(lam[700])
+
+
+@pytest.mark.parametrize(
+    "dips, expected",
+    [([], 0), ([10], 1), ([6, 18], 2), ([5, 12, 19], 3), ([10, 12], 1)],
+)
+def test_necked_regions_counts_separate_dips(dips, expected):
+    xc = np.arange(26.0)
+    w = np.full(26, 6.0) + 0.2 * np.sin(np.arange(26))  # a wavy, un-necked profile
+    for d in dips:
+        w[d - 1 : d + 2] = 3.5  # a neck three slices long
+    assert len(disorder.necked_regions(xc, w)) == expected
+
+
+# --------------------------------------------------------------------------- real runs, small
+
+
+@pytest.fixture(scope="module")
+def tiny_run():
+    t = disorder.voronoi_strip(80, 2, seed=2)
+    snaps = tuple(np.round(np.arange(1.0, 2.5, 0.05), 3))
+    return uniaxial_stretch(tissue=t, chi=3.5, step=0.004, max_stretch=2.5, snapshot_stretches=snaps)
+
+
+def test_analysis_of_a_real_tiny_run(tiny_run):
+    a = disorder.analyse(tiny_run)
+    assert a["mode"] in ("catastrophic", "propagating")
+    assert tiny_run.summary["ruptured"]
+    assert 1.05 < a["lambda_T"] < a["lambda_end"]
+    s = disorder.nominal_stress(tiny_run)
+    assert a["s_T"] == pytest.approx(float(np.interp(a["lambda_T"], tiny_run.curve["stretch"], s)))
+    assert a["stress_scale"] == pytest.approx(tiny_run.summary["initial_width"] / disorder.mean_width(tiny_run.initial))
+    # before rupture the neck has collapsed into a thread of at most 1.5 cell widths
+    assert math.isfinite(a["lambda_thread"]) and a["lambda_thread"] <= a["lambda_end"]
+    assert a["mode"] == disorder.classify_failure(a["lambda_T"], a["lambda_thread"], a["lambda_end"], True)
+    assert a["n_necks"] >= 0 and a["n_defects"] == disorder.defect_statistics(tiny_run.initial)["n_defects"]
+    x0 = centroids(tiny_run.initial)[:, 0]
+    assert x0.min() <= a["x_min_width"] <= x0.max()
+
+
+def test_sample_run_and_ensemble_resume(tmp_path):
+    out = tmp_path / "ens.csv"
+    kw = dict(n_cells=40, aspect=2, max_stretch=1.25, step=0.005, out=out, curves=tmp_path / "curves",
+              executor=cf.ThreadPoolExecutor(2), progress=False)
+    table = disorder.ensemble(2, **kw)
+    assert len(table.ok) == 2, table.failed
+    for col in ("seed", "n_defects", "lambda_T", "s_T", "s_star", "failure_stretch", "mode", "n_necks", "wall_seconds"):
+        assert col in table.columns
+    assert sorted(table.column("seed").tolist()) == [0, 1]
+    curve, events, snaps = disorder.load_run(tmp_path / "curves" / f"{disorder.sample_key(dict(n_cells=40, aspect=2, seed=0))}.npz")
+    assert curve["stretch"][-1] == pytest.approx(1.25) and "kind" in events
+    assert snaps[0]["stretch"] == 1.0 and snaps[0]["tissue"].n_cells == 40
+    snaps[-1]["tissue"].check()
+    again = disorder.ensemble(2, **kw)  # resumed: nothing recomputed
+    assert again.column("wall_seconds").tolist() == table.column("wall_seconds").tolist()
+    with pytest.raises(tissue.InvalidParameterError, match="unknown"):
+        disorder.sample_run({"seed": 0, "colour": 1})
+
+
+# --------------------------------------------------------------------------- full size (slow)
+
+
+@pytest.mark.slow
+def test_full_size_defect_pair_sets_the_neck_position():
+    """Fig 9 at the paper's size: for a defect at L/4, L/2 and 3L/4 the first T1s and the
+    narrowest section shortly after the bifurcation are within two cell lengths of it."""
+    for x in (8.0, 15.0, 22.0):
+        t, site = defects.defect_pair(30, 10, site=(x, 4.65))
+        x_site = centroids(t)[[site.pentagon, site.heptagon], 0].mean()
+        r = uniaxial_stretch(tissue=t, max_stretch=1.6, snapshot_stretches=tuple(np.round(np.arange(1.0, 1.6, 0.025), 3)))
+        pos = disorder.neck_position(r, site=x_site)
+        assert abs(pos["x_first_t1_offset"]) < 2.2, pos
+
+
+@pytest.mark.slow
+def test_full_size_disordered_bifurcation_below_ordered():
+    """Section 5: disordered strips (N = 300, L/W = 3, chi = 3.5) bifurcate below the ordered
+    strip's s_T; their propagation stress is within 40 % of the ordered s_*."""
+    ordered = disorder.analyse_curve(uniaxial_stretch(chi=3.5, max_stretch=2.0, snapshot_stretches=(1.0,)))
+    table = disorder.ensemble(4, executor=cf.ThreadPoolExecutor(1), progress=False)
+    s_T = table.column("s_T")
+    assert (s_T < ordered["s_T"]).all()
+    assert np.nanmedian(table.column("s_star")) == pytest.approx(ordered["s_star"], rel=0.4)

@@ -351,15 +351,18 @@ impl Tissue {
         // Interior vertices: the cell angles around them must sum to 2 pi (a fan that winds
         // once). Edges meeting at a shared vertex are not tested for crossing above, so this
         // also catches cells folded over each other at a vertex.
-        for v in 0..mesh.n_vertices() {
-            let corners = mesh.corners(v);
-            let mut sum = 0.0;
-            for k in corners {
-                let (p, c, n) = (pos[k.prev as usize], pos[v], pos[k.next as usize]);
-                let (u, w) = (n - c, p - c);
+        let mut angle_sum = vec![0.0; mesh.n_vertices()];
+        for c in 0..mesh.n_cells() {
+            let vs = mesh.cell(c);
+            let n = vs.len();
+            for i in 0..n {
+                let (p, v, nx) = (vs[(i + n - 1) % n] as usize, vs[i] as usize, vs[(i + 1) % n] as usize);
+                let (u, w) = (pos[nx] - pos[v], pos[p] - pos[v]);
                 let ang = (u.x * w.y - u.y * w.x).atan2(u.dot(&w));
-                sum += if ang < 0.0 { ang + std::f64::consts::TAU } else { ang };
+                angle_sum[v] += if ang < 0.0 { ang + std::f64::consts::TAU } else { ang };
             }
+        }
+        for (v, &sum) in angle_sum.iter().enumerate() {
             let limit = std::f64::consts::TAU;
             let interior = !mesh.on_boundary[v];
             if (interior && (sum - limit).abs() > 1e-6) || (!interior && sum > limit + 1e-6) {

@@ -2,7 +2,7 @@
 //!
 //! Dense indices follow the slotmaps' slot order, so a tissue built from polygons keeps its
 //! input order. Forces are assembled as a *gather*: each vertex sums the contributions of its
-//! own corners, so no two threads write the same memory and the result is bitwise independent
+//! own edges, so no two threads write the same memory and the result is bitwise independent
 //! of the thread count.
 //!
 //! A periodic tissue's mesh also carries [`Periodic`]: the box, each edge's image shift and
@@ -28,15 +28,6 @@ pub struct Periodic {
     pub cell_edge_sign: Vec<f64>,
 }
 
-/// One corner of a cell at a vertex: the cell and the vertex's two neighbours along the cell's
-/// counterclockwise loop.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Corner {
-    pub cell: u32,
-    pub prev: u32,
-    pub next: u32,
-}
-
 #[derive(Debug, Clone, Default)]
 pub struct Mesh {
     pub vertex_keys: Vec<VertexKey>,
@@ -46,9 +37,6 @@ pub struct Mesh {
     /// Cells as CSR: vertices of cell `c` are `cell_vertices[cell_offsets[c]..cell_offsets[c+1]]`.
     pub cell_offsets: Vec<u32>,
     pub cell_vertices: Vec<u32>,
-    /// Corners of vertex `v`: `corners[corner_offsets[v]..corner_offsets[v+1]]`.
-    pub corner_offsets: Vec<u32>,
-    pub corners: Vec<Corner>,
     /// Each undirected edge once, as (origin, dest) of its lower-keyed half-edge.
     pub edges: Vec<[u32; 2]>,
     pub edge_halfedges: Vec<HalfEdgeKey>,
@@ -81,22 +69,11 @@ impl Mesh {
             }
             m.cell_offsets.push(m.cell_vertices.len() as u32);
         }
-        m.corner_offsets.push(0);
-        m.on_boundary = vec![false; m.vertex_keys.len()];
-        for (vi, &v) in m.vertex_keys.iter().enumerate() {
-            for h in t.outgoing(v) {
-                let he = &t.halfedges[h];
-                match he.cell {
-                    Some(c) => m.corners.push(Corner {
-                        cell: m.cell_index[c],
-                        prev: m.vertex_index[t.halfedges[he.prev].origin],
-                        next: m.vertex_index[t.dest(h)],
-                    }),
-                    None => m.on_boundary[vi] = true,
-                }
-            }
-            m.corner_offsets.push(m.corners.len() as u32);
-        }
+        m.on_boundary = m
+            .vertex_keys
+            .iter()
+            .map(|&v| t.outgoing(v).any(|h| t.halfedges[h].cell.is_none()))
+            .collect();
         let outside = m.cell_keys.len() as u32;
         let face = |c: Option<CellKey>, m: &Mesh| c.map_or(outside, |c| m.cell_index[c]);
         let mut edge_of: SecondaryMap<HalfEdgeKey, u32> = SecondaryMap::new();
@@ -207,11 +184,6 @@ impl Mesh {
         if let Some(p) = &mut self.periodic {
             p.set_box(l);
         }
-    }
-
-    #[inline]
-    pub fn corners(&self, v: usize) -> &[Corner] {
-        &self.corners[self.corner_offsets[v] as usize..self.corner_offsets[v + 1] as usize]
     }
 }
 

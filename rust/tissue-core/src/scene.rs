@@ -25,6 +25,19 @@ pub enum T1Mode {
     Simultaneous,
 }
 
+impl T1Mode {
+    /// "sequential" or "simultaneous".
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name {
+            "sequential" => Ok(T1Mode::Sequential),
+            "simultaneous" => Ok(T1Mode::Simultaneous),
+            other => bad_param(format!(
+                "t1_mode must be 'sequential' or 'simultaneous', got {other:?}"
+            )),
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct T1Options {
     /// Threshold edge length d_T (the paper's 0.1).

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::Rng;
+use common::{fd_error, forces, Rng};
 use tissue_core::builders::{hexagonal_periodic, hexagonal_periodic_rotated, unit_hexagon_edge};
 use tissue_core::periodic::{BoxOptions, PeriodicUniaxial};
 use tissue_core::relax::RelaxOptions;
@@ -13,16 +13,6 @@ use tissue_core::{CellGeometry, Tissue, Vec2, VertexModel};
 
 const CHI_STAR: f64 = 3.722_419_436_408_179; // 2 sqrt(6 tan(pi/6))
 
-fn forces(t: &Tissue, m: &VertexModel) -> Vec<Vec2> {
-    let mut f = vec![Vec2::zeros(); t.n_vertices()];
-    m.forces(
-        t.mesh(),
-        &t.positions(),
-        &mut CellGeometry::default(),
-        &mut f,
-    );
-    f
-}
 
 /// A periodic lattice (plain or rotated), box stretched by (sx, sy) affinely, every vertex
 /// moved by up to `amp`.
@@ -107,27 +97,6 @@ fn periodic_lattices_tile_the_box_with_unit_hexagons() {
     assert!(hexagonal_periodic_rotated(3, 4).is_err());
 }
 
-/// Max |F - F_fd| / max |F| with central differences of step h.
-fn fd_error(t: &Tissue, m: &VertexModel) -> f64 {
-    let f = forces(t, m);
-    let mut pos = t.positions();
-    let h = 1e-6;
-    let (mut err, mut scale) = (0.0f64, 0.0f64);
-    for v in 0..pos.len() {
-        for ax in 0..2 {
-            let x0 = pos[v][ax];
-            pos[v][ax] = x0 + h;
-            let ep = m.energy(t.mesh(), &pos);
-            pos[v][ax] = x0 - h;
-            let em = m.energy(t.mesh(), &pos);
-            pos[v][ax] = x0;
-            let fd = -(ep - em) / (2.0 * h);
-            err = err.max((fd - f[v][ax]).abs());
-            scale = scale.max(f[v][ax].abs());
-        }
-    }
-    err / scale
-}
 
 /// dE/dL_ax at fixed scaled coordinates (central differences) against (sum a sigma)_ax,ax / L.
 fn box_derivative_error(t: &Tissue, m: &VertexModel) -> f64 {

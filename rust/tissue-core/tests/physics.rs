@@ -3,38 +3,10 @@
 
 mod common;
 
-use common::{perturbed_patch, Rng};
+use common::{fd_error, forces, perturbed_patch, Rng};
 use tissue_core::relax::{relax, Constraints, RelaxOptions};
 use tissue_core::stress::external_virial;
-use tissue_core::{builders, CellGeometry, Tissue, Vec2, VertexModel};
-
-fn forces(t: &Tissue, m: &VertexModel) -> Vec<Vec2> {
-    let mut f = vec![Vec2::zeros(); t.n_vertices()];
-    m.forces(t.mesh(), &t.positions(), &mut CellGeometry::default(), &mut f);
-    f
-}
-
-/// Max |F - F_fd| / max |F| with central differences of step h.
-fn fd_error(t: &Tissue, m: &VertexModel) -> f64 {
-    let f = forces(t, m);
-    let mut pos = t.positions();
-    let h = 1e-6;
-    let (mut err, mut scale) = (0.0f64, 0.0f64);
-    for v in 0..pos.len() {
-        for ax in 0..2 {
-            let x0 = pos[v][ax];
-            pos[v][ax] = x0 + h;
-            let ep = m.energy(t.mesh(), &pos);
-            pos[v][ax] = x0 - h;
-            let em = m.energy(t.mesh(), &pos);
-            pos[v][ax] = x0;
-            let fd = -(ep - em) / (2.0 * h);
-            err = err.max((fd - f[v][ax]).abs());
-            scale = scale.max(f[v][ax].abs());
-        }
-    }
-    err / scale
-}
+use tissue_core::{builders, CellGeometry, Vec2, VertexModel};
 
 #[test]
 fn forces_match_finite_differences_on_random_meshes() {

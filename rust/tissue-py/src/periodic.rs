@@ -6,10 +6,10 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::errors::guard;
-use crate::{matrix2, solver_options, PyTissue};
+use crate::scene::build_scene;
+use crate::{matrix2, PyTissue};
 use tissue_core::periodic::{BoxOptions, PeriodicUniaxial};
-use tissue_core::scene::{Scene, T1Mode, T1Options};
-use tissue_core::{CoreError, Tissue, VertexModel};
+use tissue_core::Tissue;
 
 #[pyclass(name = "PeriodicUniaxial", module = "tissue._core")]
 pub struct PyPeriodicUniaxial {
@@ -50,25 +50,8 @@ impl PyPeriodicUniaxial {
         let t1_mode = t1_mode.to_string();
         py.allow_threads(move || {
             guard(|| {
-                let model = VertexModel::new(kappa, chi)?;
-                let relax = solver_options(&solver, tol, max_iter, None)?;
-                let mode = match t1_mode.as_str() {
-                    "sequential" => T1Mode::Sequential,
-                    "simultaneous" => T1Mode::Simultaneous,
-                    other => {
-                        return Err(CoreError::InvalidParameter(format!(
-                            "t1_mode must be 'sequential' or 'simultaneous', got {other:?}"
-                        )))
-                    }
-                };
-                let t1 = t1.then_some(T1Options {
-                    d_t,
-                    new_length_factor,
-                    mode,
-                    max_per_solve: max_transitions_per_solve,
-                    collapse_fraction,
-                });
-                let scene = Scene::new(model, relax, t1)?;
+                let scene = build_scene(kappa, chi, &solver, tol, max_iter, None, t1, d_t, new_length_factor,
+                                        &t1_mode, max_transitions_per_solve, collapse_fraction)?;
                 let opts = BoxOptions {
                     stress_tol,
                     max_iter: box_max_iter,

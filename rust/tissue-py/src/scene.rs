@@ -11,6 +11,34 @@ use crate::{solver_options, PyTissue};
 use tissue_core::scene::{Scene, T1Mode, T1Options};
 use tissue_core::{CoreError, Vec2, VertexModel};
 
+/// A core scene from the binding's keyword arguments (shared by `Scene` and the periodic driver).
+pub(crate) fn build_scene(
+    kappa: f64,
+    chi: f64,
+    solver: &str,
+    tol: f64,
+    max_iter: usize,
+    dt: Option<f64>,
+    t1: bool,
+    d_t: f64,
+    new_length_factor: f64,
+    t1_mode: &str,
+    max_transitions_per_solve: usize,
+    collapse_fraction: f64,
+) -> Result<Scene, CoreError> {
+    let model = VertexModel::new(kappa, chi)?;
+    let relax = solver_options(solver, tol, max_iter, dt)?;
+    let mode = T1Mode::from_name(t1_mode)?;
+    let t1 = t1.then_some(T1Options {
+        d_t,
+        new_length_factor,
+        mode,
+        max_per_solve: max_transitions_per_solve,
+        collapse_fraction,
+    });
+    Scene::new(model, relax, t1)
+}
+
 #[pyclass(name = "Scene", module = "tissue._core")]
 pub struct PyScene {
     inner: Scene,
@@ -37,25 +65,9 @@ impl PyScene {
         collapse_fraction: f64,
     ) -> PyResult<Self> {
         guard(|| {
-            let model = VertexModel::new(kappa, chi)?;
-            let relax = solver_options(solver, tol, max_iter, dt)?;
-            let mode = match t1_mode {
-                "sequential" => T1Mode::Sequential,
-                "simultaneous" => T1Mode::Simultaneous,
-                other => {
-                    return Err(CoreError::InvalidParameter(format!(
-                        "t1_mode must be 'sequential' or 'simultaneous', got {other:?}"
-                    )))
-                }
-            };
-            let t1 = t1.then_some(T1Options {
-                d_t,
-                new_length_factor,
-                mode,
-                max_per_solve: max_transitions_per_solve,
-                collapse_fraction,
-            });
-            Scene::new(model, relax, t1).map(|inner| Self { inner })
+            build_scene(kappa, chi, solver, tol, max_iter, dt, t1, d_t, new_length_factor, t1_mode,
+                        max_transitions_per_solve, collapse_fraction)
+            .map(|inner| Self { inner })
         })
     }
 

@@ -1,7 +1,7 @@
 //! Shared helpers for the core's integration tests.
 #![allow(dead_code)]
 
-use tissue_core::{builders, Tissue, Vec2};
+use tissue_core::{builders, CellGeometry, Tissue, Vec2, VertexModel};
 
 /// Deterministic xorshift generator, so tests need no RNG crate and replay exactly.
 pub struct Rng(u64);
@@ -43,4 +43,33 @@ pub fn polygons(t: &Tissue) -> (Vec<Vec2>, Vec<Vec<i64>>) {
         .map(|c| m.cell(c).iter().map(|&v| v as i64).collect())
         .collect();
     (t.positions(), cells)
+}
+
+/// Vertex forces of `t` under `m`, dense order.
+pub fn forces(t: &Tissue, m: &VertexModel) -> Vec<Vec2> {
+    let mut f = vec![Vec2::zeros(); t.n_vertices()];
+    m.forces(t.mesh(), &t.positions(), &mut CellGeometry::default(), &mut f);
+    f
+}
+
+/// Max |F - F_fd| / max |F| with central differences of step h.
+pub fn fd_error(t: &Tissue, m: &VertexModel) -> f64 {
+    let f = forces(t, m);
+    let mut pos = t.positions();
+    let h = 1e-6;
+    let (mut err, mut scale) = (0.0f64, 0.0f64);
+    for v in 0..pos.len() {
+        for ax in 0..2 {
+            let x0 = pos[v][ax];
+            pos[v][ax] = x0 + h;
+            let ep = m.energy(t.mesh(), &pos);
+            pos[v][ax] = x0 - h;
+            let em = m.energy(t.mesh(), &pos);
+            pos[v][ax] = x0;
+            let fd = -(ep - em) / (2.0 * h);
+            err = err.max((fd - f[v][ax]).abs());
+            scale = scale.max(f[v][ax].abs());
+        }
+    }
+    err / scale
 }

@@ -102,6 +102,20 @@ class Tissue:
     def copy(self) -> Tissue:
         return Tissue(self._core.copy())
 
+    def to_state(self) -> bytes:
+        """The exact internal state (the graph slot for slot), for checkpoints: a tissue
+        restored by :meth:`from_state` continues a run bit for bit, which one rebuilt from its
+        polygons does not (docs/robustness.md). Not a data format; use :func:`tissue.save`."""
+        return self._core.to_state()
+
+    @classmethod
+    def from_state(cls, state: bytes) -> Tissue:
+        """The tissue saved by :meth:`to_state`; raises InvalidTissueError for bytes that
+        are not a saved state of this format version, TopologyError for a damaged graph."""
+        if not isinstance(state, (bytes, bytearray, memoryview)):
+            raise InvalidParameterError(f"state must be bytes, got {type(state).__name__}")
+        return cls(_core.Tissue.from_state(bytes(state)))
+
     # -- geometry --------------------------------------------------------------------------
 
     @property

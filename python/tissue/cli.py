@@ -42,6 +42,12 @@ def _stretch_parser(sub) -> None:
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--out", type=Path, default=Path("results/stretch"), help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p.add_argument("--checkpoint-every", type=float, default=60.0, metavar="SECONDS",
+                   help="write the run's exact state to OUT/checkpoint.npz this often (0: every step), on Ctrl-C "
+                        "and on errors; removed once the results are written")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run in --out from its checkpoint (same parameters; bit for bit the results "
+                        "of an uninterrupted run); starts afresh if there is no checkpoint")
 
 
 def _theory_parser(sub) -> None:
@@ -133,13 +139,30 @@ def run_stretch(args: argparse.Namespace) -> int:
                             snapshot_stretches=snaps).validate()
     except TissueError as exc:
         return _fail(str(exc))
+    if not (math.isfinite(args.checkpoint_every) and args.checkpoint_every >= 0):
+        return _fail(f"--checkpoint-every must be a number of seconds >= 0, got {args.checkpoint_every}")
     if (msg := _check_out(args.out)) is not None:
         return _fail(msg)
+    ckpt = args.out / "checkpoint.npz"
+    resume = args.resume and ckpt.exists()
+    if args.resume and not resume:
+        if (args.out / "summary.json").exists():
+            print(f"tissue: the run in {args.out} has finished (summary.json, no checkpoint): nothing to resume",
+                  file=sys.stderr)
+            return 0
+        print(f"tissue: no checkpoint in {args.out}; starting afresh", file=sys.stderr)
+    elif not args.resume and ckpt.exists():
+        return _fail(f"{ckpt} holds an unfinished run: add --resume to continue it, or delete the file to start afresh")
     try:
-        result = uniaxial_stretch(cfg, progress=not args.quiet)
+        result = uniaxial_stretch(cfg, progress=not args.quiet, checkpoint=ckpt, checkpoint_every=args.checkpoint_every,
+                                  resume=resume)
     except TissueError as exc:
         return _fail(f"the run stopped: {exc}")
     result.write(args.out, figures=False)
+    if result.summary["interrupted"]:
+        print(f"tissue: interrupted at stretch {result.curve['stretch'][-1]:.4f}; partial results in {args.out}/, "
+              "continue with the same command and --resume", file=sys.stderr)
+        return 130
     if result.summary.get("stopped"):
         print(f"tissue: warning: the run stopped early: {result.summary['stopped']}", file=sys.stderr)
     if not args.no_figures:
@@ -147,6 +170,7 @@ def run_stretch(args: argparse.Namespace) -> int:
 
         plotting.fig2(result, args.out / f"fig2_necking.{args.figure_format}")
         plotting.fig3(result, args.out / f"fig3_slip_lines.{args.figure_format}")
+    ckpt.unlink(missing_ok=True)  # the results are final (a stopped run would stop again): nothing to resume
     if not args.quiet:
         print(format_summary(result.summary))
         print(f"results in {args.out}/")

@@ -68,6 +68,29 @@ class Scene:
             collapse_fraction=check_parameter("collapse_fraction", collapse_fraction),
         )
 
+    # -- checkpoints -----------------------------------------------------------------------
+
+    def to_state(self) -> bytes:
+        """The exact scene state (constraints, groups, event log, solver and T1 settings) for
+        checkpoints; save it together with ``self.tissue.to_state()``."""
+        return self._core.to_state()
+
+    @classmethod
+    def from_state(cls, state: bytes, tissue: Tissue) -> Scene:
+        """The scene saved by :meth:`to_state`, acting on ``tissue`` (restored from the same
+        checkpoint; its vertex keys are checked)."""
+        if not isinstance(tissue, Tissue):
+            raise InvalidParameterError(f"tissue must be a tissue.Tissue, got {type(tissue).__name__}")
+        if not isinstance(state, (bytes, bytearray, memoryview)):
+            raise InvalidParameterError(f"state must be bytes, got {type(state).__name__}")
+        self = cls.__new__(cls)
+        self._core = _core.Scene.from_state(bytes(state), tissue._core)
+        self.tissue = tissue
+        self.kappa, self.chi = self._core.kappa, self._core.chi
+        d_t = self._core.d_t
+        self.d_t = 0.1 if d_t is None else d_t
+        return self
+
     # -- grips -----------------------------------------------------------------------------
 
     def set_group(self, name: str, vertices: Sequence[int] | np.ndarray) -> None:

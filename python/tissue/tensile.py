@@ -187,6 +187,9 @@ def uniaxial_stretch(
     *,
     tissue: Tissue | None = None,
     progress: bool | Callable[[dict], None] = False,
+    checkpoint: str | Path | None = None,
+    checkpoint_every: float = 60.0,
+    resume: bool = False,
     **overrides: Any,
 ) -> StretchResult:
     """Run the tensile test. Keyword overrides replace fields of ``config`` (paper defaults).
@@ -199,117 +202,272 @@ def uniaxial_stretch(
     step's record instead. Ctrl-C stops the run early and returns what was computed so far
     (``summary["interrupted"]`` is True); so does a solver or topology error during loading
     (``summary["stopped"]`` says which, at what step).
+
+    ``checkpoint`` names a file (``.npz``) that receives the run's exact state at least every
+    ``checkpoint_every`` seconds of wall time (0: after every step), on Ctrl-C and at the end.
+    With ``resume=True`` the run continues from that file and gives bit for bit the results
+    of an uninterrupted run (docs/robustness.md); the configuration must be the one the
+    checkpoint was written with.
     """
     cfg = dataclasses.replace(config or StretchConfig(), **overrides).validate()
-    wall0 = time.perf_counter()
     if tissue is not None and not isinstance(tissue, Tissue):
         raise InvalidParameterError(f"tissue must be a tissue.Tissue, got {type(tissue).__name__}")
-    t = hexagonal_strip(cfg.length, cfg.width) if tissue is None else tissue.copy()
-    t.relax(cfg.kappa, cfg.chi, solver=cfg.solver, tol=cfg.tol, max_iter=cfg.max_iter)
-    initial = t.copy()
-    x = t.vertices
-    x_min, x_max = x[:, 0].min(), x[:, 0].max()
-    L0, W0 = x_max - x_min, np.ptp(x[:, 1])
-    # Length along x of a regular hexagon of the tissue's mean cell area (sqrt(3) d).
-    cell_length = math.sqrt(2 * math.sqrt(3) / 3 * float(t.areas().mean()))
-    cols = max(1, round(L0 / cell_length))
-    left = np.flatnonzero(x[:, 0] < x_min + 0.75 * cell_length)
-    right = np.flatnonzero(x[:, 0] > x_max - 0.75 * cell_length)
+    if not (isinstance(checkpoint_every, (int, float)) and math.isfinite(checkpoint_every) and checkpoint_every >= 0):
+        raise InvalidParameterError(f"checkpoint_every must be a number of seconds >= 0, got {checkpoint_every!r}")
+    if resume:
+        if checkpoint is None:
+            raise InvalidParameterError("resume=True needs checkpoint=<the file to resume from>")
+        if tissue is not None:
+            raise InvalidParameterError("resume=True takes the tissue from the checkpoint; do not also pass tissue=")
+        run = _Run.load(checkpoint, cfg)
+    else:
+        run = _Run.start(cfg, tissue)
+    return run.go(progress, None if checkpoint is None else Path(checkpoint), float(checkpoint_every))
 
-    scene = Scene(t, cfg.kappa, cfg.chi, solver=cfg.solver, tol=cfg.tol, max_iter=cfg.max_iter, dt=cfg.dt, t1=True,
-                  d_t=cfg.d_t, new_length_factor=cfg.new_length_factor, t1_mode=cfg.t1_mode)
-    scene.set_group("left", left)
-    scene.set_group("right", right)
-    hold_y = cfg.grip == "clamp"
-    scene.fix_group("left", True, hold_y)
-    scene.fix_group("right", True, hold_y)
 
-    x0 = centroids(t)
-    interior = (x0[:, 0] > x_min + 2 * cell_length) & (x0[:, 0] < x_max - 2 * cell_length)
-    rearranged = np.zeros(t.n_cells, dtype=bool)
-    snapshots: list[dict[str, Any]] = []
-    pending = sorted(set(cfg.snapshot_stretches))
-    rows: dict[str, list] = {c: [] for c in CURVE_COLUMNS}
-    n_bins = max(4, cols)
+class _Run:
+    """One tensile test between loading steps: the tissue and scene, the measurements so far,
+    and the loop's own state. Everything here is what a checkpoint holds."""
 
-    def record(step: int, stretch: float, rep: dict) -> dict:
+    cfg: StretchConfig
+    t: Tissue
+    scene: Scene
+    initial: Tissue
+    geometry: dict[str, Any]  # x_min, L0, W0, cell_length, n_bins
+    x0: np.ndarray  # (C, 2) initial centroids
+    interior: np.ndarray  # (C,) bool: cells away from the grips
+    rearranged: np.ndarray  # (C,) bool: cell changed neighbours
+    rows: dict[str, list]
+    snapshots: list[dict[str, Any]]
+    pending: list[float]  # snapshot stretches still to come
+    step: int  # last completed loading step
+    x_prev: np.ndarray | None  # converged positions one step back, while the topology is unchanged
+    outcome: dict[str, Any]  # ruptured, failure_stretch, finished
+    elapsed: float  # wall seconds spent before this process took over
+    resumed_at: list[int]
+
+    @classmethod
+    def start(cls, cfg: StretchConfig, tissue: Tissue | None) -> _Run:
+        self = cls()
+        self.cfg = cfg
+        t = hexagonal_strip(cfg.length, cfg.width) if tissue is None else tissue.copy()
+        wall0 = time.perf_counter()
+        t.relax(cfg.kappa, cfg.chi, solver=cfg.solver, tol=cfg.tol, max_iter=cfg.max_iter)
+        self.t, self.initial = t, t.copy()
+        x = t.vertices
+        x_min, x_max = float(x[:, 0].min()), float(x[:, 0].max())
+        L0, W0 = x_max - x_min, float(np.ptp(x[:, 1]))
+        # Length along x of a regular hexagon of the tissue's mean cell area (sqrt(3) d).
+        cell_length = math.sqrt(2 * math.sqrt(3) / 3 * float(t.areas().mean()))
+        self.geometry = {"x_min": x_min, "L0": L0, "W0": W0, "cell_length": cell_length,
+                         "n_bins": max(4, max(1, round(L0 / cell_length)))}
+        left = np.flatnonzero(x[:, 0] < x_min + 0.75 * cell_length)
+        right = np.flatnonzero(x[:, 0] > x_max - 0.75 * cell_length)
+        self.scene = Scene(t, cfg.kappa, cfg.chi, solver=cfg.solver, tol=cfg.tol, max_iter=cfg.max_iter, dt=cfg.dt,
+                           t1=True, d_t=cfg.d_t, new_length_factor=cfg.new_length_factor, t1_mode=cfg.t1_mode)
+        self.scene.set_group("left", left)
+        self.scene.set_group("right", right)
+        hold_y = cfg.grip == "clamp"
+        self.scene.fix_group("left", True, hold_y)
+        self.scene.fix_group("right", True, hold_y)
+        self.x0 = centroids(t)
+        self.interior = (self.x0[:, 0] > x_min + 2 * cell_length) & (self.x0[:, 0] < x_max - 2 * cell_length)
+        self.rearranged = np.zeros(t.n_cells, dtype=bool)
+        self.rows = {c: [] for c in CURVE_COLUMNS}
+        self.snapshots, self.pending = [], sorted(set(cfg.snapshot_stretches))
+        self.step, self.x_prev = 0, None
+        self.outcome = {"ruptured": False, "failure_stretch": float("nan"), "finished": False}
+        self.resumed_at = []
+        self._record(0, 1.0, {"iterations": 0, "transitions": 0})
+        self.elapsed = time.perf_counter() - wall0
+        return self
+
+    # -- the loading loop ------------------------------------------------------------------
+
+    @property
+    def n_steps(self) -> int:
+        return int(math.ceil((self.cfg.max_stretch - 1) / self.cfg.step - 1e-9))
+
+    def _advance(self) -> dict:
+        """Loading step ``self.step + 1``: predict, move the grip, solve, record."""
+        cfg, t, scene = self.cfg, self.t, self.scene
+        step = self.step + 1
+        stretch = 1.0 + step * cfg.step
+        x_now = t.vertices
+        if cfg.predictor == "secant" and self.x_prev is not None:
+            # Linear extrapolation of the last two equilibria (grips included: they move
+            # by exactly du per step).
+            t.vertices = 2 * x_now - self.x_prev
+        else:
+            if cfg.predictor in ("affine", "secant"):
+                _affine_predict(scene, t, self.geometry["x_min"], 1.0 + (step - 1) * cfg.step, stretch)
+            scene.move_group("right", cfg.step * self.geometry["L0"])
+        rep = scene.solve(step, stretch)
+        self.x_prev = x_now if rep["transitions"] == 0 else None
+        rec = self._record(step, stretch, rep)
+        self.step = step
+        if rep["transitions"] and "rupture" in scene.event_counts() and not scene.connected("left", "right"):
+            self.outcome.update(ruptured=True, failure_stretch=stretch, finished=True)
+        elif step >= self.n_steps:
+            self.outcome["finished"] = True
+        return rec
+
+    def _record(self, step: int, stretch: float, rep: dict) -> dict:
+        t, scene, g = self.t, self.scene, self.geometry
         f_right = scene.reaction("right")
         f_left = scene.reaction("left")
         ev = scene.events()
         kinds = np.isin(ev["kind"], T1_KINDS)
         involved = np.concatenate([ev[f"cell_{i}"][kinds] for i in range(1, 5)])
-        rearranged[involved[involved >= 0]] = True
-        xl = x_min
-        xr = x_min + L0 * stretch
-        _, w = width_profile(t, xl, xr, n_bins)
+        self.rearranged[involved[involved >= 0]] = True
+        _, w = width_profile(t, g["x_min"], g["x_min"] + g["L0"] * stretch, g["n_bins"])
         inner = w[1:-1] if len(w) > 2 else w
+        interior = self.interior
         rec = {
-            "step": step, "stretch": stretch, "stress": f_right[0] / W0, "energy": scene.energy(),
-            "t1_count": int(kinds.sum()), "rearranged_fraction": float(rearranged[interior].mean()) if interior.any() else 0.0,
+            "step": step, "stretch": stretch, "stress": f_right[0] / g["W0"], "energy": scene.energy(),
+            "t1_count": int(kinds.sum()),
+            "rearranged_fraction": float(self.rearranged[interior].mean()) if interior.any() else 0.0,
             "min_width": float(inner.min()), "mid_width": float(w[len(w) // 2]), "iterations": rep["iterations"],
-            "transitions": rep["transitions"], "reaction_left": f_left[0] / W0,
+            "transitions": rep["transitions"], "reaction_left": f_left[0] / g["W0"],
         }
         for c in CURVE_COLUMNS:
-            rows[c].append(rec[c])
-        while pending and stretch >= pending[0] - 1e-9:
-            pending.pop(0)
-            snapshots.append({"stretch": stretch, "step": step, "tissue": t.copy(),
-                              "cell_stress": t.cell_stress(cfg.kappa, cfg.chi), "rearranged": rearranged.copy()})
+            self.rows[c].append(rec[c])
+        while self.pending and stretch >= self.pending[0] - 1e-9:
+            self.pending.pop(0)
+            self.snapshots.append({"stretch": stretch, "step": step, "tissue": t.copy(),
+                                   "cell_stress": t.cell_stress(self.cfg.kappa, self.cfg.chi),
+                                   "rearranged": self.rearranged.copy()})
         return rec
 
-    record(0, 1.0, {"iterations": 0, "transitions": 0})
-    du = cfg.step * L0
-    n_steps = int(math.ceil((cfg.max_stretch - 1) / cfg.step - 1e-9))
-    bar = None
-    if progress is True:
-        from tqdm import tqdm
+    def go(self, progress: bool | Callable[[dict], None], checkpoint: Path | None, every: float) -> StretchResult:
+        """Load step by step to rupture or max_stretch; Ctrl-C or a solver error stops early
+        with everything computed so far, rolled back to the last completed step."""
+        wall0 = time.perf_counter()
+        bar = None
+        if progress is True and not self.outcome["finished"]:
+            from tqdm import tqdm
 
-        bar = tqdm(total=n_steps, unit="step", desc="stretch", leave=False, dynamic_ncols=True, mininterval=0.5, disable=None)
-    ruptured, interrupted, failure_stretch, stopped = False, False, float("nan"), None
-    try:
-        x_prev = None  # converged positions of the previous step, while the topology is unchanged
-        for step in range(1, n_steps + 1):
-            stretch = 1.0 + step * cfg.step
-            x_now = t.vertices
-            if cfg.predictor == "secant" and x_prev is not None:
-                # Linear extrapolation of the last two equilibria (grips included: they move
-                # by exactly du per step).
-                t.vertices = 2 * x_now - x_prev
-            else:
-                if cfg.predictor in ("affine", "secant"):
-                    _affine_predict(scene, t, x_min, 1.0 + (step - 1) * cfg.step, stretch)
-                scene.move_group("right", du)
-            rep = scene.solve(step, stretch)
-            x_prev = x_now if rep["transitions"] == 0 else None
-            rec = record(step, stretch, rep)
+            bar = tqdm(total=self.n_steps, initial=self.step, unit="step", desc="stretch", leave=False,
+                       dynamic_ncols=True, mininterval=0.5, disable=None)
+        clean = self._clean_state()
+        last_save = time.monotonic()
+        interrupted, stopped = False, None
+        try:
+            while not self.outcome["finished"]:
+                rec = self._advance()
+                clean = self._clean_state()
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix(stretch=f"{rec['stretch']:.3f}", s=f"{rec['stress']:.4f}", T1=rec["t1_count"])
+                elif callable(progress):
+                    progress(rec)
+                if checkpoint is not None and time.monotonic() - last_save >= every:
+                    self._save(checkpoint, clean, wall0)
+                    last_save = time.monotonic()
+        except KeyboardInterrupt:
+            interrupted = True
+        except TissueError as exc:
+            # Keep everything computed so far; the caller sees why the run stopped.
+            step, stretch = self.step + 1, 1.0 + (self.step + 1) * self.cfg.step
+            stopped = f"{type(exc).__name__} at step {step} (stretch {stretch:.4f}): {exc}"
+        finally:
             if bar is not None:
-                bar.update(1)
-                bar.set_postfix(stretch=f"{stretch:.3f}", s=f"{rec['stress']:.4f}", T1=rec["t1_count"])
-            elif callable(progress):
-                progress(rec)
-            if rep["transitions"] and "rupture" in scene.event_counts() and not scene.connected("left", "right"):
-                ruptured, failure_stretch = True, stretch
-                break
-    except KeyboardInterrupt:
-        interrupted = True
-    except TissueError as exc:
-        # Keep everything computed so far; the caller sees why the run stopped.
-        stopped = f"{type(exc).__name__} at step {step} (stretch {stretch:.4f}): {exc}"
-    finally:
-        if bar is not None:
-            bar.close()
-    curve = {c: np.asarray(v) for c, v in rows.items()}
-    events = scene.events()
-    summary = analyse(curve, rearranged_history=None)
-    summary.update(
-        failure_stretch=failure_stretch, ruptured=ruptured, interrupted=interrupted, stopped=stopped,
-        wall_seconds=time.perf_counter() - wall0, steps=int(curve["step"][-1]),
-        n_cells=t.n_cells, initial_length=float(L0), initial_width=float(W0),
-        event_counts=scene.event_counts(), parameters=dataclasses.asdict(cfg),
-    )
-    _add_region_stretches(summary, snapshots, x0, interior, curve)
-    _add_theory(summary, cfg)
-    return StretchResult(cfg, curve, events, snapshots, summary, initial, t, rearranged)
+                bar.close()
+        if interrupted or stopped:
+            self._restore(clean)  # the interrupted step left the tissue half-solved
+        if checkpoint is not None:
+            self._save(checkpoint, clean, wall0)
+        return self._result(interrupted, stopped, self.elapsed + time.perf_counter() - wall0)
+
+    # -- checkpoints -----------------------------------------------------------------------
+
+    def _clean_state(self) -> dict[str, Any]:
+        """What to roll back to if the next step is interrupted: the engine's exact state and
+        the lengths of everything the loop appends to."""
+        return {"tissue": self.t.to_state(), "scene": self.scene.to_state(), "n_rows": len(self.rows["step"]),
+                "n_snapshots": len(self.snapshots), "pending": list(self.pending), "rearranged": self.rearranged.copy(),
+                "step": self.step, "x_prev": self.x_prev, "outcome": dict(self.outcome)}
+
+    def _restore(self, clean: dict[str, Any]) -> None:
+        self.t = Tissue.from_state(clean["tissue"])
+        self.scene = Scene.from_state(clean["scene"], self.t)
+        for c in CURVE_COLUMNS:
+            del self.rows[c][clean["n_rows"]:]
+        del self.snapshots[clean["n_snapshots"]:]
+        self.pending, self.rearranged = list(clean["pending"]), clean["rearranged"].copy()
+        self.step, self.x_prev, self.outcome = clean["step"], clean["x_prev"], dict(clean["outcome"])
+
+    def _save(self, path: Path, clean: dict[str, Any], wall0: float) -> None:
+        from . import checkpoint
+
+        n, k = clean["n_rows"], clean["n_snapshots"]
+        meta = {
+            "config": dataclasses.asdict(self.cfg), "geometry": self.geometry, "step": clean["step"],
+            "pending": clean["pending"], "outcome": clean["outcome"], "resumed_at": self.resumed_at,
+            "elapsed": self.elapsed + time.perf_counter() - wall0,
+            "snapshots": [{"stretch": sn["stretch"], "step": sn["step"]} for sn in self.snapshots[:k]],
+        }
+        arrays: dict[str, np.ndarray] = {"x0": self.x0, "interior": self.interior, "rearranged": clean["rearranged"]}
+        arrays.update({f"curve:{c}": np.asarray(self.rows[c][:n]) for c in CURVE_COLUMNS})
+        if clean["x_prev"] is not None:
+            arrays["x_prev"] = clean["x_prev"]
+        blobs = {"tissue": clean["tissue"], "scene": clean["scene"], "initial": self.initial.to_state()}
+        for i, sn in enumerate(self.snapshots[:k]):
+            arrays[f"snapshot{i}:cell_stress"] = sn["cell_stress"]
+            arrays[f"snapshot{i}:rearranged"] = sn["rearranged"]
+            blobs[f"snapshot{i}"] = sn["tissue"].to_state()
+        checkpoint.write(path, "stretch", meta, arrays, blobs)
+
+    @classmethod
+    def load(cls, path: str | Path, cfg: StretchConfig) -> _Run:
+        from . import checkpoint
+
+        meta, arrays, blobs = checkpoint.read(path, "stretch")
+        saved = dict(meta["config"], snapshot_stretches=tuple(meta["config"]["snapshot_stretches"]))
+        asked = dataclasses.asdict(cfg)
+        differ = [f"{k.replace('_', '-')} {saved.get(k)!r} (asked {v!r})" for k, v in asked.items() if saved.get(k) != v]
+        if differ:
+            raise checkpoint.CheckpointError(f"{path} was written by a run with other parameters: {'; '.join(differ)}; "
+                                             "resume with the same parameters or start afresh")
+        self = cls()
+        self.cfg = cfg
+        try:
+            self.t = Tissue.from_state(blobs["tissue"])
+            self.scene = Scene.from_state(blobs["scene"], self.t)
+            self.initial = Tissue.from_state(blobs["initial"])
+            self.geometry = meta["geometry"]
+            self.x0, self.interior, self.rearranged = arrays["x0"], arrays["interior"], arrays["rearranged"].copy()
+            self.rows = {c: arrays[f"curve:{c}"].tolist() for c in CURVE_COLUMNS}
+            self.snapshots = [{"stretch": sn["stretch"], "step": sn["step"], "tissue": Tissue.from_state(blobs[f"snapshot{i}"]),
+                               "cell_stress": arrays[f"snapshot{i}:cell_stress"], "rearranged": arrays[f"snapshot{i}:rearranged"]}
+                              for i, sn in enumerate(meta["snapshots"])]
+            self.pending, self.step, self.outcome = list(meta["pending"]), int(meta["step"]), dict(meta["outcome"])
+            self.x_prev = arrays.get("x_prev")
+            self.elapsed, self.resumed_at = float(meta["elapsed"]), [*meta["resumed_at"], int(meta["step"])]
+        except (KeyError, TypeError, ValueError, TissueError) as exc:
+            raise checkpoint.CheckpointError(f"{path}: damaged run state ({type(exc).__name__}: {exc})") from None
+        if len(self.rows["step"]) != self.step + 1 or len(self.rearranged) != self.t.n_cells:
+            raise checkpoint.CheckpointError(f"{path}: damaged run state (curve and step disagree)")
+        return self
+
+    # -- the result ------------------------------------------------------------------------
+
+    def _result(self, interrupted: bool, stopped: str | None, wall: float) -> StretchResult:
+        cfg, g = self.cfg, self.geometry
+        curve = {c: np.asarray(v) for c, v in self.rows.items()}
+        summary = analyse(curve, rearranged_history=None)
+        summary.update(
+            failure_stretch=self.outcome["failure_stretch"], ruptured=self.outcome["ruptured"], interrupted=interrupted,
+            stopped=stopped, wall_seconds=wall, steps=int(curve["step"][-1]),
+            n_cells=self.t.n_cells, initial_length=float(g["L0"]), initial_width=float(g["W0"]),
+            event_counts=self.scene.event_counts(), parameters=dataclasses.asdict(cfg),
+        )
+        if self.resumed_at:
+            summary["resumed_at_steps"] = list(self.resumed_at)
+        _add_region_stretches(summary, self.snapshots, self.x0, self.interior, curve)
+        _add_theory(summary, cfg)
+        return StretchResult(cfg, curve, self.scene.events(), self.snapshots, summary, self.initial, self.t,
+                             self.rearranged)
 
 
 def _affine_predict(scene: Scene, t: Tissue, x_left: float, lam_old: float, lam_new: float) -> None:

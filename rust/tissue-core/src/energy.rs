@@ -2,6 +2,7 @@
 //!
 //! Units: energy in K_A A0^2, lengths in sqrt(A0), areas in A0. Forces are -grad E.
 
+use serde::{Deserialize, Serialize};
 use rayon::prelude::*;
 
 use crate::error::{bad_param, Result};
@@ -9,7 +10,7 @@ use crate::geometry::{perp, Vec2};
 use crate::mesh::{Mesh, Periodic};
 
 /// Parameters of Eq (2): e_i = 1/2 [(a_i - 1)^2 + kappa (p_i - chi)^2].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct VertexModel {
     /// Rigidity ratio kappa = K_P / (K_A A0).
     pub kappa: f64,

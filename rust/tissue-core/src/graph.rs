@@ -16,6 +16,7 @@
 //! images so that the shortest edges have S = 0. Non-periodic tissues have no box and S = 0
 //! everywhere, and every computation on them keeps the plain arithmetic r_dest - r_origin.
 
+use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::sync::OnceLock;
 
@@ -31,14 +32,14 @@ new_key_type! {
     pub struct CellKey;
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Vertex {
     pub pos: Vec2,
     /// Any half-edge leaving this vertex.
     pub halfedge: HalfEdgeKey,
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct HalfEdge {
     pub origin: VertexKey,
     pub twin: HalfEdgeKey,
@@ -69,20 +70,22 @@ pub fn shift_offset(s: Shift, l: Vec2) -> Vec2 {
     Vec2::new(f64::from(s[0]) * l.x, f64::from(s[1]) * l.y)
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Cell {
     /// Any half-edge of the cell's loop.
     pub halfedge: HalfEdgeKey,
 }
 
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Tissue {
     pub(crate) vertices: SlotMap<VertexKey, Vertex>,
     pub(crate) halfedges: SlotMap<HalfEdgeKey, HalfEdge>,
     pub(crate) cells: SlotMap<CellKey, Cell>,
     /// The periodic box (Lx, Ly); `None` for an ordinary tissue with free boundaries.
     pub(crate) periodic_box: Option<Vec2>,
-    /// Flat snapshot for the hot loops; cleared by every topology change.
+    /// Flat snapshot for the hot loops; cleared by every topology change. Not saved: it is
+    /// compiled again from the slotmaps, deterministically.
+    #[serde(skip)]
     mesh: OnceLock<Mesh>,
 }
 
@@ -626,6 +629,17 @@ impl Tissue {
                 if !self.cells.contains_key(c) {
                     return bad(format!("half-edge {h:?} belongs to a removed cell"));
                 }
+            }
+        }
+        // The pointers the mesh compilation follows, before it follows them.
+        for (v, vx) in self.vertices.iter() {
+            if self.halfedges.get(vx.halfedge).map(|he| he.origin) != Some(v) {
+                return bad(format!("vertex {v:?}: its half-edge does not leave it"));
+            }
+        }
+        for (c, cell) in self.cells.iter() {
+            if self.halfedges.get(cell.halfedge).map(|he| he.cell) != Some(Some(c)) {
+                return bad(format!("cell {c:?}: its half-edge belongs to another face"));
             }
         }
         let mesh = self.mesh();

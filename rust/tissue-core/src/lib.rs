@@ -20,6 +20,7 @@ pub mod mesh;
 pub mod periodic;
 pub mod relax;
 pub mod scene;
+pub mod state;
 pub mod stress;
 pub mod topology;
 

@@ -7,6 +7,7 @@
 //! - Forward Euler on Eq (3), gamma = 1: r <- r + dt F (the paper's scheme).
 //! - FIRE, Bitzek et al., PRL 97, 170201 (2006), with their recommended constants.
 
+use serde::{Deserialize, Serialize};
 use slotmap::SecondaryMap;
 
 use crate::energy::{CellGeometry, VertexModel};
@@ -16,7 +17,7 @@ use crate::graph::{Tissue, VertexKey};
 use crate::mesh::Mesh;
 
 /// Per-vertex, per-axis constraints, keyed by vertex so they survive topology changes.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Constraints {
     fixed: SecondaryMap<VertexKey, [bool; 2]>,
 }
@@ -54,7 +55,7 @@ impl Constraints {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FireParams {
     pub dt_start: f64,
     pub dt_max: f64,
@@ -81,7 +82,7 @@ impl Default for FireParams {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Solver {
     /// Overdamped forward Euler on Eq (3) with step `dt` (gamma = 1).
     Euler { dt: f64 },
@@ -101,7 +102,7 @@ impl Solver {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RelaxOptions {
     pub solver: Solver,
     /// Convergence norm threshold: max |F| over free degrees of freedom.

@@ -6,6 +6,7 @@
 //! `solve` is the quasi-static step: relax, find edges shorter than d_T, transform them,
 //! relax again, until no edge that can be transformed is short and forces are converged.
 
+use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashSet};
 
 use crate::energy::{CellGeometry, VertexModel};
@@ -16,7 +17,7 @@ use crate::relax::{relax_positions, Constraints, EdgeWatch, RelaxOptions};
 use crate::topology::{Transition, TransitionKind};
 
 /// How the short edges found after one relaxation are transformed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum T1Mode {
     /// The shortest transformable edge only, then relax again (docs/topology.md: the default).
     Sequential,
@@ -38,7 +39,7 @@ impl T1Mode {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct T1Options {
     /// Threshold edge length d_T (the paper's 0.1).
     pub d_t: f64,
@@ -88,7 +89,7 @@ impl T1Options {
 }
 
 /// One logged transition, in the dense indices of the moment it happened.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Event {
     pub step: i64,
     pub stretch: f64,
@@ -113,7 +114,7 @@ pub struct SolveReport {
 
 /// Skips the edge scan when no edge can have crossed d_T since the last one: an edge shrinks
 /// by at most twice the largest vertex displacement.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 struct EdgeMonitor {
     anchor: Vec<Vec2>,
     slack: f64,
@@ -135,7 +136,7 @@ impl EdgeMonitor {
     }
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Scene {
     pub model: VertexModel,
     pub constraints: Constraints,
@@ -163,6 +164,23 @@ impl Scene {
             groups: BTreeMap::new(),
             monitor: EdgeMonitor::default(),
         })
+    }
+
+    /// Every vertex key the scene holds (groups, constraints) belongs to `tissue`.
+    pub fn check_keys(&self, tissue: &Tissue) -> Result<()> {
+        for (name, keys) in &self.groups {
+            if let Some(k) = keys.iter().find(|&&k| !tissue.vertices.contains_key(k)) {
+                return Err(CoreError::InvalidTissue(format!(
+                    "group {name:?} refers to vertex {k:?}, which this tissue does not have"
+                )));
+            }
+        }
+        if let Some(k) = self.constraints.keys().find(|&k| !tissue.vertices.contains_key(k)) {
+            return Err(CoreError::InvalidTissue(format!(
+                "a constraint refers to vertex {k:?}, which this tissue does not have"
+            )));
+        }
+        Ok(())
     }
 
     /// Name a set of vertices (dense indices of the current mesh), e.g. a grip.

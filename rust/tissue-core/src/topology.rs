@@ -25,11 +25,12 @@
 //! midpoint in a's frame, b put back in its own frame (minus S(a->b) L) so its other shifts
 //! stay valid. A merge re-origins the removed vertex's edges the same way.
 
+use serde::{Deserialize, Serialize};
 use crate::error::{CoreError, Result};
 use crate::geometry::{perp, Vec2};
 use crate::graph::{shift_add, shift_neg, shift_offset, CellKey, HalfEdgeKey, Tissue, VertexKey};
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum TransitionKind {
     /// All four faces are cells.
     Bulk,

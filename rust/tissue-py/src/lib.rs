@@ -10,6 +10,7 @@ use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray2};
 use tissue_core::Shift;
 use pyo3::prelude::*;
+use pyo3::types::PyBytes;
 
 use errors::guard;
 use tissue_core::relax::{relax, Constraints, FireParams, RelaxOptions, Solver};
@@ -145,6 +146,16 @@ impl PyTissue {
 
     fn copy(&self) -> Self {
         self.clone()
+    }
+
+    /// The exact graph state as bytes (checkpoints; tissue_core::state).
+    fn to_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        PyBytes::new(py, &self.inner.to_state())
+    }
+
+    #[staticmethod]
+    fn from_state(state: &[u8]) -> PyResult<Self> {
+        guard(|| Tissue::from_state(state)).map(|inner| Self { inner })
     }
 
     #[getter]

@@ -4,7 +4,7 @@ use std::collections::HashMap;
 
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict};
 
 use crate::errors::guard;
 use crate::{solver_options, PyTissue};
@@ -71,6 +71,17 @@ impl PyScene {
         })
     }
 
+    /// The exact scene state as bytes (checkpoints; tissue_core::state).
+    fn to_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        PyBytes::new(py, &self.inner.to_state())
+    }
+
+    /// A scene saved by `to_state`, checked against the tissue restored with it.
+    #[staticmethod]
+    fn from_state(state: &[u8], tissue: PyRef<'_, PyTissue>) -> PyResult<Self> {
+        guard(|| Scene::from_state(state, &tissue.inner)).map(|inner| Self { inner })
+    }
+
     fn set_group(&mut self, tissue: PyRef<'_, PyTissue>, name: &str, vertices: Vec<usize>) -> PyResult<()> {
         guard(|| self.inner.set_group(&tissue.inner, name, &vertices))
     }
@@ -123,6 +134,22 @@ impl PyScene {
         d.set_item("transitions", rep.transitions)?;
         d.set_item("refused", rep.refused)?;
         Ok(d)
+    }
+
+    #[getter]
+    fn kappa(&self) -> f64 {
+        self.inner.model.kappa
+    }
+
+    #[getter]
+    fn chi(&self) -> f64 {
+        self.inner.model.chi
+    }
+
+    /// The T1 threshold, or None when transitions are off.
+    #[getter]
+    fn d_t(&self) -> Option<f64> {
+        self.inner.t1.map(|o| o.d_t)
     }
 
     #[getter]

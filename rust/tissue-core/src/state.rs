@@ -1,0 +1,111 @@
+//! Exact saved state for checkpoints: a tissue or a scene as bytes, restored bit for bit.
+//!
+//! A resumed run must continue exactly as the uninterrupted run would have. Rebuilding the
+//! tissue from its polygons is not enough for that: the slotmaps' layout (which half-edge a
+//! vertex points at, where each cell's loop starts, the slots left vacant by removals) fixes
+//! the order of every sum over a cell or around a vertex, and so the last bits of every result
+//! and, through the T1 cascade, which edge goes first. So the graph is saved slot for slot and
+//! the mesh compiled again from it (compilation is deterministic). docs/robustness.md.
+//!
+//! Layout: 8-byte magic, u32 format version, u8 kind, then the bincode encoding (fixed-width
+//! little-endian integers, IEEE doubles bit for bit) of the struct. Loading checks all of it
+//! and then the graph's invariants, so a truncated or foreign file is an error, not a panic.
+
+use bincode::Options;
+use serde::{de::DeserializeOwned, Serialize};
+
+use crate::error::{CoreError, Result};
+use crate::graph::Tissue;
+use crate::scene::Scene;
+
+const MAGIC: &[u8; 8] = b"TISSUEst";
+/// Bump when a saved struct changes shape; older files are then refused by name.
+pub const FORMAT_VERSION: u32 = 1;
+const HEADER: usize = MAGIC.len() + 4 + 1;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Tissue = 1,
+    Scene = 2,
+}
+
+fn codec(limit: u64) -> impl Options {
+    bincode::DefaultOptions::new()
+        .with_fixint_encoding()
+        .with_little_endian()
+        .with_limit(limit)
+}
+
+fn encode<T: Serialize>(kind: Kind, value: &T) -> Vec<u8> {
+    let mut out = Vec::with_capacity(HEADER);
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    out.push(kind as u8);
+    codec(u64::MAX)
+        .serialize_into(&mut out, value)
+        .expect("in-memory serialization of plain data cannot fail");
+    out
+}
+
+fn decode<T: DeserializeOwned>(kind: Kind, bytes: &[u8]) -> Result<T> {
+    let name = match kind {
+        Kind::Tissue => "tissue",
+        Kind::Scene => "scene",
+    };
+    let bad = |why: String| CoreError::InvalidTissue(format!("not a saved {name} state: {why}"));
+    if bytes.len() < HEADER || &bytes[..MAGIC.len()] != MAGIC {
+        return Err(bad("wrong magic bytes (a foreign or truncated file)".into()));
+    }
+    let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
+    if version != FORMAT_VERSION {
+        return Err(bad(format!(
+            "format version {version}, this build reads version {FORMAT_VERSION}"
+        )));
+    }
+    if bytes[12] != kind as u8 {
+        return Err(bad(format!("kind byte {} is not the {name} kind", bytes[12])));
+    }
+    let body = &bytes[HEADER..];
+    // The limit bounds what a corrupted length prefix can make the decoder allocate.
+    codec(body.len() as u64)
+        .deserialize(body)
+        .map_err(|e| bad(format!("{e} (truncated or corrupted)")))
+}
+
+impl Tissue {
+    /// The whole graph as bytes, slot for slot (see the module doc).
+    pub fn to_state(&self) -> Vec<u8> {
+        encode(Kind::Tissue, self)
+    }
+
+    /// The tissue saved by [`Tissue::to_state`], after checking its invariants.
+    pub fn from_state(bytes: &[u8]) -> Result<Tissue> {
+        let t: Tissue = decode(Kind::Tissue, bytes)?;
+        t.check_topology()?;
+        if let Some((v, _)) = t.vertices.iter().find(|(_, v)| !(v.pos.x.is_finite() && v.pos.y.is_finite())) {
+            return Err(CoreError::InvalidTissue(format!(
+                "saved tissue state has a non-finite position at vertex {v:?}"
+            )));
+        }
+        Ok(t)
+    }
+}
+
+impl Scene {
+    /// Model, constraints, solver and T1 settings, groups, event log and edge monitor.
+    pub fn to_state(&self) -> Vec<u8> {
+        encode(Kind::Scene, self)
+    }
+
+    /// The scene saved by [`Scene::to_state`]. It refers to its tissue's vertex keys: pass that
+    /// tissue (restored from the same checkpoint) so the keys are checked.
+    pub fn from_state(bytes: &[u8], tissue: &Tissue) -> Result<Scene> {
+        let s: Scene = decode(Kind::Scene, bytes)?;
+        s.relax.validate()?;
+        if let Some(t1) = &s.t1 {
+            t1.validate()?;
+        }
+        s.check_keys(tissue)?;
+        Ok(s)
+    }
+}

@@ -1,0 +1,100 @@
+//! Saved state (checkpoints): a stretched strip saved mid-run and restored continues bit for
+//! bit as the uninterrupted run; damaged bytes are refused with an error, never a panic.
+
+use tissue_core::builders::hexagonal_strip;
+use tissue_core::relax::RelaxOptions;
+use tissue_core::scene::{Scene, T1Options};
+use tissue_core::{Tissue, Vec2, VertexModel};
+
+/// A 12 x 4 strip (first T1s at stretch 1.44, rupture at 1.55 with 1 % steps) gripped at both ends, ready to stretch.
+fn gripped_strip() -> (Tissue, Scene, f64) {
+    let t = hexagonal_strip(12.0, 4.0).unwrap();
+    let relax = RelaxOptions {
+        tol: 1e-8,
+        ..Default::default()
+    };
+    let mut s = Scene::new(VertexModel::new(0.16, 3.7).unwrap(), relax, Some(T1Options::default())).unwrap();
+    let pos = t.positions();
+    let (lo, hi) = pos
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.x), hi.max(p.x)));
+    let left: Vec<usize> = (0..pos.len()).filter(|&v| pos[v].x < lo + 0.5).collect();
+    let right: Vec<usize> = (0..pos.len()).filter(|&v| pos[v].x > hi - 0.5).collect();
+    s.set_group(&t, "left", &left).unwrap();
+    s.set_group(&t, "right", &right).unwrap();
+    s.fix_group("left", true, true).unwrap();
+    s.fix_group("right", true, true).unwrap();
+    (t, s, hi - lo)
+}
+
+/// Load steps `from..to` of 1 % each; stops at the first error (rupture can end a strip).
+fn stretch(t: &mut Tissue, s: &mut Scene, l0: f64, from: i64, to: i64) {
+    for step in from..to {
+        s.move_group(t, "right", Vec2::new(0.01 * l0, 0.0)).unwrap();
+        if let Err(e) = s.solve(t, step, 1.0 + 0.01 * step as f64, &mut || false) {
+            eprintln!("step {step}: {e}");
+            return;
+        }
+    }
+}
+
+fn same_bits(a: &[Vec2], b: &[Vec2]) -> bool {
+    a.len() == b.len()
+        && a.iter().zip(b).all(|(p, q)| p.x.to_bits() == q.x.to_bits() && p.y.to_bits() == q.y.to_bits())
+}
+
+#[test]
+fn restored_run_continues_bit_for_bit() {
+    let (mut t, mut s, l0) = gripped_strip();
+    stretch(&mut t, &mut s, l0, 1, 48);
+    assert!(s.events.len() > 3, "the strip should have rearranged by stretch 1.48");
+    let n_saved = s.events.len();
+    let saved = (t.to_state(), s.to_state());
+    let mut t2 = Tissue::from_state(&saved.0).unwrap();
+    let mut s2 = Scene::from_state(&saved.1, &t2).unwrap();
+    assert!(same_bits(&t.positions(), &t2.positions()));
+
+    stretch(&mut t, &mut s, l0, 48, 70);
+    stretch(&mut t2, &mut s2, l0, 48, 70);
+    assert!(s.events.len() > n_saved, "no transitions after the save point");
+    assert_eq!(s.events, s2.events);
+    assert!(same_bits(&t.positions(), &t2.positions()));
+    assert_eq!(t.mesh().cell_vertices, t2.mesh().cell_vertices);
+    assert_eq!(t.mesh().vertex_edges, t2.mesh().vertex_edges);
+}
+
+#[test]
+fn damaged_state_is_refused_without_panic() {
+    let (mut t, mut s, l0) = gripped_strip();
+    stretch(&mut t, &mut s, l0, 1, 70);
+    let (tb, sb) = (t.to_state(), s.to_state());
+    // Wrong kind, truncation at many lengths, foreign bytes.
+    assert!(Tissue::from_state(&sb).is_err());
+    assert!(Scene::from_state(&tb, &t).is_err());
+    for cut in (0..tb.len()).step_by(97) {
+        assert!(Tissue::from_state(&tb[..cut]).is_err(), "truncated at {cut} was accepted");
+    }
+    for cut in (0..sb.len()).step_by(13) {
+        assert!(Scene::from_state(&sb[..cut], &t).is_err());
+    }
+    assert!(Tissue::from_state(b"PK\x03\x04 not a state at all").is_err());
+    // Single flipped bytes: accepted or refused, but never a panic.
+    let mut rng = 0x2545F4914F6CDD1Du64;
+    for _ in 0..400 {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        let mut b = tb.clone();
+        let i = (rng % b.len() as u64) as usize;
+        b[i] ^= 1 << ((rng >> 60) % 8);
+        let r = std::panic::catch_unwind(|| {
+            if let Ok(t) = Tissue::from_state(&b) {
+                let _ = t.mesh().n_cells();
+            }
+        });
+        assert!(r.is_ok(), "flipping byte {i} panicked");
+    }
+    // A scene against a tissue it does not belong to.
+    let other = hexagonal_strip(6.0, 3.0).unwrap();
+    assert!(Scene::from_state(&sb, &other).is_err());
+}

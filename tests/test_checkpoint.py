@@ -188,3 +188,11 @@ def test_cli_checkpoint_options_are_checked(tmp_path):
 
     assert main(["stretch", "--out", str(tmp_path), "--checkpoint-every", "-5", "--quiet"]) == 2
     assert main(["stretch", "--out", str(tmp_path), "--checkpoint-every", "nan", "--quiet"]) == 2
+
+
+def test_other_contradictory_options(tmp_path):
+    from tissue.cli import main
+
+    with pytest.raises(InvalidParameterError, match="L-BFGS takes no dt"):
+        uniaxial_stretch(length=6.0, width=3.0, solver="lbfgs", dt=0.05)
+    assert main(["stretch", "--out", str(tmp_path), "--no-figures", "--figure-format", "pdf", "--quiet"]) == 2

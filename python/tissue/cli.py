@@ -38,7 +38,7 @@ def _stretch_parser(sub) -> None:
     p.add_argument("--predictor", choices=PREDICTORS, default=d.predictor, help="initial guess for each step")
     p.add_argument("--snapshots", type=str, default=",".join(f"{s:g}" for s in d.snapshot_stretches),
                    help="comma-separated stretches at which to save snapshots")
-    p.add_argument("--figure-format", default="png", choices=("png", "pdf", "svg"), help="format of the figures")
+    p.add_argument("--figure-format", default=None, choices=("png", "pdf", "svg"), help="format of the figures (default png)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--out", type=Path, default=Path("results/stretch"), help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
@@ -139,6 +139,8 @@ def run_stretch(args: argparse.Namespace) -> int:
                             snapshot_stretches=snaps).validate()
     except TissueError as exc:
         return _fail(str(exc))
+    if args.no_figures and args.figure_format is not None:
+        return _fail("--figure-format and --no-figures contradict each other: drop one")
     if not (math.isfinite(args.checkpoint_every) and args.checkpoint_every >= 0):
         return _fail(f"--checkpoint-every must be a number of seconds >= 0, got {args.checkpoint_every}")
     if (msg := _check_out(args.out)) is not None:
@@ -168,8 +170,8 @@ def run_stretch(args: argparse.Namespace) -> int:
     if not args.no_figures:
         from . import plotting
 
-        plotting.fig2(result, args.out / f"fig2_necking.{args.figure_format}")
-        plotting.fig3(result, args.out / f"fig3_slip_lines.{args.figure_format}")
+        plotting.fig2(result, args.out / f"fig2_necking.{args.figure_format or 'png'}")
+        plotting.fig3(result, args.out / f"fig3_slip_lines.{args.figure_format or 'png'}")
     ckpt.unlink(missing_ok=True)  # the results are final (a stopped run would stop again): nothing to resume
     if not args.quiet:
         print(format_summary(result.summary))

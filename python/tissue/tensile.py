@@ -65,6 +65,9 @@ class StretchConfig:
             positive(name)
         if self.dt is not None:
             positive("dt")
+            if self.solver == "lbfgs":
+                raise InvalidParameterError("dt sets the Euler step or FIRE's initial step; L-BFGS takes no dt (drop dt or pick "
+                                            "solver euler or fire)")
         if self.step >= 0.2:
             raise InvalidParameterError(f"step is the displacement per step as a fraction of L; {self.step} is >= 0.2")
         if not (isinstance(self.max_stretch, (int, float)) and math.isfinite(self.max_stretch) and self.max_stretch > 1 + self.step):

@@ -196,3 +196,35 @@ def test_other_contradictory_options(tmp_path):
     with pytest.raises(InvalidParameterError, match="L-BFGS takes no dt"):
         uniaxial_stretch(length=6.0, width=3.0, solver="lbfgs", dt=0.05)
     assert main(["stretch", "--out", str(tmp_path), "--no-figures", "--figure-format", "pdf", "--quiet"]) == 2
+
+
+def test_sigkill_of_an_ensemble_then_resume_gives_the_same_table(tmp_path):
+    """The whole process group (parent and pool workers) is killed once two samples are in
+    the journal; `--resume` computes the rest and the table equals an uninterrupted one."""
+    from tissue import sweep
+
+    def cmd(out: Path, *extra: str) -> list[str]:
+        return [sys.executable, "-m", "tissue", "ensemble", "--samples", "6", "--cells", "60", "--aspect", "2",
+                "--step", "0.005", "--workers", "1", "--quiet", "--out", str(out), *extra]
+
+    ref, killed = tmp_path / "ref.csv", tmp_path / "killed.csv"
+    subprocess.run(cmd(ref), check=True, timeout=600)
+    proc = subprocess.Popen(cmd(killed), start_new_session=True)
+    journal = Path(str(killed) + ".partial")
+    deadline = time.monotonic() + 300
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.05)
+            if journal.exists() and journal.read_text().count("\n") >= 2:
+                break
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    assert not killed.exists(), "the ensemble finished before it could be killed"
+    subprocess.run(cmd(killed, "--resume"), check=True, timeout=600)
+
+    def results(path: Path) -> list[dict]:
+        return [{k: repr(v) for k, v in r.items() if k not in ("seconds", "wall_seconds")}  # repr: nan == nan
+                for r in sweep.read_csv(path).rows]
+
+    assert results(killed) == results(ref)

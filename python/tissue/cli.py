@@ -77,6 +77,8 @@ def _ensemble_parser(sub) -> None:
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
     p.add_argument("--curves", type=Path, default=None, help="also keep every sample's curve in this folder")
     p.add_argument("--out", type=Path, default=Path("results/ensemble.csv"), help="the per-sample table (CSV)")
+    p.add_argument("--resume", action="store_true",
+                   help="keep the samples already in --out or its journal (--out.partial) and run the rest (the default)")
     p.add_argument("--no-resume", action="store_true", help="recompute samples already in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -89,6 +91,8 @@ def run_ensemble(args: argparse.Namespace) -> int:
             return _fail(f"--{name} must be >= 1, got {getattr(args, name)}")
     if args.workers is not None and args.workers < 1:
         return _fail(f"--workers must be >= 1, got {args.workers}")
+    if args.resume and args.no_resume:
+        return _fail("--resume and --no-resume contradict each other")
     if args.out.suffix != ".csv":
         return _fail(f"--out must name a .csv file, got {args.out}")
     if (msg := _check_out(args.out.parent)) is not None:

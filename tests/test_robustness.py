@@ -163,3 +163,29 @@ def test_tensile_run_is_bitwise_identical_for_1_and_2_threads():
         out.append(json.loads(p.stdout))
     assert out[0] == out[1] == out[2]
     assert out[0]["events"] > 0
+
+
+PUBLIC_MODULES = ("tissue", "tissue.io", "tissue.theory", "tissue.tensile", "tissue.scene", "tissue.plotting",
+                  "tissue.sweep", "tissue.defects", "tissue.disorder", "tissue.periodic", "tissue.checkpoint",
+                  "tissue.builders", "tissue.reference", "tissue.errors", "tissue.cli")
+
+
+def test_every_public_function_and_method_has_a_docstring():
+    import importlib
+    import inspect
+
+    missing = set()
+    for name in PUBLIC_MODULES:
+        mod = importlib.import_module(name)
+        for attr in getattr(mod, "__all__", None) or [n for n in dir(mod) if not n.startswith("_")]:
+            obj = getattr(mod, attr)
+            if not (inspect.isfunction(obj) or inspect.isclass(obj)) or not obj.__module__.startswith("tissue"):
+                continue
+            if not (obj.__doc__ or "").strip():
+                missing.add(f"{obj.__module__}.{obj.__qualname__}")
+            if inspect.isclass(obj) and not issubclass(obj, BaseException):
+                for key, member in vars(obj).items():
+                    fn = member.fget if isinstance(member, property) else getattr(member, "__func__", member)
+                    if not key.startswith("_") and callable(fn) and not (fn.__doc__ or "").strip():
+                        missing.add(f"{obj.__module__}.{obj.__qualname__}.{key}")
+    assert not missing, f"no docstring: {sorted(missing)}"

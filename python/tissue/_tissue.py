@@ -100,6 +100,7 @@ class Tissue:
         return cls(_core.Tissue.from_polygons(as_vertices(vertices), as_cells(cells)))
 
     def copy(self) -> Tissue:
+        """An independent copy (the graph and positions)."""
         return Tissue(self._core.copy())
 
     def to_state(self) -> bytes:
@@ -140,14 +141,17 @@ class Tissue:
 
     @property
     def n_vertices(self) -> int:
+        """Number of vertices V."""
         return self._core.n_vertices
 
     @property
     def n_cells(self) -> int:
+        """Number of cells C."""
         return self._core.n_cells
 
     @property
     def n_edges(self) -> int:
+        """Number of edges E (each shared edge once)."""
         return self._core.n_edges
 
     def edges(self) -> np.ndarray:
@@ -175,6 +179,7 @@ class Tissue:
         return self._core.perimeters()
 
     def side_counts(self) -> np.ndarray:
+        """(C,) number of sides of each cell."""
         offsets, _ = self._core.cells_csr()
         return np.diff(offsets).astype(np.int64)
 

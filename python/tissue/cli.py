@@ -84,6 +84,7 @@ def _ensemble_parser(sub) -> None:
 
 
 def run_ensemble(args: argparse.Namespace) -> int:
+    """`tissue ensemble`: returns the exit code (0 ok, 1 some samples failed, 2 bad input)."""
     from . import disorder
 
     for name in ("samples", "cells"):
@@ -129,6 +130,7 @@ def _check_out(out: Path) -> str | None:
 
 
 def run_stretch(args: argparse.Namespace) -> int:
+    """`tissue stretch`: returns the exit code (0 ok, 2 bad input or a failed start, 130 interrupted)."""
     from .tensile import StretchConfig, uniaxial_stretch
 
     try:
@@ -184,6 +186,7 @@ def run_stretch(args: argparse.Namespace) -> int:
 
 
 def format_summary(sm: dict) -> str:
+    """The terminal table of a run's summary: simulation, theory and relative difference."""
     th, rel = sm.get("theory", {}), sm.get("relative_difference", {})
     lines = [f"{'':>10}  {'simulation':>11}  {'theory':>9}  {'rel. diff':>9}"]
     for key in ("lambda_T", "s_T", "s_star", "lambda_U", "lambda_N"):
@@ -197,6 +200,7 @@ def format_summary(sm: dict) -> str:
 
 
 def run_theory(args: argparse.Namespace) -> int:
+    """`tissue theory`: print the predictions as JSON; returns the exit code."""
     from . import theory
 
     try:
@@ -216,6 +220,7 @@ def run_theory(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Entry point of the `tissue` command; ``argv`` defaults to sys.argv[1:]."""
     parser = argparse.ArgumentParser(prog="tissue", description="Vertex-model simulations of epithelial tissue mechanics "
                                      "(He & Xue, necking of epithelial tissues).")
     sub = parser.add_subparsers(dest="command", required=True)

@@ -52,6 +52,7 @@ class DefectSite:
     boundary_defects: dict[int, int] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
+        """JSON-able dict of the defect site (positions in sqrt(A0))."""
         return {"x": self.x, "y": self.y, "pentagon": self.pentagon, "heptagon": self.heptagon,
                 "orientation": self.orientation, "slip": [list(p) for p in self.slip],
                 "boundary_defects": dict(self.boundary_defects)}

@@ -26,10 +26,12 @@ class NumpyVertexModel:
 
     @classmethod
     def from_tissue(cls, tissue) -> NumpyVertexModel:
+        """The model on ``tissue``'s cells (its current topology)."""
         offsets, flat = tissue._core.cells_csr()
         return cls(offsets, flat, tissue.n_vertices)
 
     def geometry(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(areas in A0, perimeters in sqrt(A0)) of every cell at positions ``x`` (V, 2)."""
         p, q = x[self.v], x[self.vn]
         o = x[self.v[np.r_[0, np.flatnonzero(np.diff(self.cell)) + 1]]][self.cell]  # first vertex
         a, b = p - o, q - o
@@ -38,10 +40,12 @@ class NumpyVertexModel:
         return area, perim
 
     def energy(self, x: np.ndarray, kappa: float, chi: float) -> float:
+        """Total energy of Eq (2), in K_A A0^2."""
         a, p = self.geometry(x)
         return float(0.5 * ((a - 1) ** 2 + kappa * (p - chi) ** 2).sum())
 
     def forces(self, x: np.ndarray, kappa: float, chi: float) -> np.ndarray:
+        """(V, 2) forces -dE/dx of Eq (3), in K_A A0^(3/2)."""
         a, p = self.geometry(x)
         pressure, tension = (a - 1)[self.cell], (kappa * (p - chi))[self.cell]
         r, rp, rn = x[self.v], x[self.vp], x[self.vn]

@@ -131,10 +131,12 @@ class Scene:
         return self._core.solve(self.tissue._core, int(step), float(stretch))
 
     def energy(self) -> float:
+        """Total energy of Eq (2), in K_A A0^2."""
         return self._core.energy(self.tissue._core)
 
     @property
     def n_events(self) -> int:
+        """Number of transitions logged so far."""
         return self._core.n_events
 
     def events(self) -> dict[str, np.ndarray]:
@@ -146,9 +148,11 @@ class Scene:
         return ev
 
     def event_counts(self) -> dict[str, int]:
+        """Logged transitions by kind (bulk, boundary_edge, boundary_end, rupture, merge)."""
         return dict(self._core.event_counts())
 
     def clear_events(self) -> None:
+        """Empty the transition log."""
         self._core.clear_events()
 
     def short_edges(self, d_t: float | None = None) -> np.ndarray:

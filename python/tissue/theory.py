@@ -478,6 +478,7 @@ class NeckingPrediction:
     lobe_area: float  #: area of each of the two equal lobes of Fig 6b
 
     def as_dict(self) -> dict:
+        """The predictions as a plain dict (stresses in K_A A0, stretches dimensionless)."""
         return asdict(self)
 
 

@@ -189,3 +189,22 @@ def test_every_public_function_and_method_has_a_docstring():
                     if not key.startswith("_") and callable(fn) and not (fn.__doc__ or "").strip():
                         missing.add(f"{obj.__module__}.{obj.__qualname__}.{key}")
     assert not missing, f"no docstring: {sorted(missing)}"
+
+
+def test_every_cli_option_has_help():
+    import argparse
+
+    from tissue.cli import build_parser
+
+    parser = build_parser()
+    subs = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    assert set(subs.choices) == {"stretch", "theory", "ensemble"}
+    assert all(a.help for a in subs._choices_actions)  # one-line help in `tissue --help`
+    for name, sub in subs.choices.items():
+        bare = [a.option_strings for a in sub._actions if not a.help]
+        assert not bare, f"tissue {name}: options without help: {bare}"
+        text = sub.format_help()
+        for a in sub._actions:
+            assert all(opt in text for opt in a.option_strings)
+    out = subprocess.run([sys.executable, "-m", "tissue", "--help"], capture_output=True, text=True)
+    assert out.returncode == 0 and all(c in out.stdout for c in ("stretch", "theory", "ensemble"))

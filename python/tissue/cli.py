@@ -219,15 +219,20 @@ def run_theory(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of the `tissue` command; ``argv`` defaults to sys.argv[1:]."""
+def build_parser() -> argparse.ArgumentParser:
+    """The `tissue` argument parser with its three subcommands."""
     parser = argparse.ArgumentParser(prog="tissue", description="Vertex-model simulations of epithelial tissue mechanics "
                                      "(He & Xue, necking of epithelial tissues).")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, title="commands")
     _stretch_parser(sub)
     _theory_parser(sub)
     _ensemble_parser(sub)
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the `tissue` command; ``argv`` defaults to sys.argv[1:]."""
+    args = build_parser().parse_args(argv)
     return {"stretch": run_stretch, "theory": run_theory, "ensemble": run_ensemble}[args.command](args)
 
 

@@ -422,3 +422,53 @@ def test_nothing_half_written_is_left_in_the_folder(tmp_path, run):
     io.export_vtk(tmp_path, run)
     io.result_to_trajectory(run, tmp_path / "run.h5")
     assert not [p for p in os.listdir(tmp_path) if p.startswith(".")]
+
+
+def _sheared_periodic() -> tissue.Tissue:
+    """A periodic lattice stretched past its first T1s, so images and topology are non-trivial."""
+    from tissue import periodic
+
+    t = periodic.hexagonal_periodic(4, 4)
+    rng = np.random.default_rng(3)
+    t.vertices = t.vertices + rng.uniform(-0.05, 0.05, t.vertices.shape)
+    t.vertices = t.vertices + np.array([[7.5, -3.0]])  # stored positions outside the box
+    return t
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".h5"])
+def test_periodic_snapshots_keep_the_box_and_images(tmp_path, suffix):
+    from tissue import periodic
+
+    t = _sheared_periodic()
+    back = io.load(io.save(tmp_path / f"p{suffix}", t, cell_stress=t.cell_stress(KAPPA, CHI)))
+    assert periodic.periodic_box(back) == periodic.periodic_box(t)
+    np.testing.assert_array_equal(back.vertices, t.vertices)
+    np.testing.assert_array_equal(periodic.edge_vectors(back), periodic.edge_vectors(t))
+    assert back.energy(KAPPA, CHI) == t.energy(KAPPA, CHI)
+    np.testing.assert_array_equal(back.forces(KAPPA, CHI), t.forces(KAPPA, CHI))
+    traj = io.read_trajectory(io.write_trajectory(tmp_path / "p_traj.h5", [{"stretch": 1.0, "step": 0, "tissue": t}]))
+    assert periodic.periodic_box(traj[0]["tissue"]) == periodic.periodic_box(t)
+
+
+@pytest.mark.parametrize("damage, message", [
+    ("no images", "needs both"),
+    ("images shape", "corner_images must be"),
+    ("box shape", "periodic_box must be"),
+    ("wrong image", "twin|tile|area|shift|cover"),
+])
+def test_bad_periodic_fields_are_refused(tmp_path, damage, message):
+    t = _sheared_periodic()
+    path = io.save(tmp_path / "p.npz", t)
+    with np.load(path) as z:
+        data = {k: z[k] for k in z.files}
+    if damage == "no images":
+        del data["corner_images"]
+    elif damage == "images shape":
+        data["corner_images"] = data["corner_images"][:-1]
+    elif damage == "box shape":
+        data["periodic_box"] = np.array([1.0, 2.0, 3.0])
+    else:
+        data["corner_images"][0] += 1
+    np.savez(path, **data)
+    with pytest.raises(InvalidTissueError, match=message):
+        io.load(path)

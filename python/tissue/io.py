@@ -15,6 +15,9 @@ field              shape      meaning
 ``rearranged``     (C,)       optional: bool, the cell has changed neighbours
 ``meta``           ()         optional: JSON text (parameters, stretch, step, ...)
 ``events/<col>``   (N,)       optional: the transition log, one equal-length array per column
+``periodic_box``   (2,)       periodic tissues only: the box (Lx, Ly), sqrt(A0)
+``corner_images``  (sum n_c, 2) periodic tissues only: integer image of every cell corner, so
+                              corner j of cell c sits at vertices[v] + image * (Lx, Ly)
 =================  =========  ===============================================================
 
 In ``.npz`` every field is an array of that name; in HDF5 ``format``, ``version`` and ``meta``
@@ -56,6 +59,7 @@ _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 _ZIP_SIGNATURES = (b"PK\x03\x04", b"PK\x05\x06")  # a member first, or an empty archive
 _REQUIRED = ("vertices", "cell_offsets", "cell_vertices")
 _PER_CELL = ("cell_stress", "rearranged")
+_PERIODIC = ("periodic_box", "corner_images")
 
 
 _UMASK = os.umask(0)  # read once (os.umask can only be read by setting it)
@@ -127,6 +131,12 @@ def _snapshot_fields(tissue: Tissue, cell_stress: Any, rearranged: Any, where: s
         "cell_offsets": offsets.astype(np.int64),
         "cell_vertices": flat.astype(np.int64),
     }
+    box = tissue._core.periodic_box()
+    if box is not None:
+        # Unwrapped corners minus stored positions are whole boxes: the corner images.
+        _, corners = tissue._core.cell_polygons()
+        out["periodic_box"] = np.array(box, dtype=np.float64)
+        out["corner_images"] = np.rint((corners - out["vertices"][flat]) / out["periodic_box"]).astype(np.int64)
     n = tissue.n_cells
     if cell_stress is not None:
         s = np.asarray(cell_stress, dtype=np.float64)
@@ -392,7 +402,10 @@ def _build(where: str, data: Mapping[str, np.ndarray]) -> tuple[Tissue, dict[str
     n_cells = len(off) - 1
     cells = [flat[off[c] : off[c + 1]] for c in range(n_cells)]
     try:
-        tissue = Tissue.from_polygons(vertices, cells)
+        if "periodic_box" in data or "corner_images" in data:
+            tissue = _build_periodic(where, data, vertices, off, cells)
+        else:
+            tissue = Tissue.from_polygons(vertices, cells)
     except InvalidTissueError as exc:
         raise InvalidTissueError(f"{where}: {exc}") from None
     extra: dict[str, Any] = {}
@@ -407,6 +420,21 @@ def _build(where: str, data: Mapping[str, np.ndarray]) -> tuple[Tissue, dict[str
             raise InvalidTissueError(f"{where}: rearranged must be a ({n_cells},) bool array, got {r.dtype} {r.shape}")
         extra["rearranged"] = r
     return tissue, extra
+
+
+def _build_periodic(where: str, data: Mapping[str, np.ndarray], vertices: np.ndarray, off: np.ndarray,
+                    cells: list[np.ndarray]) -> Tissue:
+    from .periodic import from_periodic_polygons
+
+    if not all(k in data for k in _PERIODIC):
+        raise InvalidTissueError(f"a periodic snapshot needs both {' and '.join(_PERIODIC)}")
+    box, img = np.asarray(data["periodic_box"]), np.asarray(data["corner_images"])
+    if box.shape != (2,) or box.dtype.kind != "f":
+        raise InvalidTissueError(f"periodic_box must be a (2,) float array, got {box.dtype} {box.shape}")
+    if img.shape != (int(off[-1]), 2) or img.dtype.kind not in "iu":
+        raise InvalidTissueError(f"corner_images must be a ({int(off[-1])}, 2) integer array, got {img.dtype} {img.shape}")
+    images = [img[off[c] : off[c + 1]] for c in range(len(cells))]
+    return from_periodic_polygons(vertices, cells, images, (float(box[0]), float(box[1])))
 
 
 def _offsets_problem(off: np.ndarray, n_flat: int) -> str | None:
@@ -458,7 +486,7 @@ def _h5_attrs(obj: Any) -> dict[str, Any]:
 def _h5_fields(group: Any) -> dict[str, np.ndarray]:
     import h5py
 
-    return {k: group[k][()] for k in (*_REQUIRED, *_PER_CELL) if k in group and isinstance(group[k], h5py.Dataset)}
+    return {k: group[k][()] for k in (*_REQUIRED, *_PER_CELL, *_PERIODIC) if k in group and isinstance(group[k], h5py.Dataset)}
 
 
 def _h5_events(f: Any) -> dict[str, np.ndarray] | None:

@@ -313,3 +313,23 @@ def test_periodic_uniaxial_validates():
         P.periodic_uniaxial(4, 4, t1_mode="bogus", stretches=np.array([1.0]))
     with pytest.raises(InvalidParameterError, match="periodic"):
         tissue._core.PeriodicUniaxial(tissue.hexagonal_patch(3, 3)._core, 0.16, 3.7)
+
+
+def test_a_short_wrapped_edge_is_found_and_transformed():
+    """An edge that crosses the box (non-zero image shift) is measured through the box: shrunk
+    below d_T it is listed as short, and a scene solve transforms it."""
+    t = P.hexagonal_periodic(4, 4)
+    shifts = t._core.edge_shifts()
+    e = int(np.flatnonzero(np.any(shifts != 0, axis=1))[0])
+    a, b = t.edges()[e]
+    d = P.edge_vectors(t)[e]
+    x = t.vertices
+    x[a] += 0.47 * d  # both ends towards the middle: length 0.06 d_hex through the box
+    x[b] -= 0.47 * d
+    t.vertices = x
+    assert np.linalg.norm(P.edge_vectors(t)[e]) < 0.1
+    scene = tissue.Scene(t, 0.16, 3.7, t1=True)
+    assert e in scene.short_edges()
+    scene.solve()
+    assert scene.event_counts().get("bulk", 0) >= 1
+    t.check()

@@ -8,9 +8,9 @@
 //! iteration whose every iterate is a quasi-static [`Scene::solve`] at a fixed box, the
 //! vertices following the box affinely. Transitions alternate with that iteration
 //! ([`PeriodicUniaxial::stretch_to`]): short edges are transformed only in equilibrium states
-//! with s' = 0. Before every solve the images are rebased ([`Tissue::rebase_images`]) so that
-//! every short edge has image shift zero; the scene measures edges as r_dest - r_origin, which
-//! is then exact for every edge it can transform.
+//! with s' = 0. The scene measures every edge through the box (`Mesh::edge_vector`), so a
+//! short edge is found whatever its image shift; the images are rebased before each solve only
+//! to keep the stored positions near the box.
 //!
 //! Nominal stress (force per initial width, as in Eq 17): s = (sum_i a_i sigma_i,xx / Lx) / Ly0
 //! with (Lx0, Ly0) the relaxed reference box; lateral stretch lambda' = Ly / Ly0.
@@ -143,30 +143,19 @@ impl PeriodicUniaxial {
         lambda: f64,
         interrupt: &mut dyn FnMut() -> bool,
     ) -> Result<(Matrix2<f64>, usize, usize)> {
-        let (mut transitions, mut iterations) = (0, 0);
         let scene = if collapse {
             &mut self.collapse
         } else {
             &mut self.scene
         };
-        for _ in 0..4 {
-            tissue.rebase_images();
-            let rep = scene.solve(tissue, step, lambda, interrupt)?;
-            transitions += rep.transitions;
-            iterations += rep.iterations;
-            // The scene sees edges as r_dest - r_origin; after a cascade a wrapped edge could
-            // have become short unseen. Rebase and solve again if so.
-            if !short_wrapped_edge(scene, tissue) {
-                let s = scene.model.stress_sum(tissue.mesh(), &tissue.positions());
-                if collapse {
-                    self.scene.events.append(&mut self.collapse.events);
-                }
-                return Ok((s, transitions, iterations));
-            }
+        // Keeps the stored positions near the box; the scene measures edges through it anyway.
+        tissue.rebase_images();
+        let rep = scene.solve(tissue, step, lambda, interrupt)?;
+        let s = scene.model.stress_sum(tissue.mesh(), &tissue.positions());
+        if collapse {
+            self.scene.events.append(&mut self.collapse.events);
         }
-        Err(CoreError::Topology(
-            "a short edge keeps a non-zero image shift after rebasing the images".into(),
-        ))
+        Ok((s, rep.transitions, rep.iterations))
     }
 
     fn relax_reference(&mut self, tissue: &mut Tissue) -> Result<Vec2> {
@@ -404,15 +393,4 @@ impl PeriodicUniaxial {
             hint: format!(": the box width did not converge at stretch {lambda}"),
         })
     }
-}
-
-/// Whether an edge the scene could transform is short but wrapped (non-zero image shift), so
-/// that the scene, which measures r_dest - r_origin, cannot see it.
-fn short_wrapped_edge(scene: &Scene, tissue: &Tissue) -> bool {
-    let Some(t1) = scene.t1 else { return false };
-    let mesh = tissue.mesh();
-    let pos = tissue.positions();
-    let per = mesh.periodic.as_ref().expect("periodic");
-    (0..mesh.edges.len())
-        .any(|e| per.edge_shift[e] != [0, 0] && mesh.edge_vector(e, &pos).norm() < t1.d_t)
 }

@@ -166,16 +166,18 @@ pub struct RelaxReport {
 /// twice the largest displacement).
 #[derive(Debug, Clone, Default)]
 pub struct EdgeWatch {
-    pub edges: Vec<[u32; 2]>,
+    /// Edge indices of the mesh the relaxation runs on.
+    pub edges: Vec<u32>,
     pub threshold: f64,
 }
 
 impl EdgeWatch {
-    /// (index of the shortest edge, min length - threshold).
-    fn scan(&self, pos: &[Vec2]) -> (usize, f64) {
+    /// (index of the shortest edge, min length - threshold); periodic edges are measured
+    /// through the box.
+    fn scan(&self, mesh: &Mesh, pos: &[Vec2]) -> (usize, f64) {
         let mut best = (usize::MAX, f64::INFINITY);
-        for (i, e) in self.edges.iter().enumerate() {
-            let l = (pos[e[1] as usize] - pos[e[0] as usize]).norm();
+        for (i, &e) in self.edges.iter().enumerate() {
+            let l = mesh.edge_vector(e as usize, pos).norm();
             if l < best.1 {
                 best = (i, l);
             }
@@ -235,7 +237,7 @@ pub fn relax_positions(
     loop {
         if let Some(w) = watch.filter(|w| !w.edges.is_empty()) {
             if 2.0 * moved >= gap {
-                let (e, g) = w.scan(pos);
+                let (e, g) = w.scan(mesh, pos);
                 if g < 0.0 {
                     return Ok(RelaxReport {
                         iterations: it,

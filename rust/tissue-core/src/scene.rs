@@ -321,12 +321,8 @@ impl Scene {
         let cons = &self.constraints;
         let held = |v: VertexKey| cons.get(v) != [false, false];
         let mesh = tissue.mesh();
-        let edges = mesh
-            .edges
-            .iter()
-            .zip(&mesh.edge_halfedges)
-            .filter(|(_, &h)| tissue.classify_edge(h, &held).is_ok())
-            .map(|(e, _)| *e)
+        let edges = (0..mesh.edges.len() as u32)
+            .filter(|&e| tissue.classify_edge(mesh.edge_halfedges[e as usize], &held).is_ok())
             .collect();
         EdgeWatch { edges, threshold }
     }
@@ -335,13 +331,10 @@ impl Scene {
     pub fn short_edges(tissue: &Tissue, d_t: f64) -> Vec<(f64, usize)> {
         let mesh = tissue.mesh();
         let pos = tissue.positions();
-        let mut out: Vec<(f64, usize)> = mesh
-            .edges
-            .iter()
-            .enumerate()
-            .filter_map(|(i, e)| {
-                let l = (pos[e[1] as usize] - pos[e[0] as usize]).norm();
-                (l < d_t).then_some((l, i))
+        let mut out: Vec<(f64, usize)> = (0..mesh.edges.len())
+            .filter_map(|e| {
+                let l = mesh.edge_vector(e, &pos).norm(); // through the box if periodic
+                (l < d_t).then_some((l, e))
             })
             .collect();
         out.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
@@ -363,10 +356,8 @@ impl Scene {
         let short = Self::short_edges(tissue, opts.d_t);
         if short.is_empty() {
             let mesh = tissue.mesh();
-            let min_len = mesh
-                .edges
-                .iter()
-                .map(|e| (pos[e[1] as usize] - pos[e[0] as usize]).norm())
+            let min_len = (0..mesh.edges.len())
+                .map(|e| mesh.edge_vector(e, &pos).norm())
                 .fold(f64::INFINITY, f64::min);
             self.monitor = EdgeMonitor {
                 anchor: pos,

@@ -208,3 +208,31 @@ def test_every_cli_option_has_help():
             assert all(opt in text for opt in a.option_strings)
     out = subprocess.run([sys.executable, "-m", "tissue", "--help"], capture_output=True, text=True)
     assert out.returncode == 0 and all(c in out.stdout for c in ("stretch", "theory", "ensemble"))
+
+
+def test_a_run_that_folds_the_tissue_stops_and_says_where():
+    """Disordered seed 27 (N = 300, L/W = 3, chi = 3.5): two boundary edges cross at stretch
+    1.104. The energy does not see overlaps, so only the per-step planarity check catches it;
+    before that check the run carried on to a runaway T1 cascade at 1.178."""
+    from tissue import disorder
+
+    t = disorder.voronoi_strip(300, 3.0, 27, 0, kappa=0.16, chi=3.5)
+    r = tissue.uniaxial_stretch(tissue=t, kappa=0.16, chi=3.5, step=0.001, max_stretch=1.15, snapshot_stretches=())
+    stopped = r.summary["stopped"]
+    assert stopped.startswith("NumericalError at step 104") and "folded over itself" in stopped and "intersect" in stopped
+    r.final.check_planar()  # rolled back to the last planar equilibrium
+    assert r.summary["steps"] == 103
+
+
+def test_check_planar_names_the_crossing():
+    t = tissue.hexagonal_patch(3, 3)
+    x = t.vertices
+    x[0] += [3.0, 2.5]  # drag a corner across the patch
+    with pytest.raises(InvalidTissueError, match="intersect|overlap|inside"):
+        _moved(t, x).check_planar()
+
+
+def _moved(t: tissue.Tissue, x: np.ndarray) -> tissue.Tissue:
+    t = t.copy()
+    t.vertices = x
+    return t

@@ -193,6 +193,13 @@ class Tissue:
         holes, and (``geometry=True``) positive cell areas."""
         self._core.check(bool(geometry))
 
+    def check_planar(self) -> None:
+        """Raise :class:`InvalidTissueError` if the tissue is not embedded in the plane any more:
+        crossing edges, overlapping, folded or inverted cells (what :meth:`from_polygons`
+        refuses). The energy does not see overlaps, so a run can converge onto such a state;
+        the tensile test checks after every step. No-op for a periodic tissue."""
+        self._core.check_planar()
+
     # -- topological transitions ------------------------------------------------------------
 
     def classify_edge(self, edge: int, fixed: Sequence[int] | None = None) -> str:

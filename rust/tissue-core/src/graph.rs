@@ -291,42 +291,41 @@ impl Tissue {
         Ok(t)
     }
 
-    /// Geometric validation after the topology is built: positive areas, simple cells, no
-    /// overlaps between cells, fans that wind once around interior vertices.
+    /// Whether the tissue is embedded in the plane: positive areas, simple cells, no overlaps
+    /// between cells, fans that wind once around interior vertices (what `from_polygons`
+    /// requires of its input). The energy does not see overlaps, so a run can converge onto a
+    /// folded state; this finds it (spatial hash of the edges, about 1 us per cell). A no-op
+    /// on a periodic tissue, whose embedding is checked by [`Tissue::check`].
+    pub fn check_planar(&self) -> Result<()> {
+        if self.periodic_box.is_some() {
+            return Ok(());
+        }
+        self.validate_geometry()
+    }
+
     fn validate_geometry(&self) -> Result<()> {
         let mesh = self.mesh();
         let pos = self.positions();
         let n_cells = mesh.n_cells();
-        let mut polys: Vec<Vec<Vec2>> = Vec::with_capacity(n_cells);
-        for c in 0..n_cells {
-            let pts: Vec<Vec2> = mesh.cell(c).iter().map(|&v| pos[v as usize]).collect();
-            polys.push(pts);
-        }
-        // Spatial hash of edges and of cell bounding boxes.
+        let corners = |c: usize| mesh.cell(c).iter().map(|&v| pos[v as usize]);
+        // Spatial hash of edges and of cell bounding boxes, as sorted flat (bin, id) lists:
+        // no per-bin allocation, and a deterministic order.
         let edges = &mesh.edges;
         let mean_len = edges
             .iter()
             .map(|e| (pos[e[1] as usize] - pos[e[0] as usize]).norm())
             .sum::<f64>()
             / edges.len().max(1) as f64;
-        let h = (2.0 * mean_len).max(1e-6);
-        let bin = |p: Vec2| ((p.x / h).floor() as i64, (p.y / h).floor() as i64);
-        let mut edge_bins: HashMap<(i64, i64), Vec<u32>> = HashMap::new();
-        for (ei, e) in edges.iter().enumerate() {
+        let grid = Grid::around(&pos, mean_len);
+        let edge_bins = grid.bucket(edges.iter().map(|e| {
             let (p, q) = (pos[e[0] as usize], pos[e[1] as usize]);
-            let (lo, hi) = (bin(p.inf(&q)), bin(p.sup(&q)));
-            for bx in lo.0..=hi.0 {
-                for by in lo.1..=hi.1 {
-                    edge_bins.entry((bx, by)).or_default().push(ei as u32);
-                }
-            }
-        }
-        let mut bins: Vec<_> = edge_bins.into_iter().collect();
-        bins.sort_unstable_by_key(|(k, _)| *k);
-        for (_, list) in &bins {
-            for i in 0..list.len() {
-                for j in (i + 1)..list.len() {
-                    let (e, f) = (edges[list[i] as usize], edges[list[j] as usize]);
+            (p.inf(&q), p.sup(&q))
+        }));
+        for b in 0..grid.len() {
+            let group = edge_bins.items(b);
+            for (i, &ei) in group.iter().enumerate() {
+                for &fi in &group[i + 1..] {
+                    let (e, f) = (edges[ei as usize], edges[fi as usize]);
                     if e[0] == f[0] || e[0] == f[1] || e[1] == f[0] || e[1] == f[1] {
                         continue;
                     }
@@ -342,6 +341,7 @@ impl Tissue {
                 }
             }
         }
+        let polys: Vec<Vec<Vec2>> = (0..n_cells).map(|c| corners(c).collect()).collect();
         for (c, pts) in polys.iter().enumerate() {
             let a = signed_area(pts);
             if a <= 0.0 {
@@ -355,7 +355,7 @@ impl Tissue {
         // once). Edges meeting at a shared vertex are not tested for crossing above, so this
         // also catches cells folded over each other at a vertex.
         let mut angle_sum = vec![0.0; mesh.n_vertices()];
-        for c in 0..mesh.n_cells() {
+        for c in 0..n_cells {
             let vs = mesh.cell(c);
             let n = vs.len();
             for i in 0..n {
@@ -379,33 +379,19 @@ impl Tissue {
         }
         // A vertex strictly inside a cell it does not belong to: nested or overlapping cells
         // whose edges do not cross.
-        let mut cell_bins: HashMap<(i64, i64), Vec<u32>> = HashMap::new();
-        for (c, pts) in polys.iter().enumerate() {
-            let (mut lo, mut hi) = (pts[0], pts[0]);
-            for p in pts {
-                lo = lo.inf(p);
-                hi = hi.sup(p);
-            }
-            let (lo, hi) = (bin(lo), bin(hi));
-            for bx in lo.0..=hi.0 {
-                for by in lo.1..=hi.1 {
-                    cell_bins.entry((bx, by)).or_default().push(c as u32);
-                }
-            }
-        }
+        let cell_bins = grid.bucket(polys.iter().map(|pts| {
+            pts.iter().fold((pts[0], pts[0]), |(lo, hi), p| (lo.inf(p), hi.sup(p)))
+        }));
         for (v, &p) in pos.iter().enumerate() {
-            if let Some(list) = cell_bins.get(&bin(p)) {
-                for &c in list {
-                    let cell = mesh.cell(c as usize);
-                    if cell.contains(&(v as u32)) {
-                        continue;
-                    }
-                    if point_in_polygon(p, &polys[c as usize]) {
-                        return invalid(format!(
-                            "vertex {v} lies inside or on cell {c} without belonging to it: \
-                             cells overlap"
-                        ));
-                    }
+            for &c in cell_bins.items(grid.bin(p)) {
+                if mesh.cell(c as usize).contains(&(v as u32)) {
+                    continue;
+                }
+                if point_in_polygon(p, &polys[c as usize]) {
+                    return invalid(format!(
+                        "vertex {v} lies inside or on cell {c} without belonging to it: \
+                         cells overlap"
+                    ));
                 }
             }
         }
@@ -1007,4 +993,81 @@ fn validate_polygons(vertices: &[Vec2], cells: &[Vec<i64>]) -> Result<()> {
         grid.entry(key).or_default().push(i);
     }
     Ok(())
+}
+
+/// A uniform grid over a point set for the planar checks: items (edges, cell boxes) are
+/// bucketed by counting sort into every bin their bounding box touches, so a check only
+/// compares items that share a bin.
+struct Grid {
+    origin: Vec2,
+    h: f64,
+    nx: usize,
+    ny: usize,
+}
+
+/// Items per bin as CSR (bin `b` holds `items[offsets[b]..offsets[b + 1]]`, ascending ids).
+struct Buckets {
+    offsets: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl Buckets {
+    fn items(&self, b: usize) -> &[u32] {
+        &self.items[self.offsets[b] as usize..self.offsets[b + 1] as usize]
+    }
+}
+
+impl Grid {
+    /// Bins of side ~2 `scale` over the bounding box of `pos` (at most ~4 bins per point).
+    fn around(pos: &[Vec2], scale: f64) -> Grid {
+        let (lo, hi) = pos.iter().fold(
+            (Vec2::repeat(f64::INFINITY), Vec2::repeat(f64::NEG_INFINITY)),
+            |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+        );
+        let (lo, hi) = if pos.is_empty() { (Vec2::zeros(), Vec2::zeros()) } else { (lo, hi) };
+        let extent = (hi - lo).max();
+        let cap = (4 * pos.len()).max(1) as f64; // bins per axis bounded so the grid stays O(V)
+        let h = (2.0 * scale).max(extent / cap.sqrt()).max(1e-9);
+        let n = |d: f64| ((d / h).floor() as usize + 1).max(1);
+        Grid { origin: lo, h, nx: n(hi.x - lo.x), ny: n(hi.y - lo.y) }
+    }
+
+    fn len(&self) -> usize {
+        self.nx * self.ny
+    }
+
+    fn cell(&self, p: Vec2) -> (usize, usize) {
+        let c = |x: f64, n: usize| (((x / self.h).floor().max(0.0)) as usize).min(n - 1);
+        (c(p.x - self.origin.x, self.nx), c(p.y - self.origin.y, self.ny))
+    }
+
+    fn bin(&self, p: Vec2) -> usize {
+        let (i, j) = self.cell(p);
+        j * self.nx + i
+    }
+
+    fn bucket(&self, boxes: impl Iterator<Item = (Vec2, Vec2)> + Clone) -> Buckets {
+        let mut offsets = vec![0u32; self.len() + 1];
+        let each = |f: &mut dyn FnMut(usize, u32)| {
+            for (id, (lo, hi)) in boxes.clone().enumerate() {
+                let ((i0, j0), (i1, j1)) = (self.cell(lo), self.cell(hi));
+                for j in j0..=j1 {
+                    for i in i0..=i1 {
+                        f(j * self.nx + i, id as u32);
+                    }
+                }
+            }
+        };
+        each(&mut |b, _| offsets[b + 1] += 1);
+        for b in 0..self.len() {
+            offsets[b + 1] += offsets[b];
+        }
+        let mut fill = offsets.clone();
+        let mut items = vec![0u32; offsets[self.len()] as usize];
+        each(&mut |b, id| {
+            items[fill[b] as usize] = id;
+            fill[b] += 1;
+        });
+        Buckets { offsets, items }
+    }
 }

@@ -312,6 +312,11 @@ impl PyTissue {
         guard(|| if geometry { self.inner.check() } else { self.inner.check_topology() })
     }
 
+    /// Raise InvalidTissueError for crossing edges, overlapping or inverted cells.
+    fn check_planar(&self) -> PyResult<()> {
+        guard(|| self.inner.check_planar())
+    }
+
     /// (pieces, holes).
     fn topology(&self) -> (usize, usize) {
         let s = self.inner.topology_summary();

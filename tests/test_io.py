@@ -220,7 +220,7 @@ def _clockwise_cell(tmp, strip):
 
 
 BAD_FILES = {
-    "truncated npz": (lambda tmp, t: _truncate(io.save(tmp / "s.npz", t)), r"not a readable tissue snapshot \(\.npz; truncated or corrupt\?\)"),
+    "truncated npz": (lambda tmp, t: _truncate(io.save(tmp / "s.npz", t)), r"not a readable tissue (file|snapshot) \(\.npz; truncated or corrupt\?\)"),
     "truncated h5": (lambda tmp, t: _truncate(io.save(tmp / "s.h5", t, cell_stress=t.cell_stress(KAPPA, CHI))),
                      r"not a readable HDF5 file \(truncated or corrupt\?\)"),
     "truncated trajectory": (lambda tmp, t: _truncate(io.write_trajectory(tmp / "t.h5", [{"stretch": 1.0, "step": 0, "tissue": t}] * 3), 0.8),
@@ -272,10 +272,11 @@ def test_a_missing_file_is_file_not_found(tmp_path):
 # -- trajectories ------------------------------------------------------------------------------
 
 
-def test_trajectory_round_trip_with_changing_topology(tmp_path):
+@pytest.mark.parametrize("suffix", [".h5", ".npz"])
+def test_trajectory_round_trip_with_changing_topology(tmp_path, suffix):
     frames = topology_changing_frames()
     events = sample_events()
-    path = io.write_trajectory(tmp_path / "run.h5", (f for f in frames), events=events, meta={"kappa": KAPPA})
+    path = io.write_trajectory(tmp_path / f"run{suffix}", (f for f in frames), events=events, meta={"kappa": KAPPA})
     back = io.read_trajectory(path)
     assert isinstance(back, io.Trajectory) and isinstance(back, list) and len(back) == len(frames)
     for a, b in zip(back, frames):
@@ -287,6 +288,10 @@ def test_trajectory_round_trip_with_changing_topology(tmp_path):
                 np.testing.assert_array_equal(a[k], b[k])
     same_events(back.events, events)
     assert back.meta == {"kappa": KAPPA}
+    last = io.load_snapshot(path)  # one frame, the last by default
+    same_tissue(last[0], frames[-1]["tissue"])
+    if suffix == ".npz":
+        return
     with h5py.File(path, "r") as f:
         assert f.attrs["format"] == "tissue-trajectory" and f.attrs["n_frames"] == 3
         assert list(f["frames"]) == ["000000", "000001", "000002"]
@@ -472,3 +477,27 @@ def test_bad_periodic_fields_are_refused(tmp_path, damage, message):
     np.savez(path, **data)
     with pytest.raises(InvalidTissueError, match=message):
         io.load(path)
+
+
+@pytest.mark.parametrize("damage, message", [
+    ("drop a frame", "n_frames = 3 but the file holds 2"),
+    ("drop stretch", "lacks the 'stretch' attribute"),
+    ("newer version", "version"),
+    ("frame not a tissue", "cell_offsets"),
+])
+def test_bad_npz_trajectories_are_refused(tmp_path, damage, message):
+    t = tissue.hexagonal_patch(3, 3)
+    path = io.write_trajectory(tmp_path / "t.npz", [{"stretch": 1.0 + i / 10, "step": i, "tissue": t} for i in range(3)])
+    with np.load(path) as z:
+        data = {k: z[k] for k in z.files}
+    if damage == "drop a frame":
+        data = {k: v for k, v in data.items() if not k.startswith("frames/000002/")}
+    elif damage == "drop stretch":
+        del data["frames/000001/stretch"]
+    elif damage == "newer version":
+        data["version"] = np.array(99)
+    else:
+        data["frames/000000/cell_offsets"] = data["frames/000000/cell_offsets"][::-1]
+    np.savez(path, **data)
+    with pytest.raises(InvalidTissueError, match=message):
+        io.read_trajectory(path)

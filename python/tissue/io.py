@@ -23,9 +23,10 @@ field              shape      meaning
 In ``.npz`` every field is an array of that name; in HDF5 ``format``, ``version`` and ``meta``
 are attributes of the root group and the rest are datasets (``events`` a group).
 
-A trajectory (HDF5, ``format = "tissue-trajectory"``) holds one snapshot per frame in
-``/frames/000000``, ``/frames/000001``, ... (each with its own polygons: topology changes
-between frames), plus ``/events`` and a ``meta`` attribute.
+A trajectory (HDF5 or ``.npz``, ``format = "tissue-trajectory"``) holds one snapshot per frame
+in ``frames/000000``, ``frames/000001``, ... (each with its own polygons: topology changes
+between frames; ``stretch`` and ``step`` as attributes in HDF5, as 0-d members in ``.npz``),
+plus ``events`` and ``meta``.
 
 Every file is written atomically: to a temporary file in the same folder, then renamed, so a run
 killed mid-write never leaves a half-written file. Every reader checks what it reads and raises
@@ -268,13 +269,15 @@ def write_trajectory(
     meta: dict | None = None,
 ) -> Path:
     """Write frames (dicts with ``stretch``, ``step``, ``tissue`` and optionally
-    ``cell_stress``, ``rearranged``) to one HDF5 trajectory file, atomically. Frames are
-    written as they come, so ``frames`` may be a generator. See docs/formats.md."""
-    import h5py
-
+    ``cell_stress``, ``rearranged``) to one trajectory file, atomically: HDF5 for ``.h5``,
+    ``.hdf5``, ``.he5`` (frames written as they come, so ``frames`` may be a generator), ``.npz``
+    otherwise (the same layout as zip members). See docs/formats.md."""
     path = Path(path)
     meta_text = _meta_json(meta)
     ev = _event_columns(events)
+    if path.suffix.lower() not in HDF5_SUFFIXES:
+        return _write_npz_trajectory(path, frames, ev, meta_text)
+    import h5py
 
     def write(tmp: str) -> None:
         with h5py.File(tmp, "w") as f:
@@ -299,6 +302,25 @@ def write_trajectory(
     return atomic_write(path, write)
 
 
+def _write_npz_trajectory(path: Path, frames: Iterable[Mapping[str, Any]], ev: dict | None, meta_text: str | None) -> Path:
+    arrays: dict[str, np.ndarray] = {"format": np.array(TRAJECTORY_FORMAT), "version": np.array(TRAJECTORY_VERSION)}
+    if meta_text is not None:
+        arrays["meta"] = np.array(meta_text)
+    n = 0
+    for i, frame in enumerate(frames):
+        fr = _frame_dict(i, frame)
+        fields = _snapshot_fields(fr["tissue"], fr["cell_stress"], fr["rearranged"], where=f"frame {i}: ")
+        prefix = f"frames/{i:06d}/"
+        arrays[prefix + "stretch"] = np.array(fr["stretch"], dtype=np.float64)
+        arrays[prefix + "step"] = np.array(fr["step"], dtype=np.int64)
+        arrays.update({prefix + k: a for k, a in fields.items()})
+        n += 1
+    arrays["n_frames"] = np.array(n)
+    if ev is not None:
+        arrays.update({f"events/{k}": a for k, a in ev.items()})
+    return atomic_write(path, lambda tmp: np.savez_compressed(tmp, **arrays))
+
+
 def _result_parts(result: Any) -> tuple[list, dict | None, dict]:
     if not all(hasattr(result, a) for a in ("snapshots", "events", "summary", "config")):
         raise InvalidParameterError(f"expected a tissue.StretchResult, got {type(result).__name__}")
@@ -308,8 +330,9 @@ def _result_parts(result: Any) -> tuple[list, dict | None, dict]:
 
 
 def result_to_trajectory(result: Any, path: str | os.PathLike) -> Path:
-    """Write a :class:`StretchResult` as an HDF5 trajectory: its snapshots as frames, its event
-    log as ``/events``, and ``meta = {"parameters": ..., "summary": ...}``."""
+    """Write a :class:`StretchResult` as a trajectory (HDF5 or ``.npz`` by suffix): its
+    snapshots as frames, its event log as ``events``, and ``meta = {"parameters": ...,
+    "summary": ...}``."""
     frames, events, meta = _result_parts(result)
     return write_trajectory(path, frames, events=events, meta=meta)
 
@@ -527,6 +550,31 @@ def _read_h5_raw(path: Path) -> dict[str, Any]:
     return raw
 
 
+def _read_npz_raw(path: Path) -> dict[str, Any]:
+    """An ``.npz`` tissue file in the layout of :func:`_read_h5_raw` (frames from the
+    ``frames/NNNNNN/<field>`` members, their ``stretch`` and ``step`` as attributes)."""
+    try:
+        with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except Exception as exc:  # corrupt archives fail in many ways
+        raise InvalidTissueError(f"{path} is not a readable tissue file (.npz; truncated or corrupt?): {exc}") from None
+    attrs = {k: data[k][()] for k in ("format", "version", "meta", "n_frames") if k in data}
+    events = {k.split("/", 1)[1]: v for k, v in data.items() if k.startswith("events/")} or None
+    raw: dict[str, Any] = {"attrs": attrs, "events": events}
+    if any(k.startswith("frames/") for k in data):
+        frames: dict[str, tuple[dict, dict]] = {}
+        for key, value in data.items():
+            parts = key.split("/")
+            if parts[0] != "frames" or len(parts) != 3:
+                continue
+            fa, ff = frames.setdefault(parts[1], ({}, {}))
+            (fa if parts[2] in ("stretch", "step") else ff)[parts[2]] = value[()] if parts[2] in ("stretch", "step") else value
+        raw["frames"] = [(name, *frames[name]) for name in sorted(frames)]
+    else:
+        raw["fields"] = data
+    return raw
+
+
 def _h5_kind(path: Path, raw: dict[str, Any]) -> str:
     fmt = _text(raw["attrs"].get("format"))
     if fmt is None:
@@ -584,8 +632,11 @@ def load_snapshot(path: str | os.PathLike, frame: int = -1) -> tuple[Tissue, dic
     ``frame`` (default the last) with its ``stretch`` and ``step`` and the run's meta/events."""
     path = Path(path)
     if _sniff(path) == "npz":
-        return _read_npz(path)
-    raw = _read_h5_raw(path)
+        raw = _read_npz_raw(path)
+        if _text(raw["attrs"].get("format")) != TRAJECTORY_FORMAT:
+            return _read_npz(path)
+    else:
+        raw = _read_h5_raw(path)
     kind = _h5_kind(path, raw)
     meta, events = _run_info(path, raw)
     if kind == FORMAT:
@@ -609,12 +660,11 @@ def read_trajectory(path: str | os.PathLike) -> Trajectory:
     list of frame dicts with ``.events`` and ``.meta``). A snapshot file reads as one frame
     (stretch and step from its meta if there, else 1.0 and 0)."""
     path = Path(path)
-    if _sniff(path) == "hdf5":
-        raw = _read_h5_raw(path)
-        kind = _h5_kind(path, raw)
+    raw = _read_h5_raw(path) if _sniff(path) == "hdf5" else _read_npz_raw(path)
+    if _text(raw["attrs"].get("format")) == TRAJECTORY_FORMAT or "frames" in raw:
+        _h5_kind(path, raw)
         meta, events = _run_info(path, raw)
-        if kind == TRAJECTORY_FORMAT:
-            return Trajectory(_frames_from_raw(path, raw, slice(None)), events, meta)
+        return Trajectory(_frames_from_raw(path, raw, slice(None)), events, meta)
     tissue, extra = load_snapshot(path)
     meta = extra.pop("meta", None) or {}
     events = extra.pop("events", None)

@@ -23,25 +23,27 @@ pub fn hexagonal_patch(cols: usize, rows: usize) -> Result<Tissue> {
     // Integer lattice: x in units of sqrt(3) d / 2, y in units of d / 2.
     let (ux, uy) = (3f64.sqrt() * d / 2.0, d / 2.0);
     const CORNERS: [(i64, i64); 6] = [(1, 1), (0, 2), (-1, 1), (-1, -1), (0, -2), (1, -1)];
-    let mut index: HashMap<(i64, i64), usize> = HashMap::new();
-    let mut verts: Vec<Vec2> = Vec::new();
-    let mut cells: Vec<Vec<usize>> = Vec::with_capacity(cols * rows);
+    // Vertex numbers on the lattice points x in [-1, 2 cols], y in [-2, 3 rows - 1]: a dense
+    // grid is a quarter of the memory of a hash map and as fast.
+    let (w, h) = (2 * cols + 2, 3 * rows + 2);
+    let mut index = vec![u32::MAX; w * h];
+    let mut verts: Vec<Vec2> = Vec::with_capacity(2 * (cols * rows + cols + rows));
+    let mut cells: Vec<[usize; 6]> = Vec::with_capacity(cols * rows);
     for j in 0..rows as i64 {
         for i in 0..cols as i64 {
             let (cx, cy) = (2 * i + (j & 1), 3 * j);
-            let cell = CORNERS
-                .iter()
-                .map(|&(dx, dy)| {
-                    let key = (cx + dx, cy + dy);
-                    *index.entry(key).or_insert_with(|| {
-                        verts.push(Vec2::new(key.0 as f64 * ux, key.1 as f64 * uy));
-                        verts.len() - 1
-                    })
-                })
-                .collect();
-            cells.push(cell);
+            cells.push(CORNERS.map(|(dx, dy)| {
+                let (x, y) = (cx + dx, cy + dy);
+                let slot = &mut index[(x + 1) as usize + w * (y + 2) as usize];
+                if *slot == u32::MAX {
+                    *slot = verts.len() as u32;
+                    verts.push(Vec2::new(x as f64 * ux, y as f64 * uy));
+                }
+                *slot as usize
+            }));
         }
     }
+    drop(index);
     Tissue::build(&verts, &cells)
 }
 

@@ -54,55 +54,87 @@ impl VertexModel {
     ///
     /// Edge form of the gradient: an edge a->b (unit u, vector d) between cells L (left) and R
     /// contributes -1/2 (P_L - P_R) perp(d) -/+ Lambda u at a / b, with P = a - 1 the cells'
-    /// pressure and Lambda = T_L + T_R, T = kappa (p - chi), the edge's line tension. Each edge
-    /// length is computed once; each vertex then gathers its own edges.
+    /// pressure and Lambda = T_L + T_R, T = kappa (p - chi), the edge's line tension.
+    ///
+    /// Four passes: edge lengths; cells (area, perimeter, P, T); edges again, storing each
+    /// edge's two terms; then each vertex sums its own edges' terms in a fixed order, so the
+    /// result is bitwise the same for any thread count.
     pub fn forces(&self, mesh: &Mesh, pos: &[Vec2], geo: &mut CellGeometry, out: &mut [Vec2]) {
-        geo.update(mesh, pos);
-        let (kappa, chi) = (self.kappa, self.chi);
+        geo.update_with(mesh, pos, Some(self));
         let n = mesh.n_cells();
-        geo.pressure.resize(n + 1, 0.0);
-        geo.tension.resize(n + 1, 0.0);
-        geo.pressure[..n]
-            .par_iter_mut()
-            .zip(geo.tension[..n].par_iter_mut())
-            .zip(geo.area.par_iter().zip(geo.perimeter.par_iter()))
-            .with_min_len(PAR_MIN_LEN)
-            .for_each(|((pr, te), (&a, &p))| {
-                *pr = a - 1.0; // de/da
-                *te = kappa * (p - chi); // de/dp
-            });
         geo.pressure[n] = 0.0; // the outside
         geo.tension[n] = 0.0;
-        let (pressure, tension) = (&geo.pressure, &geo.tension);
-        let (len, unit) = (&geo.edge_len, &geo.edge_unit);
+        let (pressure, tension, len) = (&geo.pressure, &geo.tension, &geo.edge_len);
+        geo.edge_terms.resize(mesh.edges.len(), [Vec2::zeros(); 2]);
+        // Each edge's terms once, rather than at each of its two ends in the gather: the
+        // gather then streams two vectors per edge instead of chasing cells' P and T.
+        let edge_terms = geo
+            .edge_terms
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(PAR_MIN_LEN);
+        // Two plain loop bodies: one closure shared by both was not inlined and cost ~25 %.
+        match &mesh.periodic {
+            None => edge_terms.for_each(|(e, t)| {
+                let [a, b] = mesh.edges[e];
+                let d = pos[b as usize] - pos[a as usize];
+                *t = edge_terms_of(mesh, pressure, tension, len[e], e, d);
+            }),
+            Some(_) => edge_terms.for_each(|(e, t)| {
+                *t = edge_terms_of(mesh, pressure, tension, len[e], e, geo.edge_vec[e]);
+            }),
+        }
+        let edge_terms = &geo.edge_terms;
         out.par_iter_mut()
             .enumerate()
             .with_min_len(PAR_MIN_LEN)
             .for_each(|(v, f)| {
                 let mut g = Vec2::zeros();
                 for &ee in mesh.vertex_edge_list(v) {
-                    let e = (ee >> 1) as usize;
-                    let [l, r] = mesh.edge_cells[e];
-                    let (l, r) = (l as usize, r as usize);
-                    let u = unit[e];
-                    let dp = pressure[l] - pressure[r];
-                    let lambda = tension[l] + tension[r];
-                    g += -0.5 * dp * len[e] * perp(u);
-                    g += if ee & 1 == 0 { -lambda * u } else { lambda * u };
+                    let [w, t] = edge_terms[(ee >> 1) as usize];
+                    g += w;
+                    g += flip_unless(ee & 1 == 1, t);
                 }
                 *f = -g;
             });
     }
 }
 
+/// Edge `e`'s pressure term -1/2 (P_L - P_R) len perp(u) and line tension Lambda u, from
+/// its vector `d` and length.
+#[inline(always)]
+fn edge_terms_of(
+    mesh: &Mesh,
+    pressure: &[f64],
+    tension: &[f64],
+    len: f64,
+    e: usize,
+    d: Vec2,
+) -> [Vec2; 2] {
+    let [l, r] = mesh.edge_cells[e];
+    let (l, r) = (l as usize, r as usize);
+    let u = unit_or_zero(d, len);
+    let dp = pressure[l] - pressure[r];
+    let lambda = tension[l] + tension[r];
+    [-0.5 * dp * len * perp(u), lambda * u]
+}
+
+/// `t` if `keep`, else `-t`, by flipping the sign bits: a branch on the edge end would be
+/// mispredicted about half the time in the gather.
 #[inline]
-fn unit_or_zero(d: Vec2) -> Vec2 {
-    let n = d.norm();
-    if n > 0.0 {
-        d / n
-    } else {
-        Vec2::zeros()
-    }
+fn flip_unless(keep: bool, t: Vec2) -> Vec2 {
+    let flip = u64::from(!keep) << 63;
+    Vec2::new(
+        f64::from_bits(t.x.to_bits() ^ flip),
+        f64::from_bits(t.y.to_bits() ^ flip),
+    )
+}
+
+/// d / |d|, or zero for a zero-length edge, without a branch: 0 / MIN_POSITIVE is 0, and
+/// the maximum leaves every length that is not subnormal as it is.
+#[inline]
+fn unit_or_zero(d: Vec2, len: f64) -> Vec2 {
+    d / len.max(f64::MIN_POSITIVE)
 }
 
 /// Per-cell areas and perimeters plus the scratch the force pass needs; reused across
@@ -112,97 +144,160 @@ pub struct CellGeometry {
     pub area: Vec<f64>,
     pub perimeter: Vec<f64>,
     pub edge_len: Vec<f64>,
-    pub edge_unit: Vec<Vec2>,
     /// Edge vectors d_e (periodic meshes only; empty otherwise).
     pub edge_vec: Vec<Vec2>,
+    /// P = a - 1 and T = kappa (p - chi) per cell, plus a zero slot for the outside (force
+    /// pass only).
     pressure: Vec<f64>,
     tension: Vec<f64>,
+    /// Per edge: its pressure term -1/2 (P_L - P_R) len perp(u) and its tension Lambda u
+    /// (force pass only).
+    edge_terms: Vec<[Vec2; 2]>,
 }
 
 impl CellGeometry {
-    /// Edge lengths and unit vectors, then cell areas (shoelace) and perimeters (sums of edge
-    /// lengths). A periodic mesh takes the edge vectors with their image offsets and each
-    /// cell's area from its unwrapped polygon; otherwise the areas come from the positions.
+    /// Edge lengths, then cell areas (shoelace) and perimeters (sums of edge lengths). A
+    /// periodic mesh takes the edge vectors with their image offsets and each cell's area from
+    /// its unwrapped polygon; otherwise the areas come from the positions.
     pub fn update(&mut self, mesh: &Mesh, pos: &[Vec2]) {
-        if let Some(per) = &mesh.periodic {
-            return self.update_periodic(mesh, per, pos);
-        }
-        let n = mesh.n_cells();
-        self.area.resize(n, 0.0);
-        self.perimeter.resize(n, 0.0);
-        self.edge_len.resize(mesh.edges.len(), 0.0);
-        self.edge_unit.resize(mesh.edges.len(), Vec2::zeros());
-        self.edge_len
-            .par_iter_mut()
-            .zip(self.edge_unit.par_iter_mut())
-            .zip(mesh.edges.par_iter())
-            .with_min_len(PAR_MIN_LEN)
-            .for_each(|((l, u), e)| {
-                let d = pos[e[1] as usize] - pos[e[0] as usize];
-                *l = d.norm();
-                *u = unit_or_zero(d);
-            });
-        let len = &self.edge_len;
-        self.area
-            .par_iter_mut()
-            .zip(self.perimeter.par_iter_mut())
-            .enumerate()
-            .with_min_len(PAR_MIN_LEN / 4)
-            .for_each(|(c, (a, p))| {
-                let vs = mesh.cell(c);
-                let o = pos[vs[0] as usize];
-                let mut twice = 0.0;
-                let mut prev = Vec2::zeros();
-                for &v in &vs[1..] {
-                    let cur = pos[v as usize] - o;
-                    twice += prev.x * cur.y - prev.y * cur.x;
-                    prev = cur;
-                }
-                *a = 0.5 * twice;
-                *p = mesh.cell_edge_list(c).iter().map(|&e| len[e as usize]).sum();
-            });
+        self.update_with(mesh, pos, None);
     }
 
-    fn update_periodic(&mut self, mesh: &Mesh, per: &Periodic, pos: &[Vec2]) {
+    /// [`CellGeometry::update`], and with a model also each cell's pressure and tension, in
+    /// the same pass over cells.
+    fn update_with(&mut self, mesh: &Mesh, pos: &[Vec2], model: Option<&VertexModel>) {
         let n = mesh.n_cells();
-        let ne = mesh.edges.len();
         self.area.resize(n, 0.0);
         self.perimeter.resize(n, 0.0);
-        self.edge_len.resize(ne, 0.0);
-        self.edge_unit.resize(ne, Vec2::zeros());
-        self.edge_vec.resize(ne, Vec2::zeros());
+        self.pressure.resize(n + 1, 0.0);
+        self.tension.resize(n + 1, 0.0);
+        self.edge_len.resize(mesh.edges.len(), 0.0);
+        if let Some(per) = &mesh.periodic {
+            return self.update_periodic(mesh, per, pos, model);
+        }
         self.edge_len
             .par_iter_mut()
-            .zip(self.edge_unit.par_iter_mut())
+            .zip(mesh.edges.par_iter())
+            .with_min_len(PAR_MIN_LEN)
+            .for_each(|(l, e)| *l = (pos[e[1] as usize] - pos[e[0] as usize]).norm());
+        let len = &self.edge_len;
+        let cells = CellPass::new(
+            &mut self.area,
+            &mut self.perimeter,
+            &mut self.pressure,
+            &mut self.tension,
+        );
+        cells.run(model, |c| {
+            let vs = mesh.cell(c);
+            let o = pos[vs[0] as usize];
+            let mut twice = 0.0;
+            let mut prev = Vec2::zeros();
+            for &v in &vs[1..] {
+                let cur = pos[v as usize] - o;
+                twice += prev.x * cur.y - prev.y * cur.x;
+                prev = cur;
+            }
+            let p = mesh
+                .cell_edge_list(c)
+                .iter()
+                .map(|&e| len[e as usize])
+                .sum();
+            (0.5 * twice, p)
+        });
+    }
+
+    fn update_periodic(
+        &mut self,
+        mesh: &Mesh,
+        per: &Periodic,
+        pos: &[Vec2],
+        model: Option<&VertexModel>,
+    ) {
+        self.edge_vec.resize(mesh.edges.len(), Vec2::zeros());
+        self.edge_len
+            .par_iter_mut()
             .zip(self.edge_vec.par_iter_mut())
             .zip(mesh.edges.par_iter().zip(per.edge_offset.par_iter()))
             .with_min_len(PAR_MIN_LEN)
-            .for_each(|(((l, u), dv), (e, off))| {
+            .for_each(|((l, dv), (e, off))| {
                 let d = pos[e[1] as usize] - pos[e[0] as usize] + off;
                 *dv = d;
                 *l = d.norm();
-                *u = unit_or_zero(d);
             });
         let (len, vecs) = (&self.edge_len, &self.edge_vec);
+        let cells = CellPass::new(
+            &mut self.area,
+            &mut self.perimeter,
+            &mut self.pressure,
+            &mut self.tension,
+        );
+        cells.run(model, |c| {
+            // Unwrapped polygon q_0 = 0, q_{k+1} = q_k + d_k: twice the area is
+            // sum_k q_k x q_{k+1} = sum_k q_k x d_k.
+            let (lo, hi) = (
+                mesh.cell_offsets[c] as usize,
+                mesh.cell_offsets[c + 1] as usize,
+            );
+            let (mut q, mut twice, mut per_len) = (Vec2::zeros(), 0.0, 0.0);
+            for k in lo..hi {
+                let e = mesh.cell_edges[k] as usize;
+                let d = per.cell_edge_sign[k] * vecs[e];
+                twice += q.x * d.y - q.y * d.x;
+                q += d;
+                per_len += len[e];
+            }
+            (0.5 * twice, per_len)
+        });
+    }
+}
+
+/// Mutable views of the per-cell arrays for one parallel pass over cells.
+struct CellPass<'a> {
+    area: &'a mut [f64],
+    perimeter: &'a mut [f64],
+    pressure: &'a mut [f64],
+    tension: &'a mut [f64],
+}
+
+impl<'a> CellPass<'a> {
+    /// Views of the first `area.len()` cells (the pressure and tension have one more slot).
+    fn new(
+        area: &'a mut [f64],
+        perimeter: &'a mut [f64],
+        pressure: &'a mut [f64],
+        tension: &'a mut [f64],
+    ) -> Self {
+        let n = area.len();
+        CellPass {
+            area,
+            perimeter,
+            pressure: &mut pressure[..n],
+            tension: &mut tension[..n],
+        }
+    }
+
+    /// One parallel pass over cells: `cell(c)` gives cell c's (area, perimeter); with a model,
+    /// its pressure and tension are set from them on the spot.
+    fn run<F>(self, model: Option<&VertexModel>, cell: F)
+    where
+        F: Fn(usize) -> (f64, f64) + Sync,
+    {
         self.area
             .par_iter_mut()
             .zip(self.perimeter.par_iter_mut())
+            .zip(
+                self.pressure
+                    .par_iter_mut()
+                    .zip(self.tension.par_iter_mut()),
+            )
             .enumerate()
             .with_min_len(PAR_MIN_LEN / 4)
-            .for_each(|(c, (a, p))| {
-                // Unwrapped polygon q_0 = 0, q_{k+1} = q_k + d_k: twice the area is
-                // sum_k q_k x q_{k+1} = sum_k q_k x d_k.
-                let (lo, hi) = (mesh.cell_offsets[c] as usize, mesh.cell_offsets[c + 1] as usize);
-                let (mut q, mut twice, mut per_len) = (Vec2::zeros(), 0.0, 0.0);
-                for k in lo..hi {
-                    let e = mesh.cell_edges[k] as usize;
-                    let d = per.cell_edge_sign[k] * vecs[e];
-                    twice += q.x * d.y - q.y * d.x;
-                    q += d;
-                    per_len += len[e];
+            .for_each(|(c, ((a, p), (pr, te)))| {
+                (*a, *p) = cell(c);
+                if let Some(m) = model {
+                    *pr = *a - 1.0; // de/da
+                    *te = m.kappa * (*p - m.chi); // de/dp
                 }
-                *a = 0.5 * twice;
-                *p = per_len;
             });
     }
 }

@@ -89,6 +89,22 @@ pub struct Tissue {
     mesh: OnceLock<Mesh>,
 }
 
+/// A directed edge (origin, dest, image shift) and the number of its half-edge in cell order.
+type DirectedEdge = ((u32, u32, Shift), u32);
+
+/// The cell that corner (= inner half-edge) number `corner` belongs to, counting corners
+/// cell by cell.
+fn cell_of_corner<C: AsRef<[usize]>>(cells: &[C], corner: usize) -> usize {
+    let mut end = 0;
+    cells
+        .iter()
+        .position(|c| {
+            end += c.as_ref().len();
+            corner < end
+        })
+        .unwrap_or(cells.len())
+}
+
 /// Distance below which two vertices count as coincident in validation (lengths in sqrt(A0)).
 pub const COINCIDENT_TOL: f64 = 1e-9;
 
@@ -157,19 +173,110 @@ impl Tissue {
 
     /// Build the half-edge structure from already index-checked polygons. Refuses edges used
     /// twice in one direction, pinch vertices and unused vertices (topological checks only).
-    pub(crate) fn build(vertices: &[Vec2], cells: &[Vec<usize>]) -> Result<Tissue> {
+    pub(crate) fn build<C: AsRef<[usize]>>(vertices: &[Vec2], cells: &[C]) -> Result<Tissue> {
         Self::build_impl(vertices, cells, None)
     }
 
     /// [`Tissue::build`], or with `periodic = (corner images, box)` the periodic version: a
     /// directed edge is then identified by its end vertices *and* its shift, and every
     /// half-edge must have a twin (a torus has no boundary).
-    pub(crate) fn build_impl(
+    ///
+    /// Twins are found by sorting one flat array of directed edges (a, b, shift, half-edge)
+    /// and binary search rather than with hash maps: at 1e6 cells the maps alone were about
+    /// 400 B per cell on top of the graph. Key allocation order is the same as it always was:
+    /// vertices, then cells with their half-edges in input order, then the outside half-edges
+    /// in (a, b, shift) order of their inner twins.
+    pub(crate) fn build_impl<C: AsRef<[usize]>>(
         vertices: &[Vec2],
-        cells: &[Vec<usize>],
+        cells: &[C],
         periodic: Option<(&[Vec<Shift>], Vec2)>,
     ) -> Result<Tissue> {
+        let n_inner: usize = cells.iter().map(|c| c.as_ref().len()).sum();
+        if vertices.len() >= u32::MAX as usize || n_inner >= u32::MAX as usize {
+            return invalid(format!(
+                "{} vertices and {n_inner} cell corners: at most {} of each are supported",
+                vertices.len(),
+                u32::MAX - 1
+            ));
+        }
+        // Image shift of the half-edge leaving corner j of cell ci (n corners).
+        let corner_shift = |ci: usize, j: usize, n: usize| -> Shift {
+            match periodic {
+                Some((img, _)) => {
+                    let (ia, ib) = (img[ci][j], img[ci][(j + 1) % n]);
+                    [ib[0] - ia[0], ib[1] - ia[1]]
+                }
+                None => [0, 0],
+            }
+        };
+        // Directed edges in half-edge order (cell by cell), then sorted by (a, b, shift).
+        let mut directed: Vec<DirectedEdge> = Vec::with_capacity(n_inner);
+        for (ci, cell) in cells.iter().enumerate() {
+            let cell = cell.as_ref();
+            let n = cell.len();
+            for j in 0..n {
+                let shift = corner_shift(ci, j, n);
+                let (a, b) = (cell[j] as u32, cell[(j + 1) % n] as u32);
+                directed.push(((a, b, shift), directed.len() as u32));
+            }
+        }
+        directed.sort_unstable();
+        // The first repeat in half-edge order is the one the cell-by-cell scan would meet.
+        let repeat = directed
+            .windows(2)
+            .filter(|w| w[0].0 == w[1].0)
+            .map(|w| w[1])
+            .min_by_key(|&(_, h)| h);
+        if let Some(((a, b, _), h)) = repeat {
+            let ci = cell_of_corner(cells, h as usize);
+            return invalid(format!(
+                "edge {a}->{b} is used twice in the same direction (second time by cell \
+                 {ci}): two cells overlap or one of them is clockwise"
+            ));
+        }
+        // Twins; a missing twin is a boundary half-edge on the outside. Half-edge numbers:
+        // inner ones 0..n_inner in cell order, outside ones after them in sorted order.
+        const NONE: u32 = u32::MAX;
+        let mut twin = vec![NONE; n_inner];
+        let mut boundary_from = vec![NONE; vertices.len()]; // outside half-edge leaving a vertex
+        let mut outs: Vec<[u32; 3]> = Vec::new(); // (inner twin, origin b, dest a) of each outside one
+        for &((a, b, s), h) in &directed {
+            let key = (b, a, shift_neg(s));
+            if let Ok(i) = directed.binary_search_by(|(k, _)| k.cmp(&key)) {
+                twin[h as usize] = directed[i].1;
+                continue;
+            }
+            if periodic.is_some() {
+                return invalid(format!(
+                    "edge {a}->{b} (image shift {s:?}) has no twin: a periodic tissue must cover \
+                     the torus, every edge shared by two cells with opposite shifts"
+                ));
+            }
+            let out = (n_inner + outs.len()) as u32;
+            twin[h as usize] = out;
+            outs.push([h, b, a]);
+            if std::mem::replace(&mut boundary_from[b as usize], out) != NONE {
+                return invalid(format!(
+                    "vertex {b} is a pinch point: the tissue touches itself there (two \
+                     boundary arcs meet at one vertex)"
+                ));
+            }
+        }
+        drop(directed);
+        // Link boundary loops: the outside half-edge b->a continues with the one leaving a.
+        let mut out_next = Vec::with_capacity(outs.len());
+        for &[_, _, a] in &outs {
+            match boundary_from[a as usize] {
+                NONE => return invalid(format!("the boundary does not close at vertex {a}")),
+                next => out_next.push(next),
+            }
+        }
+        drop(boundary_from);
+
         let mut t = Tissue {
+            vertices: SlotMap::with_capacity_and_key(vertices.len()),
+            halfedges: SlotMap::with_capacity_and_key(n_inner + outs.len()),
+            cells: SlotMap::with_capacity_and_key(cells.len()),
             periodic_box: periodic.map(|p| p.1),
             ..Default::default()
         };
@@ -182,106 +289,75 @@ impl Tissue {
                 })
             })
             .collect();
-        let mut directed: HashMap<(usize, usize, Shift), HalfEdgeKey> = HashMap::new();
+        // Insert every half-edge first (links unset), then link them through `hkeys`.
+        let mut hkeys: Vec<HalfEdgeKey> = Vec::with_capacity(n_inner + outs.len());
+        let mut degree = vec![0u32; vertices.len()]; // half-edges leaving each vertex
         for (ci, cell) in cells.iter().enumerate() {
+            let cell = cell.as_ref();
             let ckey = t.cells.insert(Cell {
                 halfedge: HalfEdgeKey::default(),
             });
             let n = cell.len();
-            let mut loop_keys = Vec::with_capacity(n);
             for j in 0..n {
-                let (a, b) = (cell[j], cell[(j + 1) % n]);
-                let shift = match periodic {
-                    Some((img, _)) => {
-                        let (ia, ib) = (img[ci][j], img[ci][(j + 1) % n]);
-                        [ib[0] - ia[0], ib[1] - ia[1]]
-                    }
-                    None => [0, 0],
-                };
-                if directed.contains_key(&(a, b, shift)) {
-                    return invalid(format!(
-                        "edge {a}->{b} is used twice in the same direction (second time by cell \
-                         {ci}): two cells overlap or one of them is clockwise"
-                    ));
-                }
+                let shift = corner_shift(ci, j, n);
                 let h = t.halfedges.insert(HalfEdge {
-                    origin: vkeys[a],
+                    origin: vkeys[cell[j]],
                     twin: HalfEdgeKey::default(),
                     next: HalfEdgeKey::default(),
                     prev: HalfEdgeKey::default(),
                     cell: Some(ckey),
                     shift,
                 });
-                directed.insert((a, b, shift), h);
-                t.vertices[vkeys[a]].halfedge = h;
-                loop_keys.push(h);
+                t.vertices[vkeys[cell[j]]].halfedge = h;
+                degree[cell[j]] += 1;
+                hkeys.push(h);
             }
-            for j in 0..n {
-                let h = loop_keys[j];
-                t.halfedges[h].next = loop_keys[(j + 1) % n];
-                t.halfedges[h].prev = loop_keys[(j + n - 1) % n];
-            }
-            t.cells[ckey].halfedge = loop_keys[0];
+            t.cells[ckey].halfedge = hkeys[hkeys.len() - n];
         }
-        // Twins; a missing twin is a boundary half-edge on the outside.
-        let mut pairs: Vec<((usize, usize, Shift), HalfEdgeKey)> =
-            directed.iter().map(|(&k, &h)| (k, h)).collect();
-        pairs.sort_unstable_by_key(|&(k, _)| k); // deterministic key allocation
-        let mut boundary_from: HashMap<usize, HalfEdgeKey> = HashMap::new();
-        let mut outs: Vec<(HalfEdgeKey, usize)> = Vec::new(); // (outside half-edge, its dest)
-        for &((a, b, s), h) in &pairs {
-            if let Some(&tw) = directed.get(&(b, a, shift_neg(s))) {
-                t.halfedges[h].twin = tw;
-                continue;
-            }
-            if periodic.is_some() {
-                return invalid(format!(
-                    "edge {a}->{b} (image shift {s:?}) has no twin: a periodic tissue must cover \
-                     the torus, every edge shared by two cells with opposite shifts"
-                ));
-            }
-            let out = t.halfedges.insert(HalfEdge {
-                origin: vkeys[b],
-                twin: h,
+        for &[inner, b, _] in &outs {
+            let h = t.halfedges.insert(HalfEdge {
+                origin: vkeys[b as usize],
+                twin: hkeys[inner as usize],
                 next: HalfEdgeKey::default(),
                 prev: HalfEdgeKey::default(),
                 cell: None,
                 shift: [0, 0],
             });
-            t.halfedges[h].twin = out;
-            outs.push((out, a));
-            if boundary_from.insert(b, out).is_some() {
-                return invalid(format!(
-                    "vertex {b} is a pinch point: the tissue touches itself there (two \
-                     boundary arcs meet at one vertex)"
-                ));
-            }
+            degree[b as usize] += 1;
+            hkeys.push(h);
         }
-        // Link boundary loops: the outside half-edge b->a continues with the one leaving a.
-        for &(out, a) in &outs {
-            let Some(&next) = boundary_from.get(&a) else {
-                return invalid(format!("the boundary does not close at vertex {a}"));
-            };
+        let mut lo = 0;
+        for cell in cells {
+            let n = cell.as_ref().len();
+            for j in 0..n {
+                let h = hkeys[lo + j];
+                let he = &mut t.halfedges[h];
+                he.next = hkeys[lo + (j + 1) % n];
+                he.prev = hkeys[lo + (j + n - 1) % n];
+                he.twin = hkeys[twin[lo + j] as usize];
+            }
+            lo += n;
+        }
+        for (k, &next) in out_next.iter().enumerate() {
+            let (out, next) = (hkeys[n_inner + k], hkeys[next as usize]);
             t.halfedges[out].next = next;
             t.halfedges[next].prev = out;
         }
-        if let Some(i) = (0..vkeys.len()).find(|&i| t.vertices[vkeys[i]].halfedge == HalfEdgeKey::default()) {
+        drop((hkeys, twin, out_next));
+        if let Some(i) =
+            (0..vkeys.len()).find(|&i| t.vertices[vkeys[i]].halfedge == HalfEdgeKey::default())
+        {
             return invalid(format!("vertex {i} belongs to no cell"));
         }
         // Every vertex's half-edges must form one fan (a manifold neighbourhood).
-        let mut total: HashMap<VertexKey, usize> = HashMap::new();
-        for he in t.halfedges.values() {
-            *total.entry(he.origin).or_default() += 1;
-        }
-        for (vi, &vk) in vkeys.iter().enumerate() {
-            if total[&vk] > 3 {
+        for (vi, (&vk, &total)) in vkeys.iter().zip(&degree).enumerate() {
+            if total > 3 {
                 return invalid(format!(
-                    "vertex {vi} joins {} edges; vertex-model junctions have degree 2 or 3 \
-                     (split it into tricellular vertices)",
-                    total[&vk]
+                    "vertex {vi} joins {total} edges; vertex-model junctions have degree 2 or 3 \
+                     (split it into tricellular vertices)"
                 ));
             }
-            if t.outgoing(vk).count() != total[&vk] {
+            if t.outgoing(vk).count() != total as usize {
                 return invalid(format!(
                     "vertex {vi} joins cells that do not form one fan around it (the tissue \
                      touches itself at this vertex)"

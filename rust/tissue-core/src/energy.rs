@@ -18,6 +18,10 @@ pub struct VertexModel {
     pub chi: f64,
 }
 
+/// Meshes with at least this many edges (~3e4 cells) do not store edge lengths between the
+/// passes of the force kernel (see `CellGeometry::update_with`).
+const STORED_LENGTHS_MAX_EDGES: usize = 100_000;
+
 /// Below this many items a rayon split costs more than it saves.
 pub(crate) const PAR_MIN_LEN: usize = 4096;
 
@@ -64,7 +68,7 @@ impl VertexModel {
         let n = mesh.n_cells();
         geo.pressure[n] = 0.0; // the outside
         geo.tension[n] = 0.0;
-        let (pressure, tension, len) = (&geo.pressure, &geo.tension, &geo.edge_len);
+        let (pressure, tension, len) = (&geo.pressure, &geo.tension, &geo.edge_len); // empty: not stored
         geo.edge_terms.resize(mesh.edges.len(), [Vec2::zeros(); 2]);
         // Each edge's terms once, rather than at each of its two ends in the gather: the
         // gather then streams two vectors per edge instead of chasing cells' P and T.
@@ -75,6 +79,11 @@ impl VertexModel {
             .with_min_len(PAR_MIN_LEN);
         // Two plain loop bodies: one closure shared by both was not inlined and cost ~25 %.
         match &mesh.periodic {
+            None if len.is_empty() => edge_terms.for_each(|(e, t)| {
+                let [a, b] = mesh.edges[e];
+                let d = pos[b as usize] - pos[a as usize];
+                *t = edge_terms_of(mesh, pressure, tension, d.norm(), e, d);
+            }),
             None => edge_terms.for_each(|(e, t)| {
                 let [a, b] = mesh.edges[e];
                 let d = pos[b as usize] - pos[a as usize];
@@ -171,15 +180,27 @@ impl CellGeometry {
         self.perimeter.resize(n, 0.0);
         self.pressure.resize(n + 1, 0.0);
         self.tension.resize(n + 1, 0.0);
-        self.edge_len.resize(mesh.edges.len(), 0.0);
         if let Some(per) = &mesh.periodic {
+            self.edge_len.resize(mesh.edges.len(), 0.0);
             return self.update_periodic(mesh, per, pos, model);
         }
-        self.edge_len
-            .par_iter_mut()
-            .zip(mesh.edges.par_iter())
-            .with_min_len(PAR_MIN_LEN)
-            .for_each(|(l, e)| *l = (pos[e[1] as usize] - pos[e[0] as usize]).norm());
+        // Small meshes (in cache) store each edge's length once and sum them per cell. Large
+        // ones are bound by memory traffic, not arithmetic: each cell then measures its own
+        // sides while it walks its corners (every edge twice, but no array written and read
+        // back; 1.83x instead of 1.74x on 2 threads at 1e5 cells, docs/performance.md).
+        // |v_{k+1} - v_k| is bitwise the length of the edge leaving v_k whichever way the edge
+        // is oriented, and the sums run in the same order, so both give the same bits.
+        let stored = mesh.edges.len() < STORED_LENGTHS_MAX_EDGES;
+        if stored {
+            self.edge_len.resize(mesh.edges.len(), 0.0);
+            self.edge_len
+                .par_iter_mut()
+                .zip(mesh.edges.par_iter())
+                .with_min_len(PAR_MIN_LEN)
+                .for_each(|(l, e)| *l = (pos[e[1] as usize] - pos[e[0] as usize]).norm());
+        } else {
+            self.edge_len.clear();
+        }
         let len = &self.edge_len;
         let cells = CellPass::new(
             &mut self.area,
@@ -187,8 +208,8 @@ impl CellGeometry {
             &mut self.pressure,
             &mut self.tension,
         );
-        cells.run(model, |c| {
-            let vs = mesh.cell(c);
+        // Shoelace about the first corner; two loop bodies rather than a branch inside one.
+        let area_of = |vs: &[u32]| {
             let o = pos[vs[0] as usize];
             let mut twice = 0.0;
             let mut prev = Vec2::zeros();
@@ -197,13 +218,29 @@ impl CellGeometry {
                 twice += prev.x * cur.y - prev.y * cur.x;
                 prev = cur;
             }
-            let p = mesh
-                .cell_edge_list(c)
-                .iter()
-                .map(|&e| len[e as usize])
-                .sum();
-            (0.5 * twice, p)
-        });
+            0.5 * twice
+        };
+        if stored {
+            cells.run(model, |c| {
+                let p = mesh.cell_edge_list(c).iter().map(|&e| len[e as usize]).sum();
+                (area_of(mesh.cell(c)), p)
+            });
+        } else {
+            cells.run(model, |c| {
+                let vs = mesh.cell(c);
+                let o = pos[vs[0] as usize];
+                let (mut twice, mut p) = (0.0, 0.0);
+                let (mut prev, mut last) = (Vec2::zeros(), o);
+                for &v in &vs[1..] {
+                    let (q, cur) = (pos[v as usize], pos[v as usize] - o);
+                    twice += prev.x * cur.y - prev.y * cur.x;
+                    p += (q - last).norm();
+                    (prev, last) = (cur, q);
+                }
+                p += (o - last).norm();
+                (0.5 * twice, p)
+            });
+        }
     }
 
     fn update_periodic(

@@ -127,3 +127,23 @@ fn forces_are_bitwise_identical_for_1_and_2_threads() {
     assert_eq!(e1.to_bits(), e2.to_bits());
     assert!(f1.iter().zip(&f2).all(|(a, b)| a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits()));
 }
+
+/// Large meshes (>= 1e5 edges) measure cell sides inside the cell pass instead of storing edge
+/// lengths (energy.rs); both must give the bits of the plain definitions, on any thread count.
+#[test]
+fn large_mesh_kernel_gives_the_same_bits_as_the_small_one() {
+    let t = perturbed_patch(200, 200, 0.1, 11);
+    let mesh = t.mesh();
+    assert!(mesh.edges.len() >= 100_000);
+    let pos = t.positions();
+    let mut geo = CellGeometry::default();
+    geo.update(mesh, &pos);
+    for c in 0..mesh.n_cells() {
+        let p: f64 = mesh.cell_edge_list(c).iter().map(|&e| mesh.edge_vector(e as usize, &pos).norm()).sum();
+        assert_eq!(p.to_bits(), geo.perimeter[c].to_bits(), "cell {c}");
+    }
+    let m = VertexModel::new(0.16, 3.7).unwrap();
+    let run = |n: usize| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| forces(&t, &m));
+    let (f1, f2) = (run(1), run(2));
+    assert!(f1.iter().zip(&f2).all(|(a, b)| a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits()));
+}

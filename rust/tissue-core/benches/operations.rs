@@ -45,10 +45,11 @@ fn tissue(side: usize, disordered: bool) -> Tissue {
     if disordered {
         let never = |_| false;
         let mut used = std::collections::HashSet::new();
-        let n_edges = t.mesh().edges.len();
-        for _ in 0..n_edges / 20 {
-            let e = (rng.next() % n_edges as u64) as usize;
-            let Some(h) = t.edge_halfedge(e) else { continue };
+        // Half-edge keys survive bulk T1s, so the edge list is taken once (asking the mesh
+        // after every transition would recompile it each time).
+        let edges = t.mesh().edge_halfedges.clone();
+        for _ in 0..edges.len() / 20 {
+            let h = edges[(rng.next() % edges.len() as u64) as usize];
             let faces = t.faces_around_edge(h);
             if faces.iter().any(|f| f.is_none() || used.contains(f)) || t.classify_edge(h, &never).is_err() {
                 continue;

@@ -263,7 +263,7 @@ class _Run:
         # Length along x of a regular hexagon of the tissue's mean cell area (sqrt(3) d).
         cell_length = math.sqrt(2 * math.sqrt(3) / 3 * float(t.areas().mean()))
         self.geometry = {"x_min": x_min, "L0": L0, "W0": W0, "cell_length": cell_length,
-                         "n_bins": max(4, max(1, round(L0 / cell_length)))}
+                         "n_bins": max(4, round(L0 / cell_length))}
         left = np.flatnonzero(x[:, 0] < x_min + 0.75 * cell_length)
         right = np.flatnonzero(x[:, 0] > x_max - 0.75 * cell_length)
         self.scene = Scene(t, cfg.kappa, cfg.chi, solver=cfg.solver, tol=cfg.tol, max_iter=cfg.max_iter, dt=cfg.dt,

@@ -2,7 +2,7 @@
 //! one relaxation iteration (Euler, FIRE; 1 and 2 threads), the short-edge check, a T1
 //! transition with its mesh rebuild, and the mesh rebuild (snapshot compile) alone.
 //!
-//!     cargo bench -p tissue-core --bench operations              # full run (~5 min on 2 cores)
+//!     cargo bench -p tissue-core --bench operations              # full run (~10 min on 2 cores)
 //!     cargo bench -p tissue-core --bench operations -- --test    # smoke test: each case once
 //!     cargo bench -p tissue-core --bench operations -- hex_10000 # one tissue only
 //!

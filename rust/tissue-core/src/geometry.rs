@@ -81,3 +81,80 @@ pub fn point_in_polygon(p: Vec2, pts: &[Vec2]) -> bool {
 pub fn perp(v: Vec2) -> Vec2 {
     Vec2::new(-v.y, v.x)
 }
+
+/// A uniform grid over a point set for the planar checks: items (edges, cell boxes) are
+/// bucketed by counting sort into every bin their bounding box touches, so a check only
+/// compares items that share a bin.
+pub(crate) struct Grid {
+    origin: Vec2,
+    h: f64,
+    nx: usize,
+    ny: usize,
+}
+
+/// Items per bin as CSR (bin `b` holds `items[offsets[b]..offsets[b + 1]]`, ascending ids).
+pub(crate) struct Buckets {
+    offsets: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl Buckets {
+    pub(crate) fn items(&self, b: usize) -> &[u32] {
+        &self.items[self.offsets[b] as usize..self.offsets[b + 1] as usize]
+    }
+}
+
+impl Grid {
+    /// Bins of side ~2 `scale` over the bounding box of `pos` (at most ~4 bins per point).
+    pub(crate) fn around(pos: &[Vec2], scale: f64) -> Grid {
+        let (lo, hi) = pos.iter().fold(
+            (Vec2::repeat(f64::INFINITY), Vec2::repeat(f64::NEG_INFINITY)),
+            |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+        );
+        let (lo, hi) = if pos.is_empty() { (Vec2::zeros(), Vec2::zeros()) } else { (lo, hi) };
+        let extent = (hi - lo).max();
+        let cap = (4 * pos.len()).max(1) as f64; // bins per axis bounded so the grid stays O(V)
+        let h = (2.0 * scale).max(extent / cap.sqrt()).max(1e-9);
+        let n = |d: f64| ((d / h).floor() as usize + 1).max(1);
+        Grid { origin: lo, h, nx: n(hi.x - lo.x), ny: n(hi.y - lo.y) }
+    }
+
+    pub(crate) fn len(&self) -> usize {
+        self.nx * self.ny
+    }
+
+    fn cell(&self, p: Vec2) -> (usize, usize) {
+        let c = |x: f64, n: usize| (((x / self.h).floor().max(0.0)) as usize).min(n - 1);
+        (c(p.x - self.origin.x, self.nx), c(p.y - self.origin.y, self.ny))
+    }
+
+    pub(crate) fn bin(&self, p: Vec2) -> usize {
+        let (i, j) = self.cell(p);
+        j * self.nx + i
+    }
+
+    pub(crate) fn bucket(&self, boxes: impl Iterator<Item = (Vec2, Vec2)> + Clone) -> Buckets {
+        let mut offsets = vec![0u32; self.len() + 1];
+        let each = |f: &mut dyn FnMut(usize, u32)| {
+            for (id, (lo, hi)) in boxes.clone().enumerate() {
+                let ((i0, j0), (i1, j1)) = (self.cell(lo), self.cell(hi));
+                for j in j0..=j1 {
+                    for i in i0..=i1 {
+                        f(j * self.nx + i, id as u32);
+                    }
+                }
+            }
+        };
+        each(&mut |b, _| offsets[b + 1] += 1);
+        for b in 0..self.len() {
+            offsets[b + 1] += offsets[b];
+        }
+        let mut fill = offsets.clone();
+        let mut items = vec![0u32; offsets[self.len()] as usize];
+        each(&mut |b, id| {
+            items[fill[b] as usize] = id;
+            fill[b] += 1;
+        });
+        Buckets { offsets, items }
+    }
+}

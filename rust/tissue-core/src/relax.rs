@@ -7,10 +7,11 @@
 //! - Forward Euler on Eq (3), gamma = 1: r <- r + dt F (the paper's scheme).
 //! - FIRE, Bitzek et al., PRL 97, 170201 (2006), with their recommended constants.
 
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use slotmap::SecondaryMap;
 
-use crate::energy::{CellGeometry, VertexModel};
+use crate::energy::{CellGeometry, VertexModel, PAR_MIN_LEN};
 use crate::error::{bad_param, CoreError, Result};
 use crate::geometry::Vec2;
 use crate::graph::{Tissue, VertexKey};
@@ -271,25 +272,22 @@ pub fn relax_positions(
         }
         match opts.solver {
             Solver::Euler { .. } => {
-                let mut step2: f64 = 0.0;
-                for (x, g) in pos.iter_mut().zip(&f) {
+                let step2 = max_over(pos, &f, |x, g| {
                     *x += dt * g;
-                    step2 = step2.max(g.norm_squared());
-                }
+                    g.norm_squared()
+                });
                 moved += dt * step2.sqrt();
             }
             Solver::Fire(p) => {
                 // Power P = F.v decides whether to accelerate or to stop and restart.
-                let (mut power, mut vv, mut ff) = (0.0, 0.0, 0.0);
-                for (v, g) in vel.iter().zip(&f) {
-                    power += v.dot(g);
-                    vv += v.norm_squared();
-                    ff += g.norm_squared();
-                }
+                let [power, vv, ff] = fire_sums(&vel, &f);
                 if power > 0.0 {
                     let scale = alpha * (vv / ff).sqrt();
-                    for (v, g) in vel.iter_mut().zip(&f) {
-                        *v = (1.0 - alpha) * *v + scale * g;
+                    let mix = |v: &mut Vec2, g: &Vec2| *v = (1.0 - alpha) * *v + scale * g;
+                    if vel.len() < PAR_MIN_LEN {
+                        vel.iter_mut().zip(&f).for_each(|(v, g)| mix(v, g));
+                    } else {
+                        vel.par_iter_mut().zip(&f).with_min_len(PAR_MIN_LEN).for_each(|(v, g)| mix(v, g));
                     }
                     since_neg += 1;
                     if since_neg > p.n_min {
@@ -303,13 +301,12 @@ pub fn relax_positions(
                     vel.iter_mut().for_each(|v| *v = Vec2::zeros());
                 }
                 // Semi-implicit Euler (unit mass); fixed components have F = 0 and v = 0.
-                let mut step2: f64 = 0.0;
-                for ((x, v), (g, m)) in pos.iter_mut().zip(vel.iter_mut()).zip(f.iter().zip(&mask)) {
+                let step2 = max_over4(pos, &mut vel, &f, &mask, |x, v, g, m| {
                     *v += dt * g;
                     *v = v.component_mul(m);
                     *x += dt * *v;
-                    step2 = step2.max(v.norm_squared());
-                }
+                    v.norm_squared()
+                });
                 moved += dt * step2.sqrt();
             }
             Solver::Lbfgs { memory, max_step } => {
@@ -423,16 +420,83 @@ impl Lbfgs {
 
 /// Zero the constrained components of `f`; return max |F| over free DOFs (NaN if any is NaN).
 pub fn masked_residual(f: &mut [Vec2], mask: &[Vec2]) -> f64 {
-    let mut max2: f64 = 0.0;
-    for (g, m) in f.iter_mut().zip(mask) {
+    let mask_one = |g: &mut Vec2, m: &Vec2| {
         *g = g.component_mul(m);
-        let n2 = g.norm_squared();
-        if n2.is_nan() {
-            return f64::NAN;
-        }
-        max2 = max2.max(n2);
-    }
+        g.norm_squared()
+    };
+    let max2 = if f.len() < PAR_MIN_LEN {
+        f.iter_mut().zip(mask).map(|(g, m)| mask_one(g, m)).fold(0.0, max_or_nan)
+    } else {
+        f.par_iter_mut()
+            .zip(mask)
+            .with_min_len(PAR_MIN_LEN)
+            .map(|(g, m)| mask_one(g, m))
+            .reduce(|| 0.0, max_or_nan)
+    };
     max2.sqrt()
+}
+
+// The vector updates of an iteration run in parallel on large meshes (serially below
+// PAR_MIN_LEN vertices, where a rayon split costs more than it saves). Maxima are exact in any
+// order; sums go through `fire_sums`, so every result is bitwise independent of the thread count.
+
+/// max(a, b), or NaN if either is NaN (the order of a reduction cannot hide a NaN).
+fn max_or_nan(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
+}
+
+/// Apply `op` to every (x, g) pair and return the largest value it gives (0 if none).
+fn max_over(xs: &mut [Vec2], gs: &[Vec2], op: impl Fn(&mut Vec2, &Vec2) -> f64 + Sync) -> f64 {
+    if xs.len() < PAR_MIN_LEN {
+        xs.iter_mut().zip(gs).map(|(x, g)| op(x, g)).fold(0.0, max_or_nan)
+    } else {
+        xs.par_iter_mut().zip(gs).with_min_len(PAR_MIN_LEN).map(|(x, g)| op(x, g)).reduce(|| 0.0, max_or_nan)
+    }
+}
+
+/// [`max_over`] for the FIRE update, which touches positions and velocities together.
+fn max_over4(
+    xs: &mut [Vec2],
+    vs: &mut [Vec2],
+    gs: &[Vec2],
+    ms: &[Vec2],
+    op: impl Fn(&mut Vec2, &mut Vec2, &Vec2, &Vec2) -> f64 + Sync,
+) -> f64 {
+    if xs.len() < PAR_MIN_LEN {
+        xs.iter_mut().zip(vs.iter_mut()).zip(gs.iter().zip(ms)).map(|((x, v), (g, m))| op(x, v, g, m)).fold(0.0, max_or_nan)
+    } else {
+        xs.par_iter_mut()
+            .zip(vs.par_iter_mut())
+            .zip(gs.par_iter().zip(ms))
+            .with_min_len(PAR_MIN_LEN)
+            .map(|((x, v), (g, m))| op(x, v, g, m))
+            .reduce(|| 0.0, max_or_nan)
+    }
+}
+
+/// FIRE's [F.v, v.v, F.F], summed in fixed chunks of PAR_MIN_LEN vertices (each left to right
+/// from 0, the partial sums then in chunk order): the same bits for any thread count, and for
+/// meshes of one chunk exactly the plain serial sums.
+fn fire_sums(vel: &[Vec2], f: &[Vec2]) -> [f64; 3] {
+    let chunk = |(v, g): (&[Vec2], &[Vec2])| {
+        let mut s = [0.0; 3];
+        for (v, g) in v.iter().zip(g) {
+            s[0] += v.dot(g);
+            s[1] += v.norm_squared();
+            s[2] += g.norm_squared();
+        }
+        s
+    };
+    let add = |a: [f64; 3], b: [f64; 3]| [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
+    if vel.len() <= PAR_MIN_LEN {
+        return chunk((vel, f));
+    }
+    let partial: Vec<[f64; 3]> = vel.par_chunks(PAR_MIN_LEN).zip(f.par_chunks(PAR_MIN_LEN)).map(chunk).collect();
+    partial.into_iter().fold([0.0; 3], add)
 }
 
 fn check_state(geo: &CellGeometry, f: &[Vec2], residual: f64, it: usize) -> Result<()> {

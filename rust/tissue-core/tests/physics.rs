@@ -147,3 +147,23 @@ fn large_mesh_kernel_gives_the_same_bits_as_the_small_one() {
     let (f1, f2) = (run(1), run(2));
     assert!(f1.iter().zip(&f2).all(|(a, b)| a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits()));
 }
+
+/// The solver's vector updates run in parallel on large meshes (relax.rs); the relaxed state
+/// must not depend on the thread count.
+#[test]
+fn relaxation_is_bitwise_identical_for_1_and_2_threads() {
+    let m = VertexModel::new(0.16, 3.7).unwrap();
+    for solver in [tissue_core::Solver::Fire(Default::default()), tissue_core::Solver::Euler { dt: 0.05 }] {
+        let opts = RelaxOptions { solver, tol: 1e-300, max_iter: 300 };
+        let run = |n: usize| {
+            let mut t = perturbed_patch(60, 60, 0.1, 3); // 7440 vertices: two chunks
+            rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| {
+                let _ = relax(&mut t, &m, &Constraints::new(), &opts, &mut || false);
+            });
+            t.positions()
+        };
+        let (p1, p2) = (run(1), run(2));
+        assert!(p1.iter().zip(&p2).all(|(a, b)| a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits()));
+        assert!(p1 != perturbed_patch(60, 60, 0.1, 3).positions(), "the solver moved nothing");
+    }
+}

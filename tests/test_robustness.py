@@ -212,7 +212,7 @@ def test_every_cli_option_has_help():
 
 def test_a_run_that_folds_the_tissue_stops_and_says_where():
     """Disordered seed 27 (N = 300, L/W = 3, chi = 3.5): two boundary edges cross at stretch
-    1.104. The energy does not see overlaps, so only the per-step planarity check catches it;
+    1.104. The energy does not see overlaps, so only the planarity check at the end of each solve catches it;
     before that check the run carried on to a runaway T1 cascade at 1.178."""
     from tissue import disorder
 

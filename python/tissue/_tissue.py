@@ -197,7 +197,7 @@ class Tissue:
         """Raise :class:`InvalidTissueError` if the tissue is not embedded in the plane any more:
         crossing edges, overlapping, folded or inverted cells (what :meth:`from_polygons`
         refuses). The energy does not see overlaps, so a run can converge onto such a state;
-        the tensile test checks after every step. No-op for a periodic tissue."""
+        :meth:`Scene.solve` checks at the end of every solve. No-op for a periodic tissue."""
         self._core.check_planar()
 
     # -- topological transitions ------------------------------------------------------------

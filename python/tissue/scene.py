@@ -127,7 +127,9 @@ class Scene:
 
     def solve(self, step: int = 0, stretch: float = float("nan")) -> dict[str, Any]:
         """Relax with transitions to equilibrium. ``step`` and ``stretch`` label the events
-        logged. Returns iterations, relaxations, residual, transitions, refused."""
+        logged. Returns iterations, relaxations, residual, transitions, refused. Raises
+        NumericalError if the equilibrium is not a planar tissue (crossing edges, overlaps:
+        the energy does not see them; :meth:`Tissue.check_planar`)."""
         return self._core.solve(self.tissue._core, int(step), float(stretch))
 
     def energy(self) -> float:

@@ -25,7 +25,7 @@ import numpy as np
 
 from ._tissue import Tissue
 from .builders import hexagonal_strip
-from .errors import InvalidParameterError, InvalidTissueError, NumericalError, TissueError
+from .errors import InvalidParameterError, TissueError
 from .scene import SOLVERS, T1_MODES, Scene
 
 T1_KINDS = ("bulk", "boundary_edge", "boundary_end", "rupture")
@@ -305,8 +305,7 @@ class _Run:
             if cfg.predictor in ("affine", "secant"):
                 _affine_predict(scene, t, self.geometry["x_min"], 1.0 + (step - 1) * cfg.step, stretch)
             scene.move_group("right", cfg.step * self.geometry["L0"])
-        rep = scene.solve(step, stretch)
-        _check_not_folded(t)
+        rep = scene.solve(step, stretch)  # also refuses a folded equilibrium (NumericalError)
         self.x_prev = x_now if rep["transitions"] == 0 else None
         rec = self._record(step, stretch, rep)
         self.step = step
@@ -472,17 +471,6 @@ class _Run:
         _add_theory(summary, cfg)
         return StretchResult(cfg, curve, self.scene.events(), self.snapshots, summary, self.initial, self.t,
                              self.rearranged)
-
-
-def _check_not_folded(t: Tissue) -> None:
-    """Stop the run if an equilibrium is not a valid planar tissue any more (crossing edges,
-    overlapping or inverted cells): the energy of Eq (2) does not see overlaps, so the solver
-    converges happily on a folded state. A spatial hash keeps this near 1 us per cell."""
-    try:
-        t.check_planar()
-    except InvalidTissueError as exc:
-        raise NumericalError(f"the tissue folded over itself: {exc}; "
-                             "a smaller loading step or a more regular tissue may avoid it") from None
 
 
 def _affine_predict(scene: Scene, t: Tissue, x_left: float, lam_old: float, lam_new: float) -> None:

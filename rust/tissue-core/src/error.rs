@@ -42,6 +42,10 @@ pub enum CoreError {
         iterations: usize,
         hint: String,
     },
+    /// An equilibrium that is not a planar tissue any more (crossing edges, overlapping
+    /// cells): the energy does not see overlaps, so a solver can converge onto such a state.
+    #[error("the tissue folded over itself: {0}; a smaller loading step or a more regular tissue may avoid it")]
+    Folded(String),
     /// The run was interrupted from outside (e.g. Ctrl-C in Python).
     #[error("interrupted")]
     Interrupted,

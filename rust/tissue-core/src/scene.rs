@@ -264,8 +264,22 @@ impl Scene {
         self.model.energy(tissue.mesh(), &tissue.positions())
     }
 
-    /// Relax to equilibrium with transitions (if enabled) until nothing changes.
+    /// Relax to equilibrium with transitions (if enabled) until nothing changes, then check
+    /// that the equilibrium is still a planar tissue ([`CoreError::Folded`] if not; about
+    /// 1 us per cell, a no-op for a periodic tissue).
     pub fn solve(
+        &mut self,
+        tissue: &mut Tissue,
+        step: i64,
+        stretch: f64,
+        interrupt: &mut dyn FnMut() -> bool,
+    ) -> Result<SolveReport> {
+        let rep = self.relax_with_transitions(tissue, step, stretch, interrupt)?;
+        tissue.check_planar().map_err(|e| CoreError::Folded(e.to_string()))?;
+        Ok(rep)
+    }
+
+    fn relax_with_transitions(
         &mut self,
         tissue: &mut Tissue,
         step: i64,

@@ -21,6 +21,7 @@ fn build(py: Python<'_>, e: &CoreError) -> PyResult<PyErr> {
         CoreError::Convergence { .. } => "ConvergenceError",
         CoreError::NonFinite { .. } => "NonFiniteError",
         CoreError::InvertedCell { .. } => "InvertedCellError",
+        CoreError::Folded(_) => "NumericalError",
         CoreError::Interrupted => unreachable!("handled above"),
     };
     let exc = errors.getattr(name)?.call1((e.to_string(),))?;
@@ -77,4 +78,19 @@ pub fn guard<T>(f: impl FnOnce() -> Result<T, CoreError>) -> PyResult<T> {
             })
         }
     }
+}
+
+/// A long core call: run `f` without the GIL (other Python threads go on) under [`guard`],
+/// handing it a poll that reports a pending Ctrl-C, which the core turns into
+/// `CoreError::Interrupted` and so into KeyboardInterrupt.
+pub fn interruptible<T: Send>(
+    py: Python<'_>,
+    f: impl FnOnce(&mut dyn FnMut() -> bool) -> Result<T, CoreError> + Send,
+) -> PyResult<T> {
+    py.allow_threads(|| {
+        guard(|| {
+            let mut poll = || Python::with_gil(|py| py.check_signals().is_err());
+            f(&mut poll)
+        })
+    })
 }

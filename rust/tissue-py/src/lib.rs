@@ -12,7 +12,7 @@ use tissue_core::Shift;
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 
-use errors::guard;
+use errors::{guard, interruptible};
 use tissue_core::relax::{relax, Constraints, FireParams, RelaxOptions, Solver};
 use tissue_core::{builders, CellGeometry, CoreError, Tissue, Vec2, VertexModel};
 
@@ -341,20 +341,17 @@ impl PyTissue {
         let fixed: Option<Vec<[bool; 2]>> =
             fixed.map(|a| a.as_array().rows().into_iter().map(|r| [r[0], r[1]]).collect());
         let inner = &mut self.inner;
-        py.allow_threads(|| {
-            guard(|| {
-                let model = VertexModel::new(kappa, chi)?;
-                let mut cons = Constraints::new();
-                if let Some(fx) = &fixed {
-                    check_rows("fixed", fx.len(), inner.n_vertices())?;
-                    let keys = inner.mesh().vertex_keys.clone();
-                    for (k, m) in keys.iter().zip(fx) {
-                        cons.fix(*k, m[0], m[1]);
-                    }
+        interruptible(py, |poll| {
+            let model = VertexModel::new(kappa, chi)?;
+            let mut cons = Constraints::new();
+            if let Some(fx) = &fixed {
+                check_rows("fixed", fx.len(), inner.n_vertices())?;
+                let keys = inner.mesh().vertex_keys.clone();
+                for (k, m) in keys.iter().zip(fx) {
+                    cons.fix(*k, m[0], m[1]);
                 }
-                let mut poll = || Python::with_gil(|py| py.check_signals().is_err());
-                relax(inner, &model, &cons, &opts, &mut poll).map(|r| (r.iterations, r.residual))
-            })
+            }
+            relax(inner, &model, &cons, &opts, poll).map(|r| (r.iterations, r.residual))
         })
     }
 }

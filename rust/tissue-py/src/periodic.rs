@@ -5,7 +5,7 @@ use numpy::IntoPyArray;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::errors::guard;
+use crate::errors::{guard, interruptible};
 use crate::scene::build_scene;
 use crate::{matrix2, PyTissue};
 use tissue_core::periodic::{BoxOptions, PeriodicUniaxial};
@@ -79,12 +79,7 @@ impl PyPeriodicUniaxial {
         step: i64,
     ) -> PyResult<Bound<'py, PyDict>> {
         let (inner, t) = (&mut self.inner, &mut self.tissue);
-        let st = py.allow_threads(|| {
-            guard(|| {
-                let mut poll = || Python::with_gil(|py| py.check_signals().is_err());
-                inner.stretch_to(t, lam, step, &mut poll)
-            })
-        })?;
+        let st = interruptible(py, |poll| inner.stretch_to(t, lam, step, poll))?;
         let d = PyDict::new(py);
         d.set_item("box", (st.box_len.x, st.box_len.y))?;
         d.set_item("stress_sum", matrix2(py, &st.stress_sum))?;

@@ -6,7 +6,7 @@ use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 
-use crate::errors::guard;
+use crate::errors::{guard, interruptible};
 use crate::{solver_options, PyTissue};
 use tissue_core::scene::{Scene, T1Mode, T1Options};
 use tissue_core::{CoreError, Vec2, VertexModel};
@@ -121,12 +121,7 @@ impl PyScene {
     ) -> PyResult<Bound<'py, PyDict>> {
         let scene = &mut self.inner;
         let t = &mut tissue.inner;
-        let rep = py.allow_threads(|| {
-            guard(|| {
-                let mut poll = || Python::with_gil(|py| py.check_signals().is_err());
-                scene.solve(t, step, stretch, &mut poll)
-            })
-        })?;
+        let rep = interruptible(py, |poll| scene.solve(t, step, stretch, poll))?;
         let d = PyDict::new(py);
         d.set_item("iterations", rep.iterations)?;
         d.set_item("relaxations", rep.relaxations)?;

@@ -262,6 +262,14 @@ def _frame_dict(i: int, frame: Any) -> dict[str, Any]:
             "cell_stress": frame.get("cell_stress"), "rearranged": frame.get("rearranged")}
 
 
+def _frame_records(frames: Iterable[Mapping[str, Any]]) -> Iterable[tuple[str, float, int, dict[str, np.ndarray]]]:
+    """(name, stretch, step, snapshot fields) of each frame, checked, as the frames come."""
+    for i, frame in enumerate(frames):
+        fr = _frame_dict(i, frame)
+        fields = _snapshot_fields(fr["tissue"], fr["cell_stress"], fr["rearranged"], where=f"frame {i}: ")
+        yield f"{i:06d}", fr["stretch"], fr["step"], fields
+
+
 def write_trajectory(
     path: str | os.PathLike,
     frames: Iterable[Mapping[str, Any]],
@@ -287,12 +295,10 @@ def write_trajectory(
                 f.attrs["meta"] = meta_text
             group = f.create_group("frames")
             n = 0
-            for i, frame in enumerate(frames):
-                fr = _frame_dict(i, frame)
-                fields = _snapshot_fields(fr["tissue"], fr["cell_stress"], fr["rearranged"], where=f"frame {i}: ")
-                g = group.create_group(f"{i:06d}")
-                g.attrs["stretch"] = fr["stretch"]
-                g.attrs["step"] = fr["step"]
+            for name, stretch, step, fields in _frame_records(frames):
+                g = group.create_group(name)
+                g.attrs["stretch"] = stretch
+                g.attrs["step"] = step
                 _h5_write_fields(g, fields)
                 n += 1
             f.attrs["n_frames"] = n
@@ -307,12 +313,10 @@ def _write_npz_trajectory(path: Path, frames: Iterable[Mapping[str, Any]], ev: d
     if meta_text is not None:
         arrays["meta"] = np.array(meta_text)
     n = 0
-    for i, frame in enumerate(frames):
-        fr = _frame_dict(i, frame)
-        fields = _snapshot_fields(fr["tissue"], fr["cell_stress"], fr["rearranged"], where=f"frame {i}: ")
-        prefix = f"frames/{i:06d}/"
-        arrays[prefix + "stretch"] = np.array(fr["stretch"], dtype=np.float64)
-        arrays[prefix + "step"] = np.array(fr["step"], dtype=np.int64)
+    for name, stretch, step, fields in _frame_records(frames):
+        prefix = f"frames/{name}/"
+        arrays[prefix + "stretch"] = np.array(stretch, dtype=np.float64)
+        arrays[prefix + "step"] = np.array(step, dtype=np.int64)
         arrays.update({prefix + k: a for k, a in fields.items()})
         n += 1
     arrays["n_frames"] = np.array(n)
@@ -481,13 +485,17 @@ def _check_events(where: str, cols: dict[str, np.ndarray]) -> dict[str, np.ndarr
     return cols
 
 
-def _read_npz(path: Path) -> tuple[Tissue, dict[str, Any]]:
+def _npz_members(path: Path) -> dict[str, np.ndarray]:
+    """Every member of an ``.npz`` file, or InvalidTissueError if it cannot be read."""
     try:
         # Our own handle: np.load(path) leaks its file when the zip is corrupt.
         with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
+            return {k: z[k] for k in z.files}
     except Exception as exc:  # corrupt archives fail in many ways (zlib, struct, unsupported method, ...)
-        raise InvalidTissueError(f"{path} is not a readable tissue snapshot (.npz; truncated or corrupt?): {exc}") from None
+        raise InvalidTissueError(f"{path} is not a readable tissue file (.npz; truncated or corrupt?): {exc}") from None
+
+
+def _npz_snapshot(path: Path, data: Mapping[str, np.ndarray]) -> tuple[Tissue, dict[str, Any]]:
     if _text(data.get("format")) != FORMAT:
         raise InvalidTissueError(f"{path} is not a tissue snapshot (no format={FORMAT!r} field)")
     if "version" not in data:
@@ -553,25 +561,21 @@ def _read_h5_raw(path: Path) -> dict[str, Any]:
 def _read_npz_raw(path: Path) -> dict[str, Any]:
     """An ``.npz`` tissue file in the layout of :func:`_read_h5_raw` (frames from the
     ``frames/NNNNNN/<field>`` members, their ``stretch`` and ``step`` as attributes)."""
-    try:
-        with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-    except Exception as exc:  # corrupt archives fail in many ways
-        raise InvalidTissueError(f"{path} is not a readable tissue file (.npz; truncated or corrupt?): {exc}") from None
+    data = _npz_members(path)
     attrs = {k: data[k][()] for k in ("format", "version", "meta", "n_frames") if k in data}
     events = {k.split("/", 1)[1]: v for k, v in data.items() if k.startswith("events/")} or None
-    raw: dict[str, Any] = {"attrs": attrs, "events": events}
-    if any(k.startswith("frames/") for k in data):
-        frames: dict[str, tuple[dict, dict]] = {}
-        for key, value in data.items():
-            parts = key.split("/")
-            if parts[0] != "frames" or len(parts) != 3:
-                continue
-            fa, ff = frames.setdefault(parts[1], ({}, {}))
-            (fa if parts[2] in ("stretch", "step") else ff)[parts[2]] = value[()] if parts[2] in ("stretch", "step") else value
+    raw: dict[str, Any] = {"attrs": attrs, "events": events, "fields": data}
+    frames: dict[str, tuple[dict, dict]] = {}  # name -> (attributes, fields)
+    for key, value in data.items():
+        parts = key.split("/")
+        if parts[0] == "frames" and len(parts) == 3:
+            frame_attrs, fields = frames.setdefault(parts[1], ({}, {}))
+            if parts[2] in ("stretch", "step"):
+                frame_attrs[parts[2]] = value[()]
+            else:
+                fields[parts[2]] = value
+    if frames:
         raw["frames"] = [(name, *frames[name]) for name in sorted(frames)]
-    else:
-        raw["fields"] = data
     return raw
 
 
@@ -634,7 +638,7 @@ def load_snapshot(path: str | os.PathLike, frame: int = -1) -> tuple[Tissue, dic
     if _sniff(path) == "npz":
         raw = _read_npz_raw(path)
         if _text(raw["attrs"].get("format")) != TRAJECTORY_FORMAT:
-            return _read_npz(path)
+            return _npz_snapshot(path, raw["fields"])
     else:
         raw = _read_h5_raw(path)
     kind = _h5_kind(path, raw)

@@ -12,6 +12,9 @@
 //! Python benchmarks cover it). A table of ns per vertex (median and fastest sample) is printed
 //! at the end.
 
+#[path = "../tests/common/mod.rs"]
+mod common;
+
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
@@ -25,23 +28,10 @@ const SIDES: [usize; 5] = [10, 32, 100, 316, 1000];
 /// Iterations per timed relaxation call (its set-up is amortised over them).
 const RELAX_ITERS: usize = 10;
 
-struct XorShift(u64);
-impl XorShift {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-    fn sym(&mut self) -> f64 {
-        (self.next() >> 11) as f64 * (2.0 / (1u64 << 53) as f64) - 1.0
-    }
-}
-
 /// A perturbed hexagonal patch, or (disordered) the same with random bulk T1s.
 fn tissue(side: usize, disordered: bool) -> Tissue {
     let mut t = hexagonal_patch(side, side).expect("patch");
-    let mut rng = XorShift(0x2545_F491_4F6C_DD1D ^ side as u64);
+    let mut rng = common::Rng::new(side as u64);
     if disordered {
         let never = |_| false;
         let mut used = std::collections::HashSet::new();
@@ -49,7 +39,7 @@ fn tissue(side: usize, disordered: bool) -> Tissue {
         // after every transition would recompile it each time).
         let edges = t.mesh().edge_halfedges.clone();
         for _ in 0..edges.len() / 20 {
-            let h = edges[(rng.next() % edges.len() as u64) as usize];
+            let h = edges[(rng.next_u64() % edges.len() as u64) as usize];
             let faces = t.faces_around_edge(h);
             if faces.iter().any(|f| f.is_none() || used.contains(f)) || t.classify_edge(h, &never).is_err() {
                 continue;
@@ -58,9 +48,7 @@ fn tissue(side: usize, disordered: bool) -> Tissue {
             used.extend(faces);
         }
     }
-    let amp = 0.03 * unit_hexagon_edge();
-    let pos: Vec<Vec2> = t.positions().iter().map(|p| p + amp * Vec2::new(rng.sym(), rng.sym())).collect();
-    t.set_positions(&pos);
+    common::perturb(&mut t, 0.03 * unit_hexagon_edge(), &mut rng);
     t.check().expect("a valid benchmark tissue");
     t
 }

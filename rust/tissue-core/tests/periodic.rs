@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{fd_error, forces, Rng};
+use common::{fd_error, forces, perturb, Rng};
 use tissue_core::builders::{hexagonal_periodic, hexagonal_periodic_rotated, unit_hexagon_edge};
 use tissue_core::periodic::{BoxOptions, PeriodicUniaxial};
 use tissue_core::relax::RelaxOptions;
@@ -26,12 +26,7 @@ fn perturbed_periodic(cols: usize, rows: usize, rotated: bool, amp: f64, seed: u
     let l = t.periodic_box().unwrap();
     let (sx, sy) = (1.0 + 0.3 * rng.sym(), 1.0 + 0.3 * rng.sym());
     t.set_box(Vec2::new(l.x * sx, l.y * sy), true).unwrap();
-    let pos: Vec<Vec2> = t
-        .positions()
-        .iter()
-        .map(|p| p + Vec2::new(amp * rng.sym(), amp * rng.sym()))
-        .collect();
-    t.set_positions(&pos);
+    perturb(&mut t, amp, &mut rng);
     t
 }
 

@@ -23,16 +23,20 @@ impl Rng {
     }
 }
 
-/// A hexagonal patch with every vertex moved by up to `amp` in each direction.
-pub fn perturbed_patch(cols: usize, rows: usize, amp: f64, seed: u64) -> Tissue {
-    let mut t = builders::hexagonal_patch(cols, rows).unwrap();
-    let mut rng = Rng::new(seed);
+/// Move every vertex of `t` by up to `amp` in each direction.
+pub fn perturb(t: &mut Tissue, amp: f64, rng: &mut Rng) {
     let pos: Vec<Vec2> = t
         .positions()
         .iter()
         .map(|p| p + Vec2::new(amp * rng.sym(), amp * rng.sym()))
         .collect();
     t.set_positions(&pos);
+}
+
+/// A hexagonal patch with every vertex moved by up to `amp` in each direction.
+pub fn perturbed_patch(cols: usize, rows: usize, amp: f64, seed: u64) -> Tissue {
+    let mut t = builders::hexagonal_patch(cols, rows).unwrap();
+    perturb(&mut t, amp, &mut Rng::new(seed));
     t
 }
 

@@ -245,7 +245,7 @@ class _Run:
     pending: list[float]  # snapshot stretches still to come
     step: int  # last completed loading step
     x_prev: np.ndarray | None  # converged positions one step back, while the topology is unchanged
-    outcome: dict[str, Any]  # ruptured, failure_stretch, finished
+    ruptured: bool  # the grips came apart at the last completed step
     elapsed: float  # wall seconds spent before this process took over
     resumed_at: list[int]
 
@@ -279,7 +279,7 @@ class _Run:
         self.rows = {c: [] for c in CURVE_COLUMNS}
         self.snapshots, self.pending = [], sorted(set(cfg.snapshot_stretches))
         self.step, self.x_prev = 0, None
-        self.outcome = {"ruptured": False, "failure_stretch": float("nan"), "finished": False}
+        self.ruptured = False
         self.resumed_at = []
         self._record(0, 1.0, {"iterations": 0, "transitions": 0})
         self.elapsed = time.perf_counter() - wall0
@@ -290,6 +290,10 @@ class _Run:
     @property
     def n_steps(self) -> int:
         return int(math.ceil((self.cfg.max_stretch - 1) / self.cfg.step - 1e-9))
+
+    @property
+    def finished(self) -> bool:
+        return self.ruptured or self.step >= self.n_steps
 
     def _advance(self) -> dict:
         """Loading step ``self.step + 1``: predict, move the grip, solve, record."""
@@ -309,10 +313,7 @@ class _Run:
         self.x_prev = x_now if rep["transitions"] == 0 else None
         rec = self._record(step, stretch, rep)
         self.step = step
-        if rep["transitions"] and "rupture" in scene.event_counts() and not scene.connected("left", "right"):
-            self.outcome.update(ruptured=True, failure_stretch=stretch, finished=True)
-        elif step >= self.n_steps:
-            self.outcome["finished"] = True
+        self.ruptured = bool(rep["transitions"]) and "rupture" in scene.event_counts() and not scene.connected("left", "right")
         return rec
 
     def _record(self, step: int, stretch: float, rep: dict) -> dict:
@@ -347,7 +348,7 @@ class _Run:
         with everything computed so far, rolled back to the last completed step."""
         wall0 = time.perf_counter()
         bar = None
-        if progress is True and not self.outcome["finished"]:
+        if progress is True and not self.finished:
             from tqdm import tqdm
 
             bar = tqdm(total=self.n_steps, initial=self.step, unit="step", desc="stretch", leave=False,
@@ -356,7 +357,7 @@ class _Run:
         last_save = time.monotonic()
         interrupted, stopped = False, None
         try:
-            while not self.outcome["finished"]:
+            while not self.finished:
                 rec = self._advance()
                 clean = self._clean_state()
                 if bar is not None:
@@ -389,7 +390,7 @@ class _Run:
         the lengths of everything the loop appends to."""
         return {"tissue": self.t.to_state(), "scene": self.scene.to_state(), "n_rows": len(self.rows["step"]),
                 "n_snapshots": len(self.snapshots), "pending": list(self.pending), "rearranged": self.rearranged.copy(),
-                "step": self.step, "x_prev": self.x_prev, "outcome": dict(self.outcome)}
+                "step": self.step, "x_prev": self.x_prev, "ruptured": self.ruptured}
 
     def _restore(self, clean: dict[str, Any]) -> None:
         self.t = Tissue.from_state(clean["tissue"])
@@ -398,7 +399,7 @@ class _Run:
             del self.rows[c][clean["n_rows"]:]
         del self.snapshots[clean["n_snapshots"]:]
         self.pending, self.rearranged = list(clean["pending"]), clean["rearranged"].copy()
-        self.step, self.x_prev, self.outcome = clean["step"], clean["x_prev"], dict(clean["outcome"])
+        self.step, self.x_prev, self.ruptured = clean["step"], clean["x_prev"], clean["ruptured"]
 
     def _save(self, path: Path, clean: dict[str, Any], wall0: float) -> None:
         from . import checkpoint
@@ -406,7 +407,7 @@ class _Run:
         n, k = clean["n_rows"], clean["n_snapshots"]
         meta = {
             "config": dataclasses.asdict(self.cfg), "geometry": self.geometry, "step": clean["step"],
-            "pending": clean["pending"], "outcome": clean["outcome"], "resumed_at": self.resumed_at,
+            "pending": clean["pending"], "ruptured": clean["ruptured"], "resumed_at": self.resumed_at,
             "elapsed": self.elapsed + time.perf_counter() - wall0,
             "snapshots": [{"stretch": sn["stretch"], "step": sn["step"]} for sn in self.snapshots[:k]],
         }
@@ -444,7 +445,7 @@ class _Run:
             self.snapshots = [{"stretch": sn["stretch"], "step": sn["step"], "tissue": Tissue.from_state(blobs[f"snapshot{i}"]),
                                "cell_stress": arrays[f"snapshot{i}:cell_stress"], "rearranged": arrays[f"snapshot{i}:rearranged"]}
                               for i, sn in enumerate(meta["snapshots"])]
-            self.pending, self.step, self.outcome = list(meta["pending"]), int(meta["step"]), dict(meta["outcome"])
+            self.pending, self.step, self.ruptured = list(meta["pending"]), int(meta["step"]), bool(meta["ruptured"])
             self.x_prev = arrays.get("x_prev")
             self.elapsed, self.resumed_at = float(meta["elapsed"]), [*meta["resumed_at"], int(meta["step"])]
         except (KeyError, TypeError, ValueError, TissueError) as exc:
@@ -460,7 +461,8 @@ class _Run:
         curve = {c: np.asarray(v) for c, v in self.rows.items()}
         summary = analyse(curve, rearranged_history=None)
         summary.update(
-            failure_stretch=self.outcome["failure_stretch"], ruptured=self.outcome["ruptured"], interrupted=interrupted,
+            failure_stretch=1.0 + self.step * cfg.step if self.ruptured else float("nan"), ruptured=self.ruptured,
+            interrupted=interrupted,
             stopped=stopped, wall_seconds=wall, steps=int(curve["step"][-1]),
             n_cells=self.t.n_cells, initial_length=float(g["L0"]), initial_width=float(g["W0"]),
             event_counts=self.scene.event_counts(), parameters=dataclasses.asdict(cfg),

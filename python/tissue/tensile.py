@@ -248,6 +248,7 @@ class _Run:
     ruptured: bool  # the grips came apart at the last completed step
     elapsed: float  # wall seconds spent before this process took over
     resumed_at: list[int]
+    _states: dict[int, bytes]  # id of a tissue that never changes -> its saved state
 
     @classmethod
     def start(cls, cfg: StretchConfig, tissue: Tissue | None) -> _Run:
@@ -281,6 +282,7 @@ class _Run:
         self.step, self.x_prev = 0, None
         self.ruptured = False
         self.resumed_at = []
+        self._states = {}
         self._record(0, 1.0, {"iterations": 0, "transitions": 0})
         self.elapsed = time.perf_counter() - wall0
         return self
@@ -415,12 +417,19 @@ class _Run:
         arrays.update({f"curve:{c}": np.asarray(self.rows[c][:n]) for c in CURVE_COLUMNS})
         if clean["x_prev"] is not None:
             arrays["x_prev"] = clean["x_prev"]
-        blobs = {"tissue": clean["tissue"], "scene": clean["scene"], "initial": self.initial.to_state()}
+        blobs = {"tissue": clean["tissue"], "scene": clean["scene"], "initial": self._frozen_state(self.initial)}
         for i, sn in enumerate(self.snapshots[:k]):
             arrays[f"snapshot{i}:cell_stress"] = sn["cell_stress"]
             arrays[f"snapshot{i}:rearranged"] = sn["rearranged"]
-            blobs[f"snapshot{i}"] = sn["tissue"].to_state()
+            blobs[f"snapshot{i}"] = self._frozen_state(sn["tissue"])
         checkpoint.write(path, "stretch", meta, arrays, blobs)
+
+    def _frozen_state(self, t: Tissue) -> bytes:
+        """The saved state of a tissue that never changes again (the initial one, snapshots):
+        serialized once, not at every checkpoint."""
+        if id(t) not in self._states:
+            self._states[id(t)] = t.to_state()
+        return self._states[id(t)]
 
     @classmethod
     def load(cls, path: str | Path, cfg: StretchConfig) -> _Run:
@@ -435,6 +444,7 @@ class _Run:
                                              "resume with the same parameters or start afresh")
         self = cls()
         self.cfg = cfg
+        self._states = {}
         try:
             self.t = Tissue.from_state(blobs["tissue"])
             self.scene = Scene.from_state(blobs["scene"], self.t)

@@ -146,8 +146,7 @@ def main() -> None:
                 runs.append(r)
                 seeds.append(seed)
                 break
-    plt = plotting._plt()
-    fig = plt.figure(figsize=(7.2, 6.2))
+    fig = plotting.figure(figsize=(7.2, 6.2))
     gs = fig.add_gridspec(1, 2, wspace=0.45)
     out = {}
     xlim = (min(r.initial.vertices[:, 0].min() for r in runs) - 0.5,
@@ -160,7 +159,7 @@ def main() -> None:
                loc="upper center", ncol=5, fontsize=6, frameon=False, bbox_to_anchor=(0.5, 0.955))
     fig.suptitle(f"Fig 10: disordered tissues, N = {cfg['n_cells']}, L/W = {cfg['aspect']:g}, $\\chi$ = {cfg['chi']:g}, "
                  f"$\\kappa$ = {cfg['kappa']:g}; cells that changed neighbours in orange", fontsize=8)
-    plotting._save(fig, args.out / "fig10_disordered.png")
+    plotting.save(fig, args.out / "fig10_disordered.png")
     out["seeds"] = list(seeds)
     out["wall_seconds"] = time.perf_counter() - t0
     (args.out / "fig10_summary.json").write_text(json.dumps(out, indent=2, default=float) + "\n")

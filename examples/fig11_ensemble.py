@@ -23,6 +23,7 @@ import math
 import time
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 
 from tissue import disorder, plotting, sweep, theory
@@ -76,10 +77,9 @@ def main() -> None:
     o35 = o[cfg["chi"]]
     th35 = theory.necking(cfg["kappa"], cfg["chi"], 0.1)
 
-    plt = plotting._plt()
     from matplotlib.colors import Normalize
 
-    fig = plt.figure(figsize=(7.2, 7.4))
+    fig = plotting.figure(figsize=(7.2, 7.4))
     gs = fig.add_gridspec(3, 2, hspace=0.6, wspace=0.5)
     norm = Normalize(n_def.min(), n_def.max() if n_def.max() > n_def.min() else n_def.min() + 1)
     idx = np.arange(len(rows))
@@ -89,7 +89,7 @@ def main() -> None:
         cat = modes == "catastrophic"
         sc = ax.scatter(idx[~cat], vals[~cat], c=n_def[~cat], cmap="viridis", norm=norm, s=16, edgecolors="k", linewidths=0.3,
                         label="propagating")
-        ax.scatter(idx[cat], vals[cat], facecolors="none", edgecolors=plt.get_cmap("viridis")(norm(n_def[cat])), s=16,
+        ax.scatter(idx[cat], vals[cat], facecolors="none", edgecolors=matplotlib.colormaps["viridis"](norm(n_def[cat])), s=16,
                    linewidths=1.0, label="catastrophic")
         m = float(np.nanmean(vals))
         ax.axhline(m, color="C3", ls="--", lw=1.0, label=f"disordered mean {m:.4f}")
@@ -159,7 +159,7 @@ def main() -> None:
     fig.suptitle(f"Fig 11: {len(rows)} disordered samples, N = {cfg['n_cells']}, L/W = {cfg['aspect']:g}, "
                  f"$\\kappa$ = {cfg['kappa']:g}, $\\chi$ = {cfg['chi']:g}", fontsize=8, y=0.96)
     fig.subplots_adjust(top=0.92)
-    plotting._save(fig, args.out / "fig11_ensemble.png")
+    plotting.save(fig, args.out / "fig11_ensemble.png")
 
     summary = {
         "samples": len(rows), "failed": len(ens.failed), "stopped_early": stopped, "ensemble_wall_seconds_this_call": t_ens,

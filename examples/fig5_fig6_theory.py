@@ -12,12 +12,7 @@ from __future__ import annotations
 import argparse
 import pathlib
 
-import matplotlib
-
-matplotlib.use("Agg")  # file output only
-import matplotlib.pyplot as plt  # noqa: E402
-
-from tissue import theory  # noqa: E402
+from tissue import plotting, theory
 
 
 def main() -> None:
@@ -37,11 +32,10 @@ def main() -> None:
     except theory.TheoryError as err:
         print(f"no necking prediction: {err}")
 
-    fig, ax = plt.subplots(figsize=(5.0, 3.8), layout="constrained")
-    theory.plot_constitutive(args.kappa, args.chi, args.d_t, ax=ax, branch=args.branch,
-                             show_printed=args.branch == "derived")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.out, dpi=200)
+    fig = plotting.figure(figsize=(5.0, 3.8), layout="constrained")
+    plotting.constitutive(args.kappa, args.chi, args.d_t, ax=fig.subplots(), branch=args.branch,
+                          show_printed=args.branch == "derived")
+    plotting.save(fig, args.out)
     print(f"saved {args.out}")
 
 

@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from tissue import defects, disorder, plotting
-from tissue.tensile import centroids, uniaxial_stretch
+from tissue.measure import centroids
+from tissue.tensile import uniaxial_stretch
 
 PAPER = dict(length=30.0, width=10.0, step=0.001, kappa=0.16, chi=3.7)
 QUICK = dict(length=16.0, width=6.0, step=0.004, kappa=0.16, chi=3.7)
@@ -39,9 +40,8 @@ def run(cfg: dict, site=None, max_stretch: float = 3.0, snaps=(1.0, *SHOW)):
 def figure(r, where, ordered, control, cfg: dict, path: Path) -> Path:
     from matplotlib.colors import Normalize
 
-    plt = plotting._plt()
     snaps = [min(r.snapshots, key=lambda s: abs(s["stretch"] - x)) for x in SHOW if x <= r.snapshots[-1]["stretch"] + 1e-9]
-    fig = plt.figure(figsize=(7.0, 1.05 * (len(snaps) + 1) + 2.6))
+    fig = plotting.figure(figsize=(7.0, 1.05 * (len(snaps) + 1) + 2.6))
     gs = fig.add_gridspec(len(snaps) + 2, 2, width_ratios=[40, 1], height_ratios=[1.0] * (len(snaps) + 1) + [2.4],
                           hspace=0.25, wspace=0.03)
     xmin = r.initial.vertices[:, 0].min() - 0.5
@@ -103,7 +103,7 @@ def figure(r, where, ordered, control, cfg: dict, path: Path) -> Path:
     ax.set_ylim(0, 1.45 * top)
     fig.suptitle(f"Fig 9: one pentagon-heptagon pair, L = {cfg['length']:g}, W = {cfg['width']:g}, $\\kappa$ = {cfg['kappa']:g}, "
                  f"$\\chi$ = {cfg['chi']:g}, step {100 * cfg['step']:g} %", fontsize=8, y=0.93)
-    return plotting._save(fig, path)
+    return plotting.save(fig, path)
 
 
 def main() -> None:

@@ -63,8 +63,8 @@ def main() -> None:
     t1 = np.array([np.interp(grid, c["stretch"], c["t1_count"], right=np.nan) / n for c, n in curves])
     s_th = theory.elastic_stress(grid, cfg["kappa"], cfg["chi"])
 
-    plt = plotting._plt()
-    fig, axes = plt.subplots(2, 1, figsize=(4.6, 5.4), sharex=True, gridspec_kw=dict(height_ratios=[2.2, 1.3], hspace=0.08))
+    fig = plotting.figure(figsize=(4.6, 5.4))
+    axes = fig.subplots(2, 1, sharex=True, gridspec_kw=dict(height_ratios=[2.2, 1.3], hspace=0.08))
     ax = axes[0]
     for row in dis:
         ax.plot(grid, row, color="C3", lw=0.4, alpha=0.25)
@@ -94,7 +94,7 @@ def main() -> None:
     h2, l2 = ax2.get_legend_handles_labels()
     ax.legend(h1 + h2, l1 + l2, fontsize=6, frameon=False, loc="lower left")
     ax.set_xlim(1.0, grid[-1])
-    plotting._save(fig, args.out / "figS1_elastic.png")
+    plotting.save(fig, args.out / "figS1_elastic.png")
 
     at = {}
     for lam in (1.1, 1.2, 1.3, 1.4):

@@ -62,8 +62,7 @@ def main() -> None:
     results = {(g, n, a): [r for r in condition(n, a, k, step, data, args.workers, args.quick) if not r.get("stopped")]
                for g, n, a in conds}
 
-    plt = plotting._plt()
-    fig = plt.figure(figsize=(7.2, 7.8))
+    fig = plotting.figure(figsize=(7.2, 7.8))
     outer = fig.add_gridspec(2, 1, hspace=0.32)
     summary = {}
     for gi, (group, label) in enumerate((("a", "L/W"), ("b", "N"))):
@@ -114,7 +113,7 @@ def main() -> None:
                          fontsize=5.5, va="bottom")
     fig.suptitle("Fig S2: necking modes of disordered tissues ($\\chi$ = 3.5); orange: catastrophic, blue: propagating; "
                  "thumbnails at the thread, red = cells that changed neighbours", fontsize=8, y=0.97)
-    plotting._save(fig, args.out / "figS2_modes.png")
+    plotting.save(fig, args.out / "figS2_modes.png")
     summary["wall_seconds"] = time.perf_counter() - t0
     (args.out / "figS2_summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     print(json.dumps(summary, indent=1, default=float))

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import tissue
-from tissue import checkpoint
+from tissue.io import checkpoints as checkpoint
 from tissue.errors import InvalidParameterError
 from tissue.tensile import CURVE_COLUMNS, uniaxial_stretch
 
@@ -118,7 +118,7 @@ def test_sigkill_then_resume_is_bitwise(tmp_path):
             time.sleep(0.05)
             try:
                 step = checkpoint.read(ck, "stretch")[0]["step"]
-            except checkpoint.CheckpointError:
+            except tissue.CheckpointError:
                 pass  # not written yet
     finally:
         proc.send_signal(signal.SIGKILL)
@@ -141,7 +141,7 @@ def test_sigkill_then_resume_is_bitwise(tmp_path):
 def test_resume_refuses_other_parameters(tmp_path):
     ck = tmp_path / "c.npz"
     uniaxial_stretch(length=6.0, width=3.0, step=0.01, max_stretch=1.1, checkpoint=ck)
-    with pytest.raises(checkpoint.CheckpointError, match=r"chi 3.7 \(asked 3.6\)"):
+    with pytest.raises(tissue.CheckpointError, match=r"chi 3.7 \(asked 3.6\)"):
         uniaxial_stretch(length=6.0, width=3.0, step=0.01, max_stretch=1.1, chi=3.6, checkpoint=ck, resume=True)
     # A finished checkpoint resumes to the finished result without computing.
     done = uniaxial_stretch(length=6.0, width=3.0, step=0.01, max_stretch=1.1, checkpoint=ck, resume=True)
@@ -170,7 +170,7 @@ def test_damaged_checkpoints_are_refused(tmp_path, damage):
         meta, arrays, blobs = checkpoint.read(ck, "stretch")
         blobs["tissue"] = blobs["tissue"][:-40]
         checkpoint.write(ck, "stretch", meta, arrays, blobs)
-    with pytest.raises(checkpoint.CheckpointError):
+    with pytest.raises(tissue.CheckpointError):
         uniaxial_stretch(**kw, checkpoint=ck, resume=True)
 
 

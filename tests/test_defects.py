@@ -12,7 +12,8 @@ import pytest
 
 import tissue
 from tissue import defects, disorder
-from tissue.tensile import centroids, uniaxial_stretch
+from tissue.measure import centroids
+from tissue.tensile import uniaxial_stretch
 
 
 @pytest.fixture(autouse=True)

@@ -166,7 +166,7 @@ def test_tensile_run_is_bitwise_identical_for_1_and_2_threads():
 
 
 PUBLIC_MODULES = ("tissue", "tissue.io", "tissue.theory", "tissue.tensile", "tissue.scene", "tissue.plotting",
-                  "tissue.sweep", "tissue.defects", "tissue.disorder", "tissue.periodic", "tissue.checkpoint",
+                  "tissue.sweep", "tissue.defects", "tissue.disorder", "tissue.periodic", "tissue.io.checkpoints", "tissue.measure", "tissue.io",
                   "tissue.builders", "tissue.reference", "tissue.errors", "tissue.cli")
 
 

@@ -15,6 +15,8 @@ import numpy as np
 import pytest
 
 from tissue import sweep
+from tissue import tensile
+from tissue.tensile import stretch_run
 from tissue.errors import InvalidParameterError
 
 TIMING = ("seconds", "wall_seconds")
@@ -65,7 +67,7 @@ def fresh_log():
 
 @pytest.fixture(scope="module")
 def stretch_serial() -> list[dict]:
-    return [{**p, **sweep.stretch_run(p)} for p in STRETCH_GRID]
+    return [{**p, **stretch_run(p)} for p in STRETCH_GRID]
 
 
 def test_grid_is_the_cartesian_product_in_argument_order():
@@ -99,17 +101,17 @@ def test_default_pool_keeps_order_and_reports_failures_with_their_parameters(cap
 
 
 def test_stretch_run_on_the_pool_is_bitwise_the_serial_run(stretch_serial):
-    table = sweep.run(sweep.stretch_run, STRETCH_GRID, workers=2, progress=False)
+    table = sweep.run(stretch_run, STRETCH_GRID, workers=2, progress=False)
     assert [r["status"] for r in table.rows] == ["ok"] * 4
     assert comparable(table.rows, drop=(*TIMING, "status", "error")) == comparable(stretch_serial)
     assert table.column("ruptured").tolist() == [False, True, False, True]
     assert np.all(table.column("n_transitions")[[1, 3]] > 0)
-    assert set(sweep.STRETCH_COLUMNS) <= set(table.columns)
+    assert set(tensile.STRETCH_COLUMNS) <= set(table.columns)
 
 
 def test_any_executor_gives_the_same_table(stretch_serial):
     with ThreadPoolExecutor(max_workers=2) as pool:
-        table = sweep.run(sweep.stretch_run, STRETCH_GRID, executor=pool, progress=False)
+        table = sweep.run(stretch_run, STRETCH_GRID, executor=pool, progress=False)
     assert comparable(table.rows, drop=(*TIMING, "status", "error")) == comparable(stretch_serial)
 
 
@@ -118,7 +120,7 @@ def test_dask_client_gives_the_same_table(stretch_serial):
     # processes=False: the worker is a thread of this process, so the cluster starts in ~1 s.
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
-        table = sweep.run(sweep.stretch_run, STRETCH_GRID, executor=client, progress=False)
+        table = sweep.run(stretch_run, STRETCH_GRID, executor=client, progress=False)
         failing = sweep.run(cheap, sweep.grid(x=[4, 5]), executor=client, progress=False)
     assert comparable(table.rows, drop=(*TIMING, "status", "error")) == comparable(stretch_serial)
     assert [r["status"] for r in failing.rows] == ["ok", "failed"]
@@ -221,7 +223,7 @@ def test_bad_input_is_refused_before_any_work():
     with pytest.raises(InvalidParameterError, match="reserved"):
         sweep.run(cheap, [{"x": 1, "status": "new"}], progress=False)
     with pytest.raises(InvalidParameterError, match="unknown tensile-test parameter.*'seed'"):
-        sweep.stretch_run({"chi": 3.6, "seed": 0})
+        stretch_run({"chi": 3.6, "seed": 0})
 
 
 def test_results_that_clash_with_parameters_fail_that_run_only():

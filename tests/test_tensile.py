@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import tissue
 from tissue import theory
+from tissue.cli import main
 from tissue.tensile import StretchConfig, uniaxial_stretch
 
 SMALL = dict(length=12, width=5, step=0.004, snapshot_stretches=(1.0, 1.2, 1.5, 1.8, 2.1))
@@ -88,6 +91,7 @@ def test_summary_has_theory_beside_measurement(run):
 
 def test_outputs_load_back(run, tmp_path):
     run.write(tmp_path)
+    tissue.plotting.stretch_figures(run, tmp_path)
     sm = json.loads((tmp_path / "summary.json").read_text())
     for key in ("lambda_T", "s_T", "s_star", "lambda_U", "lambda_N", "failure_stretch", "wall_seconds", "parameters"):
         assert key in sm
@@ -157,3 +161,14 @@ def test_cli_stretch_and_theory(tmp_path):
     r = _cli("theory", "--chi", "3.7", "--kappa", "0.16", "--d-t", "0.1")
     out = json.loads(r.stdout)
     assert out["s_star"] == pytest.approx(theory.necking(0.16, 3.7, 0.1).s_star)
+
+
+def test_default_run_is_byte_identical_to_the_recorded_one(tmp_path):
+    """The default `tissue stretch` (FIRE, clamped 30 x 10 strip to rupture) writes exactly the
+    curve.csv and events.csv recorded in tests/data/default_run.sha256: a refactoring must not
+    change a bit. A deliberate change of the physics or the default solver updates the file
+    (and says so in its commit)."""
+    assert main(["stretch", "--out", str(tmp_path), "--quiet", "--no-figures", "--snapshots", "1.5"]) == 0
+    recorded = dict(line.split()[::-1] for line in (Path(__file__).parent / "data" / "default_run.sha256").read_text().splitlines())
+    for name, digest in recorded.items():
+        assert hashlib.sha256((tmp_path / name).read_bytes()).hexdigest() == digest, f"{name} differs from the recorded run"

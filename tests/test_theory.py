@@ -23,15 +23,7 @@ from scipy.optimize import brentq, minimize, minimize_scalar
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
-try:
-    from tissue import theory
-except ImportError:  # the Rust extension `tissue._core` is not built yet: load the pure module
-    import importlib.util
-
-    _spec = importlib.util.spec_from_file_location("tissue_theory", ROOT / "python" / "tissue" / "theory.py")
-    theory = importlib.util.module_from_spec(_spec)
-    sys.modules["tissue_theory"] = theory  # dataclasses looks the module up by name
-    _spec.loader.exec_module(theory)
+from tissue import plotting, theory
 
 TheoryError = theory.TheoryError
 CS = theory.CHI_STAR
@@ -600,23 +592,17 @@ def test_transverse_stretch_outside_domain_raises():
 
 
 def test_plot_constitutive(tmp_path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    ax = theory.plot_constitutive(0.16, 3.7, 0.1, show_printed=True)
+    ax = plotting.constitutive(0.16, 3.7, 0.1, show_printed=True)
     p = theory.necking(0.16, 3.7, 0.1)
     maxwell = [ln for ln in ax.lines if np.allclose(ln.get_ydata(), p.s_star) and len(ln.get_ydata()) == 2]
     assert maxwell and np.allclose(maxwell[0].get_xdata(), [p.lambda_U, p.lambda_N])
     assert len(ax.collections) == 2  # the two shaded lobes
-    ax.figure.savefig(tmp_path / "fig.png")
-    plt.close(ax.figure)
+    plotting.save(ax.figure, tmp_path / "fig.png")
+    assert (tmp_path / "fig.png").stat().st_size > 0
 
-    _, ax2 = plt.subplots()
-    assert theory.plot_constitutive(0.16, 3.7, 0.5, ax=ax2) is ax2  # no Maxwell solution: curve only
+    ax2 = plotting.figure().subplots()
+    assert plotting.constitutive(0.16, 3.7, 0.5, ax=ax2) is ax2  # no Maxwell solution: curve only
     assert "no Maxwell" in ax2.get_title()
-    plt.close(ax2.figure)
 
 
 def test_example_script_writes_png(tmp_path):

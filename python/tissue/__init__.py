@@ -5,21 +5,33 @@ transition". Units: A0 = 1 (areas), sqrt(A0) (lengths), K_A A0^2 (energies), K_A
 tension positive).
 """
 
-from . import errors, io, plotting, sweep, theory
+import importlib
+from typing import Any
+
+from . import defects, disorder, errors, io, measure, periodic, sweep, tensile, theory
 from ._core import __version__
 from ._tissue import Tissue
-from .scene import Scene
+from .builders import (
+    from_periodic_polygons,
+    hexagonal_patch,
+    hexagonal_periodic,
+    hexagonal_periodic_rotated,
+    hexagonal_strip,
+    voronoi_tissue,
+)
 from .io import export_vtk, load, read_trajectory, save, write_trajectory
+from .periodic import PeriodicResult, periodic_uniaxial
+from .scene import Scene
 from .tensile import StretchConfig, StretchResult, uniaxial_stretch
-from .builders import hexagonal_patch, hexagonal_strip, voronoi_tissue
-from .periodic import PeriodicResult, hexagonal_periodic, hexagonal_periodic_rotated, periodic_uniaxial
 from .errors import (
+    CheckpointError,
     ConvergenceError,
     InvalidParameterError,
     InvalidTissueError,
     InvertedCellError,
     NonFiniteError,
     NumericalError,
+    TheoryError,
     TissueError,
     TopologyError,
 )
@@ -27,6 +39,14 @@ from .errors import (
 __all__ = [
     "__version__",
     "errors",
+    "defects",
+    "disorder",
+    "io",
+    "measure",
+    "plotting",
+    "sweep",
+    "tensile",
+    "theory",
     "Tissue",
     "Scene",
     "load",
@@ -40,6 +60,7 @@ __all__ = [
     "hexagonal_patch",
     "hexagonal_strip",
     "voronoi_tissue",
+    "from_periodic_polygons",
     "periodic",
     "PeriodicResult",
     "hexagonal_periodic",
@@ -53,4 +74,22 @@ __all__ = [
     "NumericalError",
     "NonFiniteError",
     "InvertedCellError",
+    "TheoryError",
+    "CheckpointError",
 ]
+
+#: Submodules imported on first use (SPEC 1 lazy loading): plotting pulls in matplotlib, which
+#: `import tissue` alone should not pay for.
+_LAZY = ("plotting", "cli")
+
+
+def __getattr__(name: str) -> Any:
+    """``tissue.plotting`` and ``tissue.cli`` on first access."""
+    if name in _LAZY:
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module 'tissue' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    """The public names, the lazy submodules included."""
+    return sorted([*globals(), *_LAZY])

@@ -6,71 +6,14 @@ in K_A A0 (tension positive). ``kappa = K_P / (K_A A0)`` and ``chi = P0 / sqrt(A
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from . import _core
+from ._validate import as_cells, as_vertices, check_parameter, index as _index
 from .errors import InvalidParameterError, InvalidTissueError
-
-
-def _real_array(name: str, value: Any) -> np.ndarray:
-    try:
-        a = np.asarray(value)
-    except Exception as exc:  # ragged lists and the like
-        raise InvalidTissueError(f"{name} could not be read as an array: {exc}") from None
-    if a.dtype == bool or not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
-        raise InvalidTissueError(f"{name} must hold real numbers, got dtype {a.dtype}")
-    return a
-
-
-def as_vertices(vertices: Any) -> np.ndarray:
-    """Vertex positions as a C-contiguous float64 (V, 2) array, or InvalidTissueError."""
-    a = _real_array("vertices", vertices)
-    if a.ndim != 2 or a.shape[1] != 2:
-        raise InvalidTissueError(f"vertices must have shape (V, 2), got {a.shape}")
-    return np.ascontiguousarray(a, dtype=np.float64)
-
-
-def as_cells(cells: Any) -> list[list[int]]:
-    """Cells as lists of vertex indices, or InvalidTissueError naming the bad cell."""
-    if isinstance(cells, np.ndarray) and cells.ndim == 2:
-        cells = list(cells)
-    if isinstance(cells, (str, bytes)) or not isinstance(cells, (Sequence, np.ndarray)):
-        raise InvalidTissueError(f"cells must be a sequence of vertex-index lists, got {type(cells).__name__}")
-    out = []
-    for c, cell in enumerate(cells):
-        try:
-            a = np.asarray(cell)
-        except Exception:
-            raise InvalidTissueError(f"cell {c} is not a list of vertex indices") from None
-        if a.ndim != 1:
-            raise InvalidTissueError(f"cell {c} must be a flat list of vertex indices, got shape {a.shape}")
-        if a.size and (a.dtype == bool or not np.issubdtype(a.dtype, np.integer)):
-            raise InvalidTissueError(f"cell {c} has non-integer vertex indices (dtype {a.dtype})")
-        out.append([int(i) for i in a])
-    return out
-
-
-def check_parameter(name: str, value: Any, *, positive: bool = False, allow_zero: bool = True) -> float:
-    """A finite float parameter, or InvalidParameterError naming it."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InvalidParameterError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise InvalidParameterError(f"{name} must be finite, got {v}")
-    if (positive and v <= 0 and not (allow_zero and v == 0)) or v < 0:
-        raise InvalidParameterError(f"{name} must be {'>= 0' if allow_zero else '> 0'}, got {v}")
-    return v
-
-
-def _index(name: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
-        raise InvalidParameterError(f"{name} must be a non-negative integer index, got {value!r}")
-    return int(value)
 
 
 class Tissue:
@@ -165,6 +108,16 @@ class Tissue:
     def edge_lengths(self) -> np.ndarray:
         """(E,) edge lengths (through periodic boundaries for a periodic tissue)."""
         return np.linalg.norm(self.edge_vectors(), axis=1)
+
+    def periodic_box(self) -> tuple[float, float] | None:
+        """(Lx, Ly) of a periodic tissue's box, None for a tissue with free boundaries."""
+        return self._core.periodic_box()
+
+    def cell_polygons(self) -> list[np.ndarray]:
+        """Each cell's corners, counterclockwise; unwrapped on a periodic tissue (a cell may
+        reach outside the box)."""
+        offsets, pts = self._core.cell_polygons()
+        return [pts[offsets[c] : offsets[c + 1]] for c in range(len(offsets) - 1)]
 
     def boundary_vertices(self) -> np.ndarray:
         """(V,) bool: vertices on a free boundary (outer or hole)."""

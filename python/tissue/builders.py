@@ -1,21 +1,20 @@
-"""Tissue builders: regular hexagonal strips and patches, disordered Voronoi tissues.
+"""Tissue builders: regular hexagonal strips and patches, disordered Voronoi tissues, and
+periodic tissues (hexagonal lattices on a box, or any polygons with corner images).
 
 Every builder returns cells of unit mean area (A0 = 1) before relaxation.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+from scipy.spatial import Voronoi
 
 from . import _core
-from ._tissue import Tissue, check_parameter
-from .errors import InvalidParameterError
-
-
-def _positive_int(name: str, v: object) -> int:
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-        raise InvalidParameterError(f"{name} must be a positive integer, got {v!r}")
-    return int(v)
+from ._tissue import Tissue
+from ._validate import as_cells, as_vertices, check_parameter, even_int, positive_int
+from .errors import InvalidParameterError, InvalidTissueError
 
 
 def hexagonal_strip(length: float = 30.0, width: float = 10.0) -> Tissue:
@@ -30,7 +29,7 @@ def hexagonal_strip(length: float = 30.0, width: float = 10.0) -> Tissue:
 
 def hexagonal_patch(cols: int, rows: int) -> Tissue:
     """A ``cols`` x ``rows`` patch of unit-area regular hexagons (same orientation as the strip)."""
-    return Tissue(_core.Tissue.hexagonal_patch(_positive_int("cols", cols), _positive_int("rows", rows)))
+    return Tissue(_core.Tissue.hexagonal_patch(positive_int("cols", cols), positive_int("rows", rows)))
 
 
 def voronoi_tissue(n_cells: int, aspect: float = 1.0, seed: int = 0, lloyd: int = 0) -> Tissue:
@@ -39,9 +38,7 @@ def voronoi_tissue(n_cells: int, aspect: float = 1.0, seed: int = 0, lloyd: int 
     exactly to the rectangle by mirroring the seeds across its sides. ``lloyd`` Lloyd iterations
     (seeds moved to their cells' centroids) make the tissue more regular. Reproducible from
     ``seed``."""
-    from scipy.spatial import Voronoi
-
-    n = _positive_int("n_cells", n_cells)
+    n = positive_int("n_cells", n_cells)
     if n < 2:
         raise InvalidParameterError("n_cells must be >= 2 for a Voronoi tissue")
     aspect = check_parameter("aspect", aspect, positive=True, allow_zero=False)
@@ -85,3 +82,43 @@ def _centroid(pts: np.ndarray) -> np.ndarray:
     cross = x * yn - xn * y
     a = cross.sum() / 2
     return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6 * a)
+
+
+# ------------------------------------------------------------------------- periodic tissues
+
+
+def from_periodic_polygons(vertices: Any, cells: Any, images: Any, box: tuple[float, float]) -> Tissue:
+    """A periodic tissue on the box (Lx, Ly): corner j of cell c is vertex ``cells[c][j]`` in
+    image ``images[c][j]`` (two integers), i.e. at vertices[v] + image * (Lx, Ly), and each
+    cell's unwrapped corners run counterclockwise. Raises InvalidTissueError unless the cells
+    tile the torus exactly once (every edge shared by two cells with opposite shifts, positive
+    areas summing to Lx Ly, corners summing to 2 pi around every vertex)."""
+    cells = as_cells(cells)
+    try:
+        imgs = [[(int(a), int(b)) for a, b in np.asarray(img, dtype=np.int64).reshape(-1, 2)] for img in images]
+    except (TypeError, ValueError) as exc:
+        raise InvalidTissueError(f"images must be lists of integer pairs, one per cell corner: {exc}") from None
+    try:
+        lx, ly = (float(x) for x in box)
+    except (TypeError, ValueError):
+        raise InvalidTissueError(f"box must be a pair (Lx, Ly), got {box!r}") from None
+    return Tissue(_core.Tissue.from_periodic_polygons(as_vertices(vertices), cells, imgs, (lx, ly)))
+
+
+def hexagonal_periodic(cols: int = 4, rows: int = 4) -> Tissue:
+    """A periodic ``cols`` x ``rows`` lattice of unit-area regular hexagons in the paper's
+    orientation (two edges of every cell perpendicular to x, odd rows shifted by half a cell),
+    on the box (cols sqrt(3) d, rows 1.5 d), d the unit hexagon's edge. ``rows`` must be even,
+    ``cols`` >= 2."""
+    cols = even_int("cols", cols)
+    rows = even_int("rows", rows, even=True)
+    return Tissue(_core.Tissue.hexagonal_periodic(cols, rows))
+
+
+def hexagonal_periodic_rotated(cols: int = 6, rows: int = 2) -> Tissue:
+    """The same lattice turned by 90 degrees, two edges of every cell *parallel* to x (the
+    rearranged, armchair-along-x lattice of Sec 4.1.3): ``cols`` columns along x (even),
+    ``rows`` >= 2 cells per column, box (cols 1.5 d, rows sqrt(3) d)."""
+    cols = even_int("cols", cols, even=True)
+    rows = even_int("rows", rows)
+    return Tissue(_core.Tissue.hexagonal_periodic_rotated(cols, rows))

@@ -6,17 +6,16 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 from pathlib import Path
 
+from . import disorder, plotting, theory
 from .errors import TissueError
+from .scene import SOLVERS, T1_MODES
+from .tensile import GRIPS, PREDICTORS, StretchConfig, uniaxial_stretch
 
 
 def _stretch_parser(sub) -> None:
-    from .tensile import GRIPS, PREDICTORS, StretchConfig
-    from .scene import SOLVERS, T1_MODES
-
     d = StretchConfig()
     p = sub.add_parser("stretch", help="uniaxial tensile test of a hexagonal strip (Figs 2-3)",
                        description="Stretch a hexagonal strip under displacement control until it breaks; "
@@ -86,8 +85,6 @@ def _ensemble_parser(sub) -> None:
 
 def run_ensemble(args: argparse.Namespace) -> int:
     """`tissue ensemble`: returns the exit code (0 ok, 1 some samples failed, 2 bad input)."""
-    from . import disorder
-
     for name in ("samples", "cells"):
         if getattr(args, name) < 1:
             return _fail(f"--{name} must be >= 1, got {getattr(args, name)}")
@@ -132,8 +129,6 @@ def _check_out(out: Path) -> str | None:
 
 def run_stretch(args: argparse.Namespace) -> int:
     """`tissue stretch`: returns the exit code (0 ok, 2 bad input or a failed start, 130 interrupted)."""
-    from .tensile import StretchConfig, uniaxial_stretch
-
     try:
         snaps = tuple(float(s) for s in args.snapshots.split(",") if s.strip())
     except ValueError:
@@ -167,7 +162,7 @@ def run_stretch(args: argparse.Namespace) -> int:
                                   resume=resume)
     except TissueError as exc:
         return _fail(f"the run stopped: {exc}")
-    result.write(args.out, figures=False)
+    result.write(args.out)
     if result.summary["interrupted"]:
         print(f"tissue: interrupted at stretch {result.curve['stretch'][-1]:.4f}; partial results in {args.out}/, "
               "continue with the same command and --resume", file=sys.stderr)
@@ -175,10 +170,7 @@ def run_stretch(args: argparse.Namespace) -> int:
     if result.summary.get("stopped"):
         print(f"tissue: warning: the run stopped early: {result.summary['stopped']}", file=sys.stderr)
     if not args.no_figures:
-        from . import plotting
-
-        plotting.fig2(result, args.out / f"fig2_necking.{args.figure_format or 'png'}")
-        plotting.fig3(result, args.out / f"fig3_slip_lines.{args.figure_format or 'png'}")
+        plotting.stretch_figures(result, args.out, args.figure_format or "png")
     ckpt.unlink(missing_ok=True)  # the results are final (a stopped run would stop again): nothing to resume
     if not args.quiet:
         print(format_summary(result.summary))
@@ -202,8 +194,6 @@ def format_summary(sm: dict) -> str:
 
 def run_theory(args: argparse.Namespace) -> int:
     """`tissue theory`: print the predictions as JSON; returns the exit code."""
-    from . import theory
-
     try:
         pred = theory.necking(args.kappa, args.chi, args.d_t, branch=args.branch)
     except ValueError as exc:
@@ -211,12 +201,9 @@ def run_theory(args: argparse.Namespace) -> int:
     out = {"kappa": args.kappa, "chi": args.chi, "d_t": args.d_t, "branch": args.branch, **pred.as_dict()}
     print(json.dumps(out, indent=2))
     if args.plot is not None:
-        from .plotting import _plt, _save
-
-        plt = _plt()
-        fig, ax = plt.subplots(figsize=(4.5, 3.2))
-        theory.plot_constitutive(args.kappa, args.chi, args.d_t, ax=ax, branch=args.branch)
-        _save(fig, args.plot)
+        fig = plotting.figure(figsize=(4.5, 3.2))
+        plotting.constitutive(args.kappa, args.chi, args.d_t, ax=fig.subplots(), branch=args.branch)
+        plotting.save(fig, args.plot)
     return 0
 
 

@@ -23,9 +23,11 @@ from typing import Any
 
 import numpy as np
 
-from ._tissue import Tissue, check_parameter
+from ._tissue import Tissue
+from ._validate import check_parameter
 from .builders import hexagonal_strip
 from .errors import InvalidParameterError, TopologyError
+from .measure import cell_edge_map, centroids, edge_between, interior_cells
 
 #: Directions (degrees from +x) of the slip line from the defect site to the free edge it ends
 #: on: 60 up-right, 120 up-left, 240 down-left, 300 down-right.
@@ -58,33 +60,6 @@ class DefectSite:
                 "boundary_defects": dict(self.boundary_defects)}
 
 
-def interior_cells(t: Tissue) -> np.ndarray:
-    """(C,) bool: cells none of whose vertices lies on a free boundary."""
-    bd = t.boundary_vertices()
-    offsets, flat = t._core.cells_csr()
-    on = np.add.reduceat(bd[flat].astype(np.int64), offsets[:-1]) if len(flat) else np.zeros(0, np.int64)
-    return on == 0
-
-
-def cell_edge_map(t: Tissue) -> dict[tuple[int, int], list[int]]:
-    """{(u, v) with u < v: [cells having that edge]} (one cell on a free boundary, else two)."""
-    m: dict[tuple[int, int], list[int]] = {}
-    for ci, c in enumerate(t.cells):
-        for a, b in zip(c, np.roll(c, -1)):
-            m.setdefault((int(min(a, b)), int(max(a, b))), []).append(ci)
-    return m
-
-
-def edge_between(t: Tissue, a: int, b: int) -> int | None:
-    """Index (into ``t.edges()``) of the edge cells ``a`` and ``b`` share, or None."""
-    m = cell_edge_map(t)
-    want = sorted((int(a), int(b)))
-    for i, (u, v) in enumerate(t.edges()):
-        if sorted(m.get((int(min(u, v)), int(max(u, v))), [])) == want:
-            return i
-    return None
-
-
 def _rows(c: np.ndarray) -> tuple[np.ndarray, float]:
     """Row index of every cell of a hexagonal strip, from its centroid's y, and the row pitch."""
     ys = np.unique(np.round(c[:, 1], 6))
@@ -107,8 +82,6 @@ def _slip_line(t: Tissue, site: tuple[float, float] | None, orientation: int, th
     """Cell pairs whose shared vertical edge lies on the slip line: the edge nearest ``site``
     in a row off the free edges, then one per row along ``orientation`` to the free edge (and,
     with ``through``, also the other way, to the opposite free edge)."""
-    from .tensile import centroids
-
     if orientation not in ORIENTATIONS:
         raise InvalidParameterError(f"orientation must be one of {ORIENTATIONS} (degrees), got {orientation!r}")
     c0 = centroids(t)
@@ -193,8 +166,6 @@ def defect_pair(
     """
     kappa = check_parameter("kappa", kappa)
     chi = check_parameter("chi", chi)
-    from .tensile import centroids
-
     t = hexagonal_strip(length, width)
     slip = _slip_line(t, site, orientation, through=False)
     _apply_slip(t, slip)

@@ -50,5 +50,14 @@ class InvertedCellError(NumericalError):
     area: float = float("nan")
 
 
+class TheoryError(TissueError, ValueError):
+    """No solution of the constitutive model exists for these inputs (or they are out of its
+    domain); the message says why."""
+
+
+class CheckpointError(InvalidParameterError):
+    """The file given as a checkpoint is missing, damaged, foreign, or from another run."""
+
+
 class InternalError(TissueError):
     """A bug inside tissue-core (a caught Rust panic). Please report it with the input."""

@@ -20,14 +20,17 @@ Eq 17.
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import _core, theory
-from ._tissue import Tissue, as_cells, as_vertices, check_parameter
-from .errors import InvalidParameterError, InvalidTissueError
+from ._tissue import Tissue
+from ._validate import check_parameter
+from .builders import from_periodic_polygons, hexagonal_periodic, hexagonal_periodic_rotated
+from .errors import InvalidParameterError
+from .measure import cells_along_axes, edge_orientations, neighbour_sets
+from .theory import rearranged_stress
 
 __all__ = [
     "N_FULL_FLIP",
@@ -52,152 +55,19 @@ __all__ = [
 N_FULL_FLIP: float = 1.0 / math.sqrt(3.0)
 
 
-def _even_int(name: str, v: object, minimum: int = 2, even: bool = False) -> int:
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < minimum or (even and v % 2):
-        need = f"an {'even ' if even else ''}integer >= {minimum}"
-        raise InvalidParameterError(f"{name} must be {need}, got {v!r}")
-    return int(v)
-
-
-# ------------------------------------------------------------------------------ builders
-
-
-def from_periodic_polygons(vertices, cells, images, box: tuple[float, float]) -> Tissue:
-    """A periodic tissue on the box (Lx, Ly): corner j of cell c is vertex ``cells[c][j]`` in
-    image ``images[c][j]`` (two integers), i.e. at vertices[v] + image * (Lx, Ly), and each
-    cell's unwrapped corners run counterclockwise. Raises InvalidTissueError unless the cells
-    tile the torus exactly once (every edge shared by two cells with opposite shifts, positive
-    areas summing to Lx Ly, corners summing to 2 pi around every vertex)."""
-    cells = as_cells(cells)
-    try:
-        imgs = [[(int(a), int(b)) for a, b in np.asarray(img, dtype=np.int64).reshape(-1, 2)] for img in images]
-    except (TypeError, ValueError) as exc:
-        raise InvalidTissueError(f"images must be lists of integer pairs, one per cell corner: {exc}") from None
-    try:
-        lx, ly = (float(x) for x in box)
-    except (TypeError, ValueError):
-        raise InvalidTissueError(f"box must be a pair (Lx, Ly), got {box!r}") from None
-    return Tissue(_core.Tissue.from_periodic_polygons(as_vertices(vertices), cells, imgs, (lx, ly)))
-
-
-
-def hexagonal_periodic(cols: int = 4, rows: int = 4) -> Tissue:
-    """A periodic ``cols`` x ``rows`` lattice of unit-area regular hexagons in the paper's
-    orientation (two edges of every cell perpendicular to x, odd rows shifted by half a cell),
-    on the box (cols sqrt(3) d, rows 1.5 d), d the unit hexagon's edge. ``rows`` must be even,
-    ``cols`` >= 2."""
-    cols = _even_int("cols", cols)
-    rows = _even_int("rows", rows, even=True)
-    return Tissue(_core.Tissue.hexagonal_periodic(cols, rows))
-
-
-def hexagonal_periodic_rotated(cols: int = 6, rows: int = 2) -> Tissue:
-    """The same lattice turned by 90 degrees, two edges of every cell *parallel* to x (the
-    rearranged, armchair-along-x lattice of Sec 4.1.3): ``cols`` columns along x (even),
-    ``rows`` >= 2 cells per column, box (cols 1.5 d, rows sqrt(3) d)."""
-    cols = _even_int("cols", cols, even=True)
-    rows = _even_int("rows", rows)
-    return Tissue(_core.Tissue.hexagonal_periodic_rotated(cols, rows))
-
-
-# --------------------------------------------------------------------------- measurements
-
-
 def periodic_box(t: Tissue) -> tuple[float, float] | None:
-    """(Lx, Ly) of a periodic tissue, None for one with free boundaries."""
-    return t._core.periodic_box()
+    """(Lx, Ly) of a periodic tissue, None for one with free boundaries (:meth:`Tissue.periodic_box`)."""
+    return t.periodic_box()
 
 
 def edge_vectors(t: Tissue) -> np.ndarray:
-    """(E, 2) edge vectors, with the image shift of periodic edges (edges as ``t.edges()``)."""
-    return t._core.edge_vectors()
+    """(E, 2) edge vectors, with the image shift of periodic edges (:meth:`Tissue.edge_vectors`)."""
+    return t.edge_vectors()
 
 
 def cell_polygons(t: Tissue) -> list[np.ndarray]:
-    """Each cell's corners, counterclockwise; unwrapped on a periodic tissue (a cell may reach
-    outside the box)."""
-    offsets, pts = t._core.cell_polygons()
-    return [pts[offsets[c] : offsets[c + 1]] for c in range(len(offsets) - 1)]
-
-
-def cells_along_axes(t: Tissue) -> tuple[int, int]:
-    """(n_x, n_y): the fewest cells a closed chain of neighbouring cells passes through to wind
-    once around the periodic box along x, and along y.
-
-    This counts cells "along the load" topologically. The regular ``cols`` x ``rows`` lattice
-    gives (cols, rows); a rotated lattice of ``m`` columns of ``r`` cells gives (m, r). Eq 19
-    (three cells replace two along x) predicts (3 cols / 2, 2 rows / 3) after the T1s; flipping
-    every edge perpendicular to x gives (2 cols, rows / 2).
-    """
-    box = periodic_box(t)
-    if box is None:
-        raise InvalidParameterError("cells_along_axes needs a periodic tissue")
-    lbox = np.asarray(box)
-    offsets, pts = t._core.cell_polygons()
-    _, cedges = t._core.cell_edges_csr()
-    n = len(offsets) - 1
-    # Where each edge is used: (cell, midpoint of that edge in the cell's unwrapped frame).
-    uses: dict[int, list[tuple[int, np.ndarray]]] = {}
-    for c in range(n):
-        lo, hi = offsets[c], offsets[c + 1]
-        poly = pts[lo:hi]
-        for k in range(hi - lo):
-            mid = 0.5 * (poly[k] + poly[(k + 1) % (hi - lo)])
-            uses.setdefault(int(cedges[lo + k]), []).append((c, mid))
-    adj: list[list[tuple[int, int, int]]] = [[] for _ in range(n)]
-    for pair in uses.values():
-        (c1, m1), (c2, m2) = pair
-        sx, sy = np.rint((m1 - m2) / lbox).astype(int)  # c2 moved by S L touches c1
-        adj[c1].append((c2, sx, sy))
-        adj[c2].append((c1, -sx, -sy))
-    # Breadth-first search on the universal cover, states (cell, image), from every cell,
-    # never deeper than the shortest winding found so far.
-    best = [n + 1, n + 1]
-    for c0 in range(n):
-        dist = {(c0, 0, 0): 0}
-        queue = deque([(c0, 0, 0)])
-        while queue:
-            c, ix, iy = queue.popleft()
-            d = dist[(c, ix, iy)] + 1
-            if d > max(best):
-                break
-            for c2, sx, sy in adj[c]:
-                state = (c2, ix + sx, iy + sy)
-                if state in dist:
-                    continue
-                dist[state] = d
-                if state == (c0, 1, 0):
-                    best[0] = min(best[0], d)
-                elif state == (c0, 0, 1):
-                    best[1] = min(best[1], d)
-                queue.append(state)
-    return int(best[0]), int(best[1])
-
-
-def neighbour_sets(t: Tissue) -> list[frozenset[int]]:
-    """The cells sharing an edge with each cell (cell indices are stable across T1s)."""
-    offsets, cedges = t._core.cell_edges_csr()
-    n = len(offsets) - 1
-    owner: dict[int, list[int]] = {}
-    for c in range(n):
-        for e in cedges[offsets[c] : offsets[c + 1]]:
-            owner.setdefault(int(e), []).append(c)
-    nb: list[set[int]] = [set() for _ in range(n)]
-    for pair in owner.values():
-        if len(pair) == 2:  # an edge on a free boundary has one cell
-            a, b = pair
-            nb[a].add(b)
-            nb[b].add(a)
-    return [frozenset(x) for x in nb]
-
-
-def edge_orientations(t: Tissue, tol_deg: float = 15.0) -> tuple[int, int]:
-    """(parallel, perpendicular): edges within ``tol_deg`` of the x axis, and of the y axis.
-    The regular lattice in the paper's orientation has (0, N) for N cells; any armchair-along-x
-    (rotated) lattice has (N, 0)."""
-    d = edge_vectors(t)
-    ang = np.degrees(np.arctan2(np.abs(d[:, 1]), np.abs(d[:, 0])))
-    return int(np.sum(ang < tol_deg)), int(np.sum(ang > 90.0 - tol_deg))
+    """Each cell's unwrapped corners (:meth:`Tissue.cell_polygons`)."""
+    return t.cell_polygons()
 
 
 # ------------------------------------------------------------------ the uniaxial box test
@@ -344,18 +214,6 @@ def periodic_uniaxial(
 
 
 # ----------------------------------------------------------- rearranged lattices (Eq 19-20)
-
-
-def rearranged_stress(lam, kappa: float, chi: float, n: float = theory.N_T1):
-    """Uniaxial stress of a homogeneously rearranged lattice whose cells are at cellular
-    stretch ``n`` lam: n s_Eq17(n lam). ``n`` = theory.N_T1 (Eq 19, three cells for two) is
-    ``theory.post_t1_stress``; ``n`` = :data:`N_FULL_FLIP` is the lattice in which every edge
-    perpendicular to x has flipped (two cells for one)."""
-    kappa, chi = theory._params(kappa, chi)
-    lam = np.asarray(lam, dtype=float)
-    kk = theory._eq8_minimum(kappa, chi)
-    out = n * theory._s17(n * lam, kk, kappa, chi)
-    return float(out) if out.ndim == 0 else out
 
 
 def rearranged_lattice_stress(lam, kappa: float, chi: float, n: float = theory.N_T1,

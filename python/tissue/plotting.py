@@ -1,39 +1,55 @@
-"""Figures a paper would print: tissues coloured by a per-cell field, stress-stretch curves.
+"""Figures a paper would print: tissues coloured by a per-cell field, stress-stretch curves
+(Figs 2, 3), and the constitutive curve with its Maxwell construction (Figs 5b, 6b).
 
-matplotlib with the non-interactive Agg backend; the format follows the file name's suffix
-(.png, .pdf, .svg).
+Figures are made as :class:`matplotlib.figure.Figure` objects without pyplot, so plotting never
+switches the user's backend; :func:`save` writes one atomically, in the format of the file
+name's suffix (.png, .pdf, .svg).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.collections import PolyCollection
+from matplotlib.colors import Normalize, TwoSlopeNorm
+from matplotlib.figure import Figure
 
+from . import theory
 from ._tissue import Tissue
-
-if TYPE_CHECKING:
-    from .tensile import StretchResult
+from .errors import TheoryError
+from .io import atomic_write
+from .tensile import StretchResult
 
 STAGE_COLOURS = {"elastic": "#dbe9f6", "propagation": "#fde0c5", "stiffening": "#d9f0d3", "failure": "#f4cccc"}
 
 
-def _plt():
-    import matplotlib
+def figure(**kwargs: Any) -> Figure:
+    """A new figure (``Figure(**kwargs)``, e.g. ``figsize``, ``layout``), not registered with
+    pyplot: it needs no backend and is freed with its last reference."""
+    return Figure(**kwargs)
 
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
 
-    return plt
+def save(fig: Figure, path: str | Path, dpi: int = 200) -> Path:
+    """Write ``fig`` to ``path`` atomically, in the format of its suffix (default png)."""
+    path = Path(path)
+    atomic_write(path, lambda p: fig.savefig(p, dpi=dpi, bbox_inches="tight", format=path.suffix.lstrip(".") or "png"))
+    return path
+
+
+def stretch_figures(result: StretchResult, out: str | Path, fmt: str = "png") -> list[Path]:
+    """Fig 2 and Fig 3 of a tensile test into the folder ``out`` (``fig2_necking.<fmt>``,
+    ``fig3_slip_lines.<fmt>``)."""
+    out = Path(out)
+    return [fig2(result, out / f"fig2_necking.{fmt}"), fig3(result, out / f"fig3_slip_lines.{fmt}")]
 
 
 def draw_tissue(ax, tissue: Tissue, values: np.ndarray | None = None, *, cmap: str = "viridis", norm=None,
                 facecolor: Any = "#e8e8e8", edgecolor: str = "k", linewidth: float = 0.3):
     """Draw every cell as a polygon, filled by ``values`` (one per cell) if given. Returns the
     PolyCollection (pass it to ``colorbar``)."""
-    from matplotlib.collections import PolyCollection
-
     v = tissue.vertices
     polys = [v[c] for c in tissue.cells]
     pc = PolyCollection(polys, edgecolors=edgecolor, linewidths=linewidth)
@@ -75,11 +91,8 @@ def stress_curve(ax, result: StretchResult, *, stages: bool = True, theory: bool
 def fig2(result: StretchResult, path: str | Path, n_snapshots: int = 6) -> Path:
     """Fig 2: snapshots coloured by the uniaxial Cauchy stress sigma_xx (a), and the
     stress-stretch curve with its four stages (b)."""
-    from matplotlib.colors import Normalize
-
-    plt = _plt()
     snaps = result.snapshots[:n_snapshots]
-    fig = plt.figure(figsize=(7.0, 2.0 + 1.1 * len(snaps)))
+    fig = figure(figsize=(7.0, 2.0 + 1.1 * len(snaps)))
     gs = fig.add_gridspec(len(snaps) + 1, 2, width_ratios=[30, 1], height_ratios=[1.0] * len(snaps) + [2.2], hspace=0.35)
     sxx = np.concatenate([s["cell_stress"][:, 0, 0] for s in snaps]) if snaps else np.zeros(1)
     norm = Normalize(vmin=min(0.0, float(np.percentile(sxx, 1))), vmax=float(np.percentile(sxx, 99)) or 1.0)
@@ -100,16 +113,13 @@ def fig2(result: StretchResult, path: str | Path, n_snapshots: int = 6) -> Path:
         ax.axvline(s["stretch"], color="0.6", lw=0.5)
     p = result.config
     fig.suptitle(f"Uniaxial stretching: L = {p.length:g}, W = {p.width:g}, $\\kappa$ = {p.kappa:g}, $\\chi$ = {p.chi:g}, $d_T$ = {p.d_t:g}", fontsize=9)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def fig3(result: StretchResult, path: str | Path) -> Path:
     """Fig 3: during neck propagation, the cells that changed neighbours (coloured by the
     stretch at which they first did, which shows the slip lines of the front) and the shear
     stress tau = sigma_xy, localised at the front."""
-    from matplotlib.colors import Normalize, TwoSlopeNorm
-
-    plt = _plt()
     snaps = [s for s in result.snapshots if s["rearranged"].any()]
     if not snaps:
         snaps = result.snapshots[-1:]
@@ -124,7 +134,8 @@ def fig3(result: StretchResult, path: str | Path) -> Path:
             c = ev[f"cell_{k}"][i]
             if c >= 0:
                 first[c] = ev["stretch"][i]
-    fig, axes = plt.subplots(2, 1, figsize=(7.0, 4.6))
+    fig = figure(figsize=(7.0, 4.6))
+    axes = fig.subplots(2, 1)
     ax = axes[0]
     draw_tissue(ax, s["tissue"], facecolor="#eeeeee", linewidth=0.2)
     have = np.isfinite(first)
@@ -141,7 +152,7 @@ def fig3(result: StretchResult, path: str | Path) -> Path:
     cb = fig.colorbar(pc, ax=ax, fraction=0.03, pad=0.01)
     cb.set_label(r"$\tau = \sigma_{xy}$ ($K_A A_0$)", fontsize=8)
     ax.set_title("shear stress", fontsize=9)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def _subset(t: Tissue, cells: np.ndarray) -> Any:
@@ -158,10 +169,65 @@ def _subset(t: Tissue, cells: np.ndarray) -> Any:
     return _View()
 
 
-def _save(fig, path: str | Path) -> Path:
-    from .io import atomic_write
+def constitutive(kappa: float, chi: float, d_t: float = 0.1, ax: Axes | None = None, branch: str = "derived",
+                 show_printed: bool = False, lam_max: float | None = None) -> Axes:
+    """Fig 5b / 6b: the discontinuous curve of Eq 20 with the Maxwell line s_* (Eq 21).
 
-    path = Path(path)
-    atomic_write(path, lambda p: fig.savefig(p, dpi=200, bbox_inches="tight", format=path.suffix.lstrip(".") or "png"))
-    _plt().close(fig)
-    return path
+    Draws the elastic and post-T1 branches, the stress drop at lambda_T, the line s = s_* from
+    lambda_U to lambda_N, the two equal-area lobes shaded, and marks lambda_U, lambda_T, lambda_N.
+    ``show_printed`` overlays the printed second branch of Eq 20. If there is no Maxwell
+    solution, the curve is drawn and the reason shown in the title. Returns the Axes.
+    """
+    if ax is None:
+        ax = figure(figsize=(5.0, 3.8), layout="constrained").subplots()
+    lam_t = theory.lambda_T(kappa, chi, d_t)  # also checks kappa, chi, d_t
+    if branch not in theory.BRANCHES:
+        raise TheoryError(f"branch must be one of {theory.BRANCHES}, got branch={branch!r}")
+    try:
+        pred, reason = theory.necking(kappa, chi, d_t, branch), None
+    except TheoryError as err:
+        pred, reason = None, str(err)
+    if lam_max is None:
+        lam_max = max(1.2 * pred.lambda_N, lam_t + 0.4) if pred else lam_t + 0.8
+    post = theory.post_t1_stress if branch == "derived" else theory.printed_post_t1_stress
+    x_el = np.linspace(1.0, lam_t, 400)
+    x_po = np.linspace(lam_t, lam_max, 400)
+    s_el, s_po = theory.elastic_stress(x_el, kappa, chi), post(x_po, kappa, chi)
+
+    ax.plot(x_el, s_el, color="C0", lw=2, label="elastic, Eq 17")
+    ax.plot(x_po, s_po, color="C3", lw=2,
+            label="post-T1 (derived)" if branch == "derived" else "post-T1 (Eq 20 as printed)")
+    ax.plot([lam_t, lam_t], [s_el[-1], s_po[0]], color="0.4", lw=1, ls=":")
+    if show_printed and branch == "derived":
+        ax.plot(x_po, theory.printed_post_t1_stress(x_po, kappa, chi), color="C3", lw=1, ls="--",
+                label="post-T1, Eq 20 as printed")
+    if pred is not None:
+        s = pred.s_star
+        m1 = x_el >= pred.lambda_U
+        ax.fill_between(x_el[m1], s_el[m1], s, color="C0", alpha=0.25, lw=0)
+        m2 = x_po <= pred.lambda_N
+        ax.fill_between(x_po[m2], s_po[m2], s, color="C3", alpha=0.25, lw=0)
+        ax.plot([pred.lambda_U, pred.lambda_N], [s, s], color="k", lw=1.2, ls="--",
+                label=f"Maxwell line $s_*$ = {s:.4g}")
+        ax.plot([pred.lambda_U, pred.lambda_N], [s, s], "ko", ms=4)
+        ax.plot([lam_t], [pred.s_T], "o", color="C0", ms=5)
+        marks = ((pred.lambda_U, r"$\lambda_U$", 3), (lam_t, r"$\lambda_T$", -3), (pred.lambda_N, r"$\lambda_N$", 3))
+        for x, name, dx in marks:  # lambda_T's label left of its line, clear of the post-T1 curve
+            ax.axvline(x, color="0.75", lw=0.8, zorder=0)
+            ax.annotate(name, (x, 0.0), xytext=(dx, 3), textcoords="offset points", fontsize=9,
+                        ha="left" if dx > 0 else "right")
+        ax.annotate(r"$s_T$", (lam_t, pred.s_T), xytext=(4, 2), textcoords="offset points", fontsize=9)
+    title = rf"$\kappa$={kappa:g}, $\chi$={chi:g}, $d_T$={d_t:g}"
+    if reason is not None:  # first clause of the reason; the full text is in the exception
+        title += "\nno necking prediction: " + reason.split(":")[0]
+    ax.axhline(0.0, color="0.6", lw=0.6)
+    ax.set_xlim(1.0, lam_max)
+    ax.set_xlabel(r"stretch ratio $\lambda$")
+    ax.set_ylabel(r"nominal stress $s$ [$K_A A_0$]")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8, loc="upper left")
+    return ax
+
+
+#: The name the theory module had for :func:`constitutive`.
+plot_constitutive = constitutive

@@ -141,17 +141,17 @@ class Scene:
         """Number of transitions logged so far."""
         return self._core.n_events
 
-    def events(self) -> dict[str, np.ndarray]:
-        """The transition log as a dict of equal-length arrays: step, stretch, kind, vertex_a,
-        vertex_b, cell_1..cell_4 (C1, C2 lost contact; C3, C4 gained it; -1 = outside), x, y
-        (the old edge's midpoint), length (the old edge's length)."""
-        ev = self._core.events()
+    def events(self, start: int = 0) -> dict[str, np.ndarray]:
+        """The transition log from event ``start`` on, as a dict of equal-length arrays: step,
+        stretch, kind, vertex_a, vertex_b, cell_1..cell_4 (C1, C2 lost contact; C3, C4 gained
+        it; -1 = outside), x, y (the old edge's midpoint), length (the old edge's length)."""
+        ev = {k: v[start:] for k, v in self._core.events().items()}
         ev["kind"] = np.asarray(ev["kind"], dtype="U16")
         return ev
 
     def event_counts(self) -> dict[str, int]:
         """Logged transitions by kind (bulk, boundary_edge, boundary_end, rupture, merge)."""
-        return dict(self._core.event_counts())
+        return dict(sorted(self._core.event_counts().items()))  # the core's map has no order
 
     def clear_events(self) -> None:
         """Empty the transition log."""

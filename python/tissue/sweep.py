@@ -1,8 +1,9 @@
 """Many independent simulations: parameter grids and seeds, run in parallel, gathered into one table.
 
 >>> from tissue import sweep
+>>> from tissue.tensile import stretch_run
 >>> params = sweep.grid(chi=[3.6, 3.7], kappa=[0.16], length=6, width=3)   # doctest: +SKIP
->>> table = sweep.run(sweep.stretch_run, params, out="chi.csv")             # doctest: +SKIP
+>>> table = sweep.run(stretch_run, params, out="chi.csv")                   # doctest: +SKIP
 >>> table.column("s_T"), table.failed                                       # doctest: +SKIP
 
 ``run`` sends every parameter set to ``fn`` on a local process pool (default), on any
@@ -18,7 +19,6 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import csv
-import dataclasses
 import itertools
 import json
 import math
@@ -34,18 +34,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from .errors import InvalidParameterError
-from .io import atomic_write
+from .io import atomic_write, json_default
 
 STATUS_COLUMNS = ("status", "error", "seconds")
-
-#: The scalar summary values :func:`stretch_run` returns (beside ``n_cells`` and ``theory_*``).
-STRETCH_COLUMNS = (
-    "lambda_T", "s_T", "s_star", "lambda_U", "lambda_N", "failure_stretch", "ruptured",
-    "wall_seconds", "steps", "n_transitions", "stopped",
-)
-_THEORY_KEYS = ("lambda_T", "s_T", "s_star", "lambda_U", "lambda_N")
 
 Row = dict[str, Any]
 
@@ -205,7 +199,7 @@ def _parse_cell(s: str) -> Any:
 
 def default_key(params: Mapping[str, Any]) -> str:
     """The canonical key of a parameter set: ``json.dumps(params, sort_keys=True)``."""
-    return json.dumps(params, sort_keys=True, default=_json_default)
+    return json.dumps(params, sort_keys=True, default=json_default)
 
 
 def run(
@@ -307,8 +301,6 @@ def _run_todo(fn, params, keys, todo, rows, *, executor, workers, progress, jour
             journal_path.parent.mkdir(parents=True, exist_ok=True)
             journal = open(journal_path, "a", encoding="utf-8")
         if progress:
-            from tqdm import tqdm
-
             bar = tqdm(total=len(rows), initial=n_done, unit="run", desc="sweep", dynamic_ncols=True, disable=None)
             bar.set_postfix_str(f"ok={n_ok} failed=0")
         for i in todo:
@@ -318,15 +310,13 @@ def _run_todo(fn, params, keys, todo, rows, *, executor, workers, progress, jour
             row = _collect(fut, params[i])
             rows[i] = row
             if journal is not None:
-                journal.write(json.dumps({"key": keys[i], "row": row}, default=_json_default) + "\n")
+                journal.write(json.dumps({"key": keys[i], "row": row}, default=json_default) + "\n")
                 journal.flush()
             if row["status"] == "ok":
                 n_ok += 1
             else:
                 n_failed += 1
                 if progress:
-                    from tqdm import tqdm
-
                     tqdm.write(f"sweep: failed {_short(params[i])}: {row['error']}", file=sys.stderr)
             if bar is not None:
                 bar.update(1)
@@ -554,14 +544,6 @@ def _plain(v: Any) -> Any:
     return v
 
 
-def _json_default(o: Any) -> Any:
-    if isinstance(o, (np.generic, np.ndarray)):
-        return o.tolist()
-    if isinstance(o, (set, frozenset)):
-        return sorted(o)
-    raise TypeError(f"{type(o).__name__} is not JSON serialisable")
-
-
 def _error_text(exc: BaseException) -> str:
     msg = str(exc)
     return f"{type(exc).__name__}: {msg}" if msg else type(exc).__name__
@@ -580,36 +562,3 @@ def _table(rows: list[Row | None], param_cols: list[str]) -> SweepTable:
     done = [r for r in rows if r is not None]
     result_cols = sorted({k for r in done for k in r if k not in param_cols and k not in STATUS_COLUMNS})
     return SweepTable(done, [*param_cols, *result_cols, *STATUS_COLUMNS])
-
-
-# --------------------------------------------------------------------------- the tensile test
-
-
-def stretch_run(params: Mapping[str, Any]) -> dict[str, Any]:
-    """One tensile test (:func:`tissue.uniaxial_stretch`) with ``params`` as StretchConfig
-    fields; its scalar summary as a flat dict.
-
-    Returns :data:`STRETCH_COLUMNS` (``n_transitions`` is the total of every kind of event,
-    ``stopped`` the reason a solver or topology error ended loading, else None), ``n_cells``,
-    and the constitutive theory's predictions ``theory_lambda_T``, ``theory_s_T``,
-    ``theory_s_star``, ``theory_lambda_U``, ``theory_lambda_N`` (NaN where it has none).
-    Unknown keys are an error (a seed, for instance: the hexagonal strip has no randomness).
-    An interrupted test raises KeyboardInterrupt rather than passing as a finished row.
-    """
-    from .tensile import StretchConfig, uniaxial_stretch
-
-    fields = [f.name for f in dataclasses.fields(StretchConfig)]
-    unknown = [k for k in params if k not in fields]
-    if unknown:
-        raise InvalidParameterError(f"unknown tensile-test parameter(s) {', '.join(map(repr, unknown))}; "
-                                    f"the StretchConfig fields are {', '.join(fields)}")
-    s = uniaxial_stretch(**params).summary
-    if s["interrupted"]:
-        raise KeyboardInterrupt("tensile test interrupted")
-    row = {k: s[k] for k in STRETCH_COLUMNS if k not in ("n_transitions",)}
-    row["n_transitions"] = int(sum(s["event_counts"].values()))
-    row["n_cells"] = int(s["n_cells"])
-    theory = s.get("theory", {})
-    for k in _THEORY_KEYS:
-        row[f"theory_{k}"] = float(theory.get(k, math.nan))
-    return {k: _plain(v) for k, v in row.items()}

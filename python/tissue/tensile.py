@@ -17,20 +17,27 @@ import dataclasses
 import json
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
+from tqdm import tqdm
 
+from . import io, theory
 from ._tissue import Tissue
 from .builders import hexagonal_strip
-from .errors import InvalidParameterError, TissueError
+from .errors import CheckpointError, InvalidParameterError, TheoryError, TissueError
+from .io import checkpoints
+from .measure import cell_length, centroids, local_stretch, width_profile
 from .scene import SOLVERS, T1_MODES, Scene
 
 T1_KINDS = ("bulk", "boundary_edge", "boundary_end", "rupture")
 GRIPS = ("clamp", "slide")
 PREDICTORS = ("secant", "affine", "none")
+#: The grips hold the vertices within this many cell lengths of each end (docs/tensile.md).
+GRIP_DEPTH = 0.75
 
 
 @dataclass(frozen=True)
@@ -105,11 +112,9 @@ class StretchResult:
     final: Tissue
     rearranged: np.ndarray = field(repr=False)  # (C,) bool: cell changed neighbours
 
-    def write(self, out: str | Path, figures: bool = True) -> Path:
-        """Write curve.csv, events.csv, summary.json, snapshots/*.npz and (optionally) the
-        figures into ``out``; every file is written atomically."""
-        from . import io
-
+    def write(self, out: str | Path) -> Path:
+        """Write curve.csv, events.csv, summary.json and snapshots/*.npz into ``out``, every
+        file atomically (the figures: :func:`tissue.plotting.stretch_figures`)."""
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         header = ",".join(CURVE_COLUMNS)
@@ -118,71 +123,11 @@ class StretchResult:
         ev_cols = list(self.events)
         ev_rows = [",".join(str(self.events[c][i]) for c in ev_cols) for i in range(len(self.events["step"]))]
         io.atomic_write(out / "events.csv", lambda p: Path(p).write_text("\n".join([",".join(ev_cols), *ev_rows]) + "\n"))
-        io.atomic_write(out / "summary.json", lambda p: Path(p).write_text(json.dumps(self.summary, indent=2, default=_json_default) + "\n"))
+        io.atomic_write(out / "summary.json", lambda p: Path(p).write_text(json.dumps(self.summary, indent=2, default=io.json_default) + "\n"))
         for snap in self.snapshots:
             io.save(out / "snapshots" / f"stretch_{snap['stretch']:.3f}.npz", snap["tissue"], cell_stress=snap["cell_stress"],
                     meta={"stretch": snap["stretch"], "step": snap["step"], **dataclasses.asdict(self.config)})
-        if figures:
-            from . import plotting
-
-            plotting.fig2(self, out / "fig2_necking.png")
-            plotting.fig3(self, out / "fig3_slip_lines.png")
         return out
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, tuple):
-        return list(o)
-    raise TypeError(type(o).__name__)
-
-
-def centroids(t: Tissue) -> np.ndarray:
-    """(C, 2) area centroids of the cells."""
-    offsets, flat = t._core.cells_csr()
-    v = t.vertices
-    n = np.diff(offsets)
-    nxt = np.arange(len(flat)) + 1
-    nxt[offsets[1:] - 1] = offsets[:-1]  # wrap each cell's last vertex to its first
-    p, q = v[flat], v[flat[nxt]]
-    cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
-    cell = np.repeat(np.arange(len(n)), n)
-    a = np.bincount(cell, cross) / 2
-    cx = np.bincount(cell, (p[:, 0] + q[:, 0]) * cross) / (6 * a)
-    cy = np.bincount(cell, (p[:, 1] + q[:, 1]) * cross) / (6 * a)
-    return np.column_stack([cx, cy])
-
-
-def local_stretch(x0: np.ndarray, x: np.ndarray, neighbours: int = 12) -> np.ndarray:
-    """Per-cell longitudinal stretch F_xx of the affine map that best takes the initial
-    centroids of a cell's ``neighbours`` nearest cells (initial configuration) to their current
-    centroids (least squares)."""
-    from scipy.spatial import cKDTree
-
-    k = min(neighbours, len(x0))
-    _, idx = cKDTree(x0).query(x0, k=k)
-    dX = x0[idx] - x0[idx].mean(axis=1, keepdims=True)
-    dx = x[idx] - x[idx].mean(axis=1, keepdims=True)
-    A = np.einsum("cni,cnj->cij", dX, dX)
-    B = np.einsum("cni,cnj->cij", dx, dX)
-    F = B @ np.linalg.inv(A)
-    return F[:, 0, 0]
-
-
-def width_profile(t: Tissue, x_left: float, x_right: float, bins: int) -> tuple[np.ndarray, np.ndarray]:
-    """Tissue width (y-extent of its vertices) in ``bins`` equal slices between the grips."""
-    v = t.vertices
-    edges = np.linspace(x_left, x_right, bins + 1)
-    b = np.clip(np.searchsorted(edges, v[:, 0]) - 1, 0, bins - 1)
-    hi = np.full(bins, -np.inf)
-    lo = np.full(bins, np.inf)
-    np.maximum.at(hi, b, v[:, 1])
-    np.minimum.at(lo, b, v[:, 1])
-    w = np.where(np.isfinite(hi), hi - lo, 0.0)
-    return 0.5 * (edges[1:] + edges[:-1]), w
 
 
 def uniaxial_stretch(
@@ -228,6 +173,22 @@ def uniaxial_stretch(
     return run.go(progress, None if checkpoint is None else Path(checkpoint), float(checkpoint_every))
 
 
+def grip_coverage(t: Tissue) -> tuple[float, float]:
+    """(left, right): the fraction of each end's width that the grips of
+    :func:`uniaxial_stretch` (vertices within GRIP_DEPTH cell lengths of the end) hold: the
+    y-span of the gripped vertices over the y-span of the tissue within two cell lengths of that
+    end. Over 0.9 for a hexagonal strip (1 and 0.94 for L = 30, W = 10)."""
+    v = t.vertices
+    lc = cell_length(t)
+    out = []
+    for x in (v[:, 0], -v[:, 0]):
+        grip = x < x.min() + GRIP_DEPTH * lc
+        near = x < x.min() + 2 * lc
+        span = float(np.ptp(v[near, 1]))
+        out.append(float(np.ptp(v[grip, 1])) / span if span > 0 else math.nan)
+    return out[0], out[1]
+
+
 class _Run:
     """One tensile test between loading steps: the tissue and scene, the measurements so far,
     and the loop's own state. Everything here is what a checkpoint holds."""
@@ -240,6 +201,8 @@ class _Run:
     x0: np.ndarray  # (C, 2) initial centroids
     interior: np.ndarray  # (C,) bool: cells away from the grips
     rearranged: np.ndarray  # (C,) bool: cell changed neighbours
+    n_events: int  # events of the scene's log already counted
+    t1_total: int  # T1-kind transitions so far
     rows: dict[str, list]
     snapshots: list[dict[str, Any]]
     pending: list[float]  # snapshot stretches still to come
@@ -262,11 +225,11 @@ class _Run:
         x_min, x_max = float(x[:, 0].min()), float(x[:, 0].max())
         L0, W0 = x_max - x_min, float(np.ptp(x[:, 1]))
         # Length along x of a regular hexagon of the tissue's mean cell area (sqrt(3) d).
-        cell_length = math.sqrt(2 * math.sqrt(3) / 3 * float(t.areas().mean()))
-        self.geometry = {"x_min": x_min, "L0": L0, "W0": W0, "cell_length": cell_length,
-                         "n_bins": max(4, round(L0 / cell_length))}
-        left = np.flatnonzero(x[:, 0] < x_min + 0.75 * cell_length)
-        right = np.flatnonzero(x[:, 0] > x_max - 0.75 * cell_length)
+        lc = math.sqrt(2 * math.sqrt(3) / 3 * float(t.areas().mean()))
+        self.geometry = {"x_min": x_min, "L0": L0, "W0": W0, "cell_length": lc,
+                         "n_bins": max(4, round(L0 / lc))}
+        left = np.flatnonzero(x[:, 0] < x_min + GRIP_DEPTH * lc)
+        right = np.flatnonzero(x[:, 0] > x_max - GRIP_DEPTH * lc)
         self.scene = Scene(t, cfg.kappa, cfg.chi, solver=cfg.solver, tol=cfg.tol, max_iter=cfg.max_iter, dt=cfg.dt,
                            t1=True, d_t=cfg.d_t, new_length_factor=cfg.new_length_factor, t1_mode=cfg.t1_mode)
         self.scene.set_group("left", left)
@@ -275,8 +238,9 @@ class _Run:
         self.scene.fix_group("left", True, hold_y)
         self.scene.fix_group("right", True, hold_y)
         self.x0 = centroids(t)
-        self.interior = (self.x0[:, 0] > x_min + 2 * cell_length) & (self.x0[:, 0] < x_max - 2 * cell_length)
+        self.interior = (self.x0[:, 0] > x_min + 2 * lc) & (self.x0[:, 0] < x_max - 2 * lc)
         self.rearranged = np.zeros(t.n_cells, dtype=bool)
+        self.n_events, self.t1_total = 0, 0
         self.rows = {c: [] for c in CURVE_COLUMNS}
         self.snapshots, self.pending = [], sorted(set(cfg.snapshot_stretches))
         self.step, self.x_prev = 0, None
@@ -322,8 +286,11 @@ class _Run:
         t, scene, g = self.t, self.scene, self.geometry
         f_right = scene.reaction("right")
         f_left = scene.reaction("left")
-        ev = scene.events()
+        # Only the events of this step: the bookkeeping stays O(new events) per step.
+        ev = scene.events(start=self.n_events)
+        self.n_events += len(ev["step"])
         kinds = np.isin(ev["kind"], T1_KINDS)
+        self.t1_total += int(kinds.sum())
         involved = np.concatenate([ev[f"cell_{i}"][kinds] for i in range(1, 5)])
         self.rearranged[involved[involved >= 0]] = True
         _, w = width_profile(t, g["x_min"], g["x_min"] + g["L0"] * stretch, g["n_bins"])
@@ -331,7 +298,7 @@ class _Run:
         interior = self.interior
         rec = {
             "step": step, "stretch": stretch, "stress": f_right[0] / g["W0"], "energy": scene.energy(),
-            "t1_count": int(kinds.sum()),
+            "t1_count": self.t1_total,
             "rearranged_fraction": float(self.rearranged[interior].mean()) if interior.any() else 0.0,
             "min_width": float(inner.min()), "mid_width": float(w[len(w) // 2]), "iterations": rep["iterations"],
             "transitions": rep["transitions"], "reaction_left": f_left[0] / g["W0"],
@@ -351,8 +318,6 @@ class _Run:
         wall0 = time.perf_counter()
         bar = None
         if progress is True and not self.finished:
-            from tqdm import tqdm
-
             bar = tqdm(total=self.n_steps, initial=self.step, unit="step", desc="stretch", leave=False,
                        dynamic_ncols=True, mininterval=0.5, disable=None)
         clean = self._clean_state()
@@ -392,7 +357,8 @@ class _Run:
         the lengths of everything the loop appends to."""
         return {"tissue": self.t.to_state(), "scene": self.scene.to_state(), "n_rows": len(self.rows["step"]),
                 "n_snapshots": len(self.snapshots), "pending": list(self.pending), "rearranged": self.rearranged.copy(),
-                "step": self.step, "x_prev": self.x_prev, "ruptured": self.ruptured}
+                "step": self.step, "x_prev": self.x_prev, "ruptured": self.ruptured,
+                "n_events": self.n_events, "t1_total": self.t1_total}
 
     def _restore(self, clean: dict[str, Any]) -> None:
         self.t = Tissue.from_state(clean["tissue"])
@@ -402,10 +368,9 @@ class _Run:
         del self.snapshots[clean["n_snapshots"]:]
         self.pending, self.rearranged = list(clean["pending"]), clean["rearranged"].copy()
         self.step, self.x_prev, self.ruptured = clean["step"], clean["x_prev"], clean["ruptured"]
+        self.n_events, self.t1_total = clean["n_events"], clean["t1_total"]
 
     def _save(self, path: Path, clean: dict[str, Any], wall0: float) -> None:
-        from . import checkpoint
-
         n, k = clean["n_rows"], clean["n_snapshots"]
         meta = {
             "config": dataclasses.asdict(self.cfg), "geometry": self.geometry, "step": clean["step"],
@@ -422,7 +387,7 @@ class _Run:
             arrays[f"snapshot{i}:cell_stress"] = sn["cell_stress"]
             arrays[f"snapshot{i}:rearranged"] = sn["rearranged"]
             blobs[f"snapshot{i}"] = self._frozen_state(sn["tissue"])
-        checkpoint.write(path, "stretch", meta, arrays, blobs)
+        checkpoints.write(path, "stretch", meta, arrays, blobs)
 
     def _frozen_state(self, t: Tissue) -> bytes:
         """The saved state of a tissue that never changes again (the initial one, snapshots):
@@ -433,14 +398,12 @@ class _Run:
 
     @classmethod
     def load(cls, path: str | Path, cfg: StretchConfig) -> _Run:
-        from . import checkpoint
-
-        meta, arrays, blobs = checkpoint.read(path, "stretch")
+        meta, arrays, blobs = checkpoints.read(path, "stretch")
         saved = dict(meta["config"], snapshot_stretches=tuple(meta["config"]["snapshot_stretches"]))
         asked = dataclasses.asdict(cfg)
         differ = [f"{k.replace('_', '-')} {saved.get(k)!r} (asked {v!r})" for k, v in asked.items() if saved.get(k) != v]
         if differ:
-            raise checkpoint.CheckpointError(f"{path} was written by a run with other parameters: {'; '.join(differ)}; "
+            raise CheckpointError(f"{path} was written by a run with other parameters: {'; '.join(differ)}; "
                                              "resume with the same parameters or start afresh")
         self = cls()
         self.cfg = cfg
@@ -457,11 +420,12 @@ class _Run:
                               for i, sn in enumerate(meta["snapshots"])]
             self.pending, self.step, self.ruptured = list(meta["pending"]), int(meta["step"]), bool(meta["ruptured"])
             self.x_prev = arrays.get("x_prev")
+            self.n_events, self.t1_total = self.scene.n_events, int(self.rows["t1_count"][-1])
             self.elapsed, self.resumed_at = float(meta["elapsed"]), [*meta["resumed_at"], int(meta["step"])]
         except (KeyError, TypeError, ValueError, TissueError) as exc:
-            raise checkpoint.CheckpointError(f"{path}: damaged run state ({type(exc).__name__}: {exc})") from None
+            raise CheckpointError(f"{path}: damaged run state ({type(exc).__name__}: {exc})") from None
         if len(self.rows["step"]) != self.step + 1 or len(self.rearranged) != self.t.n_cells:
-            raise checkpoint.CheckpointError(f"{path}: damaged run state (curve and step disagree)")
+            raise CheckpointError(f"{path}: damaged run state (curve and step disagree)")
         return self
 
     # -- the result ------------------------------------------------------------------------
@@ -558,11 +522,9 @@ def _add_region_stretches(summary: dict, snapshots: list, x0: np.ndarray, interi
 def _add_theory(summary: dict, cfg: StretchConfig) -> None:
     """The constitutive theory's predictions beside the measured values, with relative
     differences (measured / theory - 1)."""
-    from . import theory
-
     try:
         pred = theory.necking(cfg.kappa, cfg.chi, cfg.d_t).as_dict()
-    except theory.TheoryError as exc:
+    except TheoryError as exc:
         summary["theory"] = {"error": str(exc)}
         return
     th = {key: pred[key] for key in ("lambda_T", "s_T", "s_star", "lambda_U", "lambda_N")}
@@ -570,3 +532,41 @@ def _add_theory(summary: dict, cfg: StretchConfig) -> None:
     summary["relative_difference"] = {
         key: (summary[key] / th[key] - 1.0) if math.isfinite(summary.get(key, float("nan"))) else float("nan") for key in th
     }
+
+
+# --------------------------------------------------------------------------- sweeps
+
+#: The scalar summary values :func:`stretch_run` returns (beside ``n_cells`` and ``theory_*``).
+STRETCH_COLUMNS = (
+    "lambda_T", "s_T", "s_star", "lambda_U", "lambda_N", "failure_stretch", "ruptured",
+    "wall_seconds", "steps", "n_transitions", "stopped",
+)
+_THEORY_KEYS = ("lambda_T", "s_T", "s_star", "lambda_U", "lambda_N")
+
+
+def stretch_run(params: Mapping[str, Any]) -> dict[str, Any]:
+    """One tensile test (:func:`tissue.uniaxial_stretch`) with ``params`` as StretchConfig
+    fields; its scalar summary as a flat dict.
+
+    Returns :data:`STRETCH_COLUMNS` (``n_transitions`` is the total of every kind of event,
+    ``stopped`` the reason a solver or topology error ended loading, else None), ``n_cells``,
+    and the constitutive theory's predictions ``theory_lambda_T``, ``theory_s_T``,
+    ``theory_s_star``, ``theory_lambda_U``, ``theory_lambda_N`` (NaN where it has none).
+    Unknown keys are an error (a seed, for instance: the hexagonal strip has no randomness).
+    An interrupted test raises KeyboardInterrupt rather than passing as a finished row.
+    """
+    fields = [f.name for f in dataclasses.fields(StretchConfig)]
+    unknown = [k for k in params if k not in fields]
+    if unknown:
+        raise InvalidParameterError(f"unknown tensile-test parameter(s) {', '.join(map(repr, unknown))}; "
+                                    f"the StretchConfig fields are {', '.join(fields)}")
+    s = uniaxial_stretch(**params).summary
+    if s["interrupted"]:
+        raise KeyboardInterrupt("tensile test interrupted")
+    row = {k: s[k] for k in STRETCH_COLUMNS if k not in ("n_transitions",)}
+    row["n_transitions"] = int(sum(s["event_counts"].values()))
+    row["n_cells"] = int(s["n_cells"])
+    th = s.get("theory", {})
+    for k in _THEORY_KEYS:
+        row[f"theory_{k}"] = float(th.get(k, math.nan))
+    return {k: v.item() if isinstance(v, np.generic) else v for k, v in row.items()}

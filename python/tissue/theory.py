@@ -35,6 +35,8 @@ import numpy as np
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
+from .errors import TheoryError
+
 __all__ = [
     "BRANCHES",
     "CHI_STAR",
@@ -57,7 +59,7 @@ __all__ = [
     "printed_post_t1_stress",
     "stress",
     "necking",
-    "plot_constitutive",
+    "rearranged_stress",
 ]
 
 #: Shape index at which a regular hexagon of unit area has zero energy, 2 sqrt(6 tan(pi/6)) (Sec 4.1.1).
@@ -73,10 +75,6 @@ BRANCHES = ("derived", "printed")
 _LAM_MAX = 50.0
 # Samples used to check that a branch is monotonic where the Maxwell construction uses it.
 _MONOTONIC_SAMPLES = 801
-
-
-class TheoryError(ValueError):
-    """No solution of the constitutive model exists for these inputs; the message says why."""
 
 
 # --------------------------------------------------------------------------- validation
@@ -644,67 +642,12 @@ def necking(kappa: float, chi: float, d_t: float = 0.1, branch: str = "derived")
     )
 
 
-# ------------------------------------------------------------------------------ figure
-
-
-def plot_constitutive(kappa: float, chi: float, d_t: float = 0.1, ax=None, branch: str = "derived",
-                      show_printed: bool = False, lam_max: float | None = None):
-    """Fig 5b / 6b: the discontinuous curve of Eq 20 with the Maxwell line s_* (Eq 21).
-
-    Draws the elastic and post-T1 branches, the stress drop at lambda_T, the line s = s_* from
-    lambda_U to lambda_N, the two equal-area lobes shaded, and marks lambda_U, lambda_T, lambda_N.
-    ``show_printed`` overlays the printed second branch of Eq 20. If there is no Maxwell
-    solution, the curve is drawn and the reason shown in the title. Returns the Axes.
-    """
-    import matplotlib.pyplot as plt  # lazy: the rest of the module needs no plotting stack
-
+def rearranged_stress(lam, kappa: float, chi: float, n: float = N_T1):
+    """Uniaxial stress of a homogeneously rearranged lattice whose cells are at cellular
+    stretch ``n`` lam: n s_Eq17(n lam). ``n`` = N_T1 (Eq 19, three cells for two) is
+    :func:`post_t1_stress`; ``n`` = 1/sqrt(3) (``tissue.periodic.N_FULL_FLIP``) is the lattice
+    in which every edge perpendicular to x has flipped (two cells for one)."""
     kappa, chi = _params(kappa, chi)
-    d_t = _positive("d_t", d_t)
-    _check_branch(branch)
-    if ax is None:
-        _, ax = plt.subplots(figsize=(5.0, 3.8), layout="constrained")
-    lam_t = lambda_T(kappa, chi, d_t)
-    try:
-        pred, reason = necking(kappa, chi, d_t, branch), None
-    except TheoryError as err:
-        pred, reason = None, str(err)
-    if lam_max is None:
-        lam_max = max(1.2 * pred.lambda_N, lam_t + 0.4) if pred else lam_t + 0.8
-    post = post_t1_stress if branch == "derived" else printed_post_t1_stress
-    x_el = np.linspace(1.0, lam_t, 400)
-    x_po = np.linspace(lam_t, lam_max, 400)
-    s_el, s_po = elastic_stress(x_el, kappa, chi), post(x_po, kappa, chi)
-
-    ax.plot(x_el, s_el, color="C0", lw=2, label="elastic, Eq 17")
-    ax.plot(x_po, s_po, color="C3", lw=2,
-            label="post-T1 (derived)" if branch == "derived" else "post-T1 (Eq 20 as printed)")
-    ax.plot([lam_t, lam_t], [s_el[-1], s_po[0]], color="0.4", lw=1, ls=":")
-    if show_printed and branch == "derived":
-        ax.plot(x_po, printed_post_t1_stress(x_po, kappa, chi), color="C3", lw=1, ls="--",
-                label="post-T1, Eq 20 as printed")
-    if pred is not None:
-        s = pred.s_star
-        m1 = x_el >= pred.lambda_U
-        ax.fill_between(x_el[m1], s_el[m1], s, color="C0", alpha=0.25, lw=0)
-        m2 = x_po <= pred.lambda_N
-        ax.fill_between(x_po[m2], s_po[m2], s, color="C3", alpha=0.25, lw=0)
-        ax.plot([pred.lambda_U, pred.lambda_N], [s, s], color="k", lw=1.2, ls="--",
-                label=f"Maxwell line $s_*$ = {s:.4g}")
-        ax.plot([pred.lambda_U, pred.lambda_N], [s, s], "ko", ms=4)
-        ax.plot([lam_t], [pred.s_T], "o", color="C0", ms=5)
-        marks = ((pred.lambda_U, r"$\lambda_U$", 3), (lam_t, r"$\lambda_T$", -3), (pred.lambda_N, r"$\lambda_N$", 3))
-        for x, name, dx in marks:  # lambda_T's label left of its line, clear of the post-T1 curve
-            ax.axvline(x, color="0.75", lw=0.8, zorder=0)
-            ax.annotate(name, (x, 0.0), xytext=(dx, 3), textcoords="offset points", fontsize=9,
-                        ha="left" if dx > 0 else "right")
-        ax.annotate(r"$s_T$", (lam_t, pred.s_T), xytext=(4, 2), textcoords="offset points", fontsize=9)
-    title = rf"$\kappa$={kappa:g}, $\chi$={chi:g}, $d_T$={d_t:g}"
-    if reason is not None:  # first clause of the reason; the full text is in the exception
-        title += "\nno necking prediction: " + reason.split(":")[0]
-    ax.axhline(0.0, color="0.6", lw=0.6)
-    ax.set_xlim(1.0, lam_max)
-    ax.set_xlabel(r"stretch ratio $\lambda$")
-    ax.set_ylabel(r"nominal stress $s$ [$K_A A_0$]")
-    ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=8, loc="upper left")
-    return ax
+    lam = _stretch(lam)
+    kk = _eq8_minimum(kappa, chi)
+    return _out(n * _s17(n * lam, kk, kappa, chi))

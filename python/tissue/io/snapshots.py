@@ -1,5 +1,6 @@
-"""Reading and writing tissues and runs: snapshots (``.npz`` or HDF5), trajectories (HDF5) and
-VTK export for ParaView. The full schema, units and version policy are in docs/formats.md.
+"""Snapshots: one tissue with its per-cell fields, in ``.npz`` or HDF5, and the readers of
+every tissue file (snapshots and trajectories share the field layout and the checks).
+
 
 Snapshot (``.npz`` or ``.h5``/``.hdf5``, ``format = "tissue-snapshot"``, version 1):
 
@@ -23,32 +24,25 @@ field              shape      meaning
 In ``.npz`` every field is an array of that name; in HDF5 ``format``, ``version`` and ``meta``
 are attributes of the root group and the rest are datasets (``events`` a group).
 
-A trajectory (HDF5 or ``.npz``, ``format = "tissue-trajectory"``) holds one snapshot per frame
-in ``frames/000000``, ``frames/000001``, ... (each with its own polygons: topology changes
-between frames; ``stretch`` and ``step`` as attributes in HDF5, as 0-d members in ``.npz``),
-plus ``events`` and ``meta``.
-
-Every file is written atomically: to a temporary file in the same folder, then renamed, so a run
-killed mid-write never leaves a half-written file. Every reader checks what it reads and raises
-:class:`InvalidTissueError` naming the file and the problem for anything else.
+Every reader checks what it reads and raises :class:`InvalidTissueError` naming the file and
+the problem for anything else.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import json
-import math
 import os
-import tempfile
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
-from xml.sax.saxutils import quoteattr
 
+import h5py
 import numpy as np
 
-from ._tissue import Tissue
-from .errors import InvalidParameterError, InvalidTissueError
+from .._tissue import Tissue
+from ..builders import from_periodic_polygons
+from ..errors import InvalidParameterError, InvalidTissueError
+from .atomic import atomic_write, json_default
 
 FORMAT = "tissue-snapshot"
 TRAJECTORY_FORMAT = "tissue-trajectory"
@@ -63,52 +57,7 @@ _PER_CELL = ("cell_stress", "rearranged")
 _PERIODIC = ("periodic_box", "corner_images")
 
 
-_UMASK = os.umask(0)  # read once (os.umask can only be read by setting it)
-os.umask(_UMASK)
-
-
-def atomic_write(path: str | os.PathLike, write: Any, suffix: str = "") -> Path:
-    """Call ``write(tmp_path)`` then rename the temporary file onto ``path``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix or path.suffix)
-    os.close(fd)
-    os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the usual permissions
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
-class Trajectory(list):
-    """What :func:`read_trajectory` returns: a list of frame dicts (``stretch``, ``step``,
-    ``tissue`` and, when stored, ``cell_stress``, ``rearranged``) with the run's ``events``
-    (dict of arrays, empty if none) and ``meta`` (dict, empty if none) as attributes."""
-
-    def __init__(self, frames: Iterable[dict] = (), events: dict | None = None, meta: dict | None = None):
-        super().__init__(frames)
-        self.events: dict[str, np.ndarray] = events or {}
-        self.meta: dict[str, Any] = meta or {}
-
-
 # -- writing -----------------------------------------------------------------------------------
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, np.bool_):
-        return bool(o)
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.floating):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Path):
-        return str(o)
-    return float(o)  # as before: anything float() takes; otherwise TypeError
 
 
 def _meta_json(meta: Mapping | None) -> str | None:
@@ -117,7 +66,7 @@ def _meta_json(meta: Mapping | None) -> str | None:
     if not isinstance(meta, Mapping):
         raise InvalidParameterError(f"meta must be a dict, got {type(meta).__name__}")
     try:
-        return json.dumps(dict(meta), default=_json_default)
+        return json.dumps(dict(meta), default=json_default)
     except (TypeError, ValueError) as exc:
         raise InvalidParameterError(f"meta could not be written as JSON: {exc}") from None
 
@@ -188,8 +137,6 @@ def _h5_write_fields(group: Any, fields: Mapping[str, np.ndarray]) -> None:
 
 
 def _h5_write_events(group: Any, events: Mapping[str, np.ndarray]) -> None:
-    import h5py
-
     g = group.create_group("events", track_order=True)  # keep the column order
     for name, a in events.items():
         if a.dtype.kind == "U":
@@ -220,8 +167,6 @@ def save(
     ev = _event_columns(events)
 
     if path.suffix.lower() in HDF5_SUFFIXES:
-        import h5py
-
         def write(tmp: str) -> None:
             with h5py.File(tmp, "w") as f:
                 f.attrs["format"] = FORMAT
@@ -247,100 +192,6 @@ def save(
     return atomic_write(path, write_npz)
 
 
-def _frame_dict(i: int, frame: Any) -> dict[str, Any]:
-    if not isinstance(frame, Mapping):
-        raise InvalidParameterError(f"frame {i} must be a dict with 'stretch', 'step', 'tissue', got {type(frame).__name__}")
-    for key in ("stretch", "step", "tissue"):
-        if key not in frame:
-            raise InvalidParameterError(f"frame {i} lacks {key!r}")
-    stretch, step = frame["stretch"], frame["step"]
-    if isinstance(stretch, bool) or not isinstance(stretch, (int, float, np.integer, np.floating)) or not math.isfinite(stretch):
-        raise InvalidParameterError(f"frame {i}: stretch must be a finite number, got {stretch!r}")
-    if isinstance(step, bool) or not isinstance(step, (int, np.integer)):
-        raise InvalidParameterError(f"frame {i}: step must be an integer, got {step!r}")
-    return {"stretch": float(stretch), "step": int(step), "tissue": frame["tissue"],
-            "cell_stress": frame.get("cell_stress"), "rearranged": frame.get("rearranged")}
-
-
-def _frame_records(frames: Iterable[Mapping[str, Any]]) -> Iterable[tuple[str, float, int, dict[str, np.ndarray]]]:
-    """(name, stretch, step, snapshot fields) of each frame, checked, as the frames come."""
-    for i, frame in enumerate(frames):
-        fr = _frame_dict(i, frame)
-        fields = _snapshot_fields(fr["tissue"], fr["cell_stress"], fr["rearranged"], where=f"frame {i}: ")
-        yield f"{i:06d}", fr["stretch"], fr["step"], fields
-
-
-def write_trajectory(
-    path: str | os.PathLike,
-    frames: Iterable[Mapping[str, Any]],
-    events: dict | None = None,
-    meta: dict | None = None,
-) -> Path:
-    """Write frames (dicts with ``stretch``, ``step``, ``tissue`` and optionally
-    ``cell_stress``, ``rearranged``) to one trajectory file, atomically: HDF5 for ``.h5``,
-    ``.hdf5``, ``.he5`` (frames written as they come, so ``frames`` may be a generator), ``.npz``
-    otherwise (the same layout as zip members). See docs/formats.md."""
-    path = Path(path)
-    meta_text = _meta_json(meta)
-    ev = _event_columns(events)
-    if path.suffix.lower() not in HDF5_SUFFIXES:
-        return _write_npz_trajectory(path, frames, ev, meta_text)
-    import h5py
-
-    def write(tmp: str) -> None:
-        with h5py.File(tmp, "w") as f:
-            f.attrs["format"] = TRAJECTORY_FORMAT
-            f.attrs["version"] = TRAJECTORY_VERSION
-            if meta_text is not None:
-                f.attrs["meta"] = meta_text
-            group = f.create_group("frames")
-            n = 0
-            for name, stretch, step, fields in _frame_records(frames):
-                g = group.create_group(name)
-                g.attrs["stretch"] = stretch
-                g.attrs["step"] = step
-                _h5_write_fields(g, fields)
-                n += 1
-            f.attrs["n_frames"] = n
-            if ev is not None:
-                _h5_write_events(f, ev)
-
-    return atomic_write(path, write)
-
-
-def _write_npz_trajectory(path: Path, frames: Iterable[Mapping[str, Any]], ev: dict | None, meta_text: str | None) -> Path:
-    arrays: dict[str, np.ndarray] = {"format": np.array(TRAJECTORY_FORMAT), "version": np.array(TRAJECTORY_VERSION)}
-    if meta_text is not None:
-        arrays["meta"] = np.array(meta_text)
-    n = 0
-    for name, stretch, step, fields in _frame_records(frames):
-        prefix = f"frames/{name}/"
-        arrays[prefix + "stretch"] = np.array(stretch, dtype=np.float64)
-        arrays[prefix + "step"] = np.array(step, dtype=np.int64)
-        arrays.update({prefix + k: a for k, a in fields.items()})
-        n += 1
-    arrays["n_frames"] = np.array(n)
-    if ev is not None:
-        arrays.update({f"events/{k}": a for k, a in ev.items()})
-    return atomic_write(path, lambda tmp: np.savez_compressed(tmp, **arrays))
-
-
-def _result_parts(result: Any) -> tuple[list, dict | None, dict]:
-    if not all(hasattr(result, a) for a in ("snapshots", "events", "summary", "config")):
-        raise InvalidParameterError(f"expected a tissue.StretchResult, got {type(result).__name__}")
-    cfg = result.config
-    params = dataclasses.asdict(cfg) if dataclasses.is_dataclass(cfg) and not isinstance(cfg, type) else dict(cfg)
-    return list(result.snapshots), result.events, {"parameters": params, "summary": result.summary}
-
-
-def result_to_trajectory(result: Any, path: str | os.PathLike) -> Path:
-    """Write a :class:`StretchResult` as a trajectory (HDF5 or ``.npz`` by suffix): its
-    snapshots as frames, its event log as ``events``, and ``meta = {"parameters": ...,
-    "summary": ...}``."""
-    frames, events, meta = _result_parts(result)
-    return write_trajectory(path, frames, events=events, meta=meta)
-
-
 # -- reading -----------------------------------------------------------------------------------
 
 
@@ -354,8 +205,6 @@ def _sniff(path: Path) -> str:
         return "hdf5"
     if head[:4] in _ZIP_SIGNATURES:
         return "npz"
-    import h5py
-
     if h5py.is_hdf5(path):  # an HDF5 file with a user block before the signature
         return "hdf5"
     what = "an empty file" if not head else f"{'a text' if _looks_like_text(path) else 'a binary'} file starting with {head!r}"
@@ -451,8 +300,6 @@ def _build(where: str, data: Mapping[str, np.ndarray]) -> tuple[Tissue, dict[str
 
 def _build_periodic(where: str, data: Mapping[str, np.ndarray], vertices: np.ndarray, off: np.ndarray,
                     cells: list[np.ndarray]) -> Tissue:
-    from .periodic import from_periodic_polygons
-
     if not all(k in data for k in _PERIODIC):
         raise InvalidTissueError(f"a periodic snapshot needs both {' and '.join(_PERIODIC)}")
     box, img = np.asarray(data["periodic_box"]), np.asarray(data["corner_images"])
@@ -515,14 +362,10 @@ def _h5_attrs(obj: Any) -> dict[str, Any]:
 
 
 def _h5_fields(group: Any) -> dict[str, np.ndarray]:
-    import h5py
-
     return {k: group[k][()] for k in (*_REQUIRED, *_PER_CELL, *_PERIODIC) if k in group and isinstance(group[k], h5py.Dataset)}
 
 
 def _h5_events(f: Any) -> dict[str, np.ndarray] | None:
-    import h5py
-
     if "events" not in f:
         return None
     g = f["events"]
@@ -541,8 +384,6 @@ def _h5_events(f: Any) -> dict[str, np.ndarray] | None:
 
 def _read_h5_raw(path: Path) -> dict[str, Any]:
     """Everything in a tissue HDF5 file as plain Python/numpy objects (no validation yet)."""
-    import h5py
-
     try:
         with h5py.File(path, "r") as f:
             raw: dict[str, Any] = {"attrs": _h5_attrs(f), "events": _h5_events(f)}
@@ -657,99 +498,3 @@ def load_snapshot(path: str | os.PathLike, frame: int = -1) -> tuple[Tissue, dic
     if events is not None:
         extra["events"] = events
     return tissue, extra
-
-
-def read_trajectory(path: str | os.PathLike) -> Trajectory:
-    """All frames of a trajectory written by :func:`write_trajectory` (a :class:`Trajectory`:
-    list of frame dicts with ``.events`` and ``.meta``). A snapshot file reads as one frame
-    (stretch and step from its meta if there, else 1.0 and 0)."""
-    path = Path(path)
-    raw = _read_h5_raw(path) if _sniff(path) == "hdf5" else _read_npz_raw(path)
-    if _text(raw["attrs"].get("format")) == TRAJECTORY_FORMAT or "frames" in raw:
-        _h5_kind(path, raw)
-        meta, events = _run_info(path, raw)
-        return Trajectory(_frames_from_raw(path, raw, slice(None)), events, meta)
-    tissue, extra = load_snapshot(path)
-    meta = extra.pop("meta", None) or {}
-    events = extra.pop("events", None)
-    frame = {"stretch": float(meta.get("stretch", 1.0)), "step": int(meta.get("step", 0)), "tissue": tissue, **extra}
-    return Trajectory([frame], events, meta)
-
-
-# -- VTK export --------------------------------------------------------------------------------
-
-
-def _frames_of(source: Any) -> list[dict[str, Any]]:
-    if isinstance(source, Tissue):
-        return [{"stretch": 1.0, "step": 0, "tissue": source}]
-    if isinstance(source, (str, os.PathLike)):
-        return list(read_trajectory(source))
-    if hasattr(source, "snapshots") and hasattr(source, "summary"):
-        return _result_parts(source)[0]
-    if isinstance(source, Mapping):
-        return [dict(source)]
-    return list(source)
-
-
-def vtk_mesh(tissue: Tissue, cell_stress: np.ndarray | None = None, rearranged: np.ndarray | None = None) -> Any:
-    """One tissue as a ``meshio.Mesh``: points (V, 3) with z = 0; cells as ``"polygon"``
-    blocks, one per run of consecutive cells with the same side count, so the VTK cell order is
-    the tissue's cell order; cell_data ``area``, ``perimeter``, ``side_count`` and, if given,
-    ``sigma_xx``, ``sigma_xy``, ``sigma_yy`` and ``rearranged`` (uint8)."""
-    import meshio
-
-    fields = _snapshot_fields(tissue, cell_stress, rearranged)
-    v, off, flat = fields["vertices"], fields["cell_offsets"], fields["cell_vertices"]
-    points = np.column_stack([v, np.zeros(len(v))])
-    sides = np.diff(off)
-    # Runs of equal side count: meshio wants equal-size blocks and reads runs back the same way.
-    starts = np.flatnonzero(np.r_[True, sides[1:] != sides[:-1]])
-    ends = np.r_[starts[1:], len(sides)]
-    blocks = []
-    for a, b in zip(starts, ends):
-        n = int(sides[a])
-        blocks.append(("polygon", flat[off[a] : off[b]].reshape(b - a, n)))
-    per_cell: dict[str, np.ndarray] = {
-        "area": tissue.areas(),
-        "perimeter": tissue.perimeters(),
-        "side_count": sides.astype(np.int64),
-    }
-    if "cell_stress" in fields:
-        s = fields["cell_stress"]
-        per_cell.update(sigma_xx=s[:, 0, 0], sigma_xy=s[:, 0, 1], sigma_yy=s[:, 1, 1])
-    if "rearranged" in fields:
-        per_cell["rearranged"] = fields["rearranged"].astype(np.uint8)
-    cell_data = {name: [np.ascontiguousarray(arr[a:b]) for a, b in zip(starts, ends)] for name, arr in per_cell.items()}
-    return meshio.Mesh(points, blocks, cell_data=cell_data)
-
-
-def export_vtk(path: str | os.PathLike, frames: Any) -> Path:
-    """Export frames to VTK for ParaView: one ``.vtu`` per frame (see :func:`vtk_mesh`) and a
-    ``.pvd`` collection listing them with ``timestep = stretch``; returns the ``.pvd`` path.
-
-    ``path`` is either a ``.pvd`` file (the ``.vtu`` files go beside it as
-    ``<stem>_000000.vtu``, ...) or a folder (``<folder>/tissue.pvd`` and
-    ``<folder>/tissue_000000.vtu``, ...). ``frames`` is a :class:`StretchResult`, a list of frame
-    dicts (``stretch``, ``step``, ``tissue``, optional ``cell_stress``, ``rearranged``), a
-    :class:`Tissue`, or the path of a trajectory or snapshot file. Every file is written
-    atomically; the ``.pvd`` last, so it only ever lists complete ``.vtu`` files.
-    """
-    import meshio
-
-    path = Path(path)
-    pvd = path if path.suffix.lower() == ".pvd" else path / "tissue.pvd"
-    stem = pvd.stem
-    entries = []
-    for i, frame in enumerate(_frames_of(frames)):
-        fr = _frame_dict(i, frame)
-        mesh = vtk_mesh(fr["tissue"], fr["cell_stress"], fr["rearranged"])
-        name = f"{stem}_{i:06d}.vtu"
-        atomic_write(pvd.parent / name, lambda tmp, m=mesh: meshio.write(tmp, m, file_format="vtu"))
-        entries.append((fr["stretch"], fr["step"], name))
-    lines = ['<?xml version="1.0"?>',
-             '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
-             "  <Collection>"]
-    for stretch, step, name in entries:
-        lines.append(f'    <DataSet timestep="{stretch!r}" group="" part="0" file={quoteattr(name)}/>  <!-- step {step} -->')
-    lines += ["  </Collection>", "</VTKFile>", ""]
-    return atomic_write(pvd, lambda tmp: Path(tmp).write_text("\n".join(lines), encoding="utf-8"))

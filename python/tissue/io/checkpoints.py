@@ -23,22 +23,17 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InvalidParameterError
+from ..errors import CheckpointError
+from .atomic import atomic_write, remove_stale_temporaries
 
 FORMAT = "tissue-checkpoint"
 VERSION = 1
 _BLOB = "blob:"
 
 
-class CheckpointError(InvalidParameterError):
-    """The file given as a checkpoint is missing, damaged, foreign, or from another run."""
-
-
 def write(path: str | os.PathLike, kind: str, meta: dict[str, Any], arrays: dict[str, np.ndarray],
           blobs: dict[str, bytes]) -> Path:
     """Write a checkpoint atomically (temporary file, fsync, rename)."""
-    from .io import atomic_write
-
     payload: dict[str, np.ndarray] = {
         "format": np.array(FORMAT), "version": np.array(VERSION), "kind": np.array(kind),
         "meta": np.array(json.dumps(meta, allow_nan=True)),
@@ -57,14 +52,6 @@ def write(path: str | os.PathLike, kind: str, meta: dict[str, Any], arrays: dict
     path = Path(path)
     remove_stale_temporaries(path)
     return atomic_write(path, save, suffix=".npz")
-
-
-def remove_stale_temporaries(path: str | os.PathLike) -> None:
-    """Delete what a write of ``path`` killed half-way left behind (the temporary files of
-    :func:`tissue.io.atomic_write`, named ``.NAME.*``); the file itself is never touched."""
-    path = Path(path)
-    for tmp in path.parent.glob(f".{path.name}.*"):
-        tmp.unlink(missing_ok=True)
 
 
 def read(path: str | os.PathLike, kind: str) -> tuple[dict[str, Any], dict[str, np.ndarray], dict[str, bytes]]:

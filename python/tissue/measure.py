@@ -1,0 +1,249 @@
+"""Measurements on a tissue shared by the experiments: cell centroids, widths and local
+stretch, neighbours and edge-cell adjacency, interior cells and defect statistics, and the
+topological counts of periodic lattices.
+
+Units: lengths in sqrt(A0), areas in A0. Cell indices are those of ``t.cells`` (stable across
+T1s; they change only when a rupture or merge removes a cell).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ._tissue import Tissue
+from .errors import InvalidParameterError
+
+__all__ = [
+    "centroids",
+    "local_stretch",
+    "width_profile",
+    "cell_width",
+    "cell_length",
+    "mean_width",
+    "interior_cells",
+    "edge_cells",
+    "cell_edge_map",
+    "edge_between",
+    "neighbour_sets",
+    "defect_statistics",
+    "cells_along_axes",
+    "edge_orientations",
+]
+
+
+# ------------------------------------------------------------------------------- geometry
+
+
+def centroids(t: Tissue) -> np.ndarray:
+    """(C, 2) area centroids of the cells."""
+    offsets, flat = t._core.cells_csr()
+    v = t.vertices
+    n = np.diff(offsets)
+    nxt = np.arange(len(flat)) + 1
+    nxt[offsets[1:] - 1] = offsets[:-1]  # wrap each cell's last vertex to its first
+    p, q = v[flat], v[flat[nxt]]
+    cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
+    cell = np.repeat(np.arange(len(n)), n)
+    a = np.bincount(cell, cross) / 2
+    cx = np.bincount(cell, (p[:, 0] + q[:, 0]) * cross) / (6 * a)
+    cy = np.bincount(cell, (p[:, 1] + q[:, 1]) * cross) / (6 * a)
+    return np.column_stack([cx, cy])
+
+
+def local_stretch(x0: np.ndarray, x: np.ndarray, neighbours: int = 12) -> np.ndarray:
+    """Per-cell longitudinal stretch F_xx of the affine map that best takes the initial
+    centroids of a cell's ``neighbours`` nearest cells (initial configuration) to their current
+    centroids (least squares)."""
+    k = min(neighbours, len(x0))
+    _, idx = cKDTree(x0).query(x0, k=k)
+    dX = x0[idx] - x0[idx].mean(axis=1, keepdims=True)
+    dx = x[idx] - x[idx].mean(axis=1, keepdims=True)
+    A = np.einsum("cni,cnj->cij", dX, dX)
+    B = np.einsum("cni,cnj->cij", dx, dX)
+    F = B @ np.linalg.inv(A)
+    return F[:, 0, 0]
+
+
+def width_profile(t: Tissue, x_left: float, x_right: float, bins: int) -> tuple[np.ndarray, np.ndarray]:
+    """(bin centres, widths): the tissue's width (y-extent of its vertices) in ``bins`` equal
+    slices between ``x_left`` and ``x_right``."""
+    v = t.vertices
+    edges = np.linspace(x_left, x_right, bins + 1)
+    b = np.clip(np.searchsorted(edges, v[:, 0]) - 1, 0, bins - 1)
+    hi = np.full(bins, -np.inf)
+    lo = np.full(bins, np.inf)
+    np.maximum.at(hi, b, v[:, 1])
+    np.minimum.at(lo, b, v[:, 1])
+    w = np.where(np.isfinite(hi), hi - lo, 0.0)
+    return 0.5 * (edges[1:] + edges[:-1]), w
+
+
+def _hexagon_edge(t: Tissue) -> float:
+    """Edge d of a regular hexagon of the tissue's mean cell area a = 3 sqrt(3) d^2 / 2."""
+    return math.sqrt(2 * float(t.areas().mean()) / (3 * math.sqrt(3)))
+
+
+def cell_width(t: Tissue) -> float:
+    """Row pitch 1.5 d of a regular hexagon of the tissue's mean cell area: the width one cell
+    row takes across the strip, sqrt(A0)."""
+    return 1.5 * _hexagon_edge(t)
+
+
+def cell_length(t: Tissue) -> float:
+    """sqrt(3) d for the same hexagon: the length one cell takes along a row, sqrt(A0)."""
+    return math.sqrt(3) * _hexagon_edge(t)
+
+
+def mean_width(t: Tissue) -> float:
+    """Area-equivalent width: total cell area over the x-extent, sqrt(A0)."""
+    return float(t.areas().sum() / np.ptp(t.vertices[:, 0]))
+
+
+# ------------------------------------------------------------------------------ adjacency
+
+
+def interior_cells(t: Tissue) -> np.ndarray:
+    """(C,) bool: cells none of whose vertices lies on a free boundary."""
+    bd = t.boundary_vertices()
+    offsets, flat = t._core.cells_csr()
+    on = np.add.reduceat(bd[flat].astype(np.int64), offsets[:-1]) if len(flat) else np.zeros(0, np.int64)
+    return on == 0
+
+
+def edge_cells(t: Tissue) -> np.ndarray:
+    """(E, 2) the cells on either side of each edge (edges as ``t.edges()``), -1 for the
+    outside; the two columns sorted, so a free-boundary edge reads (-1, c)."""
+    offsets, cedges = t._core.cell_edges_csr()
+    out = np.full((t.n_edges, 2), -1, dtype=np.int64)
+    for c in range(len(offsets) - 1):
+        for e in cedges[offsets[c] : offsets[c + 1]]:
+            out[e, 0] = out[e, 1]
+            out[e, 1] = c
+    return np.sort(out, axis=1)
+
+
+def cell_edge_map(t: Tissue) -> dict[tuple[int, int], list[int]]:
+    """{(u, v) with u < v: [cells having that edge]} (one cell on a free boundary, else two)."""
+    m: dict[tuple[int, int], list[int]] = {}
+    for ci, c in enumerate(t.cells):
+        for a, b in zip(c, np.roll(c, -1)):
+            m.setdefault((int(min(a, b)), int(max(a, b))), []).append(ci)
+    return m
+
+
+def edge_between(t: Tissue, a: int, b: int) -> int | None:
+    """Index (into ``t.edges()``) of the edge cells ``a`` and ``b`` share, or None."""
+    want = sorted((int(a), int(b)))
+    hit = np.flatnonzero((edge_cells(t) == want).all(axis=1))
+    return int(hit[0]) if len(hit) else None
+
+
+def neighbour_sets(t: Tissue) -> list[frozenset[int]]:
+    """The cells sharing an edge with each cell (cell indices are stable across T1s)."""
+    nb: list[set[int]] = [set() for _ in range(t.n_cells)]
+    for a, b in edge_cells(t):
+        if a >= 0:  # an edge on a free boundary has one cell
+            nb[a].add(int(b))
+            nb[b].add(int(a))
+    return [frozenset(x) for x in nb]
+
+
+def defect_statistics(t: Tissue) -> dict[str, Any]:
+    """Topological defects of a tissue: cells that are not hexagons.
+
+    ``n_defects`` counts interior non-hexagonal cells (no vertex on the free boundary: the side
+    count of a boundary cell includes its boundary edges, which says nothing about the
+    lattice); this is the "number of initial defects" of Fig 11. Also: ``n_cells``,
+    ``n_interior``, ``defect_fraction`` (interior), ``defect_fraction_all`` (every cell),
+    ``mean_sides`` (interior; 6 for any tiling in the bulk), and the side-number distributions
+    ``sides_interior`` / ``sides_all`` as {sides: count}.
+    """
+    sides = t.side_counts()
+    inner = interior_cells(t)
+    si = sides[inner]
+
+    def dist(a: np.ndarray) -> dict[int, int]:
+        n, c = np.unique(a, return_counts=True)
+        return {int(k): int(v) for k, v in zip(n, c)}
+
+    return {
+        "n_cells": int(t.n_cells),
+        "n_interior": int(inner.sum()),
+        "n_defects": int((si != 6).sum()),
+        "defect_fraction": float((si != 6).mean()) if len(si) else math.nan,
+        "defect_fraction_all": float((sides != 6).mean()),
+        "mean_sides": float(si.mean()) if len(si) else math.nan,
+        "sides_interior": dist(si),
+        "sides_all": dist(sides),
+    }
+
+
+# ---------------------------------------------------------------------- periodic lattices
+
+
+def cells_along_axes(t: Tissue) -> tuple[int, int]:
+    """(n_x, n_y): the fewest cells a closed chain of neighbouring cells passes through to wind
+    once around the periodic box along x, and along y.
+
+    This counts cells "along the load" topologically. The regular ``cols`` x ``rows`` lattice
+    gives (cols, rows); a rotated lattice of ``m`` columns of ``r`` cells gives (m, r). Eq 19
+    (three cells replace two along x) predicts (3 cols / 2, 2 rows / 3) after the T1s; flipping
+    every edge perpendicular to x gives (2 cols, rows / 2).
+    """
+    box = t.periodic_box()
+    if box is None:
+        raise InvalidParameterError("cells_along_axes needs a periodic tissue")
+    lbox = np.asarray(box)
+    offsets, pts = t._core.cell_polygons()
+    _, cedges = t._core.cell_edges_csr()
+    n = len(offsets) - 1
+    # Where each edge is used: (cell, midpoint of that edge in the cell's unwrapped frame).
+    uses: dict[int, list[tuple[int, np.ndarray]]] = {}
+    for c in range(n):
+        lo, hi = offsets[c], offsets[c + 1]
+        poly = pts[lo:hi]
+        for k in range(hi - lo):
+            mid = 0.5 * (poly[k] + poly[(k + 1) % (hi - lo)])
+            uses.setdefault(int(cedges[lo + k]), []).append((c, mid))
+    adj: list[list[tuple[int, int, int]]] = [[] for _ in range(n)]
+    for pair in uses.values():
+        (c1, m1), (c2, m2) = pair
+        sx, sy = np.rint((m1 - m2) / lbox).astype(int)  # c2 moved by S L touches c1
+        adj[c1].append((c2, sx, sy))
+        adj[c2].append((c1, -sx, -sy))
+    # Breadth-first search on the universal cover, states (cell, image), from every cell,
+    # never deeper than the shortest winding found so far.
+    best = [n + 1, n + 1]
+    for c0 in range(n):
+        dist = {(c0, 0, 0): 0}
+        queue = deque([(c0, 0, 0)])
+        while queue:
+            c, ix, iy = queue.popleft()
+            d = dist[(c, ix, iy)] + 1
+            if d > max(best):
+                break
+            for c2, sx, sy in adj[c]:
+                state = (c2, ix + sx, iy + sy)
+                if state in dist:
+                    continue
+                dist[state] = d
+                if state == (c0, 1, 0):
+                    best[0] = min(best[0], d)
+                elif state == (c0, 0, 1):
+                    best[1] = min(best[1], d)
+                queue.append(state)
+    return int(best[0]), int(best[1])
+
+
+def edge_orientations(t: Tissue, tol_deg: float = 15.0) -> tuple[int, int]:
+    """(parallel, perpendicular): edges within ``tol_deg`` of the x axis, and of the y axis.
+    The regular lattice in the paper's orientation has (0, N) for N cells; any armchair-along-x
+    (rotated) lattice has (N, 0)."""
+    d = t.edge_vectors()
+    ang = np.degrees(np.arctan2(np.abs(d[:, 1]), np.abs(d[:, 0])))
+    return int(np.sum(ang < tol_deg)), int(np.sum(ang > 90.0 - tol_deg))

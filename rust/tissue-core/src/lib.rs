@@ -8,8 +8,12 @@
 //! K_A A0^(3/2), stresses in K_A A0. Tension is positive.
 //!
 //! Tissues have free boundaries, or are periodic on a rectangular box (a torus; see
-//! [`graph`] and docs/periodic.md), which [`periodic::PeriodicUniaxial`] uses for the
+//! [`graph`] and docs/periodic.md), which [`periodic_uniaxial::PeriodicUniaxial`] loads in the
 //! homogeneous constitutive test of Sec 4.1.
+//!
+//! Parameters are plain structs with the paper's defaults in their `Default` impls
+//! ([`VertexModel`], [`RelaxOptions`], [`scene::T1Options`], [`periodic_uniaxial::BoxOptions`]);
+//! [`options`] builds solvers from their names.
 
 pub mod builders;
 pub mod energy;
@@ -17,7 +21,8 @@ pub mod error;
 pub mod geometry;
 pub mod graph;
 pub mod mesh;
-pub mod periodic;
+pub mod options;
+pub mod periodic_uniaxial;
 pub mod relax;
 pub mod scene;
 pub mod state;

@@ -91,8 +91,9 @@ impl T1Options {
 /// One logged transition, in the dense indices of the moment it happened.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Event {
+    /// The caller's labels of the loading step: its number and the load (e.g. the stretch).
     pub step: i64,
-    pub stretch: f64,
+    pub load: f64,
     pub kind: TransitionKind,
     pub vertices: [u32; 2],
     /// [C1, C2, C3, C4] as dense cell indices, -1 for the outside.
@@ -267,14 +268,16 @@ impl Scene {
     /// Relax to equilibrium with transitions (if enabled) until nothing changes, then check
     /// that the equilibrium is still a planar tissue ([`CoreError::Folded`] if not; about
     /// 1 us per cell, a no-op for a periodic tissue).
+    /// `step` and `load` only label the events logged on the way (e.g. the loading step
+    /// and the stretch of a tensile test).
     pub fn solve(
         &mut self,
         tissue: &mut Tissue,
         step: i64,
-        stretch: f64,
+        load: f64,
         interrupt: &mut dyn FnMut() -> bool,
     ) -> Result<SolveReport> {
-        let rep = self.relax_with_transitions(tissue, step, stretch, interrupt)?;
+        let rep = self.relax_with_transitions(tissue, step, load, interrupt)?;
         tissue.check_planar().map_err(|e| CoreError::Folded(e.to_string()))?;
         Ok(rep)
     }
@@ -283,7 +286,7 @@ impl Scene {
         &mut self,
         tissue: &mut Tissue,
         step: i64,
-        stretch: f64,
+        load: f64,
         interrupt: &mut dyn FnMut() -> bool,
     ) -> Result<SolveReport> {
         let mut rep = SolveReport::default();
@@ -309,7 +312,7 @@ impl Scene {
             if r.collapsed_edge.is_some() {
                 self.monitor = EdgeMonitor::default();
             }
-            let (done, refused) = self.transform_short_edges(tissue, &opts, step, stretch)?;
+            let (done, refused) = self.transform_short_edges(tissue, &opts, step, load)?;
             rep.refused = refused;
             if done == 0 {
                 if r.collapsed_edge.is_some() {
@@ -361,7 +364,7 @@ impl Scene {
         tissue: &mut Tissue,
         opts: &T1Options,
         step: i64,
-        stretch: f64,
+        load: f64,
     ) -> Result<(usize, usize)> {
         let pos = tissue.positions();
         if self.monitor.can_skip(&pos) {
@@ -405,7 +408,7 @@ impl Scene {
                 [mesh.vertex_index[he.origin], mesh.vertex_index[tissue.dest(h)]]
             };
             let tr = tissue.transition(h, opts.new_length_factor * opts.d_t, &held)?;
-            self.events.push(event(tissue.mesh(), vertices, &tr, step, stretch));
+            self.events.push(event(tissue.mesh(), vertices, &tr, step, load));
             touched.extend(faces.into_iter().flatten());
             done += 1;
             if opts.mode == T1Mode::Sequential {
@@ -418,11 +421,11 @@ impl Scene {
 
 /// The log entry of `tr`; cells keep their dense index for life, vertices are given as they
 /// were numbered before the transition.
-fn event(mesh: &crate::mesh::Mesh, vertices: [u32; 2], tr: &Transition, step: i64, stretch: f64) -> Event {
+fn event(mesh: &crate::mesh::Mesh, vertices: [u32; 2], tr: &Transition, step: i64, load: f64) -> Event {
     let cell = |c: Option<crate::graph::CellKey>| c.map_or(-1, |c| mesh.cell_index[c] as i64);
     Event {
         step,
-        stretch,
+        load,
         kind: tr.kind,
         vertices,
         cells: [cell(tr.cells[0]), cell(tr.cells[1]), cell(tr.cells[2]), cell(tr.cells[3])],

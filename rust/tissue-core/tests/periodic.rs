@@ -6,7 +6,7 @@ mod common;
 
 use common::{fd_error, forces, perturb, Rng};
 use tissue_core::builders::{hexagonal_periodic, hexagonal_periodic_rotated, unit_hexagon_edge};
-use tissue_core::periodic::{BoxOptions, PeriodicUniaxial};
+use tissue_core::periodic_uniaxial::{BoxOptions, PeriodicUniaxial};
 use tissue_core::relax::RelaxOptions;
 use tissue_core::scene::{Scene, T1Options};
 use tissue_core::{CellGeometry, Tissue, Vec2, VertexModel};

@@ -3,7 +3,7 @@
 //! validates everything else and its errors become `tissue.errors` exceptions.
 
 mod errors;
-mod periodic;
+mod periodic_uniaxial;
 mod scene;
 
 use numpy::ndarray::Array2;
@@ -404,7 +404,7 @@ pub(crate) fn solver_options(solver: &str, tol: f64, max_iter: usize, dt: Option
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyTissue>()?;
     m.add_class::<scene::PyScene>()?;
-    m.add_class::<periodic::PyPeriodicUniaxial>()?;
+    m.add_class::<periodic_uniaxial::PyPeriodicUniaxial>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -117,11 +117,11 @@ impl PyScene {
         py: Python<'py>,
         mut tissue: PyRefMut<'_, PyTissue>,
         step: i64,
-        stretch: f64,
+        load: f64,
     ) -> PyResult<Bound<'py, PyDict>> {
         let scene = &mut self.inner;
         let t = &mut tissue.inner;
-        let rep = interruptible(py, |poll| scene.solve(t, step, stretch, poll))?;
+        let rep = interruptible(py, |poll| scene.solve(t, step, load, poll))?;
         let d = PyDict::new(py);
         d.set_item("iterations", rep.iterations)?;
         d.set_item("relaxations", rep.relaxations)?;
@@ -158,7 +158,7 @@ impl PyScene {
         let d = PyDict::new(py);
         let col = |f: &dyn Fn(&tissue_core::scene::Event) -> f64| -> Vec<f64> { ev.iter().map(f).collect() };
         d.set_item("step", ev.iter().map(|e| e.step).collect::<Vec<_>>().into_pyarray(py))?;
-        d.set_item("stretch", col(&|e| e.stretch).into_pyarray(py))?;
+        d.set_item("load", col(&|e| e.load).into_pyarray(py))?;
         d.set_item("kind", ev.iter().map(|e| e.kind.name()).collect::<Vec<_>>())?;
         for (i, name) in ["vertex_a", "vertex_b"].iter().enumerate() {
             d.set_item(*name, ev.iter().map(|e| e.vertices[i] as i64).collect::<Vec<_>>().into_pyarray(py))?;

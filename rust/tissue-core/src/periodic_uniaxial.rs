@@ -329,7 +329,7 @@ impl PeriodicUniaxial {
         let cell = |c: Option<crate::graph::CellKey>| c.map_or(-1, |c| mesh.cell_index[c] as i64);
         self.scene.events.push(Event {
             step,
-            stretch: lambda,
+            load: lambda,
             kind: tr.kind,
             vertices,
             cells: [

@@ -1,5 +1,5 @@
 //! `tissue._core.PeriodicUniaxial`: conversion wrappers around
-//! `tissue_core::periodic::PeriodicUniaxial` (the periodic box under uniaxial stress).
+//! `tissue_core::periodic_uniaxial::PeriodicUniaxial` (the periodic box under uniaxial stress).
 
 use numpy::IntoPyArray;
 use pyo3::prelude::*;
@@ -8,7 +8,7 @@ use pyo3::types::PyDict;
 use crate::errors::{guard, interruptible};
 use crate::scene::build_scene;
 use crate::{matrix2, PyTissue};
-use tissue_core::periodic::{BoxOptions, PeriodicUniaxial};
+use tissue_core::periodic_uniaxial::{BoxOptions, PeriodicUniaxial};
 use tissue_core::Tissue;
 
 #[pyclass(name = "PeriodicUniaxial", module = "tissue._core")]
@@ -111,7 +111,7 @@ impl PyPeriodicUniaxial {
                 .collect::<Vec<_>>()
                 .into_pyarray(py),
         )?;
-        d.set_item("stretch", col(&|e| e.stretch).into_pyarray(py))?;
+        d.set_item("load", col(&|e| e.load).into_pyarray(py))?;
         d.set_item("kind", ev.iter().map(|e| e.kind.name()).collect::<Vec<_>>())?;
         for (i, name) in ["cell_1", "cell_2", "cell_3", "cell_4"].iter().enumerate() {
             d.set_item(

@@ -17,6 +17,24 @@ pub fn signed_area(pts: &[Vec2]) -> f64 {
     0.5 * twice
 }
 
+/// Area centroid of a polygon, by the shoelace sums about the origin: with q_k = p_(k+1 mod n)
+/// and c_k = p_k x q_k, a = (sum c_k) / 2 and x = sum (p_k + q_k) c_k / (6 a), each sum taken
+/// in order from k = 0. The same operations in the same order as the NumPy version this
+/// replaced (`np.bincount` sums), so the results are bitwise the same.
+pub fn centroid(pts: &[Vec2]) -> Vec2 {
+    let n = pts.len();
+    let (mut a, mut sx, mut sy) = (0.0, 0.0, 0.0);
+    for k in 0..n {
+        let (p, q) = (pts[k], pts[(k + 1) % n]);
+        let cross = p.x * q.y - q.x * p.y;
+        a += cross;
+        sx += (p.x + q.x) * cross;
+        sy += (p.y + q.y) * cross;
+    }
+    let a = a / 2.0;
+    Vec2::new(sx / (6.0 * a), sy / (6.0 * a))
+}
+
 pub fn perimeter(pts: &[Vec2]) -> f64 {
     let n = pts.len();
     (0..n).map(|i| (pts[(i + 1) % n] - pts[i]).norm()).sum()

@@ -11,7 +11,7 @@
 
 use slotmap::SecondaryMap;
 
-use crate::geometry::Vec2;
+use crate::geometry::{centroid, Vec2};
 use crate::graph::{shift_offset, CellKey, HalfEdgeKey, Shift, Tissue, VertexKey};
 
 /// The periodic part of a mesh (docs/periodic.md).
@@ -171,6 +171,14 @@ impl Mesh {
             q += p.cell_edge_sign[k] * self.edge_vector(self.cell_edges[k] as usize, pos);
         }
         out
+    }
+
+    /// Area centroid of every cell (dense order), of the unwrapped polygon on a periodic
+    /// tissue (so it may lie outside the box); see [`centroid`].
+    pub fn cell_centroids(&self, pos: &[Vec2]) -> Vec<Vec2> {
+        (0..self.n_cells())
+            .map(|c| centroid(&self.cell_polygon(c, pos)))
+            .collect()
     }
 
     /// The periodic box, if any.

@@ -33,7 +33,9 @@ impl Solver {
             }
         }
         match name {
-            "fire" => Ok(Solver::Fire(dt.map_or_else(FireParams::default, FireParams::with_dt))),
+            "fire" => Ok(Solver::Fire(
+                dt.map_or_else(FireParams::default, FireParams::with_dt),
+            )),
             "euler" => Ok(Solver::Euler {
                 dt: dt.unwrap_or(EULER_DT),
             }),
@@ -100,8 +102,14 @@ mod tests {
     fn defaults_are_the_cores() {
         let o = RelaxOptions::from_parts(None, None, None, None).unwrap();
         assert_eq!(o, RelaxOptions::default());
-        assert_eq!(Solver::from_name("fire", Some(0.05)).unwrap(), RelaxOptions::default().solver);
-        assert_eq!(Solver::from_name("euler", None).unwrap().dt(), Some(EULER_DT));
+        assert_eq!(
+            Solver::from_name("fire", Some(0.05)).unwrap(),
+            RelaxOptions::default().solver
+        );
+        assert_eq!(
+            Solver::from_name("euler", None).unwrap().dt(),
+            Some(EULER_DT)
+        );
         assert_eq!(Solver::from_name("lbfgs", None).unwrap(), Solver::lbfgs());
         for name in SOLVER_NAMES {
             assert_eq!(Solver::from_name(name, None).unwrap().name(), name);
@@ -113,7 +121,8 @@ mod tests {
         let msg = |r: Result<Solver>| r.unwrap_err().to_string();
         assert!(msg(Solver::from_name("newton2", None)).contains("\"newton2\""));
         assert!(msg(Solver::from_name("lbfgs", Some(0.1))).contains("L-BFGS takes no dt"));
-        assert!(msg(Solver::from_name("euler", Some(-1.0))).contains("dt must be finite and > 0, got -1"));
+        assert!(msg(Solver::from_name("euler", Some(-1.0)))
+            .contains("dt must be finite and > 0, got -1"));
         let e = RelaxOptions::from_parts(None, Some(0.0), None, None).unwrap_err();
         assert!(e.to_string().contains("tol must be finite and > 0, got 0"));
     }

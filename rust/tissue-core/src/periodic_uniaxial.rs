@@ -19,7 +19,7 @@ use nalgebra::{Matrix2, Vector2};
 
 use crate::error::{bad_param, CoreError, Result};
 use crate::geometry::Vec2;
-use crate::graph::{Tissue, VertexKey};
+use crate::graph::{CellKey, Tissue, VertexKey};
 use crate::scene::{Event, Scene, T1Options};
 
 /// Convergence of the box: |sum_i a_i sigma_i,yy| / (Lx Ly) below `stress_tol` (K_A A0).
@@ -100,6 +100,9 @@ pub struct PeriodicUniaxial {
     /// Solves and relaxation iterations spent in the current step's box iterations.
     solves: usize,
     iterations: usize,
+    /// The cells of the tissue under test (a periodic tissue keeps all its cells for life),
+    /// to refuse another tissue.
+    cells: Vec<CellKey>,
 }
 
 impl PeriodicUniaxial {
@@ -128,6 +131,7 @@ impl PeriodicUniaxial {
             history: Vec::new(),
             solves: 0,
             iterations: 0,
+            cells: tissue.cell_keys().collect(),
         };
         me.box0 = me.relax_reference(tissue)?;
         Ok(me)
@@ -221,6 +225,7 @@ impl PeriodicUniaxial {
         step: i64,
         interrupt: &mut dyn FnMut() -> bool,
     ) -> Result<BoxState> {
+        self.check_tissue(tissue)?;
         if !(lambda.is_finite() && lambda > 0.0) {
             return bad_param(format!("the stretch must be finite and > 0, got {lambda}"));
         }
@@ -292,6 +297,24 @@ impl PeriodicUniaxial {
         }
         total.energy = self.scene.energy(tissue);
         Ok(total)
+    }
+
+    /// `tissue` is the one this test was built on (or a copy of it): periodic, with the same
+    /// cells, and the keys of the scene valid in it.
+    pub fn check_tissue(&self, tissue: &Tissue) -> Result<()> {
+        let same = tissue.periodic_box().is_some()
+            && tissue.n_cells() == self.cells.len()
+            && self.cells.iter().all(|&c| tissue.cells.contains_key(c));
+        if !same {
+            return Err(CoreError::InvalidTissue(format!(
+                "this periodic uniaxial test was built on another tissue ({} cells, periodic); \
+                 got one with {} cells{}",
+                self.cells.len(),
+                tissue.n_cells(),
+                if tissue.periodic_box().is_some() { "" } else { ", not periodic" }
+            )));
+        }
+        self.scene.check_keys(tissue)
     }
 
     /// Transform the shortest transformable edge below d_T (true periodic lengths) and log it;

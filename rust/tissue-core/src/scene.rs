@@ -27,13 +27,21 @@ pub enum T1Mode {
 }
 
 impl T1Mode {
+    /// The name [`T1Mode::from_name`] takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            T1Mode::Sequential => "sequential",
+            T1Mode::Simultaneous => "simultaneous",
+        }
+    }
+
     /// "sequential" or "simultaneous".
     pub fn from_name(name: &str) -> Result<Self> {
         match name {
             "sequential" => Ok(T1Mode::Sequential),
             "simultaneous" => Ok(T1Mode::Simultaneous),
             other => bad_param(format!(
-                "t1_mode must be 'sequential' or 'simultaneous', got {other:?}"
+                "the T1 mode must be 'sequential' or 'simultaneous', got {other:?}"
             )),
         }
     }
@@ -269,7 +277,8 @@ impl Scene {
     /// that the equilibrium is still a planar tissue ([`CoreError::Folded`] if not; about
     /// 1 us per cell, a no-op for a periodic tissue).
     /// `step` and `load` only label the events logged on the way (e.g. the loading step
-    /// and the stretch of a tensile test).
+    /// and the stretch of a tensile test). A tissue without the scene's vertex keys (groups,
+    /// constraints) is refused.
     pub fn solve(
         &mut self,
         tissue: &mut Tissue,
@@ -277,6 +286,7 @@ impl Scene {
         load: f64,
         interrupt: &mut dyn FnMut() -> bool,
     ) -> Result<SolveReport> {
+        self.check_keys(tissue)?;
         let rep = self.relax_with_transitions(tissue, step, load, interrupt)?;
         tissue.check_planar().map_err(|e| CoreError::Folded(e.to_string()))?;
         Ok(rep)

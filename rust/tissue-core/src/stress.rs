@@ -67,6 +67,16 @@ impl VertexModel {
             .collect()
     }
 
+    /// Eq (5) for every cell, dense cell order (equal to [`VertexModel::cell_stresses`] up to
+    /// round-off: a check of Eq (6)).
+    pub fn cell_stresses_eq5(&self, mesh: &Mesh, pos: &[Vec2]) -> Vec<Matrix2<f64>> {
+        (0..mesh.n_cells())
+            .into_par_iter()
+            .with_min_len(PAR_MIN_LEN / 4)
+            .map(|c| self.cell_stress_eq5(&mesh.cell_polygon(c, pos)))
+            .collect()
+    }
+
     /// Area-weighted tissue stress sum_i a_i sigma_i / sum_i a_i, and the total area.
     pub fn tissue_stress(&self, mesh: &Mesh, pos: &[Vec2]) -> (Matrix2<f64>, f64) {
         let (sum, area) = self.stress_and_area(mesh, pos);

@@ -428,3 +428,18 @@ fn t1_sequence_flips_every_perpendicular_edge_once() {
         assert_eq!(parallel, 16);
     }
 }
+
+#[test]
+fn stretch_to_refuses_another_tissue() {
+    let (mut t, mut u) = uniaxial(0.16, 3.7, false);
+    let mut other = hexagonal_periodic(3, 4).unwrap();
+    let e = u.stretch_to(&mut other, 1.01, 0, &mut || false).unwrap_err();
+    assert!(e.to_string().contains("built on another tissue (16 cells"), "{e}");
+    let mut plain = tissue_core::builders::hexagonal_patch(4, 4).unwrap();
+    let e = u.stretch_to(&mut plain, 1.01, 0, &mut || false).unwrap_err();
+    assert!(e.to_string().contains("not periodic"), "{e}");
+    // A copy of the tissue under test is the same tissue.
+    let mut copy = t.clone();
+    u.stretch_to(&mut copy, 1.01, 0, &mut || false).unwrap();
+    u.stretch_to(&mut t, 1.02, 1, &mut || false).unwrap();
+}

@@ -167,3 +167,39 @@ fn relaxation_is_bitwise_identical_for_1_and_2_threads() {
         assert!(p1 != perturbed_patch(60, 60, 0.1, 3).positions(), "the solver moved nothing");
     }
 }
+
+#[test]
+fn centroids_are_the_area_centroids() {
+    // A unit square anywhere, a regular hexagon (its centroid is the mean of its corners) and
+    // every cell of a perturbed patch against the triangle-fan formula about the first corner.
+    let sq = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)].map(|(x, y)| Vec2::new(x + 3.0, y - 2.0));
+    assert_eq!(tissue_core::geometry::centroid(&sq), Vec2::new(3.5, -1.5));
+    let hex = builders::hexagonal_patch(1, 1).unwrap();
+    let c = hex.mesh().cell_centroids(&hex.positions())[0];
+    let mean = hex.positions().iter().sum::<Vec2>() / 6.0;
+    assert!((c - mean).norm() < 1e-14, "{c} vs {mean}");
+    let t = perturbed_patch(6, 5, 0.2, 4);
+    let (mesh, pos) = (t.mesh(), t.positions());
+    for (ci, c) in mesh.cell_centroids(&pos).into_iter().enumerate() {
+        let pts = mesh.cell_polygon(ci, &pos);
+        let (mut sum, mut area) = (Vec2::zeros(), 0.0);
+        for k in 1..pts.len() - 1 {
+            let (a, b) = (pts[k] - pts[0], pts[k + 1] - pts[0]);
+            let w = 0.5 * (a.x * b.y - a.y * b.x);
+            sum += w * (pts[0] + pts[k] + pts[k + 1]) / 3.0;
+            area += w;
+        }
+        assert!((c - sum / area).norm() < 1e-12, "cell {ci}: {c} vs {}", sum / area);
+    }
+}
+
+#[test]
+fn eq5_for_every_cell_matches_the_single_cell_form() {
+    let t = perturbed_patch(6, 5, 0.2, 5);
+    let m = VertexModel::new(0.16, 3.7).unwrap();
+    let (mesh, pos) = (t.mesh(), t.positions());
+    let all = m.cell_stresses_eq5(mesh, &pos);
+    for (c, s) in all.iter().enumerate() {
+        assert_eq!(*s, m.cell_stress_eq5(&mesh.cell_polygon(c, &pos)));
+    }
+}

@@ -1,66 +1,39 @@
 //! `tissue._core.PeriodicUniaxial`: conversion wrappers around
 //! `tissue_core::periodic_uniaxial::PeriodicUniaxial` (the periodic box under uniaxial stress).
 
-use numpy::IntoPyArray;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::errors::{guard, interruptible};
-use crate::scene::build_scene;
-use crate::{matrix2, PyTissue};
-use tissue_core::periodic_uniaxial::{BoxOptions, PeriodicUniaxial};
-use tissue_core::Tissue;
+use crate::convert::{events_dict, matrix2};
+use crate::errors::interruptible;
+use crate::params::{PyBoxOptions, PyRelaxOptions, PyT1Options, PyVertexModel};
+use crate::tissue::PyTissue;
+use tissue_core::periodic_uniaxial::PeriodicUniaxial;
+use tissue_core::scene::Scene;
 
 #[pyclass(name = "PeriodicUniaxial", module = "tissue._core")]
 pub struct PyPeriodicUniaxial {
     inner: PeriodicUniaxial,
-    tissue: Tissue,
 }
 
 #[pymethods]
 impl PyPeriodicUniaxial {
-    /// Copies `tissue` (periodic) and relaxes it and its box to the stress-free reference.
+    /// Relaxes `tissue` (periodic) and its box in place to the stress-free reference; the test
+    /// then acts on that tissue, given again to each `stretch_to`.
     #[new]
-    #[pyo3(signature = (tissue, kappa, chi, solver="fire", tol=1e-10, max_iter=1_000_000,
-                        t1=true, d_t=0.1, new_length_factor=1.5, t1_mode="sequential",
-                        max_transitions_per_solve=10_000, collapse_fraction=0.5,
-                        stress_tol=1e-11, box_max_iter=200, max_rel_step=0.02,
-                        one_t1_per_box=false))]
+    #[pyo3(signature = (tissue, model, relax, t1, r#box))]
     fn new(
         py: Python<'_>,
-        tissue: PyRef<'_, PyTissue>,
-        kappa: f64,
-        chi: f64,
-        solver: &str,
-        tol: f64,
-        max_iter: usize,
-        t1: bool,
-        d_t: f64,
-        new_length_factor: f64,
-        t1_mode: &str,
-        max_transitions_per_solve: usize,
-        collapse_fraction: f64,
-        stress_tol: f64,
-        box_max_iter: usize,
-        max_rel_step: f64,
-        one_t1_per_box: bool,
+        mut tissue: PyRefMut<'_, PyTissue>,
+        model: PyVertexModel,
+        relax: PyRelaxOptions,
+        t1: Option<PyT1Options>,
+        r#box: PyBoxOptions,
     ) -> PyResult<Self> {
-        let mut t = tissue.inner.clone();
-        let solver = solver.to_string();
-        let t1_mode = t1_mode.to_string();
-        py.allow_threads(move || {
-            guard(|| {
-                let scene = build_scene(kappa, chi, &solver, tol, max_iter, None, t1, d_t, new_length_factor,
-                                        &t1_mode, max_transitions_per_solve, collapse_fraction)?;
-                let opts = BoxOptions {
-                    stress_tol,
-                    max_iter: box_max_iter,
-                    max_rel_step,
-                    one_t1_per_box,
-                };
-                let inner = PeriodicUniaxial::new(&mut t, scene, opts)?;
-                Ok(Self { inner, tissue: t })
-            })
+        let t = &mut tissue.inner;
+        interruptible(py, |_| {
+            let scene = Scene::new(model.inner, relax.inner, t1.map(|o| o.inner))?;
+            PeriodicUniaxial::new(t, scene, r#box.inner).map(|inner| Self { inner })
         })
     }
 
@@ -70,15 +43,17 @@ impl PyPeriodicUniaxial {
         (self.inner.box0.x, self.inner.box0.y)
     }
 
-    /// Impose Lx = lam Lx0, relax Ly to zero transverse stress (with T1s); returns a dict with
-    /// box, stress_sum (2x2), energy, transitions, solves, iterations.
+    /// Impose Lx = lam Lx0 on `tissue` (the one the test was built on) and relax Ly to zero
+    /// transverse stress, with T1s; returns a dict with box, stress_sum (2x2), energy,
+    /// transitions, solves, iterations. `step` labels the events.
     fn stretch_to<'py>(
         &mut self,
         py: Python<'py>,
+        mut tissue: PyRefMut<'_, PyTissue>,
         lam: f64,
         step: i64,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let (inner, t) = (&mut self.inner, &mut self.tissue);
+        let (inner, t) = (&mut self.inner, &mut tissue.inner);
         let st = interruptible(py, |poll| inner.stretch_to(t, lam, step, poll))?;
         let d = PyDict::new(py);
         d.set_item("box", (st.box_len.x, st.box_len.y))?;
@@ -90,41 +65,8 @@ impl PyPeriodicUniaxial {
         Ok(d)
     }
 
-    /// A copy of the current tissue.
-    fn tissue(&self) -> PyTissue {
-        PyTissue {
-            inner: self.tissue.clone(),
-        }
-    }
-
-    /// The transition log as a dict of equal-length arrays (as `Scene.events`).
+    /// The transition log as a dict of equal-length columns (as `Scene.events`).
     fn events<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let ev = &self.inner.scene.events;
-        let d = PyDict::new(py);
-        let col = |f: &dyn Fn(&tissue_core::scene::Event) -> f64| -> Vec<f64> {
-            ev.iter().map(f).collect()
-        };
-        d.set_item(
-            "step",
-            ev.iter()
-                .map(|e| e.step)
-                .collect::<Vec<_>>()
-                .into_pyarray(py),
-        )?;
-        d.set_item("load", col(&|e| e.load).into_pyarray(py))?;
-        d.set_item("kind", ev.iter().map(|e| e.kind.name()).collect::<Vec<_>>())?;
-        for (i, name) in ["cell_1", "cell_2", "cell_3", "cell_4"].iter().enumerate() {
-            d.set_item(
-                *name,
-                ev.iter()
-                    .map(|e| e.cells[i])
-                    .collect::<Vec<_>>()
-                    .into_pyarray(py),
-            )?;
-        }
-        d.set_item("x", col(&|e| e.position.x).into_pyarray(py))?;
-        d.set_item("y", col(&|e| e.position.y).into_pyarray(py))?;
-        d.set_item("length", col(&|e| e.length).into_pyarray(py))?;
-        Ok(d)
+        events_dict(py, &self.inner.scene.events)
     }
 }

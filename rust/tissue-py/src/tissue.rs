@@ -1,0 +1,425 @@
+//! `tissue._core.Tissue`: conversion wrappers around the core graph and what it knows
+//! (geometry, energy, forces, stresses, transitions, relaxation).
+
+use std::collections::HashSet;
+
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyBytes;
+
+use crate::convert::{from_vec2, matrices, matrix2, to_vec2};
+use crate::errors::{guard, interruptible};
+use crate::params::{PyRelaxOptions, PyVertexModel};
+use tissue_core::relax::{relax, Constraints};
+use tissue_core::{builders, CellGeometry, CoreError, HalfEdgeKey, Shift, Tissue, Vec2, VertexKey};
+
+fn check_rows(name: &str, n: usize, expected: usize) -> Result<(), CoreError> {
+    if n != expected {
+        return Err(CoreError::InvalidParameter(format!(
+            "{name} has {n} rows but the tissue has {expected} vertices"
+        )));
+    }
+    Ok(())
+}
+
+fn edge_key(t: &Tissue, edge: usize) -> Result<HalfEdgeKey, CoreError> {
+    t.edge_halfedge(edge).ok_or_else(|| {
+        CoreError::InvalidParameter(format!("edge {edge} out of range ({} edges)", t.n_edges()))
+    })
+}
+
+fn held_set(t: &Tissue, fixed: Option<&[usize]>) -> HashSet<VertexKey> {
+    let keys = &t.mesh().vertex_keys;
+    fixed
+        .unwrap_or(&[])
+        .iter()
+        .filter_map(|&v| keys.get(v).copied())
+        .collect()
+}
+
+/// A vertex-model tissue (the core graph). Use `tissue.Tissue`, which wraps this.
+#[pyclass(name = "Tissue", module = "tissue._core")]
+#[derive(Clone)]
+pub struct PyTissue {
+    pub(crate) inner: Tissue,
+}
+
+#[pymethods]
+impl PyTissue {
+    #[staticmethod]
+    fn from_polygons(vertices: PyReadonlyArray2<'_, f64>, cells: Vec<Vec<i64>>) -> PyResult<Self> {
+        guard(|| Tissue::from_polygons(&to_vec2("vertices", &vertices)?, &cells))
+            .map(|inner| Self { inner })
+    }
+
+    #[staticmethod]
+    fn hexagonal_patch(cols: usize, rows: usize) -> PyResult<Self> {
+        guard(|| builders::hexagonal_patch(cols, rows)).map(|inner| Self { inner })
+    }
+
+    #[staticmethod]
+    fn hexagonal_strip(length: f64, width: f64) -> PyResult<Self> {
+        guard(|| builders::hexagonal_strip(length, width)).map(|inner| Self { inner })
+    }
+
+    /// Periodic tissue: corner j of cell c is vertex cells[c][j] in image images[c][j].
+    #[staticmethod]
+    fn from_periodic_polygons(
+        vertices: PyReadonlyArray2<'_, f64>,
+        cells: Vec<Vec<i64>>,
+        images: Vec<Vec<Shift>>,
+        box_len: (f64, f64),
+    ) -> PyResult<Self> {
+        let l = Vec2::new(box_len.0, box_len.1);
+        guard(|| {
+            Tissue::from_periodic_polygons(&to_vec2("vertices", &vertices)?, &cells, &images, l)
+        })
+        .map(|inner| Self { inner })
+    }
+
+    #[staticmethod]
+    fn hexagonal_periodic(cols: usize, rows: usize) -> PyResult<Self> {
+        guard(|| builders::hexagonal_periodic(cols, rows)).map(|inner| Self { inner })
+    }
+
+    #[staticmethod]
+    fn hexagonal_periodic_rotated(cols: usize, rows: usize) -> PyResult<Self> {
+        guard(|| builders::hexagonal_periodic_rotated(cols, rows)).map(|inner| Self { inner })
+    }
+
+    /// (Lx, Ly) of a periodic tissue, else None.
+    fn periodic_box(&self) -> Option<(f64, f64)> {
+        self.inner.periodic_box().map(|l| (l.x, l.y))
+    }
+
+    #[pyo3(signature = (lx, ly, affine=true))]
+    fn set_box(&mut self, lx: f64, ly: f64, affine: bool) -> PyResult<()> {
+        guard(|| self.inner.set_box(Vec2::new(lx, ly), affine))
+    }
+
+    fn rebase_images(&mut self) {
+        self.inner.rebase_images();
+    }
+
+    /// (E, 2) edge vectors r_dest - r_origin (+ S L if periodic), edges as in `edges()`.
+    fn edge_vectors<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let (m, pos) = (self.inner.mesh(), self.inner.positions());
+        let v: Vec<Vec2> = (0..m.edges.len()).map(|e| m.edge_vector(e, &pos)).collect();
+        from_vec2(py, &v)
+    }
+
+    /// (E, 2) integer image shifts of the edges (zeros if not periodic).
+    fn edge_shifts<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i32>> {
+        let m = self.inner.mesh();
+        let mut a = Array2::zeros((m.edges.len(), 2));
+        if let Some(p) = &m.periodic {
+            for (i, s) in p.edge_shift.iter().enumerate() {
+                a[[i, 0]] = s[0];
+                a[[i, 1]] = s[1];
+            }
+        }
+        a.into_pyarray(py)
+    }
+
+    /// (offsets, (sum of sides, 2) corners): cell c's polygon is corners[offsets[c]:offsets[c+1]],
+    /// unwrapped on a periodic tissue (from the stored position of its first vertex).
+    fn cell_polygons<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<u32>>, Bound<'py, PyArray2<f64>>) {
+        let (m, pos) = (self.inner.mesh(), self.inner.positions());
+        let pts: Vec<Vec2> = (0..m.n_cells())
+            .flat_map(|c| m.cell_polygon(c, &pos))
+            .collect();
+        (m.cell_offsets.clone().into_pyarray(py), from_vec2(py, &pts))
+    }
+
+    /// (offsets, flat edge indices): the edge leaving each corner of each cell.
+    fn cell_edges_csr<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<u32>>, Bound<'py, PyArray1<u32>>) {
+        let m = self.inner.mesh();
+        (
+            m.cell_offsets.clone().into_pyarray(py),
+            m.cell_edges.clone().into_pyarray(py),
+        )
+    }
+
+    fn copy(&self) -> Self {
+        self.clone()
+    }
+
+    /// The exact graph state as bytes (checkpoints; tissue_core::state).
+    fn to_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        PyBytes::new(py, &self.inner.to_state())
+    }
+
+    #[staticmethod]
+    fn from_state(state: &[u8]) -> PyResult<Self> {
+        guard(|| Tissue::from_state(state)).map(|inner| Self { inner })
+    }
+
+    #[getter]
+    fn n_vertices(&self) -> usize {
+        self.inner.n_vertices()
+    }
+    #[getter]
+    fn n_cells(&self) -> usize {
+        self.inner.n_cells()
+    }
+    #[getter]
+    fn n_edges(&self) -> usize {
+        self.inner.n_edges()
+    }
+
+    fn vertices<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        from_vec2(py, &self.inner.positions())
+    }
+
+    fn set_vertices(&mut self, vertices: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
+        guard(|| {
+            let v = to_vec2("vertices", &vertices)?;
+            check_rows("vertices", v.len(), self.inner.n_vertices())?;
+            self.inner.set_positions(&v);
+            Ok(())
+        })
+    }
+
+    /// (offsets, flat vertex indices): cell c is flat[offsets[c]:offsets[c+1]].
+    fn cells_csr<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<u32>>, Bound<'py, PyArray1<u32>>) {
+        let m = self.inner.mesh();
+        (
+            m.cell_offsets.clone().into_pyarray(py),
+            m.cell_vertices.clone().into_pyarray(py),
+        )
+    }
+
+    /// (E, 2) vertex indices of every edge.
+    fn edges<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<u32>> {
+        let e = &self.inner.mesh().edges;
+        Array2::from_shape_fn((e.len(), 2), |(i, j)| e[i][j]).into_pyarray(py)
+    }
+
+    /// (E, 2) left and right cell of every edge as oriented in `edges()`, -1 for the outside.
+    fn edge_cells<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
+        let m = self.inner.mesh();
+        let outside = m.n_cells() as u32;
+        let cell = |c: u32| if c == outside { -1 } else { i64::from(c) };
+        Array2::from_shape_fn((m.edge_cells.len(), 2), |(i, j)| cell(m.edge_cells[i][j]))
+            .into_pyarray(py)
+    }
+
+    fn boundary_vertices<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        self.inner.mesh().on_boundary.clone().into_pyarray(py)
+    }
+
+    fn areas<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let mut g = CellGeometry::default();
+        g.update(self.inner.mesh(), &self.inner.positions());
+        g.area.into_pyarray(py)
+    }
+
+    fn perimeters<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let mut g = CellGeometry::default();
+        g.update(self.inner.mesh(), &self.inner.positions());
+        g.perimeter.into_pyarray(py)
+    }
+
+    /// (C, 2) area centroids of the cells (of the unwrapped polygons if periodic).
+    fn centroids<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        from_vec2(
+            py,
+            &self.inner.mesh().cell_centroids(&self.inner.positions()),
+        )
+    }
+
+    /// Total energy, Eq (2), in K_A A0^2.
+    fn energy(&self, model: PyVertexModel) -> PyResult<f64> {
+        guard(|| {
+            Ok(model
+                .inner
+                .energy(self.inner.mesh(), &self.inner.positions()))
+        })
+    }
+
+    /// (V, 2) vertex forces F = -grad E, Eq (3).
+    fn forces<'py>(
+        &self,
+        py: Python<'py>,
+        model: PyVertexModel,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let f = guard(|| {
+            let mut f = vec![Vec2::zeros(); self.inner.n_vertices()];
+            model.inner.forces(
+                self.inner.mesh(),
+                &self.inner.positions(),
+                &mut CellGeometry::default(),
+                &mut f,
+            );
+            Ok(f)
+        })?;
+        Ok(from_vec2(py, &f))
+    }
+
+    /// (C, 2, 2) Eq (6) stress per cell.
+    fn cell_stress<'py>(
+        &self,
+        py: Python<'py>,
+        model: PyVertexModel,
+    ) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let s = guard(|| {
+            Ok(model
+                .inner
+                .cell_stresses(self.inner.mesh(), &self.inner.positions()))
+        })?;
+        Ok(matrices(py, &s))
+    }
+
+    /// (C, 2, 2) Eq (5) stress per cell (vertex-force form; equals Eq (6)).
+    fn cell_stress_eq5<'py>(
+        &self,
+        py: Python<'py>,
+        model: PyVertexModel,
+    ) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let s = guard(|| {
+            Ok(model
+                .inner
+                .cell_stresses_eq5(self.inner.mesh(), &self.inner.positions()))
+        })?;
+        Ok(matrices(py, &s))
+    }
+
+    /// (2, 2) sum_i a_i sigma_i (Eq 6; the box virial of a periodic tissue), in K_A A0^2.
+    fn stress_sum<'py>(
+        &self,
+        py: Python<'py>,
+        model: PyVertexModel,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let s = guard(|| {
+            Ok(model
+                .inner
+                .stress_sum(self.inner.mesh(), &self.inner.positions()))
+        })?;
+        Ok(matrix2(py, &s))
+    }
+
+    /// (2, 2) area-weighted tissue stress sum_i a_i sigma_i / sum_i a_i, in K_A A0.
+    fn tissue_stress<'py>(
+        &self,
+        py: Python<'py>,
+        model: PyVertexModel,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let s = guard(|| {
+            Ok(model
+                .inner
+                .tissue_stress(self.inner.mesh(), &self.inner.positions())
+                .0)
+        })?;
+        Ok(matrix2(py, &s))
+    }
+
+    /// What a transition of edge `edge` (dense index) would be: its kind, or the reason it is
+    /// refused ("refused: ...").
+    #[pyo3(signature = (edge, fixed=None))]
+    fn classify_edge(&self, edge: usize, fixed: Option<Vec<usize>>) -> PyResult<String> {
+        guard(|| {
+            let h = edge_key(&self.inner, edge)?;
+            let held = held_set(&self.inner, fixed.as_deref());
+            Ok(match self.inner.classify_edge(h, &|v| held.contains(&v)) {
+                Ok(k) => k.name().to_string(),
+                Err(r) => format!("refused: {r}"),
+            })
+        })
+    }
+
+    /// Apply the transition of edge `edge`: a T1 whose new edge has length `new_length`, a
+    /// rupture, or a merge of a boundary corner. Returns (kind, [C1, C2, C3, C4]) with -1 for
+    /// the outside. `fixed` lists vertices that must not move (clamps).
+    #[pyo3(signature = (edge, new_length, fixed=None))]
+    fn transition(
+        &mut self,
+        edge: usize,
+        new_length: f64,
+        fixed: Option<Vec<usize>>,
+    ) -> PyResult<(String, Vec<i64>)> {
+        guard(|| {
+            if !(new_length.is_finite() && new_length > 0.0) {
+                return Err(CoreError::InvalidParameter(format!(
+                    "new_length must be finite and > 0, got {new_length}"
+                )));
+            }
+            let h = edge_key(&self.inner, edge)?;
+            let held = held_set(&self.inner, fixed.as_deref());
+            let tr = self
+                .inner
+                .transition(h, new_length, &|v| held.contains(&v))?;
+            let m = self.inner.mesh();
+            let cells = tr
+                .cells
+                .iter()
+                .map(|c| c.map_or(-1, |c| m.cell_index[c] as i64))
+                .collect();
+            Ok((tr.kind.name().to_string(), cells))
+        })
+    }
+
+    /// Raise TopologyError naming the first broken invariant (`geometry`: also areas > 0).
+    #[pyo3(signature = (geometry=true))]
+    fn check(&self, geometry: bool) -> PyResult<()> {
+        guard(|| {
+            if geometry {
+                self.inner.check()
+            } else {
+                self.inner.check_topology()
+            }
+        })
+    }
+
+    /// Raise InvalidTissueError for crossing edges, overlapping or inverted cells.
+    fn check_planar(&self) -> PyResult<()> {
+        guard(|| self.inner.check_planar())
+    }
+
+    /// (pieces, holes).
+    fn topology(&self) -> (usize, usize) {
+        let s = self.inner.topology_summary();
+        (s.pieces, s.holes)
+    }
+
+    /// Relax to equilibrium under `model` with `options`; `fixed` is a (V, 2) bool array (True
+    /// = component held). Returns (iterations, residual).
+    #[pyo3(signature = (model, options, fixed=None))]
+    fn relax(
+        &mut self,
+        py: Python<'_>,
+        model: PyVertexModel,
+        options: PyRelaxOptions,
+        fixed: Option<PyReadonlyArray2<'_, bool>>,
+    ) -> PyResult<(usize, f64)> {
+        let fixed: Option<Vec<[bool; 2]>> = fixed.map(|a| {
+            a.as_array()
+                .rows()
+                .into_iter()
+                .map(|r| [r[0], r[1]])
+                .collect()
+        });
+        let inner = &mut self.inner;
+        interruptible(py, |poll| {
+            let mut cons = Constraints::new();
+            if let Some(fx) = &fixed {
+                check_rows("fixed", fx.len(), inner.n_vertices())?;
+                let keys = inner.mesh().vertex_keys.clone();
+                for (k, m) in keys.iter().zip(fx) {
+                    cons.fix(*k, m[0], m[1]);
+                }
+            }
+            relax(inner, &model.inner, &cons, &options.inner, poll)
+                .map(|r| (r.iterations, r.residual))
+        })
+    }
+}

@@ -3,7 +3,7 @@
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray2};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyTuple};
 use pyo3::IntoPyObjectExt;
 
 use tissue_core::scene::Event;
@@ -63,18 +63,21 @@ pub fn events_dict<'py>(py: Python<'py>, ev: &[Event]) -> PyResult<Bound<'py, Py
     Ok(d)
 }
 
-/// `Name(field=repr(value), ...)`, each value shown by Python's own `repr`.
-pub fn repr(py: Python<'_>, name: &str, fields: Vec<(&str, PyObject)>) -> PyResult<String> {
+/// `Name(field=value, ...)`: the field names paired with the constructor arguments `args` (a
+/// tuple), each shown by Python's own `repr`.
+pub fn repr<'py>(
+    py: Python<'py>,
+    name: &str,
+    fields: &[&str],
+    args: impl IntoPyObject<'py>,
+) -> PyResult<String> {
+    let args = args.into_bound_py_any(py)?;
     let parts = fields
-        .into_iter()
-        .map(|(k, v)| Ok(format!("{k}={}", v.bind(py).repr()?)))
+        .iter()
+        .zip(args.downcast::<PyTuple>()?.iter())
+        .map(|(k, v)| Ok(format!("{k}={}", v.repr()?)))
         .collect::<PyResult<Vec<_>>>()?;
     Ok(format!("{name}({})", parts.join(", ")))
-}
-
-/// Any value as a Python object, for [`repr`].
-pub fn obj<'py, T: IntoPyObject<'py>>(py: Python<'py>, v: T) -> PyResult<PyObject> {
-    v.into_py_any(py)
 }
 
 /// A Python integer count to `usize`, refusing negatives with the parameter's name.

@@ -6,7 +6,7 @@
 use pyo3::prelude::*;
 use pyo3::types::PyType;
 
-use crate::convert::{count, obj, repr};
+use crate::convert::{count, repr};
 use crate::errors::guard;
 use tissue_core::periodic_uniaxial::BoxOptions;
 use tissue_core::scene::{T1Mode, T1Options};
@@ -42,12 +42,7 @@ impl PyVertexModel {
     }
 
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        let m = &self.inner;
-        repr(
-            py,
-            "VertexModel",
-            vec![("kappa", obj(py, m.kappa)?), ("chi", obj(py, m.chi)?)],
-        )
+        repr(py, "VertexModel", &["kappa", "chi"], self.args())
     }
 }
 
@@ -109,12 +104,8 @@ impl PyRelaxOptions {
         repr(
             py,
             "RelaxOptions",
-            vec![
-                ("solver", obj(py, self.solver())?),
-                ("tol", obj(py, self.tol())?),
-                ("max_iter", obj(py, self.max_iter())?),
-                ("dt", obj(py, self.dt())?),
-            ],
+            &["solver", "tol", "max_iter", "dt"],
+            self.args(),
         )
     }
 }
@@ -190,17 +181,17 @@ impl PyT1Options {
     }
 
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        let o = &self.inner;
         repr(
             py,
             "T1Options",
-            vec![
-                ("d_t", obj(py, o.d_t)?),
-                ("new_length_factor", obj(py, o.new_length_factor)?),
-                ("mode", obj(py, o.mode.name())?),
-                ("max_per_solve", obj(py, o.max_per_solve)?),
-                ("collapse_fraction", obj(py, o.collapse_fraction)?),
+            &[
+                "d_t",
+                "new_length_factor",
+                "mode",
+                "max_per_solve",
+                "collapse_fraction",
             ],
+            self.args(),
         )
     }
 }
@@ -266,16 +257,11 @@ impl PyBoxOptions {
     }
 
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        let o = &self.inner;
         repr(
             py,
             "BoxOptions",
-            vec![
-                ("stress_tol", obj(py, o.stress_tol)?),
-                ("max_iter", obj(py, o.max_iter)?),
-                ("max_rel_step", obj(py, o.max_rel_step)?),
-                ("one_t1_per_box", obj(py, o.one_t1_per_box)?),
-            ],
+            &["stress_tol", "max_iter", "max_rel_step", "one_t1_per_box"],
+            self.args(),
         )
     }
 }

@@ -55,7 +55,7 @@ impl BoxOptions {
             ));
         }
         if self.max_iter == 0 {
-            return bad_param("max_iter must be >= 1");
+            return bad_param("max_iter (box iterations per step) must be >= 1, got 0");
         }
         if !(self.max_rel_step > 0.0 && self.max_rel_step < 1.0) {
             return bad_param(format!(

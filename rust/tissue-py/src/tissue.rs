@@ -112,14 +112,11 @@ impl PyTissue {
     /// (E, 2) integer image shifts of the edges (zeros if not periodic).
     fn edge_shifts<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i32>> {
         let m = self.inner.mesh();
-        let mut a = Array2::zeros((m.edges.len(), 2));
-        if let Some(p) = &m.periodic {
-            for (i, s) in p.edge_shift.iter().enumerate() {
-                a[[i, 0]] = s[0];
-                a[[i, 1]] = s[1];
-            }
+        match &m.periodic {
+            Some(p) => Array2::from_shape_fn((m.edges.len(), 2), |(i, j)| p.edge_shift[i][j]),
+            None => Array2::zeros((m.edges.len(), 2)),
         }
-        a.into_pyarray(py)
+        .into_pyarray(py)
     }
 
     /// (offsets, (sum of sides, 2) corners): cell c's polygon is corners[offsets[c]:offsets[c+1]],

@@ -6,7 +6,7 @@ mod common;
 
 use common::{fd_error, forces, perturb, Rng};
 use tissue_core::builders::{hexagonal_periodic, hexagonal_periodic_rotated, unit_hexagon_edge};
-use tissue_core::periodic::{BoxOptions, PeriodicUniaxial};
+use tissue_core::periodic_uniaxial::{BoxOptions, PeriodicUniaxial};
 use tissue_core::relax::RelaxOptions;
 use tissue_core::scene::{Scene, T1Options};
 use tissue_core::{CellGeometry, Tissue, Vec2, VertexModel};
@@ -427,4 +427,19 @@ fn t1_sequence_flips_every_perpendicular_edge_once() {
             .count();
         assert_eq!(parallel, 16);
     }
+}
+
+#[test]
+fn stretch_to_refuses_another_tissue() {
+    let (mut t, mut u) = uniaxial(0.16, 3.7, false);
+    let mut other = hexagonal_periodic(3, 4).unwrap();
+    let e = u.stretch_to(&mut other, 1.01, 0, &mut || false).unwrap_err();
+    assert!(e.to_string().contains("built on another tissue (16 cells"), "{e}");
+    let mut plain = tissue_core::builders::hexagonal_patch(4, 4).unwrap();
+    let e = u.stretch_to(&mut plain, 1.01, 0, &mut || false).unwrap_err();
+    assert!(e.to_string().contains("not periodic"), "{e}");
+    // A copy of the tissue under test is the same tissue.
+    let mut copy = t.clone();
+    u.stretch_to(&mut copy, 1.01, 0, &mut || false).unwrap();
+    u.stretch_to(&mut t, 1.02, 1, &mut || false).unwrap();
 }

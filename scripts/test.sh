@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
-# The whole test suite from a fresh clone: set-up, the Rust core's tests, then pytest.
+# The whole test suite from a fresh clone: set-up, the Rust habits (format, lints), the Rust
+# core's tests, the extension's stub, then pytest.
 # Extra arguments go to pytest (e.g. `bash scripts/test.sh -m slow`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
+cargo fmt --all --check
+cargo clippy --release --all-targets --quiet -- -D warnings
 cargo test -p tissue-core --release --quiet
 # The hand-written stub of the extension must match it.
 .venv/bin/python -m mypy.stubtest tissue._core

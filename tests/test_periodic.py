@@ -154,7 +154,7 @@ def _fd_forces(t: tissue.Tissue, kappa: float, chi: float, h: float = 1e-6) -> f
 
 def _fd_box(t: tissue.Tissue, kappa: float, chi: float) -> float:
     lbox = np.asarray(P.periodic_box(t))
-    virial = t._core.stress_sum(kappa, chi)
+    virial = t.stress_sum(kappa, chi)
     worst = 0.0
     for ax in range(2):
         h = 1e-6 * lbox[ax]
@@ -187,7 +187,7 @@ def test_eq6_equals_eq5_and_stresses_use_unwrapped_cells(t):
     np.testing.assert_allclose(s6, s5, atol=1e-12)
     a = t.areas()
     assert a.sum() == pytest.approx(np.prod(P.periodic_box(t)), rel=1e-12)
-    np.testing.assert_allclose(np.einsum("c,cij->ij", a, s6), t._core.stress_sum(0.16, 3.7), atol=1e-12)
+    np.testing.assert_allclose(np.einsum("c,cij->ij", a, s6), t.stress_sum(0.16, 3.7), atol=1e-12)
 
 
 @settings(max_examples=25, deadline=None)
@@ -312,7 +312,8 @@ def test_periodic_uniaxial_validates():
     with pytest.raises(InvalidParameterError):
         P.periodic_uniaxial(4, 4, t1_mode="bogus", stretches=np.array([1.0]))
     with pytest.raises(InvalidParameterError, match="periodic"):
-        tissue._core.PeriodicUniaxial(tissue.hexagonal_patch(3, 3)._core, 0.16, 3.7)
+        tissue._core.PeriodicUniaxial(tissue.hexagonal_patch(3, 3)._core, tissue.VertexModel(0.16, 3.7),
+                                      tissue.RelaxOptions(), None, tissue.BoxOptions())
 
 
 def test_a_short_wrapped_edge_is_found_and_transformed():

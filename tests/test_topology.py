@@ -306,7 +306,14 @@ def test_t1_of_a_short_edge_changes_total_area_by_order_dt2(t, amp, seed, data):
         assert change <= 1e-12 * area
     assert change <= 8 * NEW_LENGTH**2, f"{kind}: |dA| = {change:.4f}"
     t.check()
-    tissue.Scene(t, KAPPA, CHI, max_iter=200_000).solve()
+    try:
+        tissue.Scene(t, KAPPA, CHI, max_iter=200_000).solve()
+    except tissue.NumericalError as exc:
+        # A fold is reported, never returned as an equilibrium: a one-row strip cut by a rupture
+        # (6 x 1 patch, edge 5) folds as it relaxes. The topology is still valid.
+        assert "folded" in str(exc)
+        t.check(geometry=False)
+        return
     t.check()
     assert (t.areas() > 0).all()
 
@@ -472,7 +479,7 @@ def test_two_adjacent_short_edges(mode):
     t.vertices = x
     t.check()
     assert [t.classify_edge(k) for k in pair] == ["bulk", "bulk"]
-    s = tissue.Scene(t, KAPPA, CHI, t1_mode=mode)
+    s = tissue.Scene(t, KAPPA, CHI, t1=tissue.T1Options(mode=mode))
     energy = s.energy()
     rep = s.solve()
     t.check()

@@ -8,7 +8,7 @@ tension positive).
 import importlib
 from typing import Any
 
-from . import defects, disorder, errors, io, measure, periodic, sweep, tensile, theory
+from . import defects, disorder, errors, io, measure, params, periodic, sweep, tensile, theory
 from ._core import __version__
 from ._tissue import Tissue
 from .builders import (
@@ -20,6 +20,7 @@ from .builders import (
     voronoi_tissue,
 )
 from .io import export_vtk, load, read_trajectory, save, write_trajectory
+from .params import BoxOptions, RelaxOptions, T1Options, VertexModel
 from .periodic import PeriodicResult, periodic_uniaxial
 from .scene import Scene
 from .tensile import StretchConfig, StretchResult, uniaxial_stretch
@@ -43,12 +44,17 @@ __all__ = [
     "disorder",
     "io",
     "measure",
+    "params",
     "plotting",
     "sweep",
     "tensile",
     "theory",
     "Tissue",
     "Scene",
+    "VertexModel",
+    "RelaxOptions",
+    "T1Options",
+    "BoxOptions",
     "load",
     "read_trajectory",
     "write_trajectory",

@@ -14,6 +14,7 @@ import numpy as np
 from . import _core
 from ._validate import as_cells, as_vertices, check_parameter, index as _index
 from .errors import InvalidParameterError, InvalidTissueError
+from .params import RelaxOptions, VertexModel, relax_options, vertex_model
 
 
 class Tissue:
@@ -123,6 +124,15 @@ class Tissue:
         """(V,) bool: vertices on a free boundary (outer or hole)."""
         return self._core.boundary_vertices()
 
+    def centroids(self) -> np.ndarray:
+        """(C, 2) area centroids of the cells (of the unwrapped polygons on a periodic tissue)."""
+        return self._core.centroids()
+
+    def edge_cells(self) -> np.ndarray:
+        """(E, 2) the cells on the left and the right of each edge as oriented in :meth:`edges`,
+        -1 for the outside."""
+        return self._core.edge_cells()
+
     def areas(self) -> np.ndarray:
         """(C,) cell areas a_i, in A0."""
         return self._core.areas()
@@ -179,62 +189,61 @@ class Tissue:
         return {"kind": kind, "cells": cells}
 
     # -- mechanics (Eqs 2, 3, 5-7) ---------------------------------------------------------
+    # Each takes a tissue.VertexModel, or its kappa and chi as two numbers.
 
-    def energy(self, kappa: float, chi: float) -> float:
+    def energy(self, kappa: float | VertexModel, chi: float | None = None) -> float:
         """Total energy sum_i e_i, Eq (2), in K_A A0^2."""
-        return self._core.energy(check_parameter("kappa", kappa), check_parameter("chi", chi))
+        return self._core.energy(vertex_model(kappa, chi))
 
-    def forces(self, kappa: float, chi: float) -> np.ndarray:
-        """(V, 2) vertex forces F = -grad E, Eq (3), rows in vertex order."""
-        return self._core.forces(check_parameter("kappa", kappa), check_parameter("chi", chi))
+    def forces(self, kappa: float | VertexModel, chi: float | None = None) -> np.ndarray:
+        """(V, 2) vertex forces F = -grad E, Eq (3), rows in vertex order, K_A A0^(3/2)."""
+        return self._core.forces(vertex_model(kappa, chi))
 
-    def cell_stress(self, kappa: float, chi: float) -> np.ndarray:
-        """(C, 2, 2) Cauchy stress of every cell, Eq (6) with the shape tensor of Eq (7)."""
-        return self._core.cell_stress(check_parameter("kappa", kappa), check_parameter("chi", chi))
+    def cell_stress(self, kappa: float | VertexModel, chi: float | None = None) -> np.ndarray:
+        """(C, 2, 2) Cauchy stress of every cell, Eq (6) with the shape tensor of Eq (7), K_A A0."""
+        return self._core.cell_stress(vertex_model(kappa, chi))
 
-    def cell_stress_eq5(self, kappa: float, chi: float) -> np.ndarray:
-        """(C, 2, 2) the same stress from the vertex-force sum, Eq (5)."""
-        return self._core.cell_stress_eq5(check_parameter("kappa", kappa), check_parameter("chi", chi))
+    def cell_stress_eq5(self, kappa: float | VertexModel, chi: float | None = None) -> np.ndarray:
+        """(C, 2, 2) the same stress from the vertex-force sum, Eq (5), K_A A0."""
+        return self._core.cell_stress_eq5(vertex_model(kappa, chi))
 
-    def tissue_stress(self, kappa: float, chi: float) -> np.ndarray:
-        """(2, 2) area-weighted tissue stress sum_i a_i sigma_i / sum_i a_i."""
-        a = self.areas()
-        return np.einsum("c,cij->ij", a, self.cell_stress(kappa, chi)) / a.sum()
+    def stress_sum(self, kappa: float | VertexModel, chi: float | None = None) -> np.ndarray:
+        """(2, 2) sum_i a_i sigma_i, K_A A0^2: for a periodic tissue the box's virial, whose
+        -[1, 1] / Ly is the force conjugate to Ly at fixed scaled coordinates."""
+        return self._core.stress_sum(vertex_model(kappa, chi))
+
+    def tissue_stress(self, kappa: float | VertexModel, chi: float | None = None) -> np.ndarray:
+        """(2, 2) area-weighted tissue stress sum_i a_i sigma_i / sum_i a_i, K_A A0."""
+        return self._core.tissue_stress(vertex_model(kappa, chi))
 
     # -- relaxation ------------------------------------------------------------------------
 
     def relax(
         self,
-        kappa: float,
-        chi: float,
+        kappa: float | VertexModel,
+        chi: float | None = None,
         *,
-        solver: str = "fire",
-        tol: float = 1e-8,
-        max_iter: int = 1_000_000,
-        dt: float | None = None,
+        options: RelaxOptions | None = None,
         fixed: Any = None,
+        **settings: Any,
     ) -> tuple[int, float]:
         """Relax in place to mechanical equilibrium; returns (iterations, residual).
 
-        ``solver`` is ``"fire"`` (Bitzek et al. 2006), ``"euler"`` (forward Euler on Eq (3),
-        ``dt`` default 0.1) or ``"lbfgs"`` (limited-memory BFGS with an Armijo line search). Converged when max |F| over free degrees of freedom < ``tol``.
-        ``fixed`` is an optional (V, 2) bool array: True holds that coordinate of that vertex.
-        Raises ConvergenceError, NonFiniteError or InvertedCellError (naming the cell).
+        ``options`` is a :class:`tissue.RelaxOptions`, or give its settings as keywords:
+        ``solver`` ``"fire"`` (Bitzek et al. 2006, the default), ``"euler"`` (forward Euler on
+        Eq (3)) or ``"lbfgs"`` (limited-memory BFGS with an Armijo line search); ``tol`` (the
+        default 1e-8), ``max_iter``, ``dt``. Converged when max |F| over free degrees of freedom
+        < ``tol``. ``fixed`` is an optional (V, 2) bool array: True holds that coordinate of that
+        vertex. Raises ConvergenceError, NonFiniteError or InvertedCellError (naming the cell).
         """
+        model = vertex_model(kappa, chi)
+        opts = relax_options(options, **settings)
         if fixed is not None:
             fixed = np.asarray(fixed)
             if fixed.dtype != bool or fixed.shape != (self.n_vertices, 2):
                 raise InvalidParameterError(f"fixed must be a ({self.n_vertices}, 2) bool array, got {fixed.dtype} {fixed.shape}")
             fixed = np.ascontiguousarray(fixed)
-        tol = check_parameter("tol", tol, positive=True, allow_zero=False)
-        if dt is not None:
-            dt = check_parameter("dt", dt, positive=True, allow_zero=False)
-        if not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
-            raise InvalidParameterError(f"max_iter must be a positive integer, got {max_iter!r}")
-        return self._core.relax(
-            check_parameter("kappa", kappa), check_parameter("chi", chi),
-            solver=solver, tol=tol, max_iter=int(max_iter), dt=dt, fixed=fixed,
-        )
+        return self._core.relax(model, opts, fixed)
 
     def __repr__(self) -> str:
         pieces, holes = self.topology()

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from . import disorder, plotting, theory
 from .errors import TissueError
+from .params import D_T
 from .scene import SOLVERS, T1_MODES
 from .tensile import GRIPS, PREDICTORS, StretchConfig, uniaxial_stretch
 
@@ -55,7 +56,7 @@ def _theory_parser(sub) -> None:
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--kappa", type=float, default=0.16, help="rigidity ratio K_P/(K_A A0)")
     p.add_argument("--chi", type=float, default=3.7, help="shape index P0/sqrt(A0)")
-    p.add_argument("--d-t", type=float, default=0.1, help="T1 threshold d_T")
+    p.add_argument("--d-t", type=float, default=D_T, help="T1 threshold d_T")
     p.add_argument("--branch", choices=("derived", "printed"), default="derived", help="post-T1 branch of Eq (20) (docs/theory.md)")
     p.add_argument("--plot", type=Path, default=None, help="also draw the Fig 5b/6b curve with the Maxwell lobes to this file")
 

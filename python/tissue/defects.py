@@ -24,10 +24,10 @@ from typing import Any
 import numpy as np
 
 from ._tissue import Tissue
-from ._validate import check_parameter
 from .builders import hexagonal_strip
 from .errors import InvalidParameterError, TopologyError
-from .measure import cell_edge_map, centroids, edge_between, interior_cells
+from .measure import centroids, edge_between, interior_cells
+from .params import vertex_model
 
 #: Directions (degrees from +x) of the slip line from the defect site to the free edge it ends
 #: on: 60 up-right, 120 up-left, 240 down-left, 300 down-right.
@@ -69,11 +69,11 @@ def _rows(c: np.ndarray) -> tuple[np.ndarray, float]:
 
 def _vertical_edges(t: Tissue, rows: np.ndarray) -> list[tuple[int, float, int, int]]:
     """(row, midpoint x, left cell, right cell) of every edge shared by two cells of one row."""
-    v = t.vertices
+    v, cells = t.vertices, t.cells
     out = []
-    for (p, q), cs in cell_edge_map(t).items():
-        if len(cs) == 2 and rows[cs[0]] == rows[cs[1]]:
-            a, b = sorted(cs, key=lambda ci: v[t.cells[ci]][:, 0].mean())
+    for (p, q), (c1, c2) in zip(t.edges(), t.edge_cells()):
+        if c1 >= 0 and c2 >= 0 and rows[c1] == rows[c2]:
+            a, b = sorted((int(c1), int(c2)), key=lambda ci: v[cells[ci]][:, 0].mean())
             out.append((int(rows[a]), 0.5 * (v[p, 0] + v[q, 0]), a, b))
     return out
 
@@ -164,13 +164,12 @@ def defect_pair(
     interior pentagon and one interior heptagon (it always does on a hexagonal strip; the check
     guards the construction).
     """
-    kappa = check_parameter("kappa", kappa)
-    chi = check_parameter("chi", chi)
+    model = vertex_model(kappa, chi)
     t = hexagonal_strip(length, width)
     slip = _slip_line(t, site, orientation, through=False)
     _apply_slip(t, slip)
     if relax:
-        t.relax(kappa, chi, tol=tol)
+        t.relax(model, tol=tol)
     t.check()
 
     sides = t.side_counts()
@@ -205,12 +204,11 @@ def slip_step(
     is sheared by one cell spacing along the line. Returns the tissue and its non-hexagonal
     boundary cells {cell: sides}. Separates the effect of the dislocation from that of the kink
     (docs/disorder.md)."""
-    kappa = check_parameter("kappa", kappa)
-    chi = check_parameter("chi", chi)
+    model = vertex_model(kappa, chi)
     t = hexagonal_strip(length, width)
     _apply_slip(t, _slip_line(t, site, orientation, through=True))
     if relax:
-        t.relax(kappa, chi, tol=tol)
+        t.relax(model, tol=tol)
     t.check()
     sides = t.side_counts()
     inner = interior_cells(t)

@@ -26,8 +26,6 @@ __all__ = [
     "cell_length",
     "mean_width",
     "interior_cells",
-    "edge_cells",
-    "cell_edge_map",
     "edge_between",
     "neighbour_sets",
     "defect_statistics",
@@ -40,19 +38,8 @@ __all__ = [
 
 
 def centroids(t: Tissue) -> np.ndarray:
-    """(C, 2) area centroids of the cells."""
-    offsets, flat = t._core.cells_csr()
-    v = t.vertices
-    n = np.diff(offsets)
-    nxt = np.arange(len(flat)) + 1
-    nxt[offsets[1:] - 1] = offsets[:-1]  # wrap each cell's last vertex to its first
-    p, q = v[flat], v[flat[nxt]]
-    cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
-    cell = np.repeat(np.arange(len(n)), n)
-    a = np.bincount(cell, cross) / 2
-    cx = np.bincount(cell, (p[:, 0] + q[:, 0]) * cross) / (6 * a)
-    cy = np.bincount(cell, (p[:, 1] + q[:, 1]) * cross) / (6 * a)
-    return np.column_stack([cx, cy])
+    """(C, 2) area centroids of the cells (:meth:`Tissue.centroids`)."""
+    return t.centroids()
 
 
 def local_stretch(x0: np.ndarray, x: np.ndarray, neighbours: int = 12) -> np.ndarray:
@@ -115,39 +102,18 @@ def interior_cells(t: Tissue) -> np.ndarray:
     return on == 0
 
 
-def edge_cells(t: Tissue) -> np.ndarray:
-    """(E, 2) the cells on either side of each edge (edges as ``t.edges()``), -1 for the
-    outside; the two columns sorted, so a free-boundary edge reads (-1, c)."""
-    offsets, cedges = t._core.cell_edges_csr()
-    out = np.full((t.n_edges, 2), -1, dtype=np.int64)
-    for c in range(len(offsets) - 1):
-        for e in cedges[offsets[c] : offsets[c + 1]]:
-            out[e, 0] = out[e, 1]
-            out[e, 1] = c
-    return np.sort(out, axis=1)
-
-
-def cell_edge_map(t: Tissue) -> dict[tuple[int, int], list[int]]:
-    """{(u, v) with u < v: [cells having that edge]} (one cell on a free boundary, else two)."""
-    m: dict[tuple[int, int], list[int]] = {}
-    for ci, c in enumerate(t.cells):
-        for a, b in zip(c, np.roll(c, -1)):
-            m.setdefault((int(min(a, b)), int(max(a, b))), []).append(ci)
-    return m
-
-
 def edge_between(t: Tissue, a: int, b: int) -> int | None:
     """Index (into ``t.edges()``) of the edge cells ``a`` and ``b`` share, or None."""
     want = sorted((int(a), int(b)))
-    hit = np.flatnonzero((edge_cells(t) == want).all(axis=1))
+    hit = np.flatnonzero((np.sort(t.edge_cells(), axis=1) == want).all(axis=1))
     return int(hit[0]) if len(hit) else None
 
 
 def neighbour_sets(t: Tissue) -> list[frozenset[int]]:
     """The cells sharing an edge with each cell (cell indices are stable across T1s)."""
     nb: list[set[int]] = [set() for _ in range(t.n_cells)]
-    for a, b in edge_cells(t):
-        if a >= 0:  # an edge on a free boundary has one cell
+    for a, b in t.edge_cells():
+        if a >= 0 and b >= 0:  # an edge on a free boundary has one cell
             nb[a].add(int(b))
             nb[b].add(int(a))
     return [frozenset(x) for x in nb]

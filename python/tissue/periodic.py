@@ -30,6 +30,7 @@ from ._validate import check_parameter
 from .builders import from_periodic_polygons, hexagonal_periodic, hexagonal_periodic_rotated
 from .errors import InvalidParameterError
 from .measure import cells_along_axes, edge_orientations, neighbour_sets
+from .params import D_T, DEFAULT_T1, BoxOptions, RelaxOptions, T1Options, vertex_model
 from .theory import rearranged_stress
 
 __all__ = [
@@ -133,15 +134,15 @@ def periodic_uniaxial(
     rows: int = 4,
     kappa: float = 0.16,
     chi: float = 3.7,
-    d_t: float = 0.1,
+    d_t: float = D_T,
     step: float = 1e-3,
     max_stretch: float = 2.0,
     *,
     rotated: bool = False,
     stretches: np.ndarray | None = None,
     t1: bool = True,
-    t1_mode: str = "sequential",
-    new_length_factor: float = 1.5,
+    t1_mode: str = DEFAULT_T1.mode,
+    new_length_factor: float = DEFAULT_T1.new_length_factor,
     one_t1_per_box: bool = False,
     tol: float = 1e-10,
     stress_tol: float = 1e-11,
@@ -160,9 +161,8 @@ def periodic_uniaxial(
     every single T1 instead of letting the scene run its cascade at a fixed box. ``progress``
     prints one line per step; ``snapshot_every`` keeps every that many steps' polygons.
     """
-    kappa = check_parameter("kappa", kappa)
-    chi = check_parameter("chi", chi)
-    d_t = check_parameter("d_t", d_t, positive=True, allow_zero=False)
+    model = vertex_model(kappa, chi)
+    t1_opts = T1Options(d_t=d_t, new_length_factor=new_length_factor, mode=t1_mode) if t1 else None
     t = hexagonal_periodic_rotated(cols, rows) if rotated else hexagonal_periodic(cols, rows)
     if stretches is None:
         step = check_parameter("step", step, positive=True, allow_zero=False)
@@ -171,40 +171,36 @@ def periodic_uniaxial(
     stretches = np.asarray(stretches, dtype=float)
     if stretches.ndim != 1 or not np.all(np.isfinite(stretches)) or np.any(stretches <= 0):
         raise InvalidParameterError("stretches must be a 1-d array of finite values > 0")
-    box = _core.PeriodicUniaxial(
-        t._core, kappa, chi, tol=check_parameter("tol", tol, positive=True, allow_zero=False),
-        t1=bool(t1), d_t=d_t, new_length_factor=check_parameter("new_length_factor", new_length_factor),
-        t1_mode=t1_mode, stress_tol=check_parameter("stress_tol", stress_tol, positive=True, allow_zero=False),
-        one_t1_per_box=bool(one_t1_per_box),
-    )
+    # Relaxes t and its box in place to the stress-free reference (the driver borrows t).
+    box = _core.PeriodicUniaxial(t._core, model, RelaxOptions(tol=tol), t1_opts,
+                                 BoxOptions(stress_tol=stress_tol, one_t1_per_box=bool(one_t1_per_box)))
     lx0, ly0 = box.box0
     a0 = lx0 * ly0
     rows_out: list[tuple] = []
     snapshots: list[dict] = []
-    nb0 = neighbour_sets(Tissue(box.tissue()))
+    nb0 = neighbour_sets(t)
     topo = None
     for i, lam in enumerate(stretches):
-        st = box.stretch_to(float(lam), i)
-        cur = Tissue(box.tissue())
+        st = box.stretch_to(t._core, float(lam), i)
         lx, ly = st["box"]
         s_sum = np.asarray(st["stress_sum"])
         if st["transitions"] or topo is None:
-            frac = float(np.mean([a != b for a, b in zip(neighbour_sets(cur), nb0)]))
-            topo = (cells_along_axes(cur), frac)
-        lengths = np.linalg.norm(edge_vectors(cur), axis=1)
+            frac = float(np.mean([a != b for a, b in zip(neighbour_sets(t), nb0)]))
+            topo = (cells_along_axes(t), frac)
+        lengths = np.linalg.norm(t.edge_vectors(), axis=1)
         rows_out.append((lam, s_sum[0, 0] / lx / ly0, ly / ly0, s_sum / (lx * ly), st["energy"] / a0,
-                         st["transitions"], topo[0], topo[1], edge_orientations(cur), lengths.min()))
+                         st["transitions"], topo[0], topo[1], edge_orientations(t), lengths.min()))
         if st["transitions"] or (snapshot_every and i % snapshot_every == 0):
             snapshots.append({"step": i, "stretch": float(lam), "box": (lx, ly),
-                              "transitions": int(st["transitions"]), "polygons": cell_polygons(cur)})
+                              "transitions": int(st["transitions"]), "polygons": t.cell_polygons()})
         if progress:
             print(f"lam {lam:.4f}  s {rows_out[-1][1]: .6f}  lam' {ly / ly0:.5f}  T1s {st['transitions']}"
                   f"  cells along {topo[0]}", flush=True)
     lam, s, lat, sig, en, tr, along, changed, orient, short = zip(*rows_out)
-    ev = box.events()
+    ev = {("stretch" if k == "load" else k): v for k, v in box.events().items()}  # the load is the stretch
     ev["kind"] = np.asarray(ev["kind"], dtype="U16")
     return PeriodicResult(
-        kappa=kappa, chi=chi, d_t=d_t, shape=(int(cols), int(rows)), rotated=bool(rotated),
+        kappa=model.kappa, chi=model.chi, d_t=float(d_t), shape=(int(cols), int(rows)), rotated=bool(rotated),
         box0=(lx0, ly0), stretch=np.asarray(lam), stress=np.asarray(s), lateral=np.asarray(lat),
         sigma=np.asarray(sig), energy=np.asarray(en), transitions=np.asarray(tr, dtype=np.int64),
         cells_along=np.asarray(along, dtype=np.int64), changed=np.asarray(changed),
@@ -230,11 +226,10 @@ def rearranged_lattice_stress(lam, kappa: float, chi: float, n: float = theory.N
     lam = np.atleast_1d(np.asarray(lam, dtype=float))
     order = np.argsort(lam)
     t = hexagonal_periodic_rotated(cols, rows)
-    box = _core.PeriodicUniaxial(t._core, check_parameter("kappa", kappa), check_parameter("chi", chi),
-                                 tol=tol, t1=False, stress_tol=tol)
+    box = _core.PeriodicUniaxial(t._core, vertex_model(kappa, chi), RelaxOptions(tol=tol), None, BoxOptions(stress_tol=tol))
     _, ly0 = box.box0
     out = np.empty_like(lam)
     for i in order:
-        st = box.stretch_to(float(n * lam[i]), int(i))
+        st = box.stretch_to(t._core, float(n * lam[i]), int(i))
         out[i] = n * np.asarray(st["stress_sum"])[0, 0] / st["box"][0] / ly0
     return out

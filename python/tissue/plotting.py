@@ -21,6 +21,7 @@ from . import theory
 from ._tissue import Tissue
 from .errors import TheoryError
 from .io import atomic_write
+from .params import D_T
 from .tensile import StretchResult
 
 STAGE_COLOURS = {"elastic": "#dbe9f6", "propagation": "#fde0c5", "stiffening": "#d9f0d3", "failure": "#f4cccc"}
@@ -169,7 +170,7 @@ def _subset(t: Tissue, cells: np.ndarray) -> Any:
     return _View()
 
 
-def constitutive(kappa: float, chi: float, d_t: float = 0.1, ax: Axes | None = None, branch: str = "derived",
+def constitutive(kappa: float, chi: float, d_t: float = D_T, ax: Axes | None = None, branch: str = "derived",
                  show_printed: bool = False, lam_max: float | None = None) -> Axes:
     """Fig 5b / 6b: the discontinuous curve of Eq 20 with the Maxwell line s_* (Eq 21).
 

@@ -13,60 +13,76 @@ from typing import Any
 import numpy as np
 
 from . import _core
-from ._tissue import Tissue, check_parameter
+from ._tissue import Tissue
+from ._validate import index
 from .errors import InvalidParameterError
+from .params import SOLVERS, T1_MODES, RelaxOptions, T1Options, VertexModel, relax_options, t1_options, vertex_model
 
-SOLVERS = ("fire", "euler", "lbfgs")
-T1_MODES = ("sequential", "simultaneous")
+__all__ = ["SOLVERS", "T1_MODES", "Scene"]
 
 
 class Scene:
-    """Quasi-static mechanics of ``tissue`` under Eq (2) with ``kappa``, ``chi``.
+    """Quasi-static mechanics of ``tissue`` under Eq (2): the vertex model (a
+    :class:`tissue.VertexModel`, or ``kappa, chi``), how to relax (``relax``, a
+    :class:`tissue.RelaxOptions`, or its settings as keywords: ``solver``, ``tol``,
+    ``max_iter``, ``dt``) and the T1 transitions (``t1``: True for the defaults, False for
+    none, or a :class:`tissue.T1Options`).
 
-    ``solve()`` relaxes to max |F| < ``tol`` over free degrees of freedom; with ``t1=True`` it
+    ``solve()`` relaxes to max |F| < ``tol`` over free degrees of freedom; with transitions it
     then replaces every edge shorter than ``d_t`` (the paper's d_T = 0.1) by a perpendicular one
     of length ``new_length_factor * d_t`` and relaxes again, until no transformable edge is
     short; an edge that shrinks below ``collapse_fraction * d_t`` during a relaxation is
-    transformed at once (docs/topology.md). ``t1_mode`` "sequential" transforms the shortest edge and relaxes before the next;
-    "simultaneous" transforms all short edges that share no cell at once (docs/topology.md).
+    transformed at once. ``mode`` "sequential" transforms the shortest edge and relaxes before
+    the next; "simultaneous" transforms all short edges that share no cell at once
+    (docs/topology.md).
+
+    The scene borrows its tissue: it acts on ``self.tissue`` in place.
     """
 
     def __init__(
         self,
         tissue: Tissue,
-        kappa: float,
-        chi: float,
+        kappa: float | VertexModel,
+        chi: float | None = None,
         *,
-        solver: str = "fire",
-        tol: float = 1e-8,
-        max_iter: int = 1_000_000,
-        dt: float | None = None,
-        t1: bool = True,
-        d_t: float = 0.1,
-        new_length_factor: float = 1.5,
-        t1_mode: str = "sequential",
-        max_transitions_per_solve: int = 10_000,
-        collapse_fraction: float = 0.5,
+        relax: RelaxOptions | None = None,
+        t1: bool | T1Options | None = True,
+        **settings: Any,
     ):
         if not isinstance(tissue, Tissue):
             raise InvalidParameterError(f"tissue must be a tissue.Tissue, got {type(tissue).__name__}")
-        if solver not in SOLVERS:
-            raise InvalidParameterError(f"solver must be one of {SOLVERS}, got {solver!r}")
-        if t1_mode not in T1_MODES:
-            raise InvalidParameterError(f"t1_mode must be one of {T1_MODES}, got {t1_mode!r}")
         self.tissue = tissue
-        self.kappa = check_parameter("kappa", kappa)
-        self.chi = check_parameter("chi", chi)
-        self.d_t = check_parameter("d_t", d_t, positive=True, allow_zero=False)
-        self._core = _core.Scene(
-            self.kappa, self.chi, solver=solver,
-            tol=check_parameter("tol", tol, positive=True, allow_zero=False),
-            max_iter=int(max_iter), dt=None if dt is None else check_parameter("dt", dt, positive=True, allow_zero=False),
-            t1=bool(t1), d_t=self.d_t,
-            new_length_factor=check_parameter("new_length_factor", new_length_factor),
-            t1_mode=t1_mode, max_transitions_per_solve=int(max_transitions_per_solve),
-            collapse_fraction=check_parameter("collapse_fraction", collapse_fraction),
-        )
+        self._core = _core.Scene(vertex_model(kappa, chi), relax_options(relax, **settings), t1_options(t1))
+
+    @property
+    def model(self) -> VertexModel:
+        """The vertex model of Eq (2)."""
+        return self._core.model
+
+    @property
+    def kappa(self) -> float:
+        """kappa = K_P / (K_A A0) of Eq (2)."""
+        return self._core.model.kappa
+
+    @property
+    def chi(self) -> float:
+        """chi = P0 / sqrt(A0) of Eq (2)."""
+        return self._core.model.chi
+
+    @property
+    def relax(self) -> RelaxOptions:
+        """The relaxation options."""
+        return self._core.relax
+
+    @property
+    def t1(self) -> T1Options | None:
+        """The T1 options, None when the scene makes no transitions."""
+        return self._core.t1
+
+    @property
+    def d_t(self) -> float:
+        """The T1 threshold edge length d_T (sqrt(A0)); the default one when transitions are off."""
+        return (self._core.t1 or T1Options()).d_t
 
     # -- checkpoints -----------------------------------------------------------------------
 
@@ -86,9 +102,6 @@ class Scene:
         self = cls.__new__(cls)
         self._core = _core.Scene.from_state(bytes(state), tissue._core)
         self.tissue = tissue
-        self.kappa, self.chi = self._core.kappa, self._core.chi
-        d_t = self._core.d_t
-        self.d_t = 0.1 if d_t is None else d_t
         return self
 
     # -- grips -----------------------------------------------------------------------------
@@ -125,12 +138,12 @@ class Scene:
 
     # -- solving ---------------------------------------------------------------------------
 
-    def solve(self, step: int = 0, stretch: float = float("nan")) -> dict[str, Any]:
-        """Relax with transitions to equilibrium. ``step`` and ``stretch`` label the events
-        logged. Returns iterations, relaxations, residual, transitions, refused. Raises
-        NumericalError if the equilibrium is not a planar tissue (crossing edges, overlaps:
-        the energy does not see them; :meth:`Tissue.check_planar`)."""
-        return self._core.solve(self.tissue._core, int(step), float(stretch))
+    def solve(self, step: int = 0, load: float = float("nan")) -> dict[str, Any]:
+        """Relax with transitions to equilibrium. ``step`` and ``load`` (e.g. the stretch of a
+        tensile test) label the events logged. Returns iterations, relaxations, residual,
+        transitions, refused. Raises NumericalError if the equilibrium is not a planar tissue
+        (crossing edges, overlaps: the energy does not see them; :meth:`Tissue.check_planar`)."""
+        return self._core.solve(self.tissue._core, int(step), float(load))
 
     def energy(self) -> float:
         """Total energy of Eq (2), in K_A A0^2."""
@@ -143,15 +156,15 @@ class Scene:
 
     def events(self, start: int = 0) -> dict[str, np.ndarray]:
         """The transition log from event ``start`` on, as a dict of equal-length arrays: step,
-        stretch, kind, vertex_a, vertex_b, cell_1..cell_4 (C1, C2 lost contact; C3, C4 gained
+        load, kind, vertex_a, vertex_b, cell_1..cell_4 (C1, C2 lost contact; C3, C4 gained
         it; -1 = outside), x, y (the old edge's midpoint), length (the old edge's length)."""
-        ev = {k: v[start:] for k, v in self._core.events().items()}
+        ev = self._core.events(index("start", start))
         ev["kind"] = np.asarray(ev["kind"], dtype="U16")
         return ev
 
     def event_counts(self) -> dict[str, int]:
         """Logged transitions by kind (bulk, boundary_edge, boundary_end, rupture, merge)."""
-        return dict(sorted(self._core.event_counts().items()))  # the core's map has no order
+        return self._core.event_counts()
 
     def clear_events(self) -> None:
         """Empty the transition log."""

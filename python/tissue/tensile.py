@@ -31,7 +31,8 @@ from .builders import hexagonal_strip
 from .errors import CheckpointError, InvalidParameterError, TheoryError, TissueError
 from .io import checkpoints
 from .measure import cell_length, centroids, local_stretch, width_profile
-from .scene import SOLVERS, T1_MODES, Scene
+from .params import D_T, DEFAULT_RELAX, DEFAULT_T1, SOLVERS, T1_MODES, RelaxOptions, T1Options, VertexModel
+from .scene import Scene
 
 T1_KINDS = ("bulk", "boundary_edge", "boundary_end", "rupture")
 GRIPS = ("clamp", "slide")
@@ -48,48 +49,63 @@ class StretchConfig:
     width: float = 10.0
     kappa: float = 0.16
     chi: float = 3.7
-    d_t: float = 0.1
+    d_t: float = D_T
     step: float = 0.001
     max_stretch: float = 3.0
-    solver: str = "fire"
+    solver: str = DEFAULT_RELAX.solver
     tol: float = 1e-7
     dt: float | None = None
     max_iter: int = 2_000_000
     grip: str = "clamp"
-    t1_mode: str = "sequential"
-    new_length_factor: float = 1.5
+    t1_mode: str = DEFAULT_T1.mode
+    new_length_factor: float = DEFAULT_T1.new_length_factor
     predictor: str = "secant"
     snapshot_stretches: tuple[float, ...] = (1.0, 1.3, 1.5, 1.7, 1.9, 2.1)
 
+    @property
+    def model(self) -> VertexModel:
+        """The vertex model of Eq (2) with this test's kappa and chi."""
+        return VertexModel(self.kappa, self.chi)
+
+    @property
+    def relax_options(self) -> RelaxOptions:
+        """How every loading step is relaxed."""
+        return RelaxOptions(solver=self.solver, tol=self.tol, max_iter=self.max_iter, dt=self.dt)
+
+    @property
+    def t1_options(self) -> T1Options:
+        """The T1 transitions of the loading steps."""
+        return T1Options(d_t=self.d_t, new_length_factor=self.new_length_factor, mode=self.t1_mode)
+
     def validate(self) -> StretchConfig:
-        """Raise InvalidParameterError (one line, naming the option) before any work starts."""
+        """Raise InvalidParameterError (one line, naming the option) before any work starts.
+        The vertex model, relaxation and T1 settings are checked by the engine, where their
+        objects are built; the rest here."""
         def positive(name: str) -> None:
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
                 raise InvalidParameterError(f"{name.replace('_', '-')} must be a finite number > 0, got {v!r}")
 
-        for name in ("length", "width", "kappa", "chi", "d_t", "step", "tol", "new_length_factor"):
+        for name in ("length", "width", "step"):
             positive(name)
-        if self.dt is not None:
-            positive("dt")
-            if self.solver == "lbfgs":
-                raise InvalidParameterError("dt sets the Euler step or FIRE's initial step; L-BFGS takes no dt (drop dt or pick "
-                                            "solver euler or fire)")
         if self.step >= 0.2:
             raise InvalidParameterError(f"step is the displacement per step as a fraction of L; {self.step} is >= 0.2")
         if not (isinstance(self.max_stretch, (int, float)) and math.isfinite(self.max_stretch) and self.max_stretch > 1 + self.step):
             raise InvalidParameterError(f"max-stretch must exceed 1 + step = {1 + self.step}, got {self.max_stretch!r}")
-        if self.new_length_factor <= 1:
-            raise InvalidParameterError(f"new-length-factor must be > 1, got {self.new_length_factor}")
         for name, allowed in (("solver", SOLVERS), ("grip", GRIPS), ("t1_mode", T1_MODES), ("predictor", PREDICTORS)):
             if getattr(self, name) not in allowed:
                 raise InvalidParameterError(f"{name.replace('_', '-')} must be one of {', '.join(allowed)}; got {getattr(self, name)!r}")
-        if not isinstance(self.max_iter, int) or self.max_iter < 1:
+        if not isinstance(self.max_iter, int) or isinstance(self.max_iter, bool) or self.max_iter < 1:
             raise InvalidParameterError(f"max-iter must be a positive integer, got {self.max_iter!r}")
         if self.length < 2 or self.width < 1:
             raise InvalidParameterError(f"the strip must be at least 2 x 1 (sqrt(A0)), got {self.length} x {self.width}")
         if any(not math.isfinite(s) or s < 1 for s in self.snapshot_stretches):
             raise InvalidParameterError(f"snapshot stretches must be >= 1, got {self.snapshot_stretches}")
+        for build in (lambda: self.model, lambda: self.relax_options, lambda: self.t1_options):
+            try:
+                build()
+            except TypeError as exc:  # a value of the wrong type, e.g. a string for kappa
+                raise InvalidParameterError(str(exc)) from None
         return self
 
 
@@ -219,7 +235,7 @@ class _Run:
         self.cfg = cfg
         t = hexagonal_strip(cfg.length, cfg.width) if tissue is None else tissue.copy()
         wall0 = time.perf_counter()
-        t.relax(cfg.kappa, cfg.chi, solver=cfg.solver, tol=cfg.tol, max_iter=cfg.max_iter)
+        t.relax(cfg.model, options=RelaxOptions(solver=cfg.solver, tol=cfg.tol, max_iter=cfg.max_iter))
         self.t, self.initial = t, t.copy()
         x = t.vertices
         x_min, x_max = float(x[:, 0].min()), float(x[:, 0].max())
@@ -230,8 +246,7 @@ class _Run:
                          "n_bins": max(4, round(L0 / lc))}
         left = np.flatnonzero(x[:, 0] < x_min + GRIP_DEPTH * lc)
         right = np.flatnonzero(x[:, 0] > x_max - GRIP_DEPTH * lc)
-        self.scene = Scene(t, cfg.kappa, cfg.chi, solver=cfg.solver, tol=cfg.tol, max_iter=cfg.max_iter, dt=cfg.dt,
-                           t1=True, d_t=cfg.d_t, new_length_factor=cfg.new_length_factor, t1_mode=cfg.t1_mode)
+        self.scene = Scene(t, cfg.model, relax=cfg.relax_options, t1=cfg.t1_options)
         self.scene.set_group("left", left)
         self.scene.set_group("right", right)
         hold_y = cfg.grip == "clamp"
@@ -308,7 +323,7 @@ class _Run:
         while self.pending and stretch >= self.pending[0] - 1e-9:
             self.pending.pop(0)
             self.snapshots.append({"stretch": stretch, "step": step, "tissue": t.copy(),
-                                   "cell_stress": t.cell_stress(self.cfg.kappa, self.cfg.chi),
+                                   "cell_stress": t.cell_stress(self.cfg.model),
                                    "rearranged": self.rearranged.copy()})
         return rec
 
@@ -445,8 +460,8 @@ class _Run:
             summary["resumed_at_steps"] = list(self.resumed_at)
         _add_region_stretches(summary, self.snapshots, self.x0, self.interior, curve)
         _add_theory(summary, cfg)
-        return StretchResult(cfg, curve, self.scene.events(), self.snapshots, summary, self.initial, self.t,
-                             self.rearranged)
+        events = {("stretch" if k == "load" else k): v for k, v in self.scene.events().items()}  # the load is the stretch
+        return StretchResult(cfg, curve, events, self.snapshots, summary, self.initial, self.t, self.rearranged)
 
 
 def _affine_predict(scene: Scene, t: Tissue, x_left: float, lam_old: float, lam_new: float) -> None:

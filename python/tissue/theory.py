@@ -9,7 +9,8 @@ Parameters, named as in the paper:
 * ``kappa`` = K_P / (K_A A0), the rigidity ratio (Eq 2), > 0;
 * ``chi`` = P0 / sqrt(A0), the shape index (Eq 2), > 0; the stress-free regular lattice is a
   stable solid only for chi < CHI_STAR;
-* ``d_t``, the T1 threshold edge length (Section 4.1.3), > 0, default 0.1.
+* ``d_t``, the T1 threshold edge length (Section 4.1.3), > 0, default the paper's 0.1
+  (``tissue.params.D_T``).
 
 Geometry. The load axis x runs across the hexagons' flats: two edges of every cell are
 perpendicular to x. A cell of edge d then has length l = sqrt(3) d along x and row spacing
@@ -36,6 +37,7 @@ from scipy.integrate import quad
 from scipy.optimize import brentq
 
 from .errors import TheoryError
+from .params import D_T
 
 __all__ = [
     "BRANCHES",
@@ -347,7 +349,7 @@ def _lambda_t(kappa: float, chi: float, d_t: float, kk: float) -> float:
     return lt
 
 
-def lambda_T(kappa: float, chi: float, d_t: float = 0.1) -> float:
+def lambda_T(kappa: float, chi: float, d_t: float = D_T) -> float:
     """Tissue stretch at the T1 transition, Eq 18: the smallest lam > 1 with d(lam) = d_t.
 
     chi* [6 k lam - 2 k^3 lam^3 + kappa chi* (3 chi - 2 k chi* lam)] = 6 (kappa chi*^2 + 4 k^2 lam^2) d_t,
@@ -428,7 +430,7 @@ def printed_post_t1_stress(lam, kappa: float, chi: float):
     return _out(_printed(lam, _eq8_minimum(kappa, chi), kappa, chi))
 
 
-def stress(lam, kappa: float, chi: float, d_t: float = 0.1, branch: str = "derived"):
+def stress(lam, kappa: float, chi: float, d_t: float = D_T, branch: str = "derived"):
     """Uniaxial nominal stress with the T1 transition, Eq 20.
 
     Eq 17 for lam <= lambda_T (the T1 fires once d falls below d_t) and the post-T1 branch for
@@ -551,7 +553,7 @@ def _maxwell(s_el: Callable, work_el: Callable, s_post: Callable, work_post: Cal
     return float(s_star), float(lam_u(s_star)), float(ln), float(lobes(s_star, ln)[0])
 
 
-def necking(kappa: float, chi: float, d_t: float = 0.1, branch: str = "derived") -> NeckingPrediction:
+def necking(kappa: float, chi: float, d_t: float = D_T, branch: str = "derived") -> NeckingPrediction:
     """Necking bifurcation (lambda_T, s_T) and propagation (s_*, lambda_U, lambda_N), Section 4.2.
 
     The bifurcation is the stress maximum of Eq 20, at the T1 (lambda_T, Eq 18); s_* solves

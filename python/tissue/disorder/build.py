@@ -12,6 +12,7 @@ from .._validate import check_parameter
 from ..builders import voronoi_tissue
 from ..errors import InvalidParameterError, TopologyError
 from ..measure import centroids
+from ..params import T1Options, vertex_model
 from ..scene import Scene
 
 
@@ -44,7 +45,7 @@ def voronoi_strip(
     (:func:`grip_coverage`)."""
     if not relax:
         return voronoi_tissue(n_cells, aspect, seed=seed, lloyd=lloyd)
-    kappa, chi = check_parameter("kappa", kappa), check_parameter("chi", chi)
+    model = vertex_model(kappa, chi)
     margin = check_parameter("margin", margin)
     n = int(n_cells)
     if n < 2:
@@ -54,7 +55,7 @@ def voronoi_strip(
     length = aspect * width
     n_big = int(round(n * (length + 2 * margin) / length))
     t = voronoi_tissue(n_big, (length + 2 * margin) / width, seed=seed, lloyd=lloyd)
-    Scene(t, kappa, chi, tol=tol, t1=True).solve()
+    Scene(t, model, tol=tol).solve()
     if n_big > n:
         c = centroids(t)[:, 0]
         middle = 0.5 * (c.min() + c.max())
@@ -66,7 +67,7 @@ def voronoi_strip(
             order = np.argsort(np.abs(c - middle - shift), kind="stable")
             cut = _keep_cells(t, np.sort(order[:n]))
             try:
-                Scene(cut, kappa, chi, tol=tol, t1=True, max_transitions_per_solve=2000).solve()
+                Scene(cut, model, tol=tol, t1=T1Options(max_per_solve=2000)).solve()
                 return cut
             except TopologyError as exc:
                 error = exc

@@ -54,7 +54,7 @@ def sample_run(params: Mapping[str, Any]) -> dict[str, Any]:
     row["wall_seconds"] = time.perf_counter() - t0
     row["steps"] = int(r.summary["steps"])
     try:
-        th = theory.necking(float(p["kappa"]), float(p["chi"]), 0.1)
+        th = theory.necking(float(p["kappa"]), float(p["chi"]))
         row.update(theory_s_T=th.s_T, theory_s_star=th.s_star, theory_lambda_T=th.lambda_T)
     except TheoryError:
         row.update(theory_s_T=math.nan, theory_s_star=math.nan, theory_lambda_T=math.nan)

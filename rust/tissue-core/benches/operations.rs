@@ -41,7 +41,9 @@ fn tissue(side: usize, disordered: bool) -> Tissue {
         for _ in 0..edges.len() / 20 {
             let h = edges[(rng.next_u64() % edges.len() as u64) as usize];
             let faces = t.faces_around_edge(h);
-            if faces.iter().any(|f| f.is_none() || used.contains(f)) || t.classify_edge(h, &never).is_err() {
+            if faces.iter().any(|f| f.is_none() || used.contains(f))
+                || t.classify_edge(h, &never).is_err()
+            {
                 continue;
             }
             t.transition(h, 0.15, &never).expect("bulk T1");
@@ -69,7 +71,10 @@ fn measure(
     ops_per_call: usize,
     mut call: impl FnMut() + Send,
 ) {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("pool");
     let mut calls: Vec<(u64, Duration)> = Vec::new();
     let mut g = c.benchmark_group(group);
     let big = vertices > 500_000;
@@ -96,11 +101,19 @@ fn measure(
         .iter()
         .map(|(n, d)| d.as_nanos() as f64 / (*n as f64 * ops_per_call as f64))
         .collect();
-    rows.push(Row { name: format!("{group} {op} {threads}t"), vertices, per_op });
+    rows.push(Row {
+        name: format!("{group} {op} {threads}t"),
+        vertices,
+        per_op,
+    });
 }
 
 fn bench_tissue(c: &mut Criterion, rows: &mut Vec<Row>, side: usize, disordered: bool) {
-    let group = format!("{}_{}", if disordered { "disordered" } else { "hex" }, side * side);
+    let group = format!(
+        "{}_{}",
+        if disordered { "disordered" } else { "hex" },
+        side * side
+    );
     let mut t = tissue(side, disordered);
     let nv = t.n_vertices();
     let model = VertexModel::new(0.16, 3.7).expect("model");
@@ -111,7 +124,11 @@ fn bench_tissue(c: &mut Criterion, rows: &mut Vec<Row>, side: usize, disordered:
         ("fire_iteration", Solver::Fire(FireParams::default())),
     ] {
         // tol below any reachable residual: exactly RELAX_ITERS iterations, then Convergence.
-        let opts = RelaxOptions { solver, tol: 1e-300, max_iter: RELAX_ITERS };
+        let opts = RelaxOptions {
+            solver,
+            tol: 1e-300,
+            max_iter: RELAX_ITERS,
+        };
         for threads in [1, 2] {
             let mesh = t.mesh();
             let mut pos = start.clone();
@@ -133,7 +150,10 @@ fn bench_tissue(c: &mut Criterion, rows: &mut Vec<Row>, side: usize, disordered:
     let never = |_| false;
     let centre: Vec2 = start.iter().sum::<Vec2>() / nv as f64;
     let mid = (0..t.mesh().edges.len())
-        .filter(|&e| t.classify_edge(t.edge_halfedge(e).expect("edge"), &never).is_ok_and(|k| k.name() == "bulk"))
+        .filter(|&e| {
+            t.classify_edge(t.edge_halfedge(e).expect("edge"), &never)
+                .is_ok_and(|k| k.name() == "bulk")
+        })
         .min_by(|&a, &b| {
             let d = |e: usize| {
                 let [p, q] = t.mesh().edges[e];
@@ -153,7 +173,10 @@ fn bench_tissue(c: &mut Criterion, rows: &mut Vec<Row>, side: usize, disordered:
 
 fn print_table(rows: &[Row]) {
     println!("\noperation, ns per vertex per operation: median and fastest of criterion's samples");
-    println!("{:<44} {:>9} {:>11} {:>11} {:>11}", "case", "vertices", "ns/vertex", "best ns/v", "us/op");
+    println!(
+        "{:<44} {:>9} {:>11} {:>11} {:>11}",
+        "case", "vertices", "ns/vertex", "best ns/v", "us/op"
+    );
     for r in rows {
         let mut p = r.per_op.clone();
         p.sort_by(f64::total_cmp);
@@ -162,7 +185,14 @@ fn print_table(rows: &[Row]) {
         }
         let med = p[p.len() / 2];
         let nv = r.vertices as f64;
-        println!("{:<44} {:>9} {:>11.2} {:>11.2} {:>11.2}", r.name, r.vertices, med / nv, p[0] / nv, med * 1e-3);
+        println!(
+            "{:<44} {:>9} {:>11.2} {:>11.2} {:>11.2}",
+            r.name,
+            r.vertices,
+            med / nv,
+            p[0] / nv,
+            med * 1e-3
+        );
     }
 }
 
@@ -176,7 +206,11 @@ fn main() {
     let mut rows = Vec::new();
     for side in SIDES {
         for disordered in [false, true] {
-            let group = format!("{}_{}", if disordered { "disordered" } else { "hex" }, side * side);
+            let group = format!(
+                "{}_{}",
+                if disordered { "disordered" } else { "hex" },
+                side * side
+            );
             if filter.as_ref().is_some_and(|f| !group.contains(f.as_str())) {
                 continue;
             }

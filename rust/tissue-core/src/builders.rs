@@ -17,7 +17,9 @@ pub fn unit_hexagon_edge() -> f64 {
 /// Cells are numbered row by row from the bottom left; vertices in order of first use.
 pub fn hexagonal_patch(cols: usize, rows: usize) -> Result<Tissue> {
     if cols == 0 || rows == 0 {
-        return bad_param(format!("a hexagonal patch needs cols, rows >= 1, got {cols} x {rows}"));
+        return bad_param(format!(
+            "a hexagonal patch needs cols, rows >= 1, got {cols} x {rows}"
+        ));
     }
     let d = unit_hexagon_edge();
     // Integer lattice: x in units of sqrt(3) d / 2, y in units of d / 2.

@@ -2,8 +2,8 @@
 //!
 //! Units: energy in K_A A0^2, lengths in sqrt(A0), areas in A0. Forces are -grad E.
 
-use serde::{Deserialize, Serialize};
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 
 use crate::error::{bad_param, Result};
 use crate::geometry::{perp, Vec2};
@@ -222,7 +222,11 @@ impl CellGeometry {
         };
         if stored {
             cells.run(model, |c| {
-                let p = mesh.cell_edge_list(c).iter().map(|&e| len[e as usize]).sum();
+                let p = mesh
+                    .cell_edge_list(c)
+                    .iter()
+                    .map(|&e| len[e as usize])
+                    .sum();
                 (area_of(mesh.cell(c)), p)
             });
         } else {

@@ -129,12 +129,21 @@ impl Grid {
             (Vec2::repeat(f64::INFINITY), Vec2::repeat(f64::NEG_INFINITY)),
             |(lo, hi), p| (lo.inf(p), hi.sup(p)),
         );
-        let (lo, hi) = if pos.is_empty() { (Vec2::zeros(), Vec2::zeros()) } else { (lo, hi) };
+        let (lo, hi) = if pos.is_empty() {
+            (Vec2::zeros(), Vec2::zeros())
+        } else {
+            (lo, hi)
+        };
         let extent = (hi - lo).max();
         let cap = (4 * pos.len()).max(1) as f64; // bins per axis bounded so the grid stays O(V)
         let h = (2.0 * scale).max(extent / cap.sqrt()).max(1e-9);
         let n = |d: f64| ((d / h).floor() as usize + 1).max(1);
-        Grid { origin: lo, h, nx: n(hi.x - lo.x), ny: n(hi.y - lo.y) }
+        Grid {
+            origin: lo,
+            h,
+            nx: n(hi.x - lo.x),
+            ny: n(hi.y - lo.y),
+        }
     }
 
     pub(crate) fn len(&self) -> usize {
@@ -143,7 +152,10 @@ impl Grid {
 
     fn cell(&self, p: Vec2) -> (usize, usize) {
         let c = |x: f64, n: usize| (((x / self.h).floor().max(0.0)) as usize).min(n - 1);
-        (c(p.x - self.origin.x, self.nx), c(p.y - self.origin.y, self.ny))
+        (
+            c(p.x - self.origin.x, self.nx),
+            c(p.y - self.origin.y, self.ny),
+        )
     }
 
     pub(crate) fn bin(&self, p: Vec2) -> usize {

@@ -32,7 +32,7 @@ pub mod topology;
 pub use energy::{CellGeometry, VertexModel};
 pub use error::{CoreError, Result};
 pub use geometry::Vec2;
-pub use nalgebra::Matrix2;
 pub use graph::{CellKey, HalfEdgeKey, Shift, Tissue, VertexKey};
 pub use mesh::Mesh;
+pub use nalgebra::Matrix2;
 pub use relax::{relax, Constraints, FireParams, RelaxOptions, RelaxReport, Solver};

@@ -163,7 +163,10 @@ impl Mesh {
         let Some(p) = &self.periodic else {
             return vs.iter().map(|&v| pos[v as usize]).collect();
         };
-        let (lo, hi) = (self.cell_offsets[c] as usize, self.cell_offsets[c + 1] as usize);
+        let (lo, hi) = (
+            self.cell_offsets[c] as usize,
+            self.cell_offsets[c + 1] as usize,
+        );
         let mut out = Vec::with_capacity(hi - lo);
         let mut q = pos[vs[0] as usize];
         for k in lo..hi {
@@ -198,6 +201,10 @@ impl Mesh {
 impl Periodic {
     fn set_box(&mut self, l: Vec2) {
         self.box_len = l;
-        self.edge_offset = self.edge_shift.iter().map(|&s| shift_offset(s, l)).collect();
+        self.edge_offset = self
+            .edge_shift
+            .iter()
+            .map(|&s| shift_offset(s, l))
+            .collect();
     }
 }

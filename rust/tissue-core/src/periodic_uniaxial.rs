@@ -311,7 +311,11 @@ impl PeriodicUniaxial {
                  got one with {} cells{}",
                 self.cells.len(),
                 tissue.n_cells(),
-                if tissue.periodic_box().is_some() { "" } else { ", not periodic" }
+                if tissue.periodic_box().is_some() {
+                    ""
+                } else {
+                    ", not periodic"
+                }
             )));
         }
         self.scene.check_keys(tissue)

@@ -86,12 +86,17 @@ impl Default for FireParams {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Solver {
     /// Overdamped forward Euler on Eq (3) with step `dt` (gamma = 1).
-    Euler { dt: f64 },
+    Euler {
+        dt: f64,
+    },
     Fire(FireParams),
     /// Limited-memory BFGS (Nocedal 1980; Nocedal & Wright, Numerical Optimization, Alg. 7.4)
     /// with `memory` correction pairs, a backtracking Armijo line search on the energy, and no
     /// vertex moved by more than `max_step` per iteration.
-    Lbfgs { memory: usize, max_step: f64 },
+    Lbfgs {
+        memory: usize,
+        max_step: f64,
+    },
 }
 
 impl Solver {
@@ -141,7 +146,9 @@ impl RelaxOptions {
                     p.dt_start, p.dt_max
                 ))
             }
-            Solver::Lbfgs { memory, max_step } if memory == 0 || !(max_step > 0.0 && max_step.is_finite()) => {
+            Solver::Lbfgs { memory, max_step }
+                if memory == 0 || !(max_step > 0.0 && max_step.is_finite()) =>
+            {
                 bad_param(format!(
                     "L-BFGS needs memory >= 1 and a finite max_step > 0, got {memory}, {max_step}"
                 ))
@@ -205,7 +212,15 @@ pub fn relax(
 ) -> Result<RelaxReport> {
     opts.validate()?;
     let mut pos = tissue.positions();
-    let result = relax_positions(tissue.mesh(), &mut pos, model, constraints, opts, None, interrupt);
+    let result = relax_positions(
+        tissue.mesh(),
+        &mut pos,
+        model,
+        constraints,
+        opts,
+        None,
+        interrupt,
+    );
     tissue.set_positions(&pos);
     result
 }
@@ -287,7 +302,10 @@ pub fn relax_positions(
                     if vel.len() < PAR_MIN_LEN {
                         vel.iter_mut().zip(&f).for_each(|(v, g)| mix(v, g));
                     } else {
-                        vel.par_iter_mut().zip(&f).with_min_len(PAR_MIN_LEN).for_each(|(v, g)| mix(v, g));
+                        vel.par_iter_mut()
+                            .zip(&f)
+                            .with_min_len(PAR_MIN_LEN)
+                            .for_each(|(v, g)| mix(v, g));
                     }
                     since_neg += 1;
                     if since_neg > p.n_min {
@@ -380,7 +398,11 @@ impl Lbfgs {
             let b = rho * dot(y, &q);
             q.iter_mut().zip(s).for_each(|(qi, si)| *qi += (a - b) * si);
         }
-        let mut d: Vec<Vec2> = q.iter().zip(mask).map(|(qi, m)| -qi.component_mul(m)).collect();
+        let mut d: Vec<Vec2> = q
+            .iter()
+            .zip(mask)
+            .map(|(qi, m)| -qi.component_mul(m))
+            .collect();
         let mut slope = dot(&g, &d);
         if !(slope < 0.0) {
             // Not a descent direction: forget the curvature history.
@@ -389,7 +411,11 @@ impl Lbfgs {
             slope = dot(&g, &d);
         }
         let dmax = d.iter().map(|v| v.norm()).fold(0.0, f64::max);
-        let mut t = if dmax > max_step { max_step / dmax } else { 1.0 };
+        let mut t = if dmax > max_step {
+            max_step / dmax
+        } else {
+            1.0
+        };
         // Backtracking Armijo; the relative slack absorbs round-off near convergence.
         let slack = 1e-12 * e0.abs().max(1e-300);
         self.trial.resize(pos.len(), Vec2::zeros());
@@ -425,7 +451,10 @@ pub fn masked_residual(f: &mut [Vec2], mask: &[Vec2]) -> f64 {
         g.norm_squared()
     };
     let max2 = if f.len() < PAR_MIN_LEN {
-        f.iter_mut().zip(mask).map(|(g, m)| mask_one(g, m)).fold(0.0, max_or_nan)
+        f.iter_mut()
+            .zip(mask)
+            .map(|(g, m)| mask_one(g, m))
+            .fold(0.0, max_or_nan)
     } else {
         f.par_iter_mut()
             .zip(mask)
@@ -452,9 +481,16 @@ fn max_or_nan(a: f64, b: f64) -> f64 {
 /// Apply `op` to every (x, g) pair and return the largest value it gives (0 if none).
 fn max_over(xs: &mut [Vec2], gs: &[Vec2], op: impl Fn(&mut Vec2, &Vec2) -> f64 + Sync) -> f64 {
     if xs.len() < PAR_MIN_LEN {
-        xs.iter_mut().zip(gs).map(|(x, g)| op(x, g)).fold(0.0, max_or_nan)
+        xs.iter_mut()
+            .zip(gs)
+            .map(|(x, g)| op(x, g))
+            .fold(0.0, max_or_nan)
     } else {
-        xs.par_iter_mut().zip(gs).with_min_len(PAR_MIN_LEN).map(|(x, g)| op(x, g)).reduce(|| 0.0, max_or_nan)
+        xs.par_iter_mut()
+            .zip(gs)
+            .with_min_len(PAR_MIN_LEN)
+            .map(|(x, g)| op(x, g))
+            .reduce(|| 0.0, max_or_nan)
     }
 }
 
@@ -467,7 +503,11 @@ fn max_over4(
     op: impl Fn(&mut Vec2, &mut Vec2, &Vec2, &Vec2) -> f64 + Sync,
 ) -> f64 {
     if xs.len() < PAR_MIN_LEN {
-        xs.iter_mut().zip(vs.iter_mut()).zip(gs.iter().zip(ms)).map(|((x, v), (g, m))| op(x, v, g, m)).fold(0.0, max_or_nan)
+        xs.iter_mut()
+            .zip(vs.iter_mut())
+            .zip(gs.iter().zip(ms))
+            .map(|((x, v), (g, m))| op(x, v, g, m))
+            .fold(0.0, max_or_nan)
     } else {
         xs.par_iter_mut()
             .zip(vs.par_iter_mut())
@@ -495,7 +535,11 @@ fn fire_sums(vel: &[Vec2], f: &[Vec2]) -> [f64; 3] {
     if vel.len() <= PAR_MIN_LEN {
         return chunk((vel, f));
     }
-    let partial: Vec<[f64; 3]> = vel.par_chunks(PAR_MIN_LEN).zip(f.par_chunks(PAR_MIN_LEN)).map(chunk).collect();
+    let partial: Vec<[f64; 3]> = vel
+        .par_chunks(PAR_MIN_LEN)
+        .zip(f.par_chunks(PAR_MIN_LEN))
+        .map(chunk)
+        .collect();
     partial.into_iter().fold([0.0; 3], add)
 }
 

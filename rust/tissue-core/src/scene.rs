@@ -184,7 +184,11 @@ impl Scene {
                 )));
             }
         }
-        if let Some(k) = self.constraints.keys().find(|&k| !tissue.vertices.contains_key(k)) {
+        if let Some(k) = self
+            .constraints
+            .keys()
+            .find(|&k| !tissue.vertices.contains_key(k))
+        {
             return Err(CoreError::InvalidTissue(format!(
                 "a constraint refers to vertex {k:?}, which this tissue does not have"
             )));
@@ -252,7 +256,10 @@ impl Scene {
 
     /// Whether two groups still lie in one connected piece of tissue.
     pub fn groups_connected(&self, tissue: &Tissue, a: &str, b: &str) -> Result<bool> {
-        let (ga, gb) = (self.group_indices(tissue, a)?, self.group_indices(tissue, b)?);
+        let (ga, gb) = (
+            self.group_indices(tissue, a)?,
+            self.group_indices(tissue, b)?,
+        );
         let comp = tissue.components();
         let ca: HashSet<usize> = ga.iter().map(|&v| comp[v]).collect();
         Ok(gb.iter().any(|&v| ca.contains(&comp[v])))
@@ -288,7 +295,9 @@ impl Scene {
     ) -> Result<SolveReport> {
         self.check_keys(tissue)?;
         let rep = self.relax_with_transitions(tissue, step, load, interrupt)?;
-        tissue.check_planar().map_err(|e| CoreError::Folded(e.to_string()))?;
+        tissue
+            .check_planar()
+            .map_err(|e| CoreError::Folded(e.to_string()))?;
         Ok(rep)
     }
 
@@ -302,7 +311,9 @@ impl Scene {
         let mut rep = SolveReport::default();
         self.relax.validate()?;
         loop {
-            let watch = self.t1.map(|o| self.watch_list(tissue, o.collapse_fraction * o.d_t));
+            let watch = self
+                .t1
+                .map(|o| self.watch_list(tissue, o.collapse_fraction * o.d_t));
             let mut pos = tissue.positions();
             let r = relax_positions(
                 tissue.mesh(),
@@ -349,7 +360,11 @@ impl Scene {
         let held = |v: VertexKey| cons.get(v) != [false, false];
         let mesh = tissue.mesh();
         let edges = (0..mesh.edges.len() as u32)
-            .filter(|&e| tissue.classify_edge(mesh.edge_halfedges[e as usize], &held).is_ok())
+            .filter(|&e| {
+                tissue
+                    .classify_edge(mesh.edge_halfedges[e as usize], &held)
+                    .is_ok()
+            })
             .collect();
         EdgeWatch { edges, threshold }
     }
@@ -410,15 +425,21 @@ impl Scene {
                 continue;
             }
             let faces = tissue.faces_around_edge(h);
-            if opts.mode == T1Mode::Simultaneous && faces.iter().flatten().any(|c| touched.contains(c)) {
+            if opts.mode == T1Mode::Simultaneous
+                && faces.iter().flatten().any(|c| touched.contains(c))
+            {
                 continue;
             }
             let vertices = {
                 let (mesh, he) = (tissue.mesh(), tissue.halfedge(h));
-                [mesh.vertex_index[he.origin], mesh.vertex_index[tissue.dest(h)]]
+                [
+                    mesh.vertex_index[he.origin],
+                    mesh.vertex_index[tissue.dest(h)],
+                ]
             };
             let tr = tissue.transition(h, opts.new_length_factor * opts.d_t, &held)?;
-            self.events.push(event(tissue.mesh(), vertices, &tr, step, load));
+            self.events
+                .push(event(tissue.mesh(), vertices, &tr, step, load));
             touched.extend(faces.into_iter().flatten());
             done += 1;
             if opts.mode == T1Mode::Sequential {
@@ -431,14 +452,25 @@ impl Scene {
 
 /// The log entry of `tr`; cells keep their dense index for life, vertices are given as they
 /// were numbered before the transition.
-fn event(mesh: &crate::mesh::Mesh, vertices: [u32; 2], tr: &Transition, step: i64, load: f64) -> Event {
+fn event(
+    mesh: &crate::mesh::Mesh,
+    vertices: [u32; 2],
+    tr: &Transition,
+    step: i64,
+    load: f64,
+) -> Event {
     let cell = |c: Option<crate::graph::CellKey>| c.map_or(-1, |c| mesh.cell_index[c] as i64);
     Event {
         step,
         load,
         kind: tr.kind,
         vertices,
-        cells: [cell(tr.cells[0]), cell(tr.cells[1]), cell(tr.cells[2]), cell(tr.cells[3])],
+        cells: [
+            cell(tr.cells[0]),
+            cell(tr.cells[1]),
+            cell(tr.cells[2]),
+            cell(tr.cells[3]),
+        ],
         position: tr.position,
         length: tr.length,
     }

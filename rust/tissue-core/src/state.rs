@@ -63,7 +63,10 @@ fn decode<T: DeserializeOwned>(kind: Kind, bytes: &[u8]) -> Result<T> {
         )));
     }
     if bytes[12] != kind as u8 {
-        return Err(bad(format!("kind byte {} is not the {name} kind", bytes[12])));
+        return Err(bad(format!(
+            "kind byte {} is not the {name} kind",
+            bytes[12]
+        )));
     }
     let body = &bytes[HEADER..];
     // The limit bounds what a corrupted length prefix can make the decoder allocate.
@@ -82,7 +85,11 @@ impl Tissue {
     pub fn from_state(bytes: &[u8]) -> Result<Tissue> {
         let t: Tissue = decode(Kind::Tissue, bytes)?;
         t.check_topology()?;
-        if let Some((v, _)) = t.vertices.iter().find(|(_, v)| !(v.pos.x.is_finite() && v.pos.y.is_finite())) {
+        if let Some((v, _)) = t
+            .vertices
+            .iter()
+            .find(|(_, v)| !(v.pos.x.is_finite() && v.pos.y.is_finite()))
+        {
             return Err(CoreError::InvalidTissue(format!(
                 "saved tissue state has a non-finite position at vertex {v:?}"
             )));

@@ -25,10 +25,10 @@
 //! midpoint in a's frame, b put back in its own frame (minus S(a->b) L) so its other shifts
 //! stay valid. A merge re-origins the removed vertex's edges the same way.
 
-use serde::{Deserialize, Serialize};
 use crate::error::{CoreError, Result};
 use crate::geometry::{perp, Vec2};
 use crate::graph::{shift_add, shift_neg, shift_offset, CellKey, HalfEdgeKey, Tissue, VertexKey};
+use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum TransitionKind {
@@ -88,7 +88,9 @@ impl std::fmt::Display for Refusal {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Refusal::Triangle(Some(_)) => write!(f, "a cell would be left with fewer than 3 sides"),
-            Refusal::Triangle(None) => write!(f, "a boundary loop would be left with fewer than 3 edges"),
+            Refusal::Triangle(None) => {
+                write!(f, "a boundary loop would be left with fewer than 3 edges")
+            }
             Refusal::Constrained(_) => write!(f, "an end vertex is held by a constraint"),
             Refusal::SameCell => write!(f, "the same cell lies on both ends of the edge"),
             Refusal::Degree(_, d) => write!(f, "an end vertex has degree {d}"),
@@ -158,7 +160,12 @@ impl Tissue {
         if self.degree(a) == 3 && self.degree(b) == 3 {
             self.t1_faces(h)
         } else {
-            [self.halfedges[h].cell, self.halfedges[self.halfedges[h].twin].cell, None, None]
+            [
+                self.halfedges[h].cell,
+                self.halfedges[self.halfedges[h].twin].cell,
+                None,
+                None,
+            ]
         }
     }
 
@@ -313,7 +320,11 @@ impl Tissue {
     /// its other edge to the surviving vertex, which moves to the midpoint.
     fn merge_corner(&mut self, h: HalfEdgeKey) {
         // Orient so that `h` runs inside the cell and `t` along the outside.
-        let h = if self.halfedges[h].cell.is_some() { h } else { self.halfedges[h].twin };
+        let h = if self.halfedges[h].cell.is_some() {
+            h
+        } else {
+            self.halfedges[h].twin
+        };
         let t = self.halfedges[h].twin;
         let (a, b) = (self.halfedges[h].origin, self.halfedges[t].origin);
         let cell = self.halfedges[h].cell.expect("oriented inside");
@@ -341,7 +352,11 @@ impl Tissue {
         self.link(hp, hn);
         self.link(tp, tn);
         self.cells[cell].halfedge = hn;
-        self.vertices[keep].halfedge = if self.halfedges[hn].origin == keep { hn } else { tn };
+        self.vertices[keep].halfedge = if self.halfedges[hn].origin == keep {
+            hn
+        } else {
+            tn
+        };
         self.vertices[keep].pos = mid;
         self.halfedges.remove(h);
         self.halfedges.remove(t);

@@ -13,7 +13,6 @@ use tissue_core::{CellGeometry, Tissue, Vec2, VertexModel};
 
 const CHI_STAR: f64 = 3.722_419_436_408_179; // 2 sqrt(6 tan(pi/6))
 
-
 /// A periodic lattice (plain or rotated), box stretched by (sx, sy) affinely, every vertex
 /// moved by up to `amp`.
 fn perturbed_periodic(cols: usize, rows: usize, rotated: bool, amp: f64, seed: u64) -> Tissue {
@@ -91,7 +90,6 @@ fn periodic_lattices_tile_the_box_with_unit_hexagons() {
     assert!(hexagonal_periodic(1, 4).is_err());
     assert!(hexagonal_periodic_rotated(3, 4).is_err());
 }
-
 
 /// dE/dL_ax at fixed scaled coordinates (central differences) against (sum a sigma)_ax,ax / L.
 fn box_derivative_error(t: &Tissue, m: &VertexModel) -> f64 {
@@ -433,10 +431,17 @@ fn t1_sequence_flips_every_perpendicular_edge_once() {
 fn stretch_to_refuses_another_tissue() {
     let (mut t, mut u) = uniaxial(0.16, 3.7, false);
     let mut other = hexagonal_periodic(3, 4).unwrap();
-    let e = u.stretch_to(&mut other, 1.01, 0, &mut || false).unwrap_err();
-    assert!(e.to_string().contains("built on another tissue (16 cells"), "{e}");
+    let e = u
+        .stretch_to(&mut other, 1.01, 0, &mut || false)
+        .unwrap_err();
+    assert!(
+        e.to_string().contains("built on another tissue (16 cells"),
+        "{e}"
+    );
     let mut plain = tissue_core::builders::hexagonal_patch(4, 4).unwrap();
-    let e = u.stretch_to(&mut plain, 1.01, 0, &mut || false).unwrap_err();
+    let e = u
+        .stretch_to(&mut plain, 1.01, 0, &mut || false)
+        .unwrap_err();
     assert!(e.to_string().contains("not periodic"), "{e}");
     // A copy of the tissue under test is the same tissue.
     let mut copy = t.clone();

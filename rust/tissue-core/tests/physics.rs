@@ -19,7 +19,10 @@ fn forces_match_finite_differences_on_random_meshes() {
         for (kappa, chi) in [(0.16, 3.7), (0.05, 3.5), (1.0, 4.0)] {
             let m = VertexModel::new(kappa, chi).unwrap();
             let e = fd_error(&t, &m);
-            assert!(e <= 1e-7, "{cols}x{rows} seed {seed} kappa {kappa} chi {chi}: rel err {e:e}");
+            assert!(
+                e <= 1e-7,
+                "{cols}x{rows} seed {seed} kappa {kappa} chi {chi}: rel err {e:e}"
+            );
         }
     }
 }
@@ -65,8 +68,15 @@ fn free_patch_relaxes_to_the_eq8_state() {
         let mut geo = CellGeometry::default();
         geo.update(t.mesh(), &t.positions());
         for c in 0..t.n_cells() {
-            assert!((geo.area[c] - k * k).abs() < 1e-8, "chi {chi} cell {c}: a = {}", geo.area[c]);
-            assert!((geo.perimeter[c] - k * cs).abs() < 1e-8, "chi {chi} cell {c}: p");
+            assert!(
+                (geo.area[c] - k * k).abs() < 1e-8,
+                "chi {chi} cell {c}: a = {}",
+                geo.area[c]
+            );
+            assert!(
+                (geo.perimeter[c] - k * cs).abs() < 1e-8,
+                "chi {chi} cell {c}: p"
+            );
         }
     }
 }
@@ -75,14 +85,26 @@ fn free_patch_relaxes_to_the_eq8_state() {
 fn tissue_stress_equals_boundary_virial_at_equilibrium() {
     let m = VertexModel::new(0.16, 3.7).unwrap();
     let mut t = builders::hexagonal_patch(8, 5).unwrap();
-    relax(&mut t, &m, &Constraints::new(), &RelaxOptions::default(), &mut || false).unwrap();
+    relax(
+        &mut t,
+        &m,
+        &Constraints::new(),
+        &RelaxOptions::default(),
+        &mut || false,
+    )
+    .unwrap();
     // Stretch by 10 % in x and clamp both ends.
     let pos = t.positions();
-    let (xmin, xmax) = pos.iter().fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.x), a.1.max(p.x)));
+    let (xmin, xmax) = pos
+        .iter()
+        .fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.x), a.1.max(p.x)));
     let mut cons = Constraints::new();
     let keys = t.mesh().vertex_keys.clone();
     let mut loaded = vec![];
-    let stretched: Vec<Vec2> = pos.iter().map(|p| Vec2::new(xmin + 1.1 * (p.x - xmin), p.y)).collect();
+    let stretched: Vec<Vec2> = pos
+        .iter()
+        .map(|p| Vec2::new(xmin + 1.1 * (p.x - xmin), p.y))
+        .collect();
     t.set_positions(&stretched);
     for (i, p) in pos.iter().enumerate() {
         if p.x < xmin + 0.6 || p.x > xmax - 0.6 {
@@ -90,7 +112,10 @@ fn tissue_stress_equals_boundary_virial_at_equilibrium() {
             loaded.push(i);
         }
     }
-    let opts = RelaxOptions { tol: 1e-12, ..Default::default() };
+    let opts = RelaxOptions {
+        tol: 1e-12,
+        ..Default::default()
+    };
     relax(&mut t, &m, &cons, &opts, &mut || false).unwrap();
     let pos = t.positions();
     let f = forces(&t, &m);
@@ -107,7 +132,11 @@ fn tissue_stress_equals_boundary_virial_at_equilibrium() {
         .sum::<f64>();
     let diff = (sigma * area - virial).abs().max();
     assert!(diff <= free_res + 1e-14, "{diff:e} > {free_res:e}");
-    assert!(diff < 1e-8 * virial.abs().max(), "{} vs {virial}", sigma * area);
+    assert!(
+        diff < 1e-8 * virial.abs().max(),
+        "{} vs {virial}",
+        sigma * area
+    );
     assert!(sigma[(0, 0)] > 0.0, "stretched tissue is in tension");
 }
 
@@ -125,7 +154,10 @@ fn forces_are_bitwise_identical_for_1_and_2_threads() {
     let (f1, e1) = run(1);
     let (f2, e2) = run(2);
     assert_eq!(e1.to_bits(), e2.to_bits());
-    assert!(f1.iter().zip(&f2).all(|(a, b)| a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits()));
+    assert!(f1
+        .iter()
+        .zip(&f2)
+        .all(|(a, b)| a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits()));
 }
 
 /// Large meshes (>= 1e5 edges) measure cell sides inside the cell pass instead of storing edge
@@ -139,13 +171,26 @@ fn large_mesh_kernel_gives_the_same_bits_as_the_small_one() {
     let mut geo = CellGeometry::default();
     geo.update(mesh, &pos);
     for c in 0..mesh.n_cells() {
-        let p: f64 = mesh.cell_edge_list(c).iter().map(|&e| mesh.edge_vector(e as usize, &pos).norm()).sum();
+        let p: f64 = mesh
+            .cell_edge_list(c)
+            .iter()
+            .map(|&e| mesh.edge_vector(e as usize, &pos).norm())
+            .sum();
         assert_eq!(p.to_bits(), geo.perimeter[c].to_bits(), "cell {c}");
     }
     let m = VertexModel::new(0.16, 3.7).unwrap();
-    let run = |n: usize| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| forces(&t, &m));
+    let run = |n: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .unwrap()
+            .install(|| forces(&t, &m))
+    };
     let (f1, f2) = (run(1), run(2));
-    assert!(f1.iter().zip(&f2).all(|(a, b)| a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits()));
+    assert!(f1
+        .iter()
+        .zip(&f2)
+        .all(|(a, b)| a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits()));
 }
 
 /// The solver's vector updates run in parallel on large meshes (relax.rs); the relaxed state
@@ -153,18 +198,35 @@ fn large_mesh_kernel_gives_the_same_bits_as_the_small_one() {
 #[test]
 fn relaxation_is_bitwise_identical_for_1_and_2_threads() {
     let m = VertexModel::new(0.16, 3.7).unwrap();
-    for solver in [tissue_core::Solver::Fire(Default::default()), tissue_core::Solver::Euler { dt: 0.05 }] {
-        let opts = RelaxOptions { solver, tol: 1e-300, max_iter: 300 };
+    for solver in [
+        tissue_core::Solver::Fire(Default::default()),
+        tissue_core::Solver::Euler { dt: 0.05 },
+    ] {
+        let opts = RelaxOptions {
+            solver,
+            tol: 1e-300,
+            max_iter: 300,
+        };
         let run = |n: usize| {
             let mut t = perturbed_patch(60, 60, 0.1, 3); // 7440 vertices: two chunks
-            rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| {
-                let _ = relax(&mut t, &m, &Constraints::new(), &opts, &mut || false);
-            });
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .unwrap()
+                .install(|| {
+                    let _ = relax(&mut t, &m, &Constraints::new(), &opts, &mut || false);
+                });
             t.positions()
         };
         let (p1, p2) = (run(1), run(2));
-        assert!(p1.iter().zip(&p2).all(|(a, b)| a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits()));
-        assert!(p1 != perturbed_patch(60, 60, 0.1, 3).positions(), "the solver moved nothing");
+        assert!(p1
+            .iter()
+            .zip(&p2)
+            .all(|(a, b)| a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits()));
+        assert!(
+            p1 != perturbed_patch(60, 60, 0.1, 3).positions(),
+            "the solver moved nothing"
+        );
     }
 }
 
@@ -172,7 +234,8 @@ fn relaxation_is_bitwise_identical_for_1_and_2_threads() {
 fn centroids_are_the_area_centroids() {
     // A unit square anywhere, a regular hexagon (its centroid is the mean of its corners) and
     // every cell of a perturbed patch against the triangle-fan formula about the first corner.
-    let sq = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)].map(|(x, y)| Vec2::new(x + 3.0, y - 2.0));
+    let sq =
+        [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)].map(|(x, y)| Vec2::new(x + 3.0, y - 2.0));
     assert_eq!(tissue_core::geometry::centroid(&sq), Vec2::new(3.5, -1.5));
     let hex = builders::hexagonal_patch(1, 1).unwrap();
     let c = hex.mesh().cell_centroids(&hex.positions())[0];
@@ -189,7 +252,11 @@ fn centroids_are_the_area_centroids() {
             sum += w * (pts[0] + pts[k] + pts[k + 1]) / 3.0;
             area += w;
         }
-        assert!((c - sum / area).norm() < 1e-12, "cell {ci}: {c} vs {}", sum / area);
+        assert!(
+            (c - sum / area).norm() < 1e-12,
+            "cell {ci}: {c} vs {}",
+            sum / area
+        );
     }
 }
 

@@ -13,11 +13,18 @@ fn gripped_strip() -> (Tissue, Scene, f64) {
         tol: 1e-8,
         ..Default::default()
     };
-    let mut s = Scene::new(VertexModel::new(0.16, 3.7).unwrap(), relax, Some(T1Options::default())).unwrap();
+    let mut s = Scene::new(
+        VertexModel::new(0.16, 3.7).unwrap(),
+        relax,
+        Some(T1Options::default()),
+    )
+    .unwrap();
     let pos = t.positions();
     let (lo, hi) = pos
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.x), hi.max(p.x)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p.x), hi.max(p.x))
+        });
     let left: Vec<usize> = (0..pos.len()).filter(|&v| pos[v].x < lo + 0.5).collect();
     let right: Vec<usize> = (0..pos.len()).filter(|&v| pos[v].x > hi - 0.5).collect();
     s.set_group(&t, "left", &left).unwrap();
@@ -40,14 +47,19 @@ fn stretch(t: &mut Tissue, s: &mut Scene, l0: f64, from: i64, to: i64) {
 
 fn same_bits(a: &[Vec2], b: &[Vec2]) -> bool {
     a.len() == b.len()
-        && a.iter().zip(b).all(|(p, q)| p.x.to_bits() == q.x.to_bits() && p.y.to_bits() == q.y.to_bits())
+        && a.iter()
+            .zip(b)
+            .all(|(p, q)| p.x.to_bits() == q.x.to_bits() && p.y.to_bits() == q.y.to_bits())
 }
 
 #[test]
 fn restored_run_continues_bit_for_bit() {
     let (mut t, mut s, l0) = gripped_strip();
     stretch(&mut t, &mut s, l0, 1, 48);
-    assert!(s.events.len() > 3, "the strip should have rearranged by stretch 1.48");
+    assert!(
+        s.events.len() > 3,
+        "the strip should have rearranged by stretch 1.48"
+    );
     let n_saved = s.events.len();
     let saved = (t.to_state(), s.to_state());
     let mut t2 = Tissue::from_state(&saved.0).unwrap();
@@ -56,7 +68,10 @@ fn restored_run_continues_bit_for_bit() {
 
     stretch(&mut t, &mut s, l0, 48, 70);
     stretch(&mut t2, &mut s2, l0, 48, 70);
-    assert!(s.events.len() > n_saved, "no transitions after the save point");
+    assert!(
+        s.events.len() > n_saved,
+        "no transitions after the save point"
+    );
     assert_eq!(s.events, s2.events);
     assert!(same_bits(&t.positions(), &t2.positions()));
     assert_eq!(t.mesh().cell_vertices, t2.mesh().cell_vertices);
@@ -72,7 +87,10 @@ fn damaged_state_is_refused_without_panic() {
     assert!(Tissue::from_state(&sb).is_err());
     assert!(Scene::from_state(&tb, &t).is_err());
     for cut in (0..tb.len()).step_by(97) {
-        assert!(Tissue::from_state(&tb[..cut]).is_err(), "truncated at {cut} was accepted");
+        assert!(
+            Tissue::from_state(&tb[..cut]).is_err(),
+            "truncated at {cut} was accepted"
+        );
     }
     for cut in (0..sb.len()).step_by(13) {
         assert!(Scene::from_state(&sb[..cut], &t).is_err());

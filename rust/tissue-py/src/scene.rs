@@ -1,6 +1,6 @@
 //! `tissue._core.Scene`: conversion wrappers around `tissue_core::scene::Scene`.
 
-use std::collections::HashMap;
+use std::collections::BTreeMap;
 
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
@@ -132,13 +132,17 @@ impl PyScene {
     }
 
     /// The event log as a dict of equal-length columns (one row per transition).
-    fn events<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        events_dict(py, &self.inner.events)
+    /// Events `start..` of the log (all by default): the tensile driver reads only each
+    /// step's new ones, so its bookkeeping stays O(new events).
+    #[pyo3(signature = (start=0))]
+    fn events<'py>(&self, py: Python<'py>, start: usize) -> PyResult<Bound<'py, PyDict>> {
+        let ev = &self.inner.events;
+        events_dict(py, &ev[start.min(ev.len())..])
     }
 
     /// Count of logged transitions by kind.
-    fn event_counts(&self) -> HashMap<&'static str, usize> {
-        let mut m = HashMap::new();
+    fn event_counts(&self) -> BTreeMap<&'static str, usize> {
+        let mut m = BTreeMap::new();
         for e in &self.inner.events {
             *m.entry(e.kind.name()).or_default() += 1;
         }

@@ -28,7 +28,6 @@ fn cell_of_corner<C: AsRef<[usize]>>(cells: &[C], corner: usize) -> usize {
 pub const COINCIDENT_TOL: f64 = 1e-9;
 
 impl Tissue {
-
     /// Build a tissue from vertex positions and counterclockwise cells (lists of vertex
     /// indices), refusing anything that is not a valid planar tissue. Vertex and cell order are
     /// kept: dense index `i` of [`Tissue::mesh`] is input row `i`.
@@ -310,9 +309,16 @@ impl Tissue {
         for (vi, &v) in mesh.vertex_keys.iter().enumerate() {
             let mut sum = 0.0;
             for h in self.outgoing(v) {
-                let (u, w) = (self.edge_vector(h), -self.edge_vector(self.halfedges[h].prev));
+                let (u, w) = (
+                    self.edge_vector(h),
+                    -self.edge_vector(self.halfedges[h].prev),
+                );
                 let ang = (u.x * w.y - u.y * w.x).atan2(u.dot(&w));
-                sum += if ang < 0.0 { ang + std::f64::consts::TAU } else { ang };
+                sum += if ang < 0.0 {
+                    ang + std::f64::consts::TAU
+                } else {
+                    ang
+                };
             }
             if (sum - std::f64::consts::TAU).abs() > 1e-6 {
                 return invalid(format!(
@@ -336,13 +342,19 @@ fn validate_polygons(vertices: &[Vec2], cells: &[Vec<i64>]) -> Result<()> {
     }
     for (i, v) in vertices.iter().enumerate() {
         if !(v.x.is_finite() && v.y.is_finite()) {
-            return invalid(format!("vertex {i} has a non-finite coordinate ({}, {})", v.x, v.y));
+            return invalid(format!(
+                "vertex {i} has a non-finite coordinate ({}, {})",
+                v.x, v.y
+            ));
         }
     }
     let nv = vertices.len() as i64;
     for (c, cell) in cells.iter().enumerate() {
         if cell.len() < 3 {
-            return invalid(format!("cell {c} has {} vertices; a cell needs at least 3", cell.len()));
+            return invalid(format!(
+                "cell {c} has {} vertices; a cell needs at least 3",
+                cell.len()
+            ));
         }
         for &i in cell {
             if i < 0 {

@@ -20,7 +20,9 @@ impl Tissue {
             let pts = mesh.cell_polygon(c, &pos);
             let a = signed_area(&pts);
             if !(a > 0.0) {
-                return Err(CoreError::Topology(format!("cell {c} has non-positive area {a:.3e}")));
+                return Err(CoreError::Topology(format!(
+                    "cell {c} has non-positive area {a:.3e}"
+                )));
             }
             total += a;
         }
@@ -62,7 +64,9 @@ impl Tissue {
                 return bad(format!("half-edge {h:?}: twin of twin is not itself"));
             }
             if tw.origin == he.origin {
-                return bad(format!("half-edge {h:?} and its twin start at the same vertex"));
+                return bad(format!(
+                    "half-edge {h:?} and its twin start at the same vertex"
+                ));
             }
             if he.cell.is_none() && tw.cell.is_none() {
                 return bad(format!("edge {h:?} has the outside on both sides"));
@@ -74,10 +78,15 @@ impl Tissue {
                 ));
             }
             if self.periodic_box.is_none() && he.shift != [0, 0] {
-                return bad(format!("half-edge {h:?} of a non-periodic tissue has shift {:?}", he.shift));
+                return bad(format!(
+                    "half-edge {h:?} of a non-periodic tissue has shift {:?}",
+                    he.shift
+                ));
             }
             if self.periodic_box.is_some() && he.cell.is_none() {
-                return bad(format!("half-edge {h:?} borders the outside, but a periodic tissue has no boundary"));
+                return bad(format!(
+                    "half-edge {h:?} borders the outside, but a periodic tissue has no boundary"
+                ));
             }
             let (Some(nx), Some(_)) = (self.halfedges.get(he.next), self.halfedges.get(he.prev))
             else {
@@ -87,7 +96,9 @@ impl Tissue {
                 return bad(format!("half-edge {h:?}: next.prev is not itself"));
             }
             if nx.origin != tw.origin {
-                return bad(format!("half-edge {h:?}: next does not start where it ends"));
+                return bad(format!(
+                    "half-edge {h:?}: next does not start where it ends"
+                ));
             }
             if nx.cell != he.cell {
                 return bad(format!("half-edge {h:?}: next belongs to another face"));
@@ -128,7 +139,9 @@ impl Tissue {
             if sorted.len() != vs.len() {
                 return bad(format!("cell {ci} visits a vertex twice"));
             }
-            let net = self.cell_loop(c).fold([0, 0], |acc, h| shift_add(acc, self.halfedges[h].shift));
+            let net = self
+                .cell_loop(c)
+                .fold([0, 0], |acc, h| shift_add(acc, self.halfedges[h].shift));
             if net != [0, 0] {
                 return bad(format!(
                     "cell {ci}: its image shifts sum to {net:?}, so it does not close (it winds \
@@ -199,7 +212,10 @@ impl Tissue {
             i
         }
         for e in &mesh.edges {
-            let (a, b) = (find(&mut parent, e[0] as usize), find(&mut parent, e[1] as usize));
+            let (a, b) = (
+                find(&mut parent, e[0] as usize),
+                find(&mut parent, e[1] as usize),
+            );
             if a != b {
                 parent[a.max(b)] = a.min(b);
             }

@@ -63,8 +63,10 @@ impl Tissue {
     }
 
     pub fn is_boundary_vertex(&self, v: VertexKey) -> bool {
-        self.outgoing(v)
-            .any(|h| self.halfedges[h].cell.is_none() || self.halfedges[self.halfedges[h].twin].cell.is_none())
+        self.outgoing(v).any(|h| {
+            self.halfedges[h].cell.is_none()
+                || self.halfedges[self.halfedges[h].twin].cell.is_none()
+        })
     }
 
     pub fn n_vertices(&self) -> usize {

@@ -125,7 +125,10 @@ impl Tissue {
             .map(|(h, he)| {
                 let na = img[index[he.origin] as usize].expect("visited");
                 let nb = img[index[self.dest(h)] as usize].expect("visited");
-                (h, [he.shift[0] + na[0] - nb[0], he.shift[1] + na[1] - nb[1]])
+                (
+                    h,
+                    [he.shift[0] + na[0] - nb[0], he.shift[1] + na[1] - nb[1]],
+                )
             })
             .collect();
         for (h, s) in shifts {

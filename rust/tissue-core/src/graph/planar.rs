@@ -74,10 +74,18 @@ impl Tissue {
             let vs = mesh.cell(c);
             let n = vs.len();
             for i in 0..n {
-                let (p, v, nx) = (vs[(i + n - 1) % n] as usize, vs[i] as usize, vs[(i + 1) % n] as usize);
+                let (p, v, nx) = (
+                    vs[(i + n - 1) % n] as usize,
+                    vs[i] as usize,
+                    vs[(i + 1) % n] as usize,
+                );
                 let (u, w) = (pos[nx] - pos[v], pos[p] - pos[v]);
                 let ang = (u.x * w.y - u.y * w.x).atan2(u.dot(&w));
-                angle_sum[v] += if ang < 0.0 { ang + std::f64::consts::TAU } else { ang };
+                angle_sum[v] += if ang < 0.0 {
+                    ang + std::f64::consts::TAU
+                } else {
+                    ang
+                };
             }
         }
         for (v, &sum) in angle_sum.iter().enumerate() {
@@ -95,7 +103,8 @@ impl Tissue {
         // A vertex strictly inside a cell it does not belong to: nested or overlapping cells
         // whose edges do not cross.
         let cell_bins = grid.bucket(polys.iter().map(|pts| {
-            pts.iter().fold((pts[0], pts[0]), |(lo, hi), p| (lo.inf(p), hi.sup(p)))
+            pts.iter()
+                .fold((pts[0], pts[0]), |(lo, hi), p| (lo.inf(p), hi.sup(p)))
         }));
         for (v, &p) in pos.iter().enumerate() {
             for &c in cell_bins.items(grid.bin(p)) {

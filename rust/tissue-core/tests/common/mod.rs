@@ -52,7 +52,12 @@ pub fn polygons(t: &Tissue) -> (Vec<Vec2>, Vec<Vec<i64>>) {
 /// Vertex forces of `t` under `m`, dense order.
 pub fn forces(t: &Tissue, m: &VertexModel) -> Vec<Vec2> {
     let mut f = vec![Vec2::zeros(); t.n_vertices()];
-    m.forces(t.mesh(), &t.positions(), &mut CellGeometry::default(), &mut f);
+    m.forces(
+        t.mesh(),
+        &t.positions(),
+        &mut CellGeometry::default(),
+        &mut f,
+    );
     f
 }
 

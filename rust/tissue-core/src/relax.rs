@@ -16,6 +16,7 @@ use crate::error::{bad_param, CoreError, Result};
 use crate::geometry::Vec2;
 use crate::graph::{Tissue, VertexKey};
 use crate::mesh::Mesh;
+use crate::newton::Newton;
 
 /// Per-vertex, per-axis constraints, keyed by vertex so they survive topology changes.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
@@ -86,12 +87,26 @@ impl Default for FireParams {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Solver {
     /// Overdamped forward Euler on Eq (3) with step `dt` (gamma = 1).
-    Euler { dt: f64 },
+    Euler {
+        dt: f64,
+    },
     Fire(FireParams),
     /// Limited-memory BFGS (Nocedal 1980; Nocedal & Wright, Numerical Optimization, Alg. 7.4)
     /// with `memory` correction pairs, a backtracking Armijo line search on the energy, and no
     /// vertex moved by more than `max_step` per iteration.
-    Lbfgs { memory: usize, max_step: f64 },
+    Lbfgs {
+        memory: usize,
+        max_step: f64,
+    },
+    /// Modified Newton on the analytic Hessian (docs/newton.md): a sparse Cholesky of
+    /// H + tau I over the free DOFs, tau raised from a tiny floor in steps of 4x (starting at
+    /// `min_shift` times the mean diagonal) until the factorization succeeds; a backtracking
+    /// Armijo line search on the energy that rejects inverted cells; no vertex moved by more
+    /// than `max_step` per iteration. Last variant, so the serialized tags of the others stay.
+    Newton {
+        max_step: f64,
+        min_shift: f64,
+    },
 }
 
 impl Solver {
@@ -99,6 +114,15 @@ impl Solver {
         Solver::Lbfgs {
             memory: 10,
             max_step: 0.05,
+        }
+    }
+
+    /// Newton with `max_step` 0.1 (a sixth of the unit hexagon's edge) and `min_shift` 1e-3
+    /// (Nocedal & Wright's beta, relative to the mean diagonal of the Hessian).
+    pub fn newton() -> Self {
+        Solver::Newton {
+            max_step: 0.1,
+            min_shift: 1e-3,
         }
     }
 }
@@ -144,6 +168,13 @@ impl RelaxOptions {
             Solver::Lbfgs { memory, max_step } if memory == 0 || !(max_step > 0.0 && max_step.is_finite()) => {
                 bad_param(format!(
                     "L-BFGS needs memory >= 1 and a finite max_step > 0, got {memory}, {max_step}"
+                ))
+            }
+            Solver::Newton { max_step, min_shift }
+                if !(max_step > 0.0 && max_step.is_finite() && min_shift > 0.0 && min_shift.is_finite()) =>
+            {
+                bad_param(format!(
+                    "Newton needs a finite max_step > 0 and a finite min_shift > 0, got {max_step}, {min_shift}"
                 ))
             }
             _ => Ok(()),
@@ -205,7 +236,15 @@ pub fn relax(
 ) -> Result<RelaxReport> {
     opts.validate()?;
     let mut pos = tissue.positions();
-    let result = relax_positions(tissue.mesh(), &mut pos, model, constraints, opts, None, interrupt);
+    let result = relax_positions(
+        tissue.mesh(),
+        &mut pos,
+        model,
+        constraints,
+        opts,
+        None,
+        interrupt,
+    );
     tissue.set_positions(&pos);
     result
 }
@@ -229,9 +268,10 @@ pub fn relax_positions(
     let (mut dt, mut alpha, mut since_neg) = match opts.solver {
         Solver::Euler { dt } => (dt, 0.0, 0usize),
         Solver::Fire(p) => (p.dt_start, p.alpha_start, 0usize),
-        Solver::Lbfgs { .. } => (0.0, 0.0, 0usize),
+        Solver::Lbfgs { .. } | Solver::Newton { .. } => (0.0, 0.0, 0usize),
     };
     let mut lbfgs = Lbfgs::default();
+    let mut newton = Newton::default();
     let mut it = 0usize;
     // Watch bookkeeping: gap to the threshold at the last scan, displacement since.
     let (mut gap, mut moved) = (f64::NEG_INFINITY, 0.0);
@@ -267,7 +307,10 @@ pub fn relax_positions(
                 hint: String::new(),
             });
         }
-        if it % POLL_EVERY == POLL_EVERY - 1 && interrupt() {
+        // A Newton iteration costs a factorization: poll at every one.
+        let poll =
+            matches!(opts.solver, Solver::Newton { .. }) || it % POLL_EVERY == POLL_EVERY - 1;
+        if poll && interrupt() {
             return Err(CoreError::Interrupted);
         }
         match opts.solver {
@@ -287,7 +330,10 @@ pub fn relax_positions(
                     if vel.len() < PAR_MIN_LEN {
                         vel.iter_mut().zip(&f).for_each(|(v, g)| mix(v, g));
                     } else {
-                        vel.par_iter_mut().zip(&f).with_min_len(PAR_MIN_LEN).for_each(|(v, g)| mix(v, g));
+                        vel.par_iter_mut()
+                            .zip(&f)
+                            .with_min_len(PAR_MIN_LEN)
+                            .for_each(|(v, g)| mix(v, g));
                     }
                     since_neg += 1;
                     if since_neg > p.n_min {
@@ -317,6 +363,18 @@ pub fn relax_positions(
                     .map(|(&a, &p)| model.cell_energy(a, p))
                     .sum::<f64>();
                 moved += lbfgs.step(mesh, pos, &f, &mask, e0, model, memory, max_step);
+            }
+            Solver::Newton {
+                max_step,
+                min_shift,
+            } => {
+                let e0 = geo
+                    .area
+                    .iter()
+                    .zip(&geo.perimeter)
+                    .map(|(&a, &p)| model.cell_energy(a, p))
+                    .sum::<f64>();
+                moved += newton.step(mesh, pos, &f, &mask, e0, model, max_step, min_shift);
             }
         }
         it += 1;
@@ -380,7 +438,11 @@ impl Lbfgs {
             let b = rho * dot(y, &q);
             q.iter_mut().zip(s).for_each(|(qi, si)| *qi += (a - b) * si);
         }
-        let mut d: Vec<Vec2> = q.iter().zip(mask).map(|(qi, m)| -qi.component_mul(m)).collect();
+        let mut d: Vec<Vec2> = q
+            .iter()
+            .zip(mask)
+            .map(|(qi, m)| -qi.component_mul(m))
+            .collect();
         let mut slope = dot(&g, &d);
         if !(slope < 0.0) {
             // Not a descent direction: forget the curvature history.
@@ -389,7 +451,11 @@ impl Lbfgs {
             slope = dot(&g, &d);
         }
         let dmax = d.iter().map(|v| v.norm()).fold(0.0, f64::max);
-        let mut t = if dmax > max_step { max_step / dmax } else { 1.0 };
+        let mut t = if dmax > max_step {
+            max_step / dmax
+        } else {
+            1.0
+        };
         // Backtracking Armijo; the relative slack absorbs round-off near convergence.
         let slack = 1e-12 * e0.abs().max(1e-300);
         self.trial.resize(pos.len(), Vec2::zeros());
@@ -425,7 +491,10 @@ pub fn masked_residual(f: &mut [Vec2], mask: &[Vec2]) -> f64 {
         g.norm_squared()
     };
     let max2 = if f.len() < PAR_MIN_LEN {
-        f.iter_mut().zip(mask).map(|(g, m)| mask_one(g, m)).fold(0.0, max_or_nan)
+        f.iter_mut()
+            .zip(mask)
+            .map(|(g, m)| mask_one(g, m))
+            .fold(0.0, max_or_nan)
     } else {
         f.par_iter_mut()
             .zip(mask)
@@ -452,9 +521,16 @@ fn max_or_nan(a: f64, b: f64) -> f64 {
 /// Apply `op` to every (x, g) pair and return the largest value it gives (0 if none).
 fn max_over(xs: &mut [Vec2], gs: &[Vec2], op: impl Fn(&mut Vec2, &Vec2) -> f64 + Sync) -> f64 {
     if xs.len() < PAR_MIN_LEN {
-        xs.iter_mut().zip(gs).map(|(x, g)| op(x, g)).fold(0.0, max_or_nan)
+        xs.iter_mut()
+            .zip(gs)
+            .map(|(x, g)| op(x, g))
+            .fold(0.0, max_or_nan)
     } else {
-        xs.par_iter_mut().zip(gs).with_min_len(PAR_MIN_LEN).map(|(x, g)| op(x, g)).reduce(|| 0.0, max_or_nan)
+        xs.par_iter_mut()
+            .zip(gs)
+            .with_min_len(PAR_MIN_LEN)
+            .map(|(x, g)| op(x, g))
+            .reduce(|| 0.0, max_or_nan)
     }
 }
 
@@ -467,7 +543,11 @@ fn max_over4(
     op: impl Fn(&mut Vec2, &mut Vec2, &Vec2, &Vec2) -> f64 + Sync,
 ) -> f64 {
     if xs.len() < PAR_MIN_LEN {
-        xs.iter_mut().zip(vs.iter_mut()).zip(gs.iter().zip(ms)).map(|((x, v), (g, m))| op(x, v, g, m)).fold(0.0, max_or_nan)
+        xs.iter_mut()
+            .zip(vs.iter_mut())
+            .zip(gs.iter().zip(ms))
+            .map(|((x, v), (g, m))| op(x, v, g, m))
+            .fold(0.0, max_or_nan)
     } else {
         xs.par_iter_mut()
             .zip(vs.par_iter_mut())
@@ -495,7 +575,11 @@ fn fire_sums(vel: &[Vec2], f: &[Vec2]) -> [f64; 3] {
     if vel.len() <= PAR_MIN_LEN {
         return chunk((vel, f));
     }
-    let partial: Vec<[f64; 3]> = vel.par_chunks(PAR_MIN_LEN).zip(f.par_chunks(PAR_MIN_LEN)).map(chunk).collect();
+    let partial: Vec<[f64; 3]> = vel
+        .par_chunks(PAR_MIN_LEN)
+        .zip(f.par_chunks(PAR_MIN_LEN))
+        .map(chunk)
+        .collect();
     partial.into_iter().fold([0.0; 3], add)
 }
 

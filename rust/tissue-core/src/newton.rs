@@ -1,0 +1,299 @@
+//! One iteration of the modified Newton relaxation (docs/newton.md).
+//!
+//! The direction solves (H + tau I) d = F over the free DOFs, H the analytic Hessian
+//! ([`crate::hessian`]), by a sparse Cholesky factorization (faer, AMD ordering, sequential so
+//! the bits do not depend on the thread count). tau starts at a tiny floor (which keeps the
+//! rigid-body null modes of a free tissue out of the step) and is raised until the
+//! factorization succeeds, as in Nocedal & Wright's Alg. 3.3, so d is always a descent
+//! direction: an indefinite H (near the necking bifurcation, in T1 cascades) gives a damped
+//! step instead of one towards a saddle. A backtracking Armijo line search on the energy,
+//! rejecting steps that invert a cell, then sets the step; no vertex moves by more than
+//! `max_step` and no edge shortens by more than half its length in one step, so the collapse
+//! watch of `relax_positions` sees every edge that passes its threshold. If the line search
+//! fails, a steepest-descent step with the same search is tried; if that fails too the
+//! positions are kept and the shift is raised, and the caller's loop goes on to `max_iter`.
+//!
+//! The symbolic factorization (ordering and fill pattern) is kept while the topology and the
+//! constraints are unchanged; only the values are refreshed per iteration.
+
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky, SymmetricOrdering,
+};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+
+use crate::energy::{CellGeometry, VertexModel};
+use crate::geometry::Vec2;
+use crate::hessian::{FreeDofs, HessianPattern, ReducedPattern};
+use crate::mesh::Mesh;
+
+/// The shift never goes below this fraction of the mean diagonal entry.
+const SHIFT_FLOOR: f64 = 1e-10;
+/// Factorization attempts per iteration before the step falls back to steepest descent (the
+/// shift grows by 4x per attempt: 30 attempts span 18 decades above `min_shift`).
+const MAX_FACTORIZATIONS: usize = 30;
+/// Step halvings per line search.
+const MAX_BACKTRACKS: usize = 40;
+/// Armijo constant.
+const ARMIJO: f64 = 1e-4;
+
+/// The symbolic part that depends only on topology and constraints.
+struct Structure {
+    pattern: HessianPattern,
+    reduced: ReducedPattern,
+    symbolic: SymbolicCholesky<u32>,
+    mem: MemBuffer,
+}
+
+/// Newton state between iterations (also kept between relaxations on the same topology).
+#[derive(Default)]
+pub(crate) struct Newton {
+    structure: Option<Structure>,
+    full: Vec<f64>,
+    values: Vec<f64>,
+    shifted: Vec<f64>,
+    factor: Vec<f64>,
+    rhs: Vec<f64>,
+    dir: Vec<Vec2>,
+    trial: Vec<Vec2>,
+    geo: CellGeometry,
+    /// Shift of the last successful factorization, relative to the mean diagonal.
+    tau: f64,
+    /// Counters for diagnostics: factorizations, shifted factorizations, fallback steps.
+    pub stats: NewtonStats,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct NewtonStats {
+    pub iterations: usize,
+    pub factorizations: usize,
+    pub shifted: usize,
+    pub symbolic: usize,
+    pub fallbacks: usize,
+    pub stalled: usize,
+}
+
+impl Newton {
+    /// Make sure the symbolic structure fits `mesh` and `free`.
+    fn prepare(&mut self, mesh: &Mesh, free: &FreeDofs) {
+        let fits = self
+            .structure
+            .as_ref()
+            .is_some_and(|s| s.pattern.matches(mesh) && s.reduced.free == *free);
+        if fits {
+            return;
+        }
+        self.structure = None;
+        let pattern = HessianPattern::new(mesh);
+        let reduced = ReducedPattern::new(&pattern, free.clone(), true);
+        let n = reduced.free.len();
+        // Upper triangle by rows = lower triangle by columns.
+        let sym =
+            SymbolicSparseColMatRef::new_checked(n, n, &reduced.indptr, None, &reduced.indices);
+        let symbolic = factorize_symbolic_cholesky(
+            sym,
+            Side::Lower,
+            SymmetricOrdering::Amd,
+            CholeskySymbolicParams::default(),
+        )
+        .expect("symbolic Cholesky factorization");
+        let req = symbolic
+            .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
+            .or(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq));
+        let mem = MemBuffer::new(req);
+        self.factor.resize(symbolic.len_val(), 0.0);
+        self.stats.symbolic += 1;
+        self.tau = 0.0;
+        self.structure = Some(Structure {
+            pattern,
+            reduced,
+            symbolic,
+            mem,
+        });
+    }
+
+    /// One iteration from `pos` with masked forces `f` and energy `e0`; returns the largest
+    /// vertex displacement.
+    pub(crate) fn step(
+        &mut self,
+        mesh: &Mesh,
+        pos: &mut [Vec2],
+        f: &[Vec2],
+        mask: &[Vec2],
+        e0: f64,
+        model: &VertexModel,
+        max_step: f64,
+        min_shift: f64,
+    ) -> f64 {
+        self.stats.iterations += 1;
+        let free = FreeDofs::from_mask(mask);
+        self.prepare(mesh, &free);
+        self.dir.resize(pos.len(), Vec2::zeros());
+        self.dir.iter_mut().for_each(|d| *d = Vec2::zeros());
+        let solved = self.newton_direction(model, mesh, pos, f, min_shift);
+        let slope = -dot(f, &self.dir);
+        if solved && slope < 0.0 {
+            if let Some(moved) = self.line_search(mesh, pos, model, e0, slope, max_step) {
+                return moved;
+            }
+        }
+        // Fallback: steepest descent, the same search.
+        self.stats.fallbacks += 1;
+        self.dir.copy_from_slice(f);
+        let slope = -dot(f, f);
+        if slope < 0.0 {
+            if let Some(moved) = self.line_search(mesh, pos, model, e0, slope, max_step) {
+                return moved;
+            }
+        }
+        // Nothing lowers the energy (round-off floor, or a broken state the caller's checks
+        // will report): keep the positions and damp the next direction harder.
+        self.stats.stalled += 1;
+        self.tau = (4.0 * self.tau).max(min_shift);
+        0.0
+    }
+
+    /// Solve (H + tau I) d = F for the smallest tau of the sequence that factorizes; the step
+    /// goes into `self.dir`. False if no shift worked (non-finite Hessian).
+    fn newton_direction(
+        &mut self,
+        model: &VertexModel,
+        mesh: &Mesh,
+        pos: &[Vec2],
+        f: &[Vec2],
+        min_shift: f64,
+    ) -> bool {
+        let s = self.structure.as_mut().expect("prepared");
+        self.full.resize(s.pattern.nnz(), 0.0);
+        s.pattern.assemble(model, mesh, pos, &mut self.full);
+        s.reduced.gather(&self.full, &mut self.values);
+        let n = s.reduced.free.len();
+        if n == 0 {
+            return false;
+        }
+        let diag_mean = s
+            .reduced
+            .diagonal
+            .iter()
+            .map(|&k| self.values[k as usize].abs())
+            .sum::<f64>()
+            / n as f64;
+        if !(diag_mean.is_finite() && diag_mean > 0.0) {
+            return false;
+        }
+        // Start from a quarter of the last shift (the Hessian changes little between
+        // iterations), or the floor once the shift has fallen below `min_shift`.
+        let mut tau = if self.tau / 4.0 >= min_shift {
+            self.tau / 4.0
+        } else {
+            SHIFT_FLOOR
+        };
+        let stack = MemStack::new(&mut s.mem);
+        let a_col_ptr = &s.reduced.indptr;
+        let a_row_idx = &s.reduced.indices;
+        for attempt in 0..MAX_FACTORIZATIONS {
+            self.shifted.clone_from(&self.values);
+            for &k in &s.reduced.diagonal {
+                self.shifted[k as usize] += tau * diag_mean;
+            }
+            let a = SparseColMatRef::new(
+                SymbolicSparseColMatRef::new_checked(n, n, a_col_ptr, None, a_row_idx),
+                &self.shifted,
+            );
+            self.stats.factorizations += 1;
+            let llt = s.symbolic.factorize_numeric_llt::<f64>(
+                &mut self.factor,
+                a,
+                Side::Lower,
+                LltRegularization::default(),
+                Par::Seq,
+                stack,
+                Default::default(),
+            );
+            match llt {
+                Ok(llt) => {
+                    if attempt > 0 || tau > SHIFT_FLOOR {
+                        self.stats.shifted += 1;
+                    }
+                    self.tau = tau;
+                    self.rhs.clear();
+                    self.rhs.extend(
+                        s.reduced
+                            .free
+                            .dofs
+                            .iter()
+                            .map(|&d| f[d as usize / 2][d as usize % 2]),
+                    );
+                    llt.solve_in_place_with_conj(
+                        Conj::No,
+                        MatMut::from_column_major_slice_mut(&mut self.rhs, n, 1),
+                        Par::Seq,
+                        stack,
+                    );
+                    for (&d, &x) in s.reduced.free.dofs.iter().zip(&self.rhs) {
+                        self.dir[d as usize / 2][d as usize % 2] = x;
+                    }
+                    return self.rhs.iter().all(|x| x.is_finite());
+                }
+                Err(_) => tau = (4.0 * tau).max(min_shift),
+            }
+        }
+        false
+    }
+
+    /// Backtracking Armijo search along `self.dir` (slope = g . dir < 0); on success moves
+    /// `pos` and returns the largest vertex displacement.
+    fn line_search(
+        &mut self,
+        mesh: &Mesh,
+        pos: &mut [Vec2],
+        model: &VertexModel,
+        e0: f64,
+        slope: f64,
+        max_step: f64,
+    ) -> Option<f64> {
+        let dir = &self.dir;
+        let dmax = dir.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        if !(dmax > 0.0 && dmax.is_finite()) {
+            return None;
+        }
+        let mut t = (max_step / dmax).min(1.0);
+        // No edge shortens by more than half its length in one step: t |D_b - D_a| <= |d| / 2.
+        for e in 0..mesh.edges.len() {
+            let [a, b] = mesh.edges[e];
+            let dd = (dir[b as usize] - dir[a as usize]).norm();
+            if dd > 0.0 {
+                t = t.min(0.5 * mesh.edge_vector(e, pos).norm() / dd);
+            }
+        }
+        // The relative slack absorbs round-off of the energy near convergence.
+        let slack = 1e-12 * e0.abs().max(1e-300);
+        self.trial.resize(pos.len(), Vec2::zeros());
+        for _ in 0..MAX_BACKTRACKS {
+            for ((x, p), d) in self.trial.iter_mut().zip(pos.iter()).zip(dir) {
+                *x = p + t * d;
+            }
+            self.geo.update(mesh, &self.trial);
+            let e = self
+                .geo
+                .area
+                .iter()
+                .zip(&self.geo.perimeter)
+                .map(|(&a, &p)| model.cell_energy(a, p))
+                .sum::<f64>();
+            let positive = self.geo.area.iter().all(|&a| a > 0.0);
+            if positive && e <= e0 + ARMIJO * t * slope + slack {
+                pos.copy_from_slice(&self.trial);
+                return Some(t * dmax);
+            }
+            t *= 0.5;
+        }
+        None
+    }
+}
+
+fn dot(a: &[Vec2], b: &[Vec2]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x.dot(y)).sum()
+}

@@ -14,7 +14,11 @@
 //! positions are kept and the shift is raised, and the caller's loop goes on to `max_iter`.
 //!
 //! The symbolic factorization (ordering and fill pattern) is kept while the topology and the
-//! constraints are unchanged; only the values are refreshed per iteration.
+//! constraints are unchanged; only the values are refreshed per iteration. It is also kept
+//! between relaxations, in a per-thread cache: a quasi-static loading step calls
+//! `relax_positions` anew, and most steps change neither the topology nor the constraints.
+//! The cache holds nothing that changes results (the ordering is a deterministic function of
+//! the pattern), so a relaxation gives the same bits whether or not it finds it warm.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
@@ -23,6 +27,10 @@ use faer::sparse::linalg::cholesky::{
 };
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
+
+use std::cell::RefCell;
+
+use faer::sparse::linalg::SupernodalThreshold;
 
 use crate::energy::{CellGeometry, VertexModel};
 use crate::geometry::Vec2;
@@ -38,6 +46,17 @@ const MAX_FACTORIZATIONS: usize = 30;
 const MAX_BACKTRACKS: usize = 40;
 /// Armijo constant.
 const ARMIJO: f64 = 1e-4;
+
+thread_local! {
+    /// The structure of the last Newton relaxation on this thread.
+    static CACHED: RefCell<Option<Structure>> = const { RefCell::new(None) };
+}
+
+/// Free the structure cached by the last Newton relaxation on this thread (its sparsity
+/// pattern, ordering and symbolic factor: a few times the memory of the Hessian).
+pub fn release_cached_structure() {
+    CACHED.with(|c| c.borrow_mut().take());
+}
 
 /// The symbolic part that depends only on topology and constraints.
 struct Structure {
@@ -61,6 +80,8 @@ pub(crate) struct Newton {
     geo: CellGeometry,
     /// Shift of the last successful factorization, relative to the mean diagonal.
     tau: f64,
+    /// After a stalled step: start the next shift sequence above the floor.
+    skip_floor: bool,
     /// Counters for diagnostics: factorizations, shifted factorizations, fallback steps.
     pub stats: NewtonStats,
 }
@@ -78,11 +99,17 @@ pub struct NewtonStats {
 impl Newton {
     /// Make sure the symbolic structure fits `mesh` and `free`.
     fn prepare(&mut self, mesh: &Mesh, free: &FreeDofs) {
+        if self.structure.is_none() {
+            self.structure = CACHED.with(|c| c.borrow_mut().take());
+        }
         let fits = self
             .structure
             .as_ref()
             .is_some_and(|s| s.pattern.matches(mesh) && s.reduced.free == *free);
         if fits {
+            if let Some(s) = &self.structure {
+                self.factor.resize(s.symbolic.len_val(), 0.0);
+            }
             return;
         }
         self.structure = None;
@@ -96,7 +123,12 @@ impl Newton {
             sym,
             Side::Lower,
             SymmetricOrdering::Amd,
-            CholeskySymbolicParams::default(),
+            // Supernodal even where faer's flop heuristic picks simplicial: 1.5-2x faster
+            // numeric factorizations from 1e3 DOFs up (docs/newton.md).
+            CholeskySymbolicParams {
+                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+                ..Default::default()
+            },
         )
         .expect("symbolic Cholesky factorization");
         let req = symbolic
@@ -151,7 +183,8 @@ impl Newton {
         // Nothing lowers the energy (round-off floor, or a broken state the caller's checks
         // will report): keep the positions and damp the next direction harder.
         self.stats.stalled += 1;
-        self.tau = (4.0 * self.tau).max(min_shift);
+        self.tau = (16.0 * self.tau).max(min_shift);
+        self.skip_floor = true;
         0.0
     }
 
@@ -183,10 +216,14 @@ impl Newton {
         if !(diag_mean.is_finite() && diag_mean > 0.0) {
             return false;
         }
-        // Start from a quarter of the last shift (the Hessian changes little between
-        // iterations), or the floor once the shift has fallen below `min_shift`.
-        let mut tau = if self.tau / 4.0 >= min_shift {
-            self.tau / 4.0
+        // Pure Newton (the floor) first; if H is not positive definite, the sequence resumes
+        // from a quarter of the last shift that worked (the Hessian changes little between
+        // iterations), at least `min_shift`, growing 4x per failure. Trying the floor first costs
+        // one failed factorization while H is indefinite but lets the iteration return to full
+        // Newton steps as soon as it is not, instead of decaying the shift over several steps.
+        let resume = (self.tau / 4.0).max(min_shift);
+        let mut tau = if std::mem::take(&mut self.skip_floor) {
+            resume
         } else {
             SHIFT_FLOOR
         };
@@ -237,7 +274,8 @@ impl Newton {
                     }
                     return self.rhs.iter().all(|x| x.is_finite());
                 }
-                Err(_) => tau = (4.0 * tau).max(min_shift),
+                Err(_) if tau < resume => tau = resume,
+                Err(_) => tau *= 4.0,
             }
         }
         false
@@ -291,6 +329,14 @@ impl Newton {
             t *= 0.5;
         }
         None
+    }
+}
+
+impl Drop for Newton {
+    fn drop(&mut self) {
+        if let Some(s) = self.structure.take() {
+            CACHED.with(|c| *c.borrow_mut() = Some(s));
+        }
     }
 }
 

@@ -189,7 +189,11 @@ fn newton_converges_quadratically() {
     // r_{k+1} ~ r_k).
     assert!(r.len() >= 4 && r.len() <= 12, "residuals {r:?}");
     for w in r[r.len() - 4..].windows(2) {
-        assert!(w[1] < 1e4 * w[0] * w[0], "not quadratic: {r:?}");
+        // (A residual at the round-off floor, ~1e-15, follows no rate.)
+        assert!(
+            w[1] < 1e-13 || w[1] < 1e4 * w[0] * w[0],
+            "not quadratic: {r:?}"
+        );
     }
 }
 
@@ -443,4 +447,27 @@ fn newton_options_are_validated_and_serialized_after_the_other_solvers() {
     let back: Solver =
         bincode::deserialize(&bincode::serialize(&Solver::newton()).unwrap()).unwrap();
     assert_eq!(back, Solver::newton());
+}
+
+#[test]
+fn cached_structure_does_not_change_results() {
+    // The symbolic factorization is cached per thread between relaxations (newton.rs): a
+    // relaxation that finds it warm gives the bits of one on a fresh thread.
+    let (t0, cons) = clamped_strip(10, 5, 1.12);
+    let o = opts(Solver::newton(), 1e-10);
+    let run = || {
+        let mut t = t0.clone();
+        relax(&mut t, &model(), &cons, &o, &mut || false).unwrap();
+        t.positions()
+    };
+    let cold = std::thread::scope(|s| s.spawn(run).join().unwrap());
+    let (first, warm) = (run(), run());
+    tissue_core::newton::release_cached_structure();
+    let bits = |p: &[Vec2]| {
+        p.iter()
+            .flat_map(|v| [v.x.to_bits(), v.y.to_bits()])
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(bits(&cold), bits(&first));
+    assert_eq!(bits(&cold), bits(&warm));
 }

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tissue import plotting
 from tissue.errors import TissueError
 from tissue.tensile import uniaxial_stretch
 
@@ -35,6 +36,10 @@ RUNS = [
     ("L-BFGS tol 1e-7", dict(solver="lbfgs", tol=1e-7)),
     ("L-BFGS tol 1e-8", dict(solver="lbfgs", tol=1e-8)),
     ("FIRE tol 1e-7, affine predictor", dict(solver="fire", tol=1e-7, predictor="affine")),
+    ("Newton tol 1e-6", dict(solver="newton", tol=1e-6)),
+    ("Newton tol 1e-7", dict(solver="newton", tol=1e-7)),
+    ("Newton tol 1e-8", dict(solver="newton", tol=1e-8)),
+    ("Newton tol 1e-10", dict(solver="newton", tol=1e-10)),
     ("Euler dt 0.2 tol 1e-6", dict(solver="euler", dt=0.2, tol=1e-6)),
     ("Euler dt 0.2 tol 1e-7", dict(solver="euler", dt=0.2, tol=1e-7)),
 ]
@@ -127,24 +132,21 @@ def table(rows: list, ref: dict) -> str:
 
 
 def pareto(rows: list, ref: dict, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6), sharex=True)
+    fig = plotting.figure(figsize=(9, 3.6), layout="constrained")
+    axes = fig.subplots(1, 2, sharex=True)
     for ax, key, name in ((axes[0], "s_T", "$s_T$"), (axes[1], "s_star", "$s_*$")):
         for r in rows:
-            err = max(r["errors"][key], 1e-12)
-            marker = {"F": "o", "L": "s", "E": "^", "s": "D"}.get(r["label"][0], "x")
-            ax.loglog(r["wall"], err, marker, label=r["label"])
+            err = r["errors"][key]
+            if not np.isfinite(err):  # a run that never got there: no point, so no legend entry
+                continue
+            marker = {"F": "o", "L": "s", "E": "^", "N": "*", "s": "D"}.get(r["label"][0], "x")
+            ax.loglog(r["wall"], max(err, 1e-12), marker, label=r["label"])
         ax.axhline(1e-3, color="0.5", ls="--", lw=0.8)
         ax.set_xlabel("wall time (s)")
         ax.set_ylabel(f"relative error in {name}")
     axes[1].legend(fontsize=6, loc="best")
     fig.suptitle("Tensile test: speed against error (dashed: the 1e-3 target)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=160)
+    plotting.save(fig, path, dpi=160)
 
 
 if __name__ == "__main__":

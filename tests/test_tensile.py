@@ -120,7 +120,7 @@ def test_same_input_same_output():
         (dict(step=0), "step"),
         (dict(step=0.5), "step"),
         (dict(max_stretch=1.0), "max-stretch"),
-        (dict(solver="newton"), "solver"),
+        (dict(solver="gauss-seidel"), "solver"),
         (dict(grip="glue"), "grip"),
         (dict(length=float("nan")), "length"),
         (dict(snapshot_stretches=(0.5,)), "snapshot"),
@@ -140,7 +140,7 @@ def _cli(*args):
     [
         (["stretch", "--kappa", "-1"], "kappa"),
         (["stretch", "--step", "abc"], "--step"),
-        (["stretch", "--solver", "newton"], "--solver"),
+        (["stretch", "--solver", "gauss-seidel"], "--solver"),
         (["stretch", "--snapshots", "1,x"], "--snapshots"),
         (["stretch", "--out", "/proc/nope/out"], "--out"),
         (["theory", "--chi", "5"], "chi"),

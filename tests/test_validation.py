@@ -98,7 +98,7 @@ def test_bad_parameters_are_refused(kwargs, words):
 @pytest.mark.parametrize(
     "kwargs, words",
     [
-        (dict(solver="newton"), "solver"),
+        (dict(solver="gauss-seidel"), "solver"),
         (dict(tol=0), "tol"),
         (dict(tol=-1), "tol"),
         (dict(dt=-0.1), "dt"),

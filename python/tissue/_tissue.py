@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
 from . import _core
 from ._validate import as_cells, as_vertices, check_parameter, index as _index
@@ -216,6 +217,24 @@ class Tissue:
         """(2, 2) area-weighted tissue stress sum_i a_i sigma_i / sum_i a_i, K_A A0."""
         return self._core.tissue_stress(vertex_model(kappa, chi))
 
+    def hessian(self, kappa: float | VertexModel, chi: float | None = None, *, fixed: Any = None) -> sp.csr_matrix:
+        """The Hessian of the total energy of Eq (2), d2E / dr dr, as a symmetric
+        ``scipy.sparse.csr_matrix`` in K_A A0 (energy per length^2): 2V x 2V, rows and columns
+        ordered x0, y0, x1, y1, ... (analytic; tests/test_hessian.py checks it against central
+        differences of :meth:`forces`). ``fixed`` (a (V, 2) bool array, True = held) leaves the
+        held components' rows and columns out: the matrix is then over the free degrees of
+        freedom only, in the same order (``~fixed.ravel()`` maps them)."""
+        indptr, indices, data = self._core.hessian(vertex_model(kappa, chi))
+        n = 2 * self.n_vertices
+        h = sp.csr_matrix((data, indices, indptr), shape=(n, n))
+        if fixed is None:
+            return h
+        held = np.asarray(fixed)
+        if held.dtype != bool or held.shape != (self.n_vertices, 2):
+            raise InvalidParameterError(f"fixed must be a ({self.n_vertices}, 2) bool array, got {held.dtype} {held.shape}")
+        free = np.flatnonzero(~held.reshape(-1))
+        return h[free][:, free]
+
     # -- relaxation ------------------------------------------------------------------------
 
     def relax(
@@ -231,7 +250,8 @@ class Tissue:
 
         ``options`` is a :class:`tissue.RelaxOptions`, or give its settings as keywords:
         ``solver`` ``"fire"`` (Bitzek et al. 2006, the default), ``"euler"`` (forward Euler on
-        Eq (3)) or ``"lbfgs"`` (limited-memory BFGS with an Armijo line search); ``tol`` (the
+        Eq (3)), ``"lbfgs"`` (limited-memory BFGS with an Armijo line search) or ``"newton"``
+        (modified Newton on the analytic Hessian, docs/newton.md); ``tol`` (the
         default 1e-8), ``max_iter``, ``dt``. Converged when max |F| over free degrees of freedom
         < ``tol``. ``fixed`` is an optional (V, 2) bool array: True holds that coordinate of that
         vertex. Raises ConvergenceError, NonFiniteError or InvertedCellError (naming the cell).

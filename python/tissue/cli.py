@@ -37,6 +37,9 @@ def _stretch_parser(sub) -> None:
     p.add_argument("--t1-mode", choices=T1_MODES, default=d.t1_mode, help="transform short edges one at a time or all at once")
     p.add_argument("--new-length-factor", type=float, default=d.new_length_factor, help="new T1 edge length / d_T")
     p.add_argument("--predictor", choices=PREDICTORS, default=d.predictor, help="initial guess for each step")
+    p.add_argument("--stability", action="store_true",
+                   help="record the lowest eigenvalue of the stiffness and the symmetry of its mode after every step "
+                        "(curve.csv columns lowest_eigenvalue, mode_symmetry; summary.json 'stability')")
     p.add_argument("--snapshots", type=str, default=",".join(f"{s:g}" for s in d.snapshot_stretches),
                    help="comma-separated stretches at which to save snapshots")
     p.add_argument("--figure-format", default=None, choices=("png", "pdf", "svg"), help="format of the figures (default png)")
@@ -139,7 +142,7 @@ def run_stretch(args: argparse.Namespace) -> int:
                             step=args.step, max_stretch=args.max_stretch, solver=args.solver, tol=args.tol,
                             max_iter=args.max_iter, grip=args.grip, t1_mode=args.t1_mode,
                             new_length_factor=args.new_length_factor, predictor=args.predictor,
-                            snapshot_stretches=snaps).validate()
+                            snapshot_stretches=snaps, stability=args.stability).validate()
     except TissueError as exc:
         return _fail(str(exc))
     if args.no_figures and args.figure_format is not None:

@@ -29,7 +29,7 @@ DEFAULT_T1: T1Options = T1Options()
 #: The paper's T1 threshold edge length d_T (sqrt(A0)).
 D_T: float = DEFAULT_T1.d_t
 #: Relaxation solvers (docs/performance.md has the measurements that chose the default).
-SOLVERS: tuple[str, ...] = ("fire", "euler", "lbfgs")
+SOLVERS: tuple[str, ...] = ("fire", "euler", "lbfgs", "newton")
 #: How the short edges found after one relaxation are transformed (docs/topology.md).
 T1_MODES: tuple[str, ...] = ("sequential", "simultaneous")
 

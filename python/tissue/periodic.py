@@ -31,6 +31,7 @@ from .builders import from_periodic_polygons, hexagonal_periodic, hexagonal_peri
 from .errors import InvalidParameterError
 from .measure import cells_along_axes, edge_orientations, neighbour_sets
 from .params import D_T, DEFAULT_T1, BoxOptions, RelaxOptions, T1Options, vertex_model
+from .stability import lowest_modes
 from .theory import rearranged_stress
 
 __all__ = [
@@ -108,6 +109,9 @@ class PeriodicResult:
     shortest_edge: np.ndarray
     snapshots: list[dict] = field(default_factory=list)
     events: dict = field(default_factory=dict)
+    #: With ``stability=True``: the lowest eigenvalue of the stiffness at each step (the Hessian
+    #: of Eq (2) over the vertices at the step's box, the two translations projected out), K_A A0.
+    lowest_eigenvalue: np.ndarray | None = None
 
     @property
     def t1_count(self) -> np.ndarray:
@@ -148,6 +152,7 @@ def periodic_uniaxial(
     stress_tol: float = 1e-11,
     snapshot_every: int | None = None,
     progress: bool = False,
+    stability: bool = False,
 ) -> PeriodicResult:
     """The homogeneous uniaxial test on a periodic ``cols`` x ``rows`` lattice (docs/periodic.md).
 
@@ -159,7 +164,9 @@ def periodic_uniaxial(
     ``Scene``), vertices following the box affinely. Converged when max |F| < ``tol`` and
     |sum a sigma_yy| / (Lx Ly) < ``stress_tol``. ``one_t1_per_box`` re-relaxes the box after
     every single T1 instead of letting the scene run its cascade at a fixed box. ``progress``
-    prints one line per step; ``snapshot_every`` keeps every that many steps' polygons.
+    prints one line per step; ``snapshot_every`` keeps every that many steps' polygons;
+    ``stability`` records the lowest eigenvalue of the stiffness at every step
+    (:func:`tissue.stability.lowest_modes`).
     """
     model = vertex_model(kappa, chi)
     t1_opts = T1Options(d_t=d_t, new_length_factor=new_length_factor, mode=t1_mode) if t1 else None
@@ -180,6 +187,7 @@ def periodic_uniaxial(
     snapshots: list[dict] = []
     nb0 = neighbour_sets(t)
     topo = None
+    lowest: list[float] = []
     for i, lam in enumerate(stretches):
         st = box.stretch_to(t._core, float(lam), i)
         lx, ly = st["box"]
@@ -193,6 +201,8 @@ def periodic_uniaxial(
         if st["transitions"] or (snapshot_every and i % snapshot_every == 0):
             snapshots.append({"step": i, "stretch": float(lam), "box": (lx, ly),
                               "transitions": int(st["transitions"]), "polygons": t.cell_polygons()})
+        if stability:
+            lowest.append(lowest_modes(t, model, k=1).lowest)
         if progress:
             print(f"lam {lam:.4f}  s {rows_out[-1][1]: .6f}  lam' {ly / ly0:.5f}  T1s {st['transitions']}"
                   f"  cells along {topo[0]}", flush=True)
@@ -205,7 +215,7 @@ def periodic_uniaxial(
         sigma=np.asarray(sig), energy=np.asarray(en), transitions=np.asarray(tr, dtype=np.int64),
         cells_along=np.asarray(along, dtype=np.int64), changed=np.asarray(changed),
         orientations=np.asarray(orient, dtype=np.int64), shortest_edge=np.asarray(short),
-        snapshots=snapshots, events=ev,
+        snapshots=snapshots, events=ev, lowest_eigenvalue=np.asarray(lowest) if stability else None,
     )
 
 

@@ -25,7 +25,7 @@ from typing import Any, Callable
 import numpy as np
 from tqdm import tqdm
 
-from . import io, theory
+from . import io, stability, theory
 from ._tissue import Tissue
 from .builders import hexagonal_strip
 from .errors import CheckpointError, InvalidParameterError, TheoryError, TissueError
@@ -61,6 +61,9 @@ class StretchConfig:
     new_length_factor: float = DEFAULT_T1.new_length_factor
     predictor: str = "secant"
     snapshot_stretches: tuple[float, ...] = (1.0, 1.3, 1.5, 1.7, 1.9, 2.1)
+    #: Record the lowest eigenvalue of the stiffness (the Hessian over the free degrees of
+    #: freedom) and the mirror symmetry of its mode after every step (tissue.stability).
+    stability: bool = False
 
     @property
     def model(self) -> VertexModel:
@@ -109,6 +112,13 @@ class StretchConfig:
         return self
 
 
+#: Columns added to the curve by ``stability=True``: the lowest eigenvalue of the stiffness
+#: (K_A A0), the mirror symmetry of its mode about the strip's axis (+1 neck, -1 shear band or
+#: bending), and the lowest eigenvalue among the modes that are necks (symmetry > 0.5; NaN if
+#: none of the lowest STABILITY_MODES is).
+STABILITY_COLUMNS = ("lowest_eigenvalue", "mode_symmetry", "lowest_neck_eigenvalue")
+STABILITY_MODES = 6
+
 CURVE_COLUMNS = (
     "step", "stretch", "stress", "energy", "t1_count", "rearranged_fraction",
     "min_width", "mid_width", "iterations", "transitions", "reaction_left",
@@ -133,8 +143,9 @@ class StretchResult:
         file atomically (the figures: :func:`tissue.plotting.stretch_figures`)."""
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        header = ",".join(CURVE_COLUMNS)
-        rows = np.column_stack([self.curve[c] for c in CURVE_COLUMNS])
+        columns = list(self.curve)
+        header = ",".join(columns)
+        rows = np.column_stack([self.curve[c] for c in columns])
         io.atomic_write(out / "curve.csv", lambda p: np.savetxt(p, rows, delimiter=",", header=header, comments="", fmt="%.10g"))
         ev_cols = list(self.events)
         ev_rows = [",".join(str(self.events[c][i]) for c in ev_cols) for i in range(len(self.events["step"]))]
@@ -256,7 +267,7 @@ class _Run:
         self.interior = (self.x0[:, 0] > x_min + 2 * lc) & (self.x0[:, 0] < x_max - 2 * lc)
         self.rearranged = np.zeros(t.n_cells, dtype=bool)
         self.n_events, self.t1_total = 0, 0
-        self.rows = {c: [] for c in CURVE_COLUMNS}
+        self.rows = {c: [] for c in _columns(cfg)}
         self.snapshots, self.pending = [], sorted(set(cfg.snapshot_stretches))
         self.step, self.x_prev = 0, None
         self.ruptured = False
@@ -318,7 +329,9 @@ class _Run:
             "min_width": float(inner.min()), "mid_width": float(w[len(w) // 2]), "iterations": rep["iterations"],
             "transitions": rep["transitions"], "reaction_left": f_left[0] / g["W0"],
         }
-        for c in CURVE_COLUMNS:
+        if self.cfg.stability:
+            rec.update(_stability_record(t, scene, self.cfg))
+        for c in self.rows:
             self.rows[c].append(rec[c])
         while self.pending and stretch >= self.pending[0] - 1e-9:
             self.pending.pop(0)
@@ -378,7 +391,7 @@ class _Run:
     def _restore(self, clean: dict[str, Any]) -> None:
         self.t = Tissue.from_state(clean["tissue"])
         self.scene = Scene.from_state(clean["scene"], self.t)
-        for c in CURVE_COLUMNS:
+        for c in self.rows:
             del self.rows[c][clean["n_rows"]:]
         del self.snapshots[clean["n_snapshots"]:]
         self.pending, self.rearranged = list(clean["pending"]), clean["rearranged"].copy()
@@ -394,7 +407,7 @@ class _Run:
             "snapshots": [{"stretch": sn["stretch"], "step": sn["step"]} for sn in self.snapshots[:k]],
         }
         arrays: dict[str, np.ndarray] = {"x0": self.x0, "interior": self.interior, "rearranged": clean["rearranged"]}
-        arrays.update({f"curve:{c}": np.asarray(self.rows[c][:n]) for c in CURVE_COLUMNS})
+        arrays.update({f"curve:{c}": np.asarray(self.rows[c][:n]) for c in self.rows})
         if clean["x_prev"] is not None:
             arrays["x_prev"] = clean["x_prev"]
         blobs = {"tissue": clean["tissue"], "scene": clean["scene"], "initial": self._frozen_state(self.initial)}
@@ -429,7 +442,7 @@ class _Run:
             self.initial = Tissue.from_state(blobs["initial"])
             self.geometry = meta["geometry"]
             self.x0, self.interior, self.rearranged = arrays["x0"], arrays["interior"], arrays["rearranged"].copy()
-            self.rows = {c: arrays[f"curve:{c}"].tolist() for c in CURVE_COLUMNS}
+            self.rows = {c: arrays[f"curve:{c}"].tolist() for c in _columns(cfg)}
             self.snapshots = [{"stretch": sn["stretch"], "step": sn["step"], "tissue": Tissue.from_state(blobs[f"snapshot{i}"]),
                                "cell_stress": arrays[f"snapshot{i}:cell_stress"], "rearranged": arrays[f"snapshot{i}:rearranged"]}
                               for i, sn in enumerate(meta["snapshots"])]
@@ -459,9 +472,55 @@ class _Run:
         if self.resumed_at:
             summary["resumed_at_steps"] = list(self.resumed_at)
         _add_region_stretches(summary, self.snapshots, self.x0, self.interior, curve)
+        if cfg.stability:
+            summary["stability"] = _stability_summary(curve)
         _add_theory(summary, cfg)
         events = {("stretch" if k == "load" else k): v for k, v in self.scene.events().items()}  # the load is the stretch
         return StretchResult(cfg, curve, events, self.snapshots, summary, self.initial, self.t, self.rearranged)
+
+
+def _columns(cfg: StretchConfig) -> tuple[str, ...]:
+    """The curve's columns for this configuration."""
+    return CURVE_COLUMNS + (STABILITY_COLUMNS if cfg.stability else ())
+
+
+def _stability_record(t: Tissue, scene: Scene, cfg: StretchConfig) -> dict[str, float]:
+    """The lowest eigenvalue of the stiffness over the free degrees of freedom (the grips' held
+    components left out) and the mirror symmetry of its mode."""
+    fixed = np.zeros((t.n_vertices, 2), dtype=bool)
+    for grip in ("left", "right"):
+        idx = scene.group(grip)
+        fixed[idx, 0] = True
+        fixed[idx, 1] = cfg.grip == "clamp"
+    modes = stability.lowest_modes(t, cfg.model, fixed=fixed, k=STABILITY_MODES)
+    sym = [stability.mirror_symmetry(t, u) for u in modes.vectors]
+    neck = [w for w, m in zip(modes.values, sym) if stability.mode_kind(m) == "symmetric"]
+    return {"lowest_eigenvalue": modes.lowest, "mode_symmetry": sym[0],
+            "lowest_neck_eigenvalue": float(neck[0]) if neck else math.nan}
+
+
+def _stability_summary(curve: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Where the stiffness loses positive definiteness along the loading path (linear
+    interpolation of the lowest eigenvalue between the two steps around its first zero), the
+    kind of its mode there, and the stretch of the first T1 beside it. Without a crossing: the
+    smallest eigenvalue and where it was."""
+    lam, ev, sym = curve["stretch"], curve["lowest_eigenvalue"], curve["mode_symmetry"]
+    t1 = np.flatnonzero(curve["t1_count"] > 0)
+    neck = curve["lowest_neck_eigenvalue"]
+    neck_neg = np.flatnonzero(neck < 0)
+    out: dict[str, Any] = {"first_t1_stretch": float(lam[t1[0]]) if len(t1) else math.nan,
+                           "neck_crossing_stretch": float(lam[neck_neg[0]]) if len(neck_neg) else math.nan}
+    neg = np.flatnonzero(ev < 0)
+    if len(neg) and neg[0] > 0:
+        i = int(neg[0])
+        f = ev[i - 1] / (ev[i - 1] - ev[i])
+        out.update(crossing_stretch=float(lam[i - 1] + f * (lam[i] - lam[i - 1])), mode_symmetry=float(sym[i]),
+                   mode=stability.mode_kind(float(sym[i])))
+    else:
+        i = int(np.argmin(ev)) if len(neg) == 0 else 0
+        out.update(crossing_stretch=math.nan, lowest_eigenvalue=float(ev[i]), lowest_at_stretch=float(lam[i]),
+                   mode_symmetry=float(sym[i]), mode=stability.mode_kind(float(sym[i])))
+    return out
 
 
 def _affine_predict(scene: Scene, t: Tissue, x_left: float, lam_old: float, lam_new: float) -> None:

@@ -9,7 +9,7 @@ use crate::relax::{FireParams, RelaxOptions, Solver};
 pub const EULER_DT: f64 = 0.1;
 
 /// The solver names [`Solver::from_name`] accepts.
-pub const SOLVER_NAMES: [&str; 3] = ["fire", "euler", "lbfgs"];
+pub const SOLVER_NAMES: [&str; 4] = ["fire", "euler", "lbfgs", "newton"];
 
 impl FireParams {
     /// Bitzek et al.'s constants with the initial step `dt` and dt_max = 10 dt (the ratio of
@@ -24,8 +24,9 @@ impl FireParams {
 }
 
 impl Solver {
-    /// "fire", "euler" or "lbfgs", with the time step `dt` (`None`: the solver's default,
-    /// FIRE's dt_start 0.05 or Euler's [`EULER_DT`]). L-BFGS has no time step and refuses one.
+    /// "fire", "euler", "lbfgs" or "newton", with the time step `dt` (`None`: the solver's
+    /// default, FIRE's dt_start 0.05 or Euler's [`EULER_DT`]). L-BFGS and Newton have no time
+    /// step (they step by a line search) and refuse one.
     pub fn from_name(name: &str, dt: Option<f64>) -> Result<Self> {
         if let Some(dt) = dt {
             if !(dt.is_finite() && dt > 0.0) {
@@ -44,8 +45,13 @@ impl Solver {
                 dt.unwrap_or_default()
             )),
             "lbfgs" => Ok(Solver::lbfgs()),
+            "newton" if dt.is_some() => bad_param(format!(
+                "Newton takes no dt (it steps by a line search), got dt={}",
+                dt.unwrap_or_default()
+            )),
+            "newton" => Ok(Solver::newton()),
             other => bad_param(format!(
-                "solver must be 'fire', 'euler' or 'lbfgs', got {other:?}"
+                "solver must be 'fire', 'euler', 'lbfgs' or 'newton', got {other:?}"
             )),
         }
     }
@@ -56,15 +62,17 @@ impl Solver {
             Solver::Euler { .. } => "euler",
             Solver::Fire(_) => "fire",
             Solver::Lbfgs { .. } => "lbfgs",
+            Solver::Newton { .. } => "newton",
         }
     }
 
-    /// The time step in effect: Euler's dt, FIRE's initial dt_start; `None` for L-BFGS.
+    /// The time step in effect: Euler's dt, FIRE's initial dt_start; `None` for L-BFGS and
+    /// Newton.
     pub fn dt(&self) -> Option<f64> {
         match self {
             Solver::Euler { dt } => Some(*dt),
             Solver::Fire(p) => Some(p.dt_start),
-            Solver::Lbfgs { .. } => None,
+            Solver::Lbfgs { .. } | Solver::Newton { .. } => None,
         }
     }
 }

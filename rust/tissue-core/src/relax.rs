@@ -16,6 +16,7 @@ use crate::error::{bad_param, CoreError, Result};
 use crate::geometry::Vec2;
 use crate::graph::{Tissue, VertexKey};
 use crate::mesh::Mesh;
+use crate::newton::Newton;
 
 /// Per-vertex, per-axis constraints, keyed by vertex so they survive topology changes.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
@@ -97,6 +98,15 @@ pub enum Solver {
         memory: usize,
         max_step: f64,
     },
+    /// Modified Newton on the analytic Hessian (docs/newton.md): a sparse Cholesky of
+    /// H + tau I over the free DOFs, tau raised from a tiny floor in steps of 4x (starting at
+    /// `min_shift` times the mean diagonal) until the factorization succeeds; a backtracking
+    /// Armijo line search on the energy that rejects inverted cells; no vertex moved by more
+    /// than `max_step` per iteration. Last variant, so the serialized tags of the others stay.
+    Newton {
+        max_step: f64,
+        min_shift: f64,
+    },
 }
 
 impl Solver {
@@ -104,6 +114,15 @@ impl Solver {
         Solver::Lbfgs {
             memory: 10,
             max_step: 0.05,
+        }
+    }
+
+    /// Newton with `max_step` 0.1 (a sixth of the unit hexagon's edge) and `min_shift` 1e-3
+    /// (Nocedal & Wright's beta, relative to the mean diagonal of the Hessian).
+    pub fn newton() -> Self {
+        Solver::Newton {
+            max_step: 0.1,
+            min_shift: 1e-3,
         }
     }
 }
@@ -146,11 +165,16 @@ impl RelaxOptions {
                     p.dt_start, p.dt_max
                 ))
             }
-            Solver::Lbfgs { memory, max_step }
-                if memory == 0 || !(max_step > 0.0 && max_step.is_finite()) =>
-            {
+            Solver::Lbfgs { memory, max_step } if memory == 0 || !(max_step > 0.0 && max_step.is_finite()) => {
                 bad_param(format!(
                     "L-BFGS needs memory >= 1 and a finite max_step > 0, got {memory}, {max_step}"
+                ))
+            }
+            Solver::Newton { max_step, min_shift }
+                if !(max_step > 0.0 && max_step.is_finite() && min_shift > 0.0 && min_shift.is_finite()) =>
+            {
+                bad_param(format!(
+                    "Newton needs a finite max_step > 0 and a finite min_shift > 0, got {max_step}, {min_shift}"
                 ))
             }
             _ => Ok(()),
@@ -244,9 +268,10 @@ pub fn relax_positions(
     let (mut dt, mut alpha, mut since_neg) = match opts.solver {
         Solver::Euler { dt } => (dt, 0.0, 0usize),
         Solver::Fire(p) => (p.dt_start, p.alpha_start, 0usize),
-        Solver::Lbfgs { .. } => (0.0, 0.0, 0usize),
+        Solver::Lbfgs { .. } | Solver::Newton { .. } => (0.0, 0.0, 0usize),
     };
     let mut lbfgs = Lbfgs::default();
+    let mut newton = Newton::default();
     let mut it = 0usize;
     // Watch bookkeeping: gap to the threshold at the last scan, displacement since.
     let (mut gap, mut moved) = (f64::NEG_INFINITY, 0.0);
@@ -282,7 +307,10 @@ pub fn relax_positions(
                 hint: String::new(),
             });
         }
-        if it % POLL_EVERY == POLL_EVERY - 1 && interrupt() {
+        // A Newton iteration costs a factorization: poll at every one.
+        let poll =
+            matches!(opts.solver, Solver::Newton { .. }) || it % POLL_EVERY == POLL_EVERY - 1;
+        if poll && interrupt() {
             return Err(CoreError::Interrupted);
         }
         match opts.solver {
@@ -335,6 +363,18 @@ pub fn relax_positions(
                     .map(|(&a, &p)| model.cell_energy(a, p))
                     .sum::<f64>();
                 moved += lbfgs.step(mesh, pos, &f, &mask, e0, model, memory, max_step);
+            }
+            Solver::Newton {
+                max_step,
+                min_shift,
+            } => {
+                let e0 = geo
+                    .area
+                    .iter()
+                    .zip(&geo.perimeter)
+                    .map(|(&a, &p)| model.cell_energy(a, p))
+                    .sum::<f64>();
+                moved += newton.step(mesh, pos, &f, &mask, e0, model, max_step, min_shift);
             }
         }
         it += 1;

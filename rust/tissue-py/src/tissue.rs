@@ -11,6 +11,7 @@ use pyo3::types::PyBytes;
 use crate::convert::{from_vec2, matrices, matrix2, to_vec2};
 use crate::errors::{guard, interruptible};
 use crate::params::{PyRelaxOptions, PyVertexModel};
+use tissue_core::hessian::hessian_csr;
 use tissue_core::relax::{relax, Constraints};
 use tissue_core::{builders, CellGeometry, CoreError, HalfEdgeKey, Shift, Tissue, Vec2, VertexKey};
 
@@ -303,6 +304,29 @@ impl PyTissue {
                 .stress_sum(self.inner.mesh(), &self.inner.positions()))
         })?;
         Ok(matrix2(py, &s))
+    }
+
+    /// The Hessian of the total energy of Eq (2) as CSR arrays (indptr, indices, data) of the
+    /// 2V x 2V matrix, DOFs x0, y0, x1, y1, ..., columns sorted; K_A A0 (energy / length^2).
+    #[allow(clippy::type_complexity)]
+    fn hessian<'py>(
+        &self,
+        py: Python<'py>,
+        model: PyVertexModel,
+    ) -> PyResult<(
+        Bound<'py, PyArray1<i64>>,
+        Bound<'py, PyArray1<i64>>,
+        Bound<'py, PyArray1<f64>>,
+    )> {
+        let (t, m) = (&self.inner, model.inner);
+        let h = py.allow_threads(|| guard(|| Ok(hessian_csr(&m, t.mesh(), &t.positions()))))?;
+        let indptr: Vec<i64> = h.indptr.iter().map(|&i| i as i64).collect();
+        let indices: Vec<i64> = h.indices.iter().map(|&i| i64::from(i)).collect();
+        Ok((
+            indptr.into_pyarray(py),
+            indices.into_pyarray(py),
+            h.data.into_pyarray(py),
+        ))
     }
 
     /// (2, 2) area-weighted tissue stress sum_i a_i sigma_i / sum_i a_i, in K_A A0.

@@ -1,0 +1,84 @@
+"""Elastic stability along the loading path: does the stiffness lose positive definiteness before
+the T1 threshold of Eq (18)?
+
+    python examples/stability.py [--out docs/figures] [--quick]
+
+1. The periodic box (the homogeneous state of Sec 4.1): the lowest eigenvalue of the Hessian of
+   Eq (2) over the vertices, at the box of each step of the elastic branch (T1s off), for chi
+   from 3.5 up to near chi* = 3.722, up to the theory's lambda_T, in an 8 x 8 box.
+2. The default strip (30 x 10, clamped grips) with ``stability=True``: the lowest eigenvalue, the
+   mirror symmetry of its mode (+1 neck, -1 bending / shear band), the lowest neck-like
+   eigenvalue, against the stretch of the first T1.
+
+Prints a table and writes ``stability.png`` into ``--out`` (docs/stability.md has the numbers).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+import tissue
+from tissue import plotting, theory
+
+
+def periodic_scan(chis: list[float], kappa: float, step: float) -> dict[float, dict]:
+    out = {}
+    for chi in chis:
+        lam_t = theory.lambda_T(kappa, chi)
+        r = tissue.periodic_uniaxial(8, 8, kappa=kappa, chi=chi, step=step, max_stretch=lam_t, t1=False, stability=True)
+        ev = r.lowest_eigenvalue
+        neg = np.flatnonzero(ev < 0)
+        out[chi] = {"lambda_T_theory": lam_t, "stretch": r.stretch.tolist(), "lowest": ev.tolist(),
+                    "min_lowest": float(ev.min()), "crossing": float(r.stretch[neg[0]]) if len(neg) else math.nan}
+        print(f"periodic chi {chi:.3f}: lambda_T (Eq 18) {lam_t:.4f}; lowest eigenvalue {ev[0]:.3e} at lam 1 -> "
+              f"{ev[-1]:.3e} at lambda_T (min {ev.min():.3e}); crossing {out[chi]['crossing']}", flush=True)
+    return out
+
+
+def strip(max_stretch: float, solver: str) -> tissue.StretchResult:
+    r = tissue.uniaxial_stretch(max_stretch=max_stretch, solver=solver, stability=True, snapshot_stretches=(1.0,))
+    st = r.summary["stability"]
+    print("strip 30 x 10 clamped:", json.dumps(st), flush=True)
+    return r
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("docs/figures"))
+    parser.add_argument("--quick", action="store_true", help="fewer shape indices, a shorter strip run")
+    args = parser.parse_args()
+    chis = [3.5, 3.7] if args.quick else [3.5, 3.6, 3.65, 3.7, 3.71, 3.72]
+    scan = periodic_scan(chis, 0.16, 0.01 if args.quick else 0.005)
+    r = strip(1.47 if args.quick else 1.6, "newton")
+
+    fig = plotting.figure(figsize=(8.0, 3.2), layout="constrained")
+    ax1, ax2 = fig.subplots(1, 2)
+    for chi, d in scan.items():
+        ax1.plot(d["stretch"], d["lowest"], label=rf"$\chi$ = {chi:g}")
+        ax1.axvline(d["lambda_T_theory"], color=ax1.lines[-1].get_color(), lw=0.6, ls=":")
+    ax1.set_xlabel(r"stretch $\lambda$")
+    ax1.set_ylabel(r"lowest eigenvalue ($K_A A_0$)")
+    ax1.set_yscale("symlog", linthresh=1e-4)
+    ax1.set_title("(a) periodic box, elastic branch (dotted: Eq 18's $\\lambda_T$)", fontsize=9)
+    ax1.legend(fontsize=7, frameon=False)
+    c = r.curve
+    ax2.plot(c["stretch"], c["lowest_eigenvalue"], label="lowest (bending)")
+    ax2.plot(c["stretch"], c["lowest_neck_eigenvalue"], label="lowest neck-like")
+    st = r.summary["stability"]
+    if math.isfinite(st["first_t1_stretch"]):
+        ax2.axvline(st["first_t1_stretch"], color="0.4", ls="--", lw=0.8, label="first T1")
+    ax2.set_xlabel(r"stretch $\lambda$")
+    ax2.set_yscale("symlog", linthresh=1e-6)
+    ax2.set_title("(b) strip 30 x 10, clamped grips", fontsize=9)
+    ax2.legend(fontsize=7, frameon=False)
+    path = plotting.save(fig, args.out / "stability.png")
+    print(f"saved {path}")
+
+
+if __name__ == "__main__":
+    main()

@@ -33,8 +33,9 @@ const SHAPES: [(usize, usize); 3] = [(32, 32), (100, 100), (316, 316)];
 /// seconds per factorization; timed once for the table instead).
 const FACTOR_MAX_CELLS: usize = 20_000;
 
-/// A regular patch stretched by 5 % along x: positive line tension everywhere, so H is
-/// positive semidefinite (rigid modes aside) and H + 1e-6 mean(diag) I factorizes.
+/// A regular patch stretched by 5 % along x. Its Hessian is indefinite (the pressure term is),
+/// so the factorization is timed on H + mean(diag) I: the same pattern and ordering, hence the
+/// same work, as a factorization the Newton solver does.
 fn tissue(cols: usize, rows: usize) -> Tissue {
     let mut t = hexagonal_patch(cols, rows).expect("patch");
     let pos: Vec<Vec2> = t
@@ -71,7 +72,7 @@ impl Case {
             .sum::<f64>()
             / reduced.free.len() as f64;
         for &k in &reduced.diagonal {
-            values[k as usize] += 1e-6 * mean;
+            values[k as usize] += mean;
         }
         Case {
             t,

@@ -59,6 +59,8 @@ fn strip(length: f64, width: f64, model: &VertexModel) -> Strip {
 
 struct Run {
     iterations: Vec<usize>,
+    /// Final residual of each step's solve.
+    residuals: Vec<f64>,
     seconds: Vec<f64>,
     transitions: usize,
     tissue: Tissue,
@@ -92,6 +94,7 @@ fn run(
     let mut prev = prev;
     let mut out = Run {
         iterations: Vec::new(),
+        residuals: Vec::new(),
         seconds: Vec::new(),
         transitions: 0,
         tissue: t.clone(),
@@ -113,6 +116,7 @@ fn run(
             .unwrap();
         out.seconds.push(clock.elapsed().as_secs_f64());
         out.iterations.push(rep.iterations);
+        out.residuals.push(rep.residual);
         out.transitions += rep.transitions;
         prev = if rep.transitions == 0 && secant {
             Some(now)
@@ -153,8 +157,8 @@ fn main() {
     } else {
         sizes
     };
-    println!("| strip | cells | DOFs | solver | iterations/step (mean, max) | ms/step (mean) | T1s | speed-up |");
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("| strip | cells | DOFs | solver | iterations/step (mean, max) | ms/step (mean) | final residual (geometric mean, max) | T1s | speed-up |");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for len in sizes {
         let s = strip(len, len / 3.0, &model);
         let du = 1e-3 * s.l0;
@@ -199,12 +203,15 @@ fn main() {
             if name == "FIRE" {
                 fire_ms = ms;
             }
+            let log_res: Vec<f64> = r.residuals.iter().map(|x| x.max(1e-300).log10()).collect();
             println!(
-                "| {len} x {} | {} | {dofs} | {name} | {:.1}, {} | {ms:.2} | {} | {} |",
+                "| {len} x {} | {} | {dofs} | {name} | {:.1}, {} | {ms:.2} | {:.1e}, {:.1e} | {} | {} |",
                 len / 3.0,
                 t0.n_cells(),
                 mean(&its),
                 r.iterations.iter().max().unwrap(),
+                10f64.powf(mean(&log_res)),
+                r.residuals.iter().copied().fold(0.0, f64::max),
                 r.transitions,
                 if name == "FIRE" {
                     "1".to_string()

@@ -11,7 +11,8 @@
 //! kappa 0.16, chi 3.7, tol 1e-7 (the tensile defaults). Environment: STEPS (default 50),
 //! TOL (default 1e-7), PREDICTOR (secant, the default, or none: the grip alone moves), START
 //! (stretch to start from, default 1.0: steps of 1 % are taken to reach it first, with Newton,
-//! and both solvers then start from that state).
+//! and both solvers then start from that state), REPEAT (default 1: runs per solver; each
+//! step's time is the fastest of its repeats, the least disturbed on a shared machine).
 
 use std::time::Instant;
 
@@ -144,6 +145,7 @@ fn main() {
     let start = env("START", 1.0);
     let tol = env("TOL", 1e-7);
     let secant = std::env::var("PREDICTOR").map_or(true, |p| p != "none");
+    let repeat = env("REPEAT", 1.0).max(1.0) as usize;
     println!(
         "{steps} steps of 0.1 % from stretch {start}, tol {tol:e}, predictor {}",
         if secant { "secant" } else { "none" }
@@ -186,18 +188,29 @@ fn main() {
             ("FIRE", Solver::Fire(Default::default())),
             ("Newton", Solver::newton()),
         ] {
-            let (r, _) = run(
-                &s,
-                &t0,
-                prev.clone(),
-                solver,
-                &model,
-                start,
-                steps,
-                du,
-                tol,
-                secant,
-            );
+            let once = || {
+                run(
+                    &s,
+                    &t0,
+                    prev.clone(),
+                    solver,
+                    &model,
+                    start,
+                    steps,
+                    du,
+                    tol,
+                    secant,
+                )
+                .0
+            };
+            let mut r = once();
+            for _ in 1..repeat {
+                let again = once();
+                assert_eq!(again.iterations, r.iterations, "runs are deterministic");
+                for (a, b) in r.seconds.iter_mut().zip(&again.seconds) {
+                    *a = a.min(*b);
+                }
+            }
             let its: Vec<f64> = r.iterations.iter().map(|&i| i as f64).collect();
             let ms = 1e3 * mean(&r.seconds);
             if name == "FIRE" {

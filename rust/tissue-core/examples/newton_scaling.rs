@@ -11,7 +11,8 @@
 //! kappa 0.16, chi 3.7, tol 1e-7 (the tensile defaults). Environment: STEPS (default 50),
 //! TOL (default 1e-7), PREDICTOR (secant, the default, or none: the grip alone moves), START
 //! (stretch to start from, default 1.0: steps of 1 % are taken to reach it first, with Newton,
-//! and both solvers then start from that state).
+//! and both solvers then start from that state), REPEAT (default 1: runs per solver; each
+//! step's time is the fastest of its repeats, the least disturbed on a shared machine).
 
 use std::time::Instant;
 
@@ -59,6 +60,8 @@ fn strip(length: f64, width: f64, model: &VertexModel) -> Strip {
 
 struct Run {
     iterations: Vec<usize>,
+    /// Final residual of each step's solve.
+    residuals: Vec<f64>,
     seconds: Vec<f64>,
     transitions: usize,
     tissue: Tissue,
@@ -92,6 +95,7 @@ fn run(
     let mut prev = prev;
     let mut out = Run {
         iterations: Vec::new(),
+        residuals: Vec::new(),
         seconds: Vec::new(),
         transitions: 0,
         tissue: t.clone(),
@@ -113,6 +117,7 @@ fn run(
             .unwrap();
         out.seconds.push(clock.elapsed().as_secs_f64());
         out.iterations.push(rep.iterations);
+        out.residuals.push(rep.residual);
         out.transitions += rep.transitions;
         prev = if rep.transitions == 0 && secant {
             Some(now)
@@ -140,6 +145,7 @@ fn main() {
     let start = env("START", 1.0);
     let tol = env("TOL", 1e-7);
     let secant = std::env::var("PREDICTOR").map_or(true, |p| p != "none");
+    let repeat = env("REPEAT", 1.0).max(1.0) as usize;
     println!(
         "{steps} steps of 0.1 % from stretch {start}, tol {tol:e}, predictor {}",
         if secant { "secant" } else { "none" }
@@ -153,8 +159,8 @@ fn main() {
     } else {
         sizes
     };
-    println!("| strip | cells | DOFs | solver | iterations/step (mean, max) | ms/step (mean) | T1s | speed-up |");
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("| strip | cells | DOFs | solver | iterations/step (mean, max) | ms/step (mean) | final residual (geometric mean, max) | T1s | speed-up |");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for len in sizes {
         let s = strip(len, len / 3.0, &model);
         let du = 1e-3 * s.l0;
@@ -182,29 +188,43 @@ fn main() {
             ("FIRE", Solver::Fire(Default::default())),
             ("Newton", Solver::newton()),
         ] {
-            let (r, _) = run(
-                &s,
-                &t0,
-                prev.clone(),
-                solver,
-                &model,
-                start,
-                steps,
-                du,
-                tol,
-                secant,
-            );
+            let once = || {
+                run(
+                    &s,
+                    &t0,
+                    prev.clone(),
+                    solver,
+                    &model,
+                    start,
+                    steps,
+                    du,
+                    tol,
+                    secant,
+                )
+                .0
+            };
+            let mut r = once();
+            for _ in 1..repeat {
+                let again = once();
+                assert_eq!(again.iterations, r.iterations, "runs are deterministic");
+                for (a, b) in r.seconds.iter_mut().zip(&again.seconds) {
+                    *a = a.min(*b);
+                }
+            }
             let its: Vec<f64> = r.iterations.iter().map(|&i| i as f64).collect();
             let ms = 1e3 * mean(&r.seconds);
             if name == "FIRE" {
                 fire_ms = ms;
             }
+            let log_res: Vec<f64> = r.residuals.iter().map(|x| x.max(1e-300).log10()).collect();
             println!(
-                "| {len} x {} | {} | {dofs} | {name} | {:.1}, {} | {ms:.2} | {} | {} |",
+                "| {len} x {} | {} | {dofs} | {name} | {:.1}, {} | {ms:.2} | {:.1e}, {:.1e} | {} | {} |",
                 len / 3.0,
                 t0.n_cells(),
                 mean(&its),
                 r.iterations.iter().max().unwrap(),
+                10f64.powf(mean(&log_res)),
+                r.residuals.iter().copied().fold(0.0, f64::max),
                 r.transitions,
                 if name == "FIRE" {
                     "1".to_string()

@@ -26,11 +26,11 @@ import tissue
 from tissue import plotting, theory
 
 
-def periodic_scan(chis: list[float], kappa: float, step: float) -> dict[float, dict]:
+def periodic_scan(chis: list[float], kappa: float, step: float, quick: bool = False) -> dict[float, dict]:
     out = {}
     for chi in chis:
         lam_t = theory.lambda_T(kappa, chi)
-        r = tissue.periodic_uniaxial(8, 8, kappa=kappa, chi=chi, step=step, max_stretch=lam_t, t1=False, stability=True)
+        r = tissue.periodic_uniaxial(4 if quick else 8, 4 if quick else 8, kappa=kappa, chi=chi, step=step, max_stretch=lam_t, t1=False, stability=True)
         ev = r.lowest_eigenvalue
         neg = np.flatnonzero(ev < 0)
         out[chi] = {"lambda_T_theory": lam_t, "stretch": r.stretch.tolist(), "lowest": ev.tolist(),
@@ -40,10 +40,18 @@ def periodic_scan(chis: list[float], kappa: float, step: float) -> dict[float, d
     return out
 
 
-def strip(max_stretch: float, solver: str) -> tissue.StretchResult:
-    r = tissue.uniaxial_stretch(max_stretch=max_stretch, solver=solver, stability=True, snapshot_stretches=(1.0,))
+def strip(length: float, width: float, step: float, max_stretch: float) -> tissue.StretchResult:
+    r = tissue.uniaxial_stretch(length=length, width=width, step=step, max_stretch=max_stretch, solver="newton",
+                                stability=True, snapshot_stretches=(1.0,))
     st = r.summary["stability"]
-    print("strip 30 x 10 clamped:", json.dumps(st), flush=True)
+    print(f"strip {length:g} x {width:g} clamped:", json.dumps(st), flush=True)
+    c = r.curve
+    for lam in (1.0, 1.3, st["first_t1_stretch"] - step, st["first_t1_stretch"]):
+        if math.isfinite(lam):
+            i = int(np.argmin(np.abs(c["stretch"] - lam)))
+            print(f"  stretch {c['stretch'][i]:.3f}: lowest {c['lowest_eigenvalue'][i]:.3e} (symmetry "
+                  f"{c['mode_symmetry'][i]:+.2f}), lowest neck-like {c['lowest_neck_eigenvalue'][i]:.3e}, "
+                  f"T1s {int(c['t1_count'][i])}", flush=True)
     return r
 
 
@@ -53,8 +61,8 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="fewer shape indices, a shorter strip run")
     args = parser.parse_args()
     chis = [3.5, 3.7] if args.quick else [3.5, 3.6, 3.65, 3.7, 3.71, 3.72]
-    scan = periodic_scan(chis, 0.16, 0.01 if args.quick else 0.005)
-    r = strip(1.47 if args.quick else 1.6, "newton")
+    scan = periodic_scan(chis, 0.16, 0.05 if args.quick else 0.01, quick=args.quick)
+    r = strip(12, 5, 0.005, 1.6) if args.quick else strip(30, 10, 0.001, 1.6)
 
     fig = plotting.figure(figsize=(8.0, 3.2), layout="constrained")
     ax1, ax2 = fig.subplots(1, 2)
@@ -74,7 +82,7 @@ def main() -> None:
         ax2.axvline(st["first_t1_stretch"], color="0.4", ls="--", lw=0.8, label="first T1")
     ax2.set_xlabel(r"stretch $\lambda$")
     ax2.set_yscale("symlog", linthresh=1e-6)
-    ax2.set_title("(b) strip 30 x 10, clamped grips", fontsize=9)
+    ax2.set_title(f"(b) strip {r.config.length:g} x {r.config.width:g}, clamped grips", fontsize=9)
     ax2.legend(fontsize=7, frameon=False)
     path = plotting.save(fig, args.out / "stability.png")
     print(f"saved {path}")

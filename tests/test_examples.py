@@ -44,6 +44,17 @@ def test_fig2_quick(tmp_path):
     assert (tmp_path / "fig2_necking.png").stat().st_size > 20_000
 
 
+def test_stability_quick(tmp_path):
+    p = run("stability.py", "--quick", "--out", str(tmp_path))
+    assert "crossing nan" in p.stdout  # the elastic branch of the box stays stable
+    assert (tmp_path / "stability.png").stat().st_size > 20_000
+
+
+@pytest.mark.slow
+def test_stability_full(tmp_path):
+    run("stability.py", "--out", str(tmp_path))
+
+
 @pytest.mark.slow
 def test_validation_full(tmp_path):
     run("validation.py", "--out", str(tmp_path / "v"), "--figures", str(tmp_path / "fig"), "--doc", str(tmp_path / "validation.md"))

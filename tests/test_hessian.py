@@ -184,3 +184,33 @@ def test_the_periodic_elastic_branch_stays_stable():
     r = tissue.periodic_uniaxial(4, 4, step=0.05, max_stretch=1.5, t1=False, stability=True)
     assert r.lowest_eigenvalue.shape == r.stretch.shape
     assert np.all(r.lowest_eigenvalue > 0)
+
+
+@pytest.mark.parametrize("width", [4, 5, 9, 10])
+def test_mirror_partners_pair_strips_of_either_row_parity(width):
+    """Strips with an even number of rows map onto themselves only after a half-cell shift."""
+    t = tissue.hexagonal_strip(20, width)
+    partners = stability.mirror_partners(t)
+    assert partners is not None and (partners >= 0).mean() > 0.95
+    hit = partners[partners >= 0]
+    assert len(np.unique(hit)) == len(hit)
+    x = t.vertices
+    yc = 0.5 * (x[:, 1].min() + x[:, 1].max())
+    neck = np.column_stack([np.zeros(len(x)), -(x[:, 1] - yc)])
+    assert stability.mirror_symmetry(t, neck, partners=partners) > 0.99
+
+
+def test_lowest_modes_are_reproducible_bit_for_bit():
+    t = perturbed(tissue.hexagonal_strip(24, 8), 0.02, 9)
+    a = stability.lowest_modes(t, MODEL, k=3)
+    b = stability.lowest_modes(t, MODEL, k=3)
+    assert a.values.tobytes() == b.values.tobytes()
+
+
+def test_scene_takes_t1_settings_as_keywords():
+    s = tissue.Scene(tissue.hexagonal_strip(8, 4), KAPPA, CHI, d_t=0.2, mode="simultaneous", tol=1e-9)
+    assert s.t1 == tissue.T1Options(d_t=0.2, mode="simultaneous") and s.relax.tol == 1e-9
+    with pytest.raises(tissue.InvalidParameterError, match="transitions are off"):
+        tissue.Scene(tissue.hexagonal_strip(8, 4), KAPPA, CHI, t1=False, d_t=0.2)
+    with pytest.raises(tissue.InvalidParameterError, match="not both"):
+        tissue.Scene(tissue.hexagonal_strip(8, 4), KAPPA, CHI, t1=tissue.T1Options(), d_t=0.2)

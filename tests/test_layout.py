@@ -132,5 +132,5 @@ def test_no_import_cycles():
 
 def test_floor_table_matches_the_package():
     stale = [m for m in FLOORS if m != "tissue._core" and m not in MODULES and not any(k.startswith(m + ".") for k in MODULES)]
-    optional_later = {"tissue.params", "tissue.stability"}
+    optional_later: set[str] = set()
     assert not [m for m in stale if m not in optional_later], f"FLOORS names modules that do not exist: {stale}"

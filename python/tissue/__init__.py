@@ -8,7 +8,7 @@ tension positive).
 import importlib
 from typing import Any
 
-from . import defects, disorder, errors, io, measure, params, periodic, sweep, tensile, theory
+from . import defects, disorder, errors, io, measure, params, periodic, stability, sweep, tensile, theory
 from ._core import __version__
 from ._tissue import Tissue
 from .builders import (
@@ -45,6 +45,7 @@ __all__ = [
     "io",
     "measure",
     "params",
+    "stability",
     "plotting",
     "sweep",
     "tensile",

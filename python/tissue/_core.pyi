@@ -5,9 +5,10 @@ from typing import Any, ClassVar, final
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["BoxOptions", "PeriodicUniaxial", "RelaxOptions", "Scene", "T1Options", "Tissue", "VertexModel", "__version__"]
+__all__ = ["BoxOptions", "PeriodicUniaxial", "RelaxOptions", "SOLVER_NAMES", "Scene", "T1Options", "Tissue", "VertexModel", "__version__"]
 
 __version__: str
+SOLVER_NAMES: list[str]
 
 @final
 class VertexModel:

@@ -82,8 +82,9 @@ def cell_width(t: Tissue) -> float:
 
 
 def cell_length(t: Tissue) -> float:
-    """sqrt(3) d for the same hexagon: the length one cell takes along a row, sqrt(A0)."""
-    return math.sqrt(3) * _hexagon_edge(t)
+    """sqrt(3) d for the same hexagon: the length one cell takes along a row, sqrt(A0)
+    (sqrt(3) d = sqrt(2 sqrt(3) a / 3), written so: the tensile test's grips and bins use it)."""
+    return math.sqrt(2 * math.sqrt(3) / 3 * float(t.areas().mean()))
 
 
 def mean_width(t: Tissue) -> float:

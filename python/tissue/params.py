@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from ._core import BoxOptions, RelaxOptions, T1Options, VertexModel
+from ._core import SOLVER_NAMES, BoxOptions, RelaxOptions, T1Options, VertexModel
 from .errors import InvalidParameterError
 
 __all__ = ["BoxOptions", "DEFAULT_RELAX", "DEFAULT_T1", "D_T", "RelaxOptions", "T1Options", "VertexModel", "SOLVERS", "T1_MODES",
@@ -29,7 +29,7 @@ DEFAULT_T1: T1Options = T1Options()
 #: The paper's T1 threshold edge length d_T (sqrt(A0)).
 D_T: float = DEFAULT_T1.d_t
 #: Relaxation solvers (docs/performance.md has the measurements that chose the default).
-SOLVERS: tuple[str, ...] = ("fire", "euler", "lbfgs", "newton")
+SOLVERS: tuple[str, ...] = tuple(SOLVER_NAMES)
 #: How the short edges found after one relaxation are transformed (docs/topology.md).
 T1_MODES: tuple[str, ...] = ("sequential", "simultaneous")
 
@@ -52,25 +52,37 @@ def vertex_model(model: Any, chi: Any = None) -> VertexModel:
     return _build(VertexModel, "vertex model", {"kappa": model, "chi": chi})
 
 
-def relax_options(options: RelaxOptions | None = None, **settings: Any) -> RelaxOptions:
+def relax_options(options: RelaxOptions | None = None, *, name: str = "options", **settings: Any) -> RelaxOptions:
     """``options``, or :class:`RelaxOptions` built from ``settings`` (solver, tol, max_iter,
-    dt); not both."""
+    dt); not both. ``name`` is the caller's name for ``options``, for the error message."""
     if options is None:
         return _build(RelaxOptions, "relaxation options", settings)
     if not isinstance(options, RelaxOptions):
-        raise InvalidParameterError(f"relax must be a tissue.RelaxOptions, got {type(options).__name__}")
+        raise InvalidParameterError(f"{name} must be a tissue.RelaxOptions, got {type(options).__name__}")
     if settings:
-        raise InvalidParameterError(f"give relax=RelaxOptions(...) or its settings ({', '.join(settings)}), not both")
+        raise InvalidParameterError(f"give {name}=RelaxOptions(...) or its settings ({', '.join(settings)}), not both")
     return options
 
 
-def t1_options(t1: bool | T1Options | None) -> T1Options | None:
-    """The T1 options of a scene: ``True`` the defaults, ``False`` or ``None`` no transitions,
-    or a :class:`T1Options`."""
+def t1_options(t1: bool | T1Options | None, **settings: Any) -> T1Options | None:
+    """The T1 options of a scene: ``True`` the defaults (or :class:`T1Options` built from
+    ``settings``: d_t, new_length_factor, mode, max_per_solve, collapse_fraction), ``False`` or
+    ``None`` no transitions, or a :class:`T1Options`."""
     if t1 is True:
-        return T1Options()
+        return _build(T1Options, "T1 options", settings)
+    if settings:
+        given = ", ".join(settings)
+        if isinstance(t1, T1Options):
+            raise InvalidParameterError(f"give t1=T1Options(...) or its settings ({given}), not both")
+        raise InvalidParameterError(f"T1 settings ({given}) given with t1={t1!r}: transitions are off")
     if t1 is False or t1 is None:
         return None
     if not isinstance(t1, T1Options):
         raise InvalidParameterError(f"t1 must be True, False or a tissue.T1Options, got {t1!r}")
     return t1
+
+
+def settings_of(cls: type) -> frozenset[str]:
+    """The setting names an options class takes (its public attributes, read from the class
+    itself, so they are written nowhere else)."""
+    return frozenset(name for name in dir(cls) if not name.startswith("_"))

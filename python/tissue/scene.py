@@ -16,7 +16,20 @@ from . import _core
 from ._tissue import Tissue
 from ._validate import index
 from .errors import InvalidParameterError
-from .params import SOLVERS, T1_MODES, RelaxOptions, T1Options, VertexModel, relax_options, t1_options, vertex_model
+from .params import (
+    SOLVERS,
+    T1_MODES,
+    RelaxOptions,
+    T1Options,
+    VertexModel,
+    relax_options,
+    settings_of,
+    t1_options,
+    vertex_model,
+)
+
+#: Keywords of Scene that go to T1Options (the rest go to RelaxOptions).
+T1_SETTINGS = settings_of(T1Options)
 
 __all__ = ["SOLVERS", "T1_MODES", "Scene"]
 
@@ -26,7 +39,8 @@ class Scene:
     :class:`tissue.VertexModel`, or ``kappa, chi``), how to relax (``relax``, a
     :class:`tissue.RelaxOptions`, or its settings as keywords: ``solver``, ``tol``,
     ``max_iter``, ``dt``) and the T1 transitions (``t1``: True for the defaults, False for
-    none, or a :class:`tissue.T1Options`).
+    none, or a :class:`tissue.T1Options`; its settings ``d_t``, ``new_length_factor``,
+    ``mode``, ``max_per_solve``, ``collapse_fraction`` may be given as keywords too).
 
     ``solve()`` relaxes to max |F| < ``tol`` over free degrees of freedom; with transitions it
     then replaces every edge shorter than ``d_t`` (the paper's d_T = 0.1) by a perpendicular one
@@ -52,7 +66,9 @@ class Scene:
         if not isinstance(tissue, Tissue):
             raise InvalidParameterError(f"tissue must be a tissue.Tissue, got {type(tissue).__name__}")
         self.tissue = tissue
-        self._core = _core.Scene(vertex_model(kappa, chi), relax_options(relax, **settings), t1_options(t1))
+        t1_settings = {k: settings.pop(k) for k in list(settings) if k in T1_SETTINGS}
+        self._core = _core.Scene(vertex_model(kappa, chi), relax_options(relax, name="relax", **settings),
+                                 t1_options(t1, **t1_settings))
 
     @property
     def model(self) -> VertexModel:

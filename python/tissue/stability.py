@@ -6,7 +6,7 @@ over the free degrees of freedom) is positive definite; the necking bifurcation 
 strip is where its lowest eigenvalue crosses zero, and the shape of that eigenvector says how
 the strip gives way: a symmetric neck (the two free edges move towards each other) or an
 antisymmetric shear band / buckle (they move the same way). The paper's strips bifurcate by
-T1s before that (docs/newton.md compares the two).
+T1s before that (docs/stability.md has the measurements).
 
 Units: eigenvalues in K_A A0 (energy per length^2), modes normalised to unit length over the
 free degrees of freedom. Rigid motions the constraints leave free (a strip held in sliding
@@ -20,13 +20,14 @@ from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import ArpackNoConvergence, eigsh
+from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigsh, splu
 from scipy.spatial import cKDTree
 
 from ._tissue import Tissue
-from .errors import InvalidParameterError, NumericalError
+from .errors import ConvergenceError, InvalidParameterError
+from .measure import cell_length
 
-__all__ = ["Modes", "free_mask", "lowest_modes", "mirror_symmetry", "mode_kind"]
+__all__ = ["Modes", "free_mask", "lowest_modes", "mirror_partners", "mirror_symmetry", "mode_kind"]
 
 
 @dataclass(frozen=True)
@@ -85,73 +86,154 @@ def _rigid_modes(tissue: Tissue, free: np.ndarray) -> np.ndarray:
     return q
 
 
+#: Up to this many free degrees of freedom the dense symmetric solver is used (exact, and quicker
+#: than Lanczos at this size); above it, shift-invert Lanczos. The dense solver is also the
+#: fallback up to DENSE_FALLBACK when Lanczos does not converge (clustered near-zero spectra).
+DENSE_MAX = 400
+DENSE_FALLBACK = 3000
+
+
 def lowest_modes(tissue: Tissue, kappa: Any, chi: Any = None, *, fixed: Any = None, k: int = 4,
                  hessian: sp.spmatrix | None = None) -> Modes:
     """The ``k`` lowest eigenvalues and modes of the Hessian of Eq (2) over the free degrees of
-    freedom (``fixed`` as in :func:`free_mask`), rigid motions projected out.
+    freedom (``fixed`` as in :func:`free_mask`), the rigid motions the constraints leave free
+    projected out.
 
-    Small problems (<= 400 free degrees of freedom) use the dense symmetric solver; larger ones
-    shift-invert Lanczos (``scipy.sparse.linalg.eigsh``) about a shift just below zero, and, if
-    that finds negative eigenvalues, again below the lowest one found, so that the most
-    negative eigenvalues of an unstable equilibrium are not missed. ``hessian`` reuses a matrix
-    from :meth:`Tissue.hessian`.
+    Small problems (<= DENSE_MAX free degrees of freedom) use the dense symmetric solver; larger
+    ones shift-invert Lanczos (``scipy.sparse.linalg.eigsh``) on the projected operator about a
+    shift just below zero, from a fixed starting vector (the same input gives the same bits),
+    and, if that finds negative eigenvalues, again below the lowest one found, so that the most
+    negative eigenvalues of an unstable equilibrium are not missed. ``hessian`` reuses the full
+    2V x 2V matrix of :meth:`Tissue.hessian` (without ``fixed``). Raises ConvergenceError if
+    the eigenvalues cannot be found.
     """
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
         raise InvalidParameterError(f"k must be a positive integer, got {k!r}")
     free = free_mask(tissue, fixed)
-    h = tissue.hessian(kappa, chi) if hessian is None else hessian
-    h = sp.csr_matrix(h)[free][:, free]
+    n_all = 2 * tissue.n_vertices
+    h = tissue.hessian(kappa, chi) if hessian is None else sp.csr_matrix(hessian)
+    if h.shape != (n_all, n_all):
+        raise InvalidParameterError(f"hessian must be the full ({n_all}, {n_all}) matrix of Tissue.hessian "
+                                    f"(without fixed=), got shape {h.shape}")
+    h = h[free][:, free]
     n = h.shape[0]
-    rigid = _rigid_modes(tissue, free)
-    # Lift the rigid motions far up the spectrum (P^T H P with a large penalty on them) so the
-    # lowest modes are the tissue's own.
-    scale = max(float(abs(h).sum(axis=1).max()), 1.0)
-    if rigid.shape[1]:
-        r = sp.csr_matrix(rigid)
-        h = h + (10.0 * scale) * (r @ r.T)
     k_eff = min(int(k), n - 1)
     if k_eff < 1:
         raise InvalidParameterError(f"the tissue has {n} free degrees of freedom: no spectrum to take")
-    if n <= 400:  # small: the dense solver is exact and quick
-        w, u = np.linalg.eigh(h.toarray())
-        w, u = w[:k_eff], u[:, :k_eff]
+    rigid = _rigid_modes(tissue, free)
+    if n <= DENSE_MAX:
+        w, u = _dense_lowest(h, rigid, k_eff)
     else:
-        sigma = -1e-6 * scale
         try:
-            w, u = eigsh(h.tocsc(), k=k_eff, sigma=sigma, which="LM")
-            if w.min() < sigma:  # negative eigenvalues: make sure none lower was missed
-                w, u = eigsh(h.tocsc(), k=k_eff, sigma=1.5 * w.min() - 1e-6 * scale, which="LM")
+            w, u = _sparse_lowest(h, rigid, k_eff)
         except (ArpackNoConvergence, RuntimeError) as exc:
-            raise NumericalError(f"the lowest eigenvalues did not converge: {exc}") from None
-        order = np.argsort(w)
-        w, u = w[order], u[:, order]
-    vec = np.zeros((k_eff, 2 * tissue.n_vertices))
+            if n > DENSE_FALLBACK:
+                raise ConvergenceError(f"the lowest {k_eff} eigenvalues of the stiffness did not converge "
+                                       f"({n} degrees of freedom): {exc}") from None
+            w, u = _dense_lowest(h, rigid, k_eff)
+    vec = np.zeros((k_eff, n_all))
     vec[:, free] = u.T
     return Modes(values=np.asarray(w), vectors=vec.reshape(k_eff, tissue.n_vertices, 2), n_rigid=int(rigid.shape[1]))
 
 
-def mirror_symmetry(tissue: Tissue, mode: np.ndarray, axis_y: float | None = None) -> float:
-    """Overlap of a displacement field with its mirror image about the strip's axis y = ``axis_y``
-    (default: the middle of the tissue's y-extent): <u, M u> / <u, u> with M the reflection
-    (x, y) -> (x, 2 y_c - y) acting on positions and on displacements ((u_x, u_y) -> (u_x, -u_y)).
-    +1 for a mirror-symmetric field (a neck: the free edges move towards each other), -1 for an
-    antisymmetric one (a shear band or buckle: both edges move the same way)."""
+def _dense_lowest(h: sp.csr_matrix, rigid: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest eigenpairs of P H P on the complement of the rigid motions (dense)."""
+    a = h.toarray()
+    if rigid.shape[1]:
+        # Project, then lift the rigid motions far above the spectrum.
+        p = np.eye(len(a)) - rigid @ rigid.T
+        a = p @ a @ p + (10.0 * max(np.abs(a).sum(axis=1).max(), 1.0)) * (rigid @ rigid.T)
+    w, u = np.linalg.eigh(a)
+    return w[:k], u[:, :k]
+
+
+def _sparse_lowest(h: sp.csr_matrix, rigid: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest eigenpairs of H on the complement of the rigid motions: shift-invert Lanczos whose
+    inverse operator projects the rigid motions out, H itself staying sparse."""
+    n = h.shape[0]
+
+    def project(v: np.ndarray) -> np.ndarray:
+        return v - rigid @ (rigid.T @ v) if rigid.shape[1] else v
+
+    v0 = project(np.random.default_rng(0).standard_normal(n))  # fixed: reproducible bits
+    scale = max(float(abs(h).sum(axis=1).max()), 1.0)
+    ncv = min(n - 1, max(4 * k, 40))
+
+    def near(sigma: float) -> tuple[np.ndarray, np.ndarray]:
+        lu = splu((h - sigma * sp.identity(n, format="csr")).tocsc())
+        opinv = LinearOperator((n, n), matvec=lambda v: project(lu.solve(project(np.ravel(v)))), dtype=float)
+        w, u = eigsh(h, k=k, sigma=sigma, which="LM", OPinv=opinv, v0=v0, ncv=ncv, maxiter=max(1000, 10 * n))
+        order = np.argsort(w)
+        return w[order], u[:, order]
+
+    sigma = -1e-6 * scale
+    w, u = near(sigma)
+    if w.min() < sigma:  # negative eigenvalues: make sure none lower was missed
+        w, u = near(1.5 * w.min() - 1e-6 * scale)
+    return w, u
+
+
+#: A vertex has a mirror partner if its image lies within this many cell lengths of a vertex.
+MIRROR_TOL = 0.25
+#: The tissue is mirror symmetric enough to measure against if this fraction of vertices has one.
+MIRROR_MIN_FRACTION = 0.8
+
+
+def mirror_partners(tissue: Tissue, axis_y: float | None = None) -> np.ndarray | None:
+    """The mirror partner of every vertex about the strip's axis y = ``axis_y`` (default: the
+    middle of the tissue's y-extent), for :func:`mirror_symmetry`: vertex i's image
+    (x_i + s, 2 y_c - y_i) lies within MIRROR_TOL cell lengths of vertex partner[i], -1 where no
+    vertex does. A hexagonal strip with an even number of rows maps onto itself only after a
+    shift s of half a cell along x (and then not at its ends, where the rows end half a cell
+    apart), so s is searched over one cell length and the shift that pairs the most vertices one
+    to one is taken. None if fewer than MIRROR_MIN_FRACTION of the vertices find a partner (the
+    tissue has no mirror symmetry to measure against)."""
     x = tissue.vertices
-    u = np.asarray(mode, dtype=float).reshape(-1, 2)
-    if u.shape != x.shape:
-        raise InvalidParameterError(f"mode must have shape ({len(x)}, 2), got {np.shape(mode)}")
     yc = 0.5 * (x[:, 1].min() + x[:, 1].max()) if axis_y is None else float(axis_y)
-    mirrored = np.column_stack([x[:, 0], 2 * yc - x[:, 1]])
-    # The mirror partner of each vertex: the vertex nearest to its reflected position.
-    partner = cKDTree(x).query(mirrored)[1]
-    mu = u[partner] * np.array([1.0, -1.0])
-    norm = float((u * u).sum())
-    return float((u * mu).sum() / norm) if norm > 0 else float("nan")
+    lc = cell_length(tissue)
+    tree = cKDTree(x)
+    best: np.ndarray | None = None
+    for shift in np.linspace(-lc, lc, 41):
+        dist, partner = tree.query(np.column_stack([x[:, 0] + shift, 2 * yc - x[:, 1]]))
+        partner = np.where(dist <= MIRROR_TOL * lc, partner, -1)
+        hit = partner[partner >= 0]
+        if len(np.unique(hit)) != len(hit):  # not one to one
+            continue
+        if best is None or len(hit) > int((best >= 0).sum()):
+            best = partner
+    if best is None or (best >= 0).mean() < MIRROR_MIN_FRACTION:
+        return None
+    return best
+
+
+def mirror_symmetry(tissue: Tissue, mode: np.ndarray, axis_y: float | None = None,
+                    partners: np.ndarray | None = None) -> float:
+    """Overlap of a displacement field with its mirror image about the strip's axis:
+    <u, M u> / <u, u> over the vertices that have a mirror partner, with M the reflection of
+    :func:`mirror_partners` acting on positions and on displacements ((u_x, u_y) ->
+    (u_x, -u_y)). +1 for a mirror-symmetric field (a neck: the free edges move towards each
+    other), -1 for an antisymmetric one (a shear band or a bending mode: both edges move the same
+    way); NaN when the tissue has no mirror symmetry. ``partners`` reuses
+    :func:`mirror_partners` of the same tissue for several modes."""
+    u = np.asarray(mode, dtype=float).reshape(-1, 2)
+    if u.shape != (tissue.n_vertices, 2):
+        raise InvalidParameterError(f"mode must have shape ({tissue.n_vertices}, 2), got {np.shape(mode)}")
+    if partners is None:
+        partners = mirror_partners(tissue, axis_y)
+    if partners is None:
+        return float("nan")
+    paired = partners >= 0
+    v, mu = u[paired], u[partners[paired]] * np.array([1.0, -1.0])
+    norm = float((v * v).sum())
+    return float((v * mu).sum() / norm) if norm > 0 else float("nan")
 
 
 def mode_kind(symmetry: float, threshold: float = 0.5) -> str:
     """"symmetric" (a neck) if :func:`mirror_symmetry` is above ``threshold``,
-    "antisymmetric" (a shear band) if below -``threshold``, else "mixed"."""
+    "antisymmetric" (a shear band or bending) if below -``threshold``, "mixed" between, and
+    "unknown" for NaN (no mirror symmetry to measure against)."""
+    if not np.isfinite(symmetry):
+        return "unknown"
     if symmetry > threshold:
         return "symmetric"
     if symmetry < -threshold:

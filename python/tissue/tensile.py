@@ -28,7 +28,7 @@ from tqdm import tqdm
 from . import io, stability, theory
 from ._tissue import Tissue
 from .builders import hexagonal_strip
-from .errors import CheckpointError, InvalidParameterError, TheoryError, TissueError
+from .errors import CheckpointError, ConvergenceError, InvalidParameterError, TheoryError, TissueError
 from .io import checkpoints
 from .measure import cell_length, centroids, local_stretch, width_profile
 from .params import D_T, DEFAULT_RELAX, DEFAULT_T1, SOLVERS, T1_MODES, RelaxOptions, T1Options, VertexModel
@@ -102,6 +102,8 @@ class StretchConfig:
             raise InvalidParameterError(f"max-iter must be a positive integer, got {self.max_iter!r}")
         if self.length < 2 or self.width < 1:
             raise InvalidParameterError(f"the strip must be at least 2 x 1 (sqrt(A0)), got {self.length} x {self.width}")
+        if not isinstance(self.stability, bool):
+            raise InvalidParameterError(f"stability must be True or False, got {self.stability!r}")
         if any(not math.isfinite(s) or s < 1 for s in self.snapshot_stretches):
             raise InvalidParameterError(f"snapshot stretches must be >= 1, got {self.snapshot_stretches}")
         for build in (lambda: self.model, lambda: self.relax_options, lambda: self.t1_options):
@@ -230,6 +232,7 @@ class _Run:
     rearranged: np.ndarray  # (C,) bool: cell changed neighbours
     n_events: int  # events of the scene's log already counted
     t1_total: int  # T1-kind transitions so far
+    ruptures: int  # rupture transitions so far
     rows: dict[str, list]
     snapshots: list[dict[str, Any]]
     pending: list[float]  # snapshot stretches still to come
@@ -251,8 +254,7 @@ class _Run:
         x = t.vertices
         x_min, x_max = float(x[:, 0].min()), float(x[:, 0].max())
         L0, W0 = x_max - x_min, float(np.ptp(x[:, 1]))
-        # Length along x of a regular hexagon of the tissue's mean cell area (sqrt(3) d).
-        lc = math.sqrt(2 * math.sqrt(3) / 3 * float(t.areas().mean()))
+        lc = cell_length(t)
         self.geometry = {"x_min": x_min, "L0": L0, "W0": W0, "cell_length": lc,
                          "n_bins": max(4, round(L0 / lc))}
         left = np.flatnonzero(x[:, 0] < x_min + GRIP_DEPTH * lc)
@@ -266,7 +268,7 @@ class _Run:
         self.x0 = centroids(t)
         self.interior = (self.x0[:, 0] > x_min + 2 * lc) & (self.x0[:, 0] < x_max - 2 * lc)
         self.rearranged = np.zeros(t.n_cells, dtype=bool)
-        self.n_events, self.t1_total = 0, 0
+        self.n_events, self.t1_total, self.ruptures = 0, 0, 0
         self.rows = {c: [] for c in _columns(cfg)}
         self.snapshots, self.pending = [], sorted(set(cfg.snapshot_stretches))
         self.step, self.x_prev = 0, None
@@ -305,7 +307,7 @@ class _Run:
         self.x_prev = x_now if rep["transitions"] == 0 else None
         rec = self._record(step, stretch, rep)
         self.step = step
-        self.ruptured = bool(rep["transitions"]) and "rupture" in scene.event_counts() and not scene.connected("left", "right")
+        self.ruptured = bool(rep["transitions"]) and self.ruptures > 0 and not scene.connected("left", "right")
         return rec
 
     def _record(self, step: int, stretch: float, rep: dict) -> dict:
@@ -317,6 +319,7 @@ class _Run:
         self.n_events += len(ev["step"])
         kinds = np.isin(ev["kind"], T1_KINDS)
         self.t1_total += int(kinds.sum())
+        self.ruptures += int(np.count_nonzero(ev["kind"] == "rupture"))
         involved = np.concatenate([ev[f"cell_{i}"][kinds] for i in range(1, 5)])
         self.rearranged[involved[involved >= 0]] = True
         _, w = width_profile(t, g["x_min"], g["x_min"] + g["L0"] * stretch, g["n_bins"])
@@ -386,7 +389,7 @@ class _Run:
         return {"tissue": self.t.to_state(), "scene": self.scene.to_state(), "n_rows": len(self.rows["step"]),
                 "n_snapshots": len(self.snapshots), "pending": list(self.pending), "rearranged": self.rearranged.copy(),
                 "step": self.step, "x_prev": self.x_prev, "ruptured": self.ruptured,
-                "n_events": self.n_events, "t1_total": self.t1_total}
+                "n_events": self.n_events, "t1_total": self.t1_total, "ruptures": self.ruptures}
 
     def _restore(self, clean: dict[str, Any]) -> None:
         self.t = Tissue.from_state(clean["tissue"])
@@ -396,7 +399,7 @@ class _Run:
         del self.snapshots[clean["n_snapshots"]:]
         self.pending, self.rearranged = list(clean["pending"]), clean["rearranged"].copy()
         self.step, self.x_prev, self.ruptured = clean["step"], clean["x_prev"], clean["ruptured"]
-        self.n_events, self.t1_total = clean["n_events"], clean["t1_total"]
+        self.n_events, self.t1_total, self.ruptures = clean["n_events"], clean["t1_total"], clean["ruptures"]
 
     def _save(self, path: Path, clean: dict[str, Any], wall0: float) -> None:
         n, k = clean["n_rows"], clean["n_snapshots"]
@@ -427,7 +430,9 @@ class _Run:
     @classmethod
     def load(cls, path: str | Path, cfg: StretchConfig) -> _Run:
         meta, arrays, blobs = checkpoints.read(path, "stretch")
-        saved = dict(meta["config"], snapshot_stretches=tuple(meta["config"]["snapshot_stretches"]))
+        # Fields added to StretchConfig since a checkpoint was written take their defaults.
+        defaults = dataclasses.asdict(StretchConfig())
+        saved = {**defaults, **meta["config"], "snapshot_stretches": tuple(meta["config"]["snapshot_stretches"])}
         asked = dataclasses.asdict(cfg)
         differ = [f"{k.replace('_', '-')} {saved.get(k)!r} (asked {v!r})" for k, v in asked.items() if saved.get(k) != v]
         if differ:
@@ -449,6 +454,7 @@ class _Run:
             self.pending, self.step, self.ruptured = list(meta["pending"]), int(meta["step"]), bool(meta["ruptured"])
             self.x_prev = arrays.get("x_prev")
             self.n_events, self.t1_total = self.scene.n_events, int(self.rows["t1_count"][-1])
+            self.ruptures = self.scene.event_counts().get("rupture", 0)
             self.elapsed, self.resumed_at = float(meta["elapsed"]), [*meta["resumed_at"], int(meta["step"])]
         except (KeyError, TypeError, ValueError, TissueError) as exc:
             raise CheckpointError(f"{path}: damaged run state ({type(exc).__name__}: {exc})") from None
@@ -461,7 +467,7 @@ class _Run:
     def _result(self, interrupted: bool, stopped: str | None, wall: float) -> StretchResult:
         cfg, g = self.cfg, self.geometry
         curve = {c: np.asarray(v) for c, v in self.rows.items()}
-        summary = analyse(curve, rearranged_history=None)
+        summary = analyse(curve)
         summary.update(
             failure_stretch=1.0 + self.step * cfg.step if self.ruptured else float("nan"), ruptured=self.ruptured,
             interrupted=interrupted,
@@ -492,35 +498,55 @@ def _stability_record(t: Tissue, scene: Scene, cfg: StretchConfig) -> dict[str, 
         idx = scene.group(grip)
         fixed[idx, 0] = True
         fixed[idx, 1] = cfg.grip == "clamp"
-    modes = stability.lowest_modes(t, cfg.model, fixed=fixed, k=STABILITY_MODES)
-    sym = [stability.mirror_symmetry(t, u) for u in modes.vectors]
+    try:
+        modes = stability.lowest_modes(t, cfg.model, fixed=fixed, k=STABILITY_MODES)
+    except ConvergenceError:  # a diagnostic: its failure must not stop the test
+        return dict.fromkeys(STABILITY_COLUMNS, math.nan)
+    partners = stability.mirror_partners(t)
+    sym = [stability.mirror_symmetry(t, u, partners=partners) for u in modes.vectors]
     neck = [w for w, m in zip(modes.values, sym) if stability.mode_kind(m) == "symmetric"]
     return {"lowest_eigenvalue": modes.lowest, "mode_symmetry": sym[0],
             "lowest_neck_eigenvalue": float(neck[0]) if neck else math.nan}
 
 
+def _first_crossing(lam: np.ndarray, ev: np.ndarray) -> float:
+    """The stretch where ``ev`` first turns negative, interpolated linearly between the two steps
+    around it; lam[0] if it is negative from the start; NaN if never."""
+    neg = np.flatnonzero(ev < 0)
+    if not len(neg):
+        return math.nan
+    i = int(neg[0])
+    if i == 0:
+        return float(lam[0])
+    f = ev[i - 1] / (ev[i - 1] - ev[i])
+    return float(lam[i - 1] + f * (lam[i] - lam[i - 1]))
+
+
 def _stability_summary(curve: dict[str, np.ndarray]) -> dict[str, Any]:
-    """Where the stiffness loses positive definiteness along the loading path (linear
-    interpolation of the lowest eigenvalue between the two steps around its first zero), the
-    kind of its mode there, and the stretch of the first T1 beside it. Without a crossing: the
-    smallest eigenvalue and where it was."""
+    """Where the stiffness loses positive definiteness along the loading path (the lowest
+    eigenvalue's first zero, and that of the lowest neck-like mode), the kind of the lowest mode
+    there (or, without a crossing, where the lowest eigenvalue was smallest), and the stretch of
+    the first T1 beside them."""
     lam, ev, sym = curve["stretch"], curve["lowest_eigenvalue"], curve["mode_symmetry"]
     t1 = np.flatnonzero(curve["t1_count"] > 0)
-    neck = curve["lowest_neck_eigenvalue"]
-    neck_neg = np.flatnonzero(neck < 0)
-    out: dict[str, Any] = {"first_t1_stretch": float(lam[t1[0]]) if len(t1) else math.nan,
-                           "neck_crossing_stretch": float(lam[neck_neg[0]]) if len(neck_neg) else math.nan}
-    neg = np.flatnonzero(ev < 0)
-    if len(neg) and neg[0] > 0:
-        i = int(neg[0])
-        f = ev[i - 1] / (ev[i - 1] - ev[i])
-        out.update(crossing_stretch=float(lam[i - 1] + f * (lam[i] - lam[i - 1])), mode_symmetry=float(sym[i]),
-                   mode=stability.mode_kind(float(sym[i])))
+    crossing = _first_crossing(lam, ev)
+    finite = np.isfinite(ev)
+    if math.isfinite(crossing):
+        i = int(np.flatnonzero(ev < 0)[0])
+    elif finite.any():
+        i = int(np.flatnonzero(finite)[np.argmin(ev[finite])])
     else:
-        i = int(np.argmin(ev)) if len(neg) == 0 else 0
-        out.update(crossing_stretch=math.nan, lowest_eigenvalue=float(ev[i]), lowest_at_stretch=float(lam[i]),
-                   mode_symmetry=float(sym[i]), mode=stability.mode_kind(float(sym[i])))
-    return out
+        i = 0
+    return {
+        "first_t1_stretch": float(lam[t1[0]]) if len(t1) else math.nan,
+        "crossing_stretch": crossing,
+        "unstable_at_start": bool(ev[0] < 0),
+        "neck_crossing_stretch": _first_crossing(lam, curve["lowest_neck_eigenvalue"]),
+        "lowest_eigenvalue": float(ev[i]),
+        "lowest_at_stretch": float(lam[i]),
+        "mode_symmetry": float(sym[i]),
+        "mode": stability.mode_kind(float(sym[i])),
+    }
 
 
 def _affine_predict(scene: Scene, t: Tissue, x_left: float, lam_old: float, lam_new: float) -> None:
@@ -533,7 +559,7 @@ def _affine_predict(scene: Scene, t: Tissue, x_left: float, lam_old: float, lam_
     t.vertices = x
 
 
-def analyse(curve: dict[str, np.ndarray], rearranged_history: Any = None) -> dict[str, Any]:
+def analyse(curve: dict[str, np.ndarray]) -> dict[str, Any]:
     """Necking numbers from a stress-stretch curve (docs/tensile.md):
 
     - lambda_T, s_T: the peak before the first T1 (the bifurcation);

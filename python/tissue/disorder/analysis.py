@@ -295,12 +295,3 @@ def analyse(result: Any, site: float | None = None) -> dict[str, Any]:
     a["ruptured"] = bool(result.summary.get("ruptured", False))
     a["stopped"] = result.summary.get("stopped")
     return a
-
-
-# --------------------------------------------------------------------------- ensembles
-
-#: Parameters :func:`sample_run` understands, with their defaults.
-SAMPLE_DEFAULTS: dict[str, Any] = {
-    "seed": 0, "n_cells": 300, "aspect": 3.0, "chi": 3.5, "kappa": 0.16, "lloyd": 0,
-    "step": 0.001, "max_stretch": 3.0, "snapshot_every": 0.025, "curves": None,
-}

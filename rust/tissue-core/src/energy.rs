@@ -46,6 +46,11 @@ impl VertexModel {
     pub fn energy(&self, mesh: &Mesh, pos: &[Vec2]) -> f64 {
         let mut geo = CellGeometry::default();
         geo.update(mesh, pos);
+        self.energy_of(&geo)
+    }
+
+    /// Total energy of cells whose areas and perimeters `geo` holds, summed in cell order.
+    pub fn energy_of(&self, geo: &CellGeometry) -> f64 {
         geo.area
             .iter()
             .zip(&geo.perimeter)

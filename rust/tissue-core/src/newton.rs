@@ -314,13 +314,7 @@ impl Newton {
                 *x = p + t * d;
             }
             self.geo.update(mesh, &self.trial);
-            let e = self
-                .geo
-                .area
-                .iter()
-                .zip(&self.geo.perimeter)
-                .map(|(&a, &p)| model.cell_energy(a, p))
-                .sum::<f64>();
+            let e = model.energy_of(&self.geo);
             let positive = self.geo.area.iter().all(|&a| a > 0.0);
             if positive && e <= e0 + ARMIJO * t * slope + slack {
                 pos.copy_from_slice(&self.trial);

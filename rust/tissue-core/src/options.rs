@@ -51,7 +51,8 @@ impl Solver {
             )),
             "newton" => Ok(Solver::newton()),
             other => bad_param(format!(
-                "solver must be 'fire', 'euler', 'lbfgs' or 'newton', got {other:?}"
+                "solver must be one of '{}', got {other:?}",
+                SOLVER_NAMES.join("', '")
             )),
         }
     }

@@ -218,6 +218,9 @@ impl EdgeWatch {
     }
 }
 
+/// Consecutive Newton iterations without an energy-lowering step before the run is given up.
+const NEWTON_MAX_STALLS: usize = 8;
+
 /// How often (in iterations) the caller's interrupt hook is polled.
 const POLL_EVERY: usize = 1024;
 
@@ -272,6 +275,7 @@ pub fn relax_positions(
     };
     let mut lbfgs = Lbfgs::default();
     let mut newton = Newton::default();
+    let mut stalls = 0usize;
     let mut it = 0usize;
     // Watch bookkeeping: gap to the threshold at the last scan, displacement since.
     let (mut gap, mut moved) = (f64::NEG_INFINITY, 0.0);
@@ -356,25 +360,30 @@ pub fn relax_positions(
                 moved += dt * step2.sqrt();
             }
             Solver::Lbfgs { memory, max_step } => {
-                let e0 = geo
-                    .area
-                    .iter()
-                    .zip(&geo.perimeter)
-                    .map(|(&a, &p)| model.cell_energy(a, p))
-                    .sum::<f64>();
+                let e0 = model.energy_of(&geo);
                 moved += lbfgs.step(mesh, pos, &f, &mask, e0, model, memory, max_step);
             }
             Solver::Newton {
                 max_step,
                 min_shift,
             } => {
-                let e0 = geo
-                    .area
-                    .iter()
-                    .zip(&geo.perimeter)
-                    .map(|(&a, &p)| model.cell_energy(a, p))
-                    .sum::<f64>();
-                moved += newton.step(mesh, pos, &f, &mask, e0, model, max_step, min_shift);
+                let e0 = model.energy_of(&geo);
+                let step = newton.step(mesh, pos, &f, &mask, e0, model, max_step, min_shift);
+                // No direction lowers the energy: the residual is at its round-off floor for
+                // this tol. Say so now rather than after max_iter factorizations.
+                stalls = if step == 0.0 { stalls + 1 } else { 0 };
+                if stalls >= NEWTON_MAX_STALLS {
+                    return Err(CoreError::Convergence {
+                        residual,
+                        tol: opts.tol,
+                        iterations: it,
+                        hint: format!(
+                            "; Newton found no step that lowers the energy {NEWTON_MAX_STALLS} times in a row: \
+                             the residual is at round-off for this tissue (raise tol)"
+                        ),
+                    });
+                }
+                moved += step;
             }
         }
         it += 1;
@@ -464,13 +473,7 @@ impl Lbfgs {
                 *x = p + t * di;
             }
             self.geo.update(mesh, &self.trial);
-            let e = self
-                .geo
-                .area
-                .iter()
-                .zip(&self.geo.perimeter)
-                .map(|(&a, &p)| model.cell_energy(a, p))
-                .sum::<f64>();
+            let e = model.energy_of(&self.geo);
             let positive = self.geo.area.iter().all(|&a| a > 0.0);
             if positive && e <= e0 + 1e-4 * t * slope + slack {
                 break;

@@ -25,5 +25,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<scene::PyScene>()?;
     m.add_class::<periodic_uniaxial::PyPeriodicUniaxial>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // The solver names the core takes, so Python writes the list nowhere else.
+    m.add("SOLVER_NAMES", tissue_core::options::SOLVER_NAMES.to_vec())?;
     Ok(())
 }

@@ -228,3 +228,22 @@ def test_sigkill_of_an_ensemble_then_resume_gives_the_same_table(tmp_path):
                 for r in sweep.read_csv(path).rows]
 
     assert results(killed) == results(ref)
+
+
+def test_newton_with_stability_resumes_bit_for_bit(tmp_path):
+    """The Newton solver (its symbolic factorization is cached per thread, never saved) and the
+    stability columns (Lanczos from a fixed start) give the bits of an uninterrupted run."""
+    small = {**SMALL, "solver": "newton", "stability": True, "max_stretch": 1.6}
+    whole = uniaxial_stretch(**small)
+    ck = tmp_path / "run.ckpt.npz"
+
+    def stop(rec: dict) -> None:
+        if rec["step"] == 250:
+            raise KeyboardInterrupt
+
+    part = uniaxial_stretch(**small, checkpoint=ck, checkpoint_every=1e9, progress=stop)
+    assert part.summary["interrupted"]
+    resumed = uniaxial_stretch(**small, checkpoint=ck, resume=True)
+    for c in whole.curve:
+        assert whole.curve[c].tobytes() == resumed.curve[c].tobytes(), c
+    assert whole.final.vertices.tobytes() == resumed.final.vertices.tobytes()

@@ -163,7 +163,8 @@ class Scene:
         return ev
 
     def event_counts(self) -> dict[str, int]:
-        """Logged transitions by kind (bulk, boundary_edge, boundary_end, rupture, merge)."""
+        """Logged transitions by kind (bulk, boundary_edge, boundary_end, rupture, merge, and the
+        grip_merge and grip_t1 of sliding grips: docs/topology.md)."""
         return self._core.event_counts()
 
     def clear_events(self) -> None:

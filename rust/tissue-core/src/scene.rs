@@ -12,9 +12,9 @@ use std::collections::{BTreeMap, HashSet};
 use crate::energy::{CellGeometry, VertexModel};
 use crate::error::{bad_param, CoreError, Result};
 use crate::geometry::Vec2;
-use crate::graph::{Tissue, VertexKey};
+use crate::graph::{HalfEdgeKey, Tissue, VertexKey};
 use crate::relax::{relax_positions, Constraints, EdgeWatch, RelaxOptions};
-use crate::topology::{Transition, TransitionKind};
+use crate::topology::{Refusal, Transition, TransitionKind};
 
 /// How the short edges found after one relaxation are transformed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -94,6 +94,15 @@ impl T1Options {
         }
         Ok(())
     }
+}
+
+/// How the scene transforms an edge ([`Scene::plan`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Plan {
+    /// [`Tissue::transition`], with the constraints' vertices held.
+    Plain,
+    /// [`Tissue::grip_transition`]: both ends slide on one grip line, `axis` held.
+    Grip { axis: usize },
 }
 
 /// One logged transition, in the dense indices of the moment it happened.
@@ -356,17 +365,48 @@ impl Scene {
 
     /// The edges a transition could be applied to (not refused), to watch for collapse.
     fn watch_list(&self, tissue: &Tissue, threshold: f64) -> EdgeWatch {
-        let cons = &self.constraints;
-        let held = |v: VertexKey| cons.get(v) != [false, false];
         let mesh = tissue.mesh();
         let edges = (0..mesh.edges.len() as u32)
-            .filter(|&e| {
-                tissue
-                    .classify_edge(mesh.edge_halfedges[e as usize], &held)
-                    .is_ok()
-            })
+            .filter(|&e| self.plan(tissue, mesh.edge_halfedges[e as usize]).is_ok())
             .collect();
         EdgeWatch { edges, threshold }
+    }
+
+    /// What a transition of the edge of `h` would be, or why there is none: a grip transition
+    /// if both ends slide on one grip line, else the ordinary one.
+    fn plan(&self, tissue: &Tissue, h: HalfEdgeKey) -> std::result::Result<Plan, Refusal> {
+        let (a, b) = (tissue.halfedge(h).origin, tissue.dest(h));
+        if let Some(axis) = self.grip_line(a, b) {
+            return tissue.classify_grip_edge(h).map(|_| Plan::Grip { axis });
+        }
+        let cons = &self.constraints;
+        let held = |v: VertexKey| cons.get(v) != [false, false];
+        tissue.classify_edge(h, &held).map(|_| Plan::Plain)
+    }
+
+    /// The held axis if `a` and `b` both slide on one grip line: held in the same single
+    /// coordinate and members of the same groups (so two grips are never joined).
+    fn grip_line(&self, a: VertexKey, b: VertexKey) -> Option<usize> {
+        let axis = match self.constraints.get(a) {
+            [true, false] => 0,
+            [false, true] => 1,
+            _ => return None,
+        };
+        let same_groups = self
+            .groups
+            .values()
+            .all(|g| g.contains(&a) == g.contains(&b));
+        (self.constraints.get(b) == self.constraints.get(a) && same_groups).then_some(axis)
+    }
+
+    /// A vertex that left its grip (removed by a merge, or released inside the tissue by a
+    /// grip T1): no constraint holds it and no group counts it, so a grip is always exactly
+    /// the vertices on its line.
+    fn release(&mut self, v: VertexKey) {
+        self.constraints.fix(v, false, false);
+        for g in self.groups.values_mut() {
+            g.retain(|&k| k != v);
+        }
     }
 
     /// Short edges (< d_T) as (length, edge index), shortest first; ties by index.
@@ -414,16 +454,14 @@ impl Scene {
             .collect();
         let (mut done, mut refused) = (0, 0);
         let mut touched = HashSet::new();
-        let cons = &self.constraints;
-        let held = |v: VertexKey| cons.get(v) != [false, false];
         for h in hkeys {
             if !tissue.halfedges.contains_key(h) {
                 continue; // removed by an earlier transition of this batch
             }
-            if tissue.classify_edge(h, &held).is_err() {
+            let Ok(plan) = self.plan(tissue, h) else {
                 refused += 1;
                 continue;
-            }
+            };
             let faces = tissue.faces_around_edge(h);
             if opts.mode == T1Mode::Simultaneous
                 && faces.iter().flatten().any(|c| touched.contains(c))
@@ -437,7 +475,19 @@ impl Scene {
                     mesh.vertex_index[tissue.dest(h)],
                 ]
             };
-            let tr = tissue.transition(h, opts.new_length_factor * opts.d_t, &held)?;
+            let new_length = opts.new_length_factor * opts.d_t;
+            let tr = match plan {
+                Plan::Plain => {
+                    let cons = &self.constraints;
+                    let held = |v: VertexKey| cons.get(v) != [false, false];
+                    tissue.transition(h, new_length, &held)?
+                }
+                Plan::Grip { axis } => {
+                    let (tr, released) = tissue.grip_transition(h, axis, new_length)?;
+                    self.release(released);
+                    tr
+                }
+            };
             self.events
                 .push(event(tissue.mesh(), vertices, &tr, step, load));
             touched.extend(faces.into_iter().flatten());

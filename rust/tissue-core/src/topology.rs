@@ -24,6 +24,16 @@
 //! S(b->a) + S(a->x'), twins negated. The new edge is placed with the unwrapped edge vector:
 //! midpoint in a's frame, b put back in its own frame (minus S(a->b) L) so its other shifts
 //! stay valid. A merge re-origins the removed vertex's edges the same way.
+//!
+//! **Grip faces.** A sliding grip holds its vertices in one coordinate and lets them slide
+//! along the grip line; as the end contracts, the face edges between two of them shorten. Their
+//! two ends are on the line and must stay there, so the ordinary transitions (which move both
+//! ends off it) are replaced by ones that keep the grip line covered (docs/topology.md):
+//! - an end of degree 2 (a corner of one end cell): the two vertices merge into one at the
+//!   midpoint, which is on the line (`GripMerge`);
+//! - both ends of degree 3 (a boundary edge: C1 or C2 outside): the T1 of a boundary edge,
+//!   with the new edge along the grip's axis: its outer end on the line where the old edge's
+//!   midpoint was (still gripped), its inner end inside the tissue, released (`GripT1`).
 
 use crate::error::{CoreError, Result};
 use crate::geometry::{perp, Vec2};
@@ -42,6 +52,11 @@ pub enum TransitionKind {
     Rupture,
     /// A boundary corner of degree 2 on a short edge is merged into its neighbour.
     Merge,
+    /// Two vertices sliding on one grip line, one of degree 2, merge into one on that line.
+    GripMerge,
+    /// A grip-face edge between two degree-3 vertices on one grip line: a boundary-edge T1
+    /// whose outer vertex stays on the line and whose inner vertex leaves the grip.
+    GripT1,
 }
 
 impl TransitionKind {
@@ -52,6 +67,8 @@ impl TransitionKind {
             Self::BoundaryEnd => "boundary_end",
             Self::Rupture => "rupture",
             Self::Merge => "merge",
+            Self::GripMerge => "grip_merge",
+            Self::GripT1 => "grip_t1",
         }
     }
 }
@@ -258,6 +275,101 @@ impl Tissue {
             position,
             length,
         })
+    }
+
+    /// The transition of an edge whose two ends both slide on one grip line (the caller, which
+    /// knows the grips, says so), or why none is possible: `GripMerge` if an end has degree 2,
+    /// `GripT1` for a boundary edge between two degree-3 vertices (module docs). Any other edge
+    /// between gripped vertices (one crossing the tissue, or a one-cell-wide neck at the grip)
+    /// is refused as constrained.
+    pub fn classify_grip_edge(
+        &self,
+        h: HalfEdgeKey,
+    ) -> std::result::Result<TransitionKind, Refusal> {
+        let t = self.halfedges[h].twin;
+        let (a, b) = (self.halfedges[h].origin, self.halfedges[t].origin);
+        let (da, db) = (self.degree(a), self.degree(b));
+        // C1 and C2 (or, for a merge, the end cell and the boundary loop) each lose a side.
+        for k in [h, t] {
+            if self.loop_len(k) <= 3 {
+                return Err(Refusal::Triangle(self.halfedges[k].cell));
+            }
+        }
+        if da == 2 || db == 2 {
+            return Ok(TransitionKind::GripMerge);
+        }
+        for (v, d) in [(a, da), (b, db)] {
+            if d != 3 {
+                return Err(Refusal::Degree(v, d));
+            }
+        }
+        match self.t1_faces(h) {
+            [Some(_), None, Some(c3), Some(c4)] | [None, Some(_), Some(c3), Some(c4)]
+                if c3 != c4 =>
+            {
+                Ok(TransitionKind::GripT1)
+            }
+            [_, _, Some(c3), Some(c4)] if c3 == c4 => Err(Refusal::SameCell),
+            _ => Err(Refusal::Constrained(a)),
+        }
+    }
+
+    /// Apply the transition [`Tissue::classify_grip_edge`] allows on the edge of `h`, whose two
+    /// ends slide on the line where coordinate `axis` (0: x, 1: y) is held. Returns the
+    /// transition and the vertex that leaves the grip: the one removed by a merge, or the
+    /// inner end of the new edge of a grip T1 (placed `new_length` inside the tissue along
+    /// `axis`). The vertex that stays has the old edge's midpoint as its held coordinate.
+    pub fn grip_transition(
+        &mut self,
+        h: HalfEdgeKey,
+        axis: usize,
+        new_length: f64,
+    ) -> Result<(Transition, VertexKey)> {
+        if !self.halfedges.contains_key(h) {
+            return Err(CoreError::Topology("no such edge".into()));
+        }
+        if axis > 1 || self.periodic_box.is_some() {
+            return Err(CoreError::Topology(format!(
+                "a grip transition needs a free boundary and a held axis 0 or 1 (axis {axis}, \
+                 periodic: {})",
+                self.periodic_box.is_some()
+            )));
+        }
+        let kind = self.classify_grip_edge(h).map_err(|r| {
+            CoreError::Topology(format!("no grip transition possible on this edge: {r}"))
+        })?;
+        let t = self.halfedges[h].twin;
+        let (a, b) = (self.halfedges[h].origin, self.halfedges[t].origin);
+        let (ra, rb) = (self.vertices[a].pos, self.vertices[b].pos);
+        let position = 0.5 * (ra + rb);
+        let length = (rb - ra).norm();
+        if kind == TransitionKind::GripMerge {
+            let cells = [self.halfedges[h].cell, self.halfedges[t].cell, None, None];
+            self.merge_corner(h); // the kept vertex goes to the midpoint, on the grip line
+            self.topology_changed();
+            let gone = if self.vertices.contains_key(a) { b } else { a };
+            let tr = Transition {
+                kind,
+                halfedge: h,
+                vertices: [a, b],
+                cells,
+                position,
+                length,
+            };
+            return Ok((tr, gone));
+        }
+        // The plain boundary-edge T1, then the new edge turned onto the grip's axis: a stays
+        // in C1 and b in C2 (module docs), so the end whose face is the outside is the outer one.
+        let outside_is_c2 = self.halfedges[t].cell.is_none();
+        let mut tr = self.transition(h, new_length, &|_| false)?;
+        let (outer, inner) = if outside_is_c2 { (b, a) } else { (a, b) };
+        let inward = self.vertices[inner].pos[axis] - self.vertices[outer].pos[axis];
+        let mut p_inner = position;
+        p_inner[axis] += new_length.copysign(inward);
+        self.vertices[outer].pos = position;
+        self.vertices[inner].pos = p_inner;
+        tr.kind = kind;
+        Ok((tr, inner))
     }
 
     /// The T1 rewiring (see the module docs for the labels).

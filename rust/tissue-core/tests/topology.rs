@@ -321,3 +321,82 @@ proptest! {
         }
     }
 }
+
+/// The face edges of a patch's left end: both ends within half a cell of the leftmost x and at
+/// the same x (the vertical edges a sliding grip's lines hold).
+fn left_face_edges(t: &Tissue) -> Vec<HalfEdgeKey> {
+    let x_min = t
+        .vertex_keys()
+        .map(|v| t.vertex(v).pos.x)
+        .fold(f64::INFINITY, f64::min);
+    let near = |v: VertexKey| t.vertex(v).pos.x < x_min + 0.6;
+    (0..t.n_edges())
+        .map(|e| t.edge_halfedge(e).unwrap())
+        .filter(|&h| {
+            let (a, b) = (t.halfedge(h).origin, t.dest(h));
+            near(a) && near(b) && (t.vertex(a).pos.x - t.vertex(b).pos.x).abs() < 1e-9
+        })
+        .collect()
+}
+
+#[test]
+fn grip_face_edges_merge_or_flip_on_the_grip_line() {
+    let t0 = hexagonal_patch(4, 5).unwrap();
+    let faces = left_face_edges(&t0);
+    let mut seen = (0, 0);
+    for h in faces {
+        let mut t = t0.clone();
+        let (a, b) = (t.halfedge(h).origin, t.dest(h));
+        let mid = 0.5 * (t.vertex(a).pos + t.vertex(b).pos);
+        let corner = t.degree(a) == 2 || t.degree(b) == 2;
+        let n = counts(&t);
+        let kind = t.classify_grip_edge(h).unwrap();
+        let (tr, released) = t.grip_transition(h, 0, 0.15).unwrap();
+        assert_eq!(tr.kind, kind);
+        assert_eq!(
+            kind == TransitionKind::GripMerge,
+            corner,
+            "a merge exactly at a corner"
+        );
+        t.check_topology().unwrap();
+        let stays = if released == a { b } else { a };
+        assert_eq!(
+            t.vertex(stays).pos,
+            mid,
+            "the vertex that stays is on the grip line"
+        );
+        assert!(t.is_boundary_vertex(stays));
+        match kind {
+            TransitionKind::GripMerge => {
+                seen.0 += 1;
+                assert!(t.vertex_keys().all(|v| v != released), "merged away");
+                assert_eq!(counts(&t), (n.0 - 1, n.1 - 1, n.2));
+            }
+            TransitionKind::GripT1 => {
+                seen.1 += 1;
+                assert_eq!(counts(&t), n);
+                // The new edge lies along the held axis, its inner end inside the tissue.
+                assert_eq!(t.vertex(released).pos, mid + Vec2::new(0.15, 0.0));
+                assert!(!t.is_boundary_vertex(released));
+            }
+            other => panic!("a grip face edge gave {}", other.name()),
+        }
+    }
+    assert!(
+        seen.0 > 0 && seen.1 > 0,
+        "both kinds on a hexagonal end: {seen:?}"
+    );
+}
+
+#[test]
+fn grip_transitions_refuse_edges_that_cross_the_tissue() {
+    let mut t = hexagonal_patch(4, 4).unwrap();
+    let h = edge_of_kind(&t, TransitionKind::Bulk);
+    let a = t.halfedge(h).origin;
+    assert_eq!(t.classify_grip_edge(h), Err(Refusal::Constrained(a)));
+    let err = t.grip_transition(h, 0, 0.15).unwrap_err().to_string();
+    assert!(
+        err.contains("no grip transition possible") && err.contains("held"),
+        "{err}"
+    );
+}

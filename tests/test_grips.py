@@ -1,0 +1,92 @@
+"""Sliding grips (x held, y free) through the whole tensile test: the grip-face edges that
+shorten as an end contracts are merged or transformed on the grip line (docs/topology.md,
+"Grip faces"), the grips keep holding exactly the vertices on their lines, their force is the
+sum over exactly those vertices, and checkpoints resume bit for bit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tissue.tensile import StretchConfig, _Run, uniaxial_stretch
+
+from test_checkpoint import assert_same_result
+
+GRIP_KINDS = ("grip_merge", "grip_t1")
+# A small strip whose ends contract far enough for both kinds of grip transition (stretch 1.49).
+SLIDE = dict(length=12.0, width=5.0, step=0.005, max_stretch=3.5, grip="slide")
+# A grip holds each vertex at the x it relaxed to free: the hexagonal end face lies on two
+# columns, flat to 2e-4 (a face edge tilts by up to 1.5e-5), and a merge or grip T1 puts the
+# vertex that stays at the old edge's midpoint. Columns are 0.54 apart and a released vertex
+# goes 0.15 inside, so this tolerance tells on-the-line from off it without ambiguity.
+LINE_TOL = 1e-3
+
+
+def check_grips(run: _Run, lines: dict[str, np.ndarray], n_gripped: int) -> None:
+    """Every vertex on a grip's lines is in that grip and held in x only, no other vertex is, no
+    vertex left a grip without a logged grip transition, and each grip's force is the sum of
+    -F over exactly its vertices."""
+    x = run.t.vertices[:, 0]
+    forces = run.t.forces(run.cfg.model)
+    shift = {"left": 0.0, "right": run.step * run.cfg.step * run.geometry["L0"]}
+    for name, xs in lines.items():
+        on_line = np.flatnonzero(np.abs(x[:, None] - (xs + shift[name])[None, :]).min(axis=1) < LINE_TOL)
+        members = np.sort(run.scene.group(name))
+        assert np.array_equal(members, on_line), f"step {run.step}: the {name} grip is not the vertices on its lines"
+        np.testing.assert_allclose(run.scene.reaction(name), -forces[members].sum(axis=0), rtol=1e-12, atol=1e-14)
+    counts = run.scene.event_counts()
+    released = sum(counts.get(k, 0) for k in GRIP_KINDS)
+    assert sum(len(run.scene.group(n)) for n in lines) == n_gripped - released, f"step {run.step}: a vertex left a grip unlogged"
+
+
+def test_sliding_grips_hold_every_end_vertex_at_every_step_to_rupture():
+    run = _Run.start(StretchConfig(**SLIDE).validate(), None)
+    x = run.t.vertices[:, 0]
+    lines = {name: x[run.scene.group(name)] for name in ("left", "right")}
+    n_gripped = sum(len(run.scene.group(n)) for n in lines)
+    check_grips(run, lines, n_gripped)
+    while not run.finished:
+        run._advance()
+        check_grips(run, lines, n_gripped)
+    counts = run.scene.event_counts()
+    assert run.ruptured, "sliding grips run to rupture"
+    assert counts.get("grip_merge", 0) > 0 and counts.get("grip_t1", 0) > 0, counts
+
+
+def test_sliding_grip_run_to_rupture_balances_its_grips():
+    r = uniaxial_stretch(**SLIDE)
+    s = r.summary
+    assert s["stopped"] is None and s["ruptured"] and s["failure_stretch"] > 2.0
+    # The grips' forces balance up to the free vertices' residual forces (each below tol).
+    residual_bound = r.config.tol * r.final.n_vertices / s["initial_width"]
+    np.testing.assert_allclose(r.curve["stress"], -r.curve["reaction_left"], atol=residual_bound)
+    # The grip transitions are logged, and do not count as the tissue's T1s (lambda_T).
+    grip = np.isin(r.events["kind"], GRIP_KINDS)
+    assert grip.any()
+    assert r.curve["t1_count"][-1] == (~grip & (r.events["kind"] != "merge")).sum()
+
+
+def test_resume_with_sliding_grips_is_bitwise(tmp_path):
+    """Interrupted after the grip transitions, resumed from the checkpoint: the same bits."""
+    cfg = dict(SLIDE, max_stretch=1.7)
+    reference = uniaxial_stretch(**cfg)
+    first_grip_step = int(reference.events["step"][np.isin(reference.events["kind"], GRIP_KINDS)].min())
+    ck = tmp_path / "slide.ckpt.npz"
+
+    def stop_after_grip_events(rec: dict) -> None:
+        if rec["step"] == first_grip_step + 2:
+            raise KeyboardInterrupt
+
+    part = uniaxial_stretch(**cfg, checkpoint=ck, checkpoint_every=1e9, progress=stop_after_grip_events)
+    assert part.summary["interrupted"]
+    assert np.isin(part.events["kind"], GRIP_KINDS).any()
+    resumed = uniaxial_stretch(**cfg, checkpoint=ck, resume=True)
+    assert_same_result(reference, resumed)
+
+
+@pytest.mark.parametrize("grip", ["clamp", "slide"])
+def test_clamped_grips_never_make_grip_transitions(grip):
+    """A clamp holds x and y: its face moves rigidly and no grip transition can occur."""
+    r = uniaxial_stretch(**dict(SLIDE, grip=grip, max_stretch=1.6))
+    n = int(np.isin(r.events["kind"], GRIP_KINDS).sum())
+    assert (n == 0) if grip == "clamp" else (n > 0)

@@ -133,7 +133,14 @@ def _check_relaxed(n, aspect):
     assert a.n_cells == n
     np.testing.assert_array_equal(a.vertices, b.vertices)
     assert [list(c) for c in a.cells] == [list(c) for c in b.cells]
-    assert np.abs(a.forces(0.16, 3.5)).max() < 1e-7  # stress-free: uniaxial_stretch's relax is a no-op
+    # Stress-free in its grips: every force converged except the x-forces holding the end
+    # vertices on their lines, which sum to zero at each end (uniaxial_stretch's relax is a no-op).
+    f, x = a.forces(0.16, 3.5), a.vertices[:, 0]
+    ends = [np.abs(x - x.min()) < 1e-9, np.abs(x - x.max()) < 1e-9]
+    held = ends[0] | ends[1]
+    assert np.abs(f[~held]).max() < 1e-7 and np.abs(f[held, 1]).max() < 1e-7
+    for end in ends:
+        assert abs(f[end, 0].sum()) < 1e-8 * a.n_vertices
     # relaxed from 1 towards the ordered k^2 = 0.957 (chi = 3.5); irregular cells end a little lower
     assert 0.9 < a.areas().mean() < 1.0
 
@@ -165,21 +172,20 @@ def test_grip_coverage_of_a_hexagonal_strip_is_complete():
     assert min(disorder.grip_coverage(tissue.hexagonal_strip(30, 10))) > 0.9
 
 
-@pytest.mark.slow
-def test_voronoi_strip_ends_are_cut_straight_enough_to_grip():
-    """Cutting the relaxed strip straight (docs/disorder.md) lets the grips hold more of each
-    end than relaxing the plain Voronoi strip does (10 seeds, N = 300, L/W = 3; measured median
-    coverage 0.78 against 0.69)."""
-    from tissue.scene import Scene
-
-    cut, plain = [], []
-    for s in range(10):
-        cut += disorder.grip_coverage(disorder.voronoi_strip(300, 3, seed=s))
-        t = disorder.voronoi_strip(300, 3, seed=s, relax=False)
-        Scene(t, 0.16, 3.5, tol=1e-8, t1=True).solve()
-        plain += disorder.grip_coverage(t)
-    assert np.median(cut) >= 0.75  # measured 0.78 (plain: 0.69)
-    assert np.median(cut) > np.median(plain)
+def test_voronoi_strip_ends_relaxed_in_grips_are_held_whole():
+    """Relaxed in grips (docs/disorder.md, "Straight ends"), a disordered strip keeps straight
+    ends: every vertex of each end lies on its line and the tensile test's grips hold it, and
+    the grip coverage is that of the hexagonal strip (0.94) rather than of a strip relaxed free
+    (median 0.83, worst 0.30 over 20 seeds; measured with grips 0.93, worst 0.81)."""
+    cover = []
+    for s in range(5):
+        t = disorder.voronoi_strip(300, 3, seed=s)
+        x = t.vertices[:, 0]
+        for end, grip in zip((x - x.min(), x.max() - x), tissue.tensile.grip_vertices(t)):
+            on_line = np.flatnonzero(end < 1e-9)
+            assert len(on_line) >= 3 and np.isin(on_line, grip).all()
+        cover += disorder.grip_coverage(t)
+    assert min(cover) > 0.8 and np.median(cover) > 0.88
 
 
 # --------------------------------------------------------------------------- defect statistics
@@ -222,7 +228,7 @@ def _fake(lam, s, width, ruptured=True):
              "t1_count": np.zeros(len(lam), int), "rearranged_fraction": np.zeros(len(lam))}
     initial = tissue.hexagonal_patch(4, 4)
     summary = {"ruptured": ruptured, "failure_stretch": float(lam[-1]) if ruptured else math.nan,
-               "initial_width": disorder.mean_width(initial)}  # stress scale 1: the curve's stress is used as is
+               "initial_width": disorder.mean_width(initial)}
     return SimpleNamespace(curve=curve, summary=summary, initial=initial, events={}, snapshots=[])
 
 
@@ -293,8 +299,9 @@ def test_necked_regions_counts_separate_dips(dips, expected):
 @pytest.fixture(scope="module")
 def tiny_run():
     t = disorder.voronoi_strip(80, 2, seed=2)
-    snaps = tuple(np.round(np.arange(1.0, 2.5, 0.05), 3))
-    return uniaxial_stretch(tissue=t, chi=3.5, step=0.004, max_stretch=2.5, snapshot_stretches=snaps)
+    # Gripped whole at its straight ends, this strip ruptures at 3.24 (2.5 with the free ends).
+    snaps = tuple(np.round(np.arange(1.0, 3.4, 0.05), 3))
+    return uniaxial_stretch(tissue=t, chi=3.5, step=0.004, max_stretch=3.4, snapshot_stretches=snaps)
 
 
 def test_analysis_of_a_real_tiny_run(tiny_run):
@@ -304,7 +311,8 @@ def test_analysis_of_a_real_tiny_run(tiny_run):
     assert 1.05 < a["lambda_T"] < a["lambda_end"]
     s = disorder.nominal_stress(tiny_run)
     assert a["s_T"] == pytest.approx(float(np.interp(a["lambda_T"], tiny_run.curve["stretch"], s)))
-    assert a["stress_scale"] == pytest.approx(tiny_run.summary["initial_width"] / disorder.mean_width(tiny_run.initial))
+    # W0 is the area width between the grip faces: the straight ends make it area / L0 (to 0.5 %)
+    assert tiny_run.summary["initial_width"] == pytest.approx(disorder.mean_width(tiny_run.initial), rel=0.005)
     # before rupture the neck has collapsed into a thread of at most 1.5 cell widths
     assert math.isfinite(a["lambda_thread"]) and a["lambda_thread"] <= a["lambda_end"]
     assert a["mode"] == disorder.classify_failure(a["lambda_T"], a["lambda_thread"], a["lambda_end"], True)

@@ -210,13 +210,31 @@ def test_every_cli_option_has_help():
     assert out.returncode == 0 and all(c in out.stdout for c in ("stretch", "theory", "ensemble"))
 
 
-def test_a_run_that_folds_the_tissue_stops_and_says_where():
-    """Disordered seed 27 (N = 300, L/W = 3, chi = 3.5): two boundary edges cross at stretch
-    1.104. The energy does not see overlaps, so only the planarity check at the end of each solve catches it;
-    before that check the run carried on to a runaway T1 cascade at 1.178."""
-    from tissue import disorder
+def _free_relaxed_cut_strip(n: int, aspect: float, seed: int) -> tissue.Tissue:
+    """The disordered strip as voronoi_strip built it before its ends were relaxed in grips: a
+    Voronoi strip 2 longer at each end relaxed free with T1s, the n cells nearest the middle
+    kept, relaxed free again (its ends irregular)."""
+    width = np.sqrt(n / aspect)
+    length = aspect * width
+    big = tissue.voronoi_tissue(int(round(n * (length + 4) / length)), (length + 4) / width, seed=seed)
+    tissue.Scene(big, 0.16, 3.5, tol=1e-8).solve()
+    c = tissue.measure.centroids(big)[:, 0]
+    keep = np.sort(np.argsort(np.abs(c - 0.5 * (c.min() + c.max())), kind="stable")[:n])
+    polys = [big.cells[int(i)] for i in keep]
+    used = np.unique(np.concatenate(polys))
+    remap = np.full(big.n_vertices, -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    t = tissue.Tissue.from_polygons(big.vertices[used], [remap[p] for p in polys])
+    tissue.Scene(t, 0.16, 3.5, tol=1e-8, t1=tissue.T1Options(max_per_solve=2000)).solve()
+    return t
 
-    t = disorder.voronoi_strip(300, 3.0, 27, 0, kappa=0.16, chi=3.5)
+
+def test_a_run_that_folds_the_tissue_stops_and_says_where():
+    """Disordered seed 27 (N = 300, L/W = 3, chi = 3.5, ends relaxed free): two boundary edges
+    cross at stretch 1.104. The energy does not see overlaps, so only the planarity check at the
+    end of each solve catches it; before that check the run carried on to a runaway T1 cascade
+    at 1.178."""
+    t = _free_relaxed_cut_strip(300, 3.0, 27)
     r = tissue.uniaxial_stretch(tissue=t, kappa=0.16, chi=3.5, step=0.001, max_stretch=1.15, snapshot_stretches=())
     stopped = r.summary["stopped"]
     assert stopped.startswith("NumericalError at step 104") and "folded over itself" in stopped and "intersect" in stopped

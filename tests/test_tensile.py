@@ -45,7 +45,9 @@ def test_nominal_stress_equals_sigma_times_lateral_stretch_while_elastic(run):
 
 
 def test_grip_forces_balance(run):
-    np.testing.assert_allclose(run.curve["stress"], -run.curve["reaction_left"], atol=1e-6)
+    # up to the free vertices' residual forces, each below tol
+    bound = run.config.tol * run.final.n_vertices / run.summary["initial_width"]
+    np.testing.assert_allclose(run.curve["stress"], -run.curve["reaction_left"], atol=bound)
 
 
 def test_four_stages_and_rupture(run):

@@ -4,11 +4,15 @@ A hexagonal strip is relaxed to its stress-free state, its two ends are gripped,
 grip is moved by ``step * L0`` per loading step (displacement control, L0 the relaxed length;
 the paper uses 0.1 %). After each step the tissue is relaxed to equilibrium with T1
 transitions (:meth:`tissue.Scene.solve`). The nominal stress is s = F / W0, with F the x-force
-the right grip exerts on the tissue and W0 the relaxed width.
+the right grip exerts on the tissue and W0 the relaxed tissue's area-equivalent width between
+the grip faces (docs/tensile.md, "Nominal stress").
 
-Grips (docs/tensile.md): the vertices within 0.75 cell lengths of each end, i.e. the outer
-vertical edge of the end cell of every row. ``grip="clamp"`` holds them in x and y (the
-default); ``grip="slide"`` holds x only, letting the ends contract laterally.
+Grips (docs/tensile.md, :func:`grip_vertices`): the vertices within 0.75 cell lengths of each
+end, i.e. the outer vertical edge of the end cell of every row of a hexagonal strip.
+``grip="clamp"`` holds them in x and y (the default); ``grip="slide"`` holds x only, letting
+the ends contract laterally (the grip-face edges that shorten are merged or flipped on the grip
+line, docs/topology.md). A tissue given to the test is gripped as given and relaxed in its grips
+(:func:`relax_in_grips`), so that an irregular end is held whole.
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ from tqdm import tqdm
 from . import io, theory
 from ._tissue import Tissue
 from .builders import hexagonal_strip
-from .errors import CheckpointError, InvalidParameterError, TheoryError, TissueError
+from .errors import CheckpointError, ConvergenceError, InvalidParameterError, TheoryError, TissueError
 from .io import checkpoints
 from .measure import cell_length, centroids, local_stretch, width_profile
 from .params import D_T, DEFAULT_RELAX, DEFAULT_T1, SOLVERS, T1_MODES, RelaxOptions, T1Options, VertexModel
@@ -39,6 +43,9 @@ GRIPS = ("clamp", "slide")
 PREDICTORS = ("secant", "affine", "none")
 #: The grips hold the vertices within this many cell lengths of each end (docs/tensile.md).
 GRIP_DEPTH = 0.75
+#: What W0 is (docs/tensile.md, "Nominal stress"); a checkpoint records it, so that a run is
+#: never resumed on another width.
+W0_DEFINITION = "area-equivalent width between the grip faces"
 
 
 @dataclass(frozen=True)
@@ -159,8 +166,9 @@ def uniaxial_stretch(
     """Run the tensile test. Keyword overrides replace fields of ``config`` (paper defaults).
 
     ``tissue`` replaces the default hexagonal strip (e.g. a strip with a defect pair, or a
-    Voronoi tissue); it is copied, relaxed free, and gripped at both ends in x. ``length`` and
-    ``width`` are then ignored.
+    Voronoi tissue); it is copied, gripped as given (:func:`grip_vertices`) and relaxed in its
+    grips (:func:`relax_in_grips`: ends held in x, the right grip unloaded), so that its ends
+    stay as they were built. ``length`` and ``width`` are then ignored.
 
     ``progress=True`` shows a progress bar on the terminal; a callable is called with each
     step's record instead. Ctrl-C stops the run early and returns what was computed so far
@@ -189,6 +197,70 @@ def uniaxial_stretch(
     return run.go(progress, None if checkpoint is None else Path(checkpoint), float(checkpoint_every))
 
 
+def grip_vertices(t: Tissue) -> tuple[np.ndarray, np.ndarray]:
+    """(left, right): the vertices the grips of :func:`uniaxial_stretch` hold, those within
+    :data:`GRIP_DEPTH` cell lengths (:func:`tissue.measure.cell_length`) of each end. On a
+    hexagonal strip, the outer vertical edge of the end cell of every row."""
+    x = t.vertices[:, 0]
+    depth = GRIP_DEPTH * cell_length(t)
+    return np.flatnonzero(x < x.min() + depth), np.flatnonzero(x > x.max() - depth)
+
+
+#: Secant steps :func:`relax_in_grips` may take to unload the right grip.
+MAX_GRIP_STEPS = 30
+
+
+def relax_in_grips(t: Tissue, model: VertexModel, left: np.ndarray, right: np.ndarray,
+                   options: RelaxOptions, t1: T1Options | None = None) -> Scene:
+    """Relax ``t`` in place in its grips: the vertices ``left`` and ``right`` held in x (free in
+    y, as sliding grips) and the right grip moved rigidly until it carries no x-force. This is
+    the stress-free state of a tissue whose ends stay where they are: straight ends stay
+    straight, where relaxing free would round an irregular end off and leave a grip holding part
+    of it (docs/tensile.md, "Grips"). With ``t1`` the relaxation makes transitions (grip-face
+    edges merge or flip on the grip lines, docs/topology.md). Returns the scene, its groups
+    "left" and "right" held in x.
+
+    The right grip's x-force is brought below ``options.tol`` times the vertex count (the
+    accuracy of a grip force: each free vertex keeps up to ``tol``) by secant steps on the grip's
+    displacement; ConvergenceError after :data:`MAX_GRIP_STEPS`."""
+    scene = Scene(t, model, relax=options, t1=t1 if t1 is not None else False)
+    for name, group in (("left", left), ("right", right)):
+        scene.set_group(name, group)
+        scene.fix_group(name, True, False)
+    scene.solve()
+    bound = options.tol * t.n_vertices
+    f0 = float(scene.reaction("right")[0])
+    # A first step of 1e-3 L0 against the force, then secant steps on (u, F(u)).
+    u0, u1 = 0.0, -math.copysign(1e-3 * float(np.ptp(t.vertices[:, 0])), f0)
+    f1 = f0
+    for _ in range(MAX_GRIP_STEPS):
+        if abs(f1) < bound:
+            return scene
+        _stretch_to_grip(scene, t, u1 - u0)
+        scene.solve()
+        f1 = float(scene.reaction("right")[0])
+        if f1 == f0:
+            break
+        u0, u1, f0 = u1, u1 - f1 * (u1 - u0) / (f1 - f0), f1
+    if abs(f1) < bound:
+        return scene
+    raise ConvergenceError(f"relaxing in the grips: the right grip still carries an x-force of {f1:.3g} "
+                           f"(bound {bound:.3g}) after {MAX_GRIP_STEPS} secant steps")
+
+
+def _stretch_to_grip(scene: Scene, t: Tissue, du: float) -> None:
+    """Move the right grip by ``du`` in x and the free vertices affinely with it (about the
+    left end), so that no thin cell next to the grip is inverted by the move."""
+    x = t.vertices
+    left, right = scene.group("left"), scene.group("right")  # current indices: merges renumber
+    x_left, x_right = float(x[left, 0].mean()), float(x[right, 0].mean())
+    free = np.ones(len(x), dtype=bool)
+    free[left] = free[right] = False
+    x[free, 0] = x_left + (x[free, 0] - x_left) * (1.0 + du / (x_right - x_left))
+    t.vertices = x
+    scene.move_group("right", du)
+
+
 def grip_coverage(t: Tissue) -> tuple[float, float]:
     """(left, right): the fraction of each end's width that the grips of
     :func:`uniaxial_stretch` (vertices within GRIP_DEPTH cell lengths of the end) hold: the
@@ -197,8 +269,7 @@ def grip_coverage(t: Tissue) -> tuple[float, float]:
     v = t.vertices
     lc = cell_length(t)
     out = []
-    for x in (v[:, 0], -v[:, 0]):
-        grip = x < x.min() + GRIP_DEPTH * lc
+    for x, grip in zip((v[:, 0], -v[:, 0]), grip_vertices(t)):
         near = x < x.min() + 2 * lc
         span = float(np.ptp(v[near, 1]))
         out.append(float(np.ptp(v[grip, 1])) / span if span > 0 else math.nan)
@@ -235,17 +306,31 @@ class _Run:
         self.cfg = cfg
         t = hexagonal_strip(cfg.length, cfg.width) if tissue is None else tissue.copy()
         wall0 = time.perf_counter()
-        t.relax(cfg.model, options=RelaxOptions(solver=cfg.solver, tol=cfg.tol, max_iter=cfg.max_iter))
+        relax = RelaxOptions(solver=cfg.solver, tol=cfg.tol, max_iter=cfg.max_iter)
+        if tissue is None:
+            # The built strip's unit hexagons relax free to their stress-free size; its ends,
+            # two columns of vertices, stay flat (to 2e-4).
+            t.relax(cfg.model, options=relax)
+            left, right = grip_vertices(t)
+        else:
+            # Any other tissue is gripped as it is given and relaxed in its grips: relaxed free,
+            # an irregular end would round off and a grip hold only part of it (docs/tensile.md).
+            left, right = grip_vertices(t)
+            relax_in_grips(t, cfg.model, left, right, relax)
         self.t, self.initial = t, t.copy()
         x = t.vertices
         x_min, x_max = float(x[:, 0].min()), float(x[:, 0].max())
-        L0, W0 = x_max - x_min, float(np.ptp(x[:, 1]))
+        # W0 of the nominal stress: the area-equivalent width between the grip faces (each the
+        # mean x of its grip's boundary vertices), rows x row spacing to 0.1 % on a hexagonal
+        # strip, area / L0 to 0.4 % on a straight-ended disordered one; Eq 17's width (measured:
+        # docs/tensile.md, "Nominal stress").
+        on_boundary = t.boundary_vertices()
+        face = [float(x[g[on_boundary[g]], 0].mean()) for g in (left, right)]
+        L0, W0 = x_max - x_min, float(t.areas().sum()) / (face[1] - face[0])
         # Length along x of a regular hexagon of the tissue's mean cell area (sqrt(3) d).
         lc = math.sqrt(2 * math.sqrt(3) / 3 * float(t.areas().mean()))
-        self.geometry = {"x_min": x_min, "L0": L0, "W0": W0, "cell_length": lc,
+        self.geometry = {"x_min": x_min, "L0": L0, "W0": W0, "W0_definition": W0_DEFINITION, "cell_length": lc,
                          "n_bins": max(4, round(L0 / lc))}
-        left = np.flatnonzero(x[:, 0] < x_min + GRIP_DEPTH * lc)
-        right = np.flatnonzero(x[:, 0] > x_max - GRIP_DEPTH * lc)
         self.scene = Scene(t, cfg.model, relax=cfg.relax_options, t1=cfg.t1_options)
         self.scene.set_group("left", left)
         self.scene.set_group("right", right)
@@ -420,6 +505,9 @@ class _Run:
         if differ:
             raise CheckpointError(f"{path} was written by a run with other parameters: {'; '.join(differ)}; "
                                              "resume with the same parameters or start afresh")
+        if meta.get("geometry", {}).get("W0_definition") != W0_DEFINITION:
+            raise CheckpointError(f"{path} was written before W0 became the {W0_DEFINITION} (its stresses are "
+                                  "on the y-extent); start afresh")
         self = cls()
         self.cfg = cfg
         self._states = {}

@@ -35,7 +35,6 @@ from .analysis import (
     necked_regions,
     nominal_stress,
     propagation_stress,
-    stress_scale,
     thread_stretch,
     width_profile,
 )
@@ -49,6 +48,6 @@ __all__ = [
     "analyse", "analyse_curve", "bifurcation", "cell_length", "cell_width", "classify_failure",
     "count_necks", "defect_statistics", "ensemble", "failure_mode", "grip_coverage", "load_run",
     "mean_width", "neck_position", "necked_regions", "nominal_stress", "ordered_run",
-    "propagation_stress", "sample_key", "sample_run", "save_run", "stress_scale",
+    "propagation_stress", "sample_key", "sample_run", "save_run",
     "thread_stretch", "voronoi_strip", "width_profile",
 ]

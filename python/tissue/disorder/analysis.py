@@ -37,20 +37,11 @@ NECK_MIN_BINS = 2
 MODES = ("catastrophic", "propagating", "unresolved", "none")
 
 
-def stress_scale(result: Any) -> float:
-    """Factor taking the tensile test's nominal stress (grip force over the y-extent W0 of
-    the relaxed tissue) to the force over :func:`mean_width`: W0 / mean width. 1.05 for the
-    30 x 10 hexagonal strip; about 1.3 for disordered strips, whose free edges are wavy, so
-    that their y-extent overstates the width by a quarter."""
-    w0 = result.summary.get("initial_width")
-    if w0 is None:
-        w0 = float(np.ptp(result.initial.vertices[:, 1]))
-    return float(w0) / mean_width(result.initial)
-
-
 def nominal_stress(result: Any) -> np.ndarray:
-    """The run's nominal stress on the area-equivalent width (:func:`stress_scale`)."""
-    return np.asarray(result.curve["stress"], float) * stress_scale(result)
+    """The run's nominal stress: the grip force over the tensile test's W0, the area-equivalent
+    width between the grip faces, which is the width Eq 17 takes for ordered and disordered
+    strips alike (docs/tensile.md, "Nominal stress")."""
+    return np.asarray(result.curve["stress"], float)
 
 
 def bifurcation(curve: Mapping[str, np.ndarray], drop: float = BIFURCATION_DROP,
@@ -256,8 +247,7 @@ def analyse_curve(result: Any) -> dict[str, Any]:
     """The curve-only numbers: lambda_T, s_T (:func:`bifurcation`), lambda_thread
     (:func:`thread_stretch`), lambda_end (rupture or the last stretch), s_star
     (:func:`propagation_stress` up to the thread or the end), failure_stretch (rupture, NaN if
-    none), mode, stress_scale. Stresses are on the area-equivalent width
-    (:func:`nominal_stress`)."""
+    none), mode. Stresses are on the area-equivalent width (:func:`nominal_stress`)."""
     c = dict(result.curve)
     c["stress"] = nominal_stress(result)
     lam_thread = thread_stretch(c, cell_width(result.initial))
@@ -270,7 +260,6 @@ def analyse_curve(result: Any) -> dict[str, Any]:
         "s_star": propagation_stress(c, lam_T, end),
         "failure_stretch": float(result.summary.get("failure_stretch", math.nan)) if ruptured else math.nan,
         "mode": classify_failure(lam_T, lam_thread, lam_end, ruptured),
-        "stress_scale": stress_scale(result),
     }
 
 

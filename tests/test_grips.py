@@ -8,6 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import tissue
+from tissue.io import checkpoints
 from tissue.tensile import StretchConfig, _Run, uniaxial_stretch
 
 from test_checkpoint import assert_same_result
@@ -90,3 +92,26 @@ def test_clamped_grips_never_make_grip_transitions(grip):
     r = uniaxial_stretch(**dict(SLIDE, grip=grip, max_stretch=1.6))
     n = int(np.isin(r.events["kind"], GRIP_KINDS).sum())
     assert (n == 0) if grip == "clamp" else (n > 0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("length, width", [(30, 10), (60, 20)])
+def test_sliding_grips_run_to_rupture_on_the_paper_strips(length, width):
+    """The acceptance runs (docs/tensile.md): the default strip ruptures at 3.07 (23 s), 60 x 20
+    at 2.77 (112 s); before the grip transitions both stopped at stretch 1.50."""
+    r = uniaxial_stretch(length=length, width=width, grip="slide", max_stretch=3.5, snapshot_stretches=())
+    assert r.summary["stopped"] is None and r.summary["ruptured"]
+    counts = r.summary["event_counts"]
+    assert counts.get("grip_merge", 0) > 0 and counts.get("grip_t1", 0) > 0
+
+
+def test_a_checkpoint_of_another_width_definition_is_refused(tmp_path):
+    """A run is never resumed on another W0: the checkpoint records its definition."""
+    cfg = dict(SLIDE, max_stretch=1.02)
+    ck = tmp_path / "old.ckpt.npz"
+    uniaxial_stretch(**cfg, checkpoint=ck)
+    meta, arrays, blobs = checkpoints.read(ck, "stretch")
+    del meta["geometry"]["W0_definition"]  # as written before W0 was the area width
+    checkpoints.write(ck, "stretch", meta, arrays, blobs)
+    with pytest.raises(tissue.CheckpointError, match="written before W0"):
+        uniaxial_stretch(**cfg, checkpoint=ck, resume=True)

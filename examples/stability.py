@@ -10,6 +10,10 @@ the T1 threshold of Eq (18)?
    mirror symmetry of its mode (+1 neck, -1 bending / shear band), the lowest neck-like
    eigenvalue, against the stretch of the first T1.
 
+3. ``--sizes``: the Fig 8 sizes (L x W from 10 x 5 to 60 x 20), clamped and sliding grips, steps
+   of 0.2 % to stretch 1.55 with ``stability=True``: a markdown table of the first T1 against the
+   first zero of the lowest and of the lowest neck-like eigenvalue (about 8 min on 2 cores).
+
 Prints a table and writes ``stability.png`` into ``--out`` (docs/stability.md has the numbers).
 """
 
@@ -55,11 +59,38 @@ def strip(length: float, width: float, step: float, max_stretch: float) -> tissu
     return r
 
 
+SIZES = ((10, 5), (20, 5), (10, 10), (20, 10), (30, 10), (30, 20), (60, 20))
+
+
+def size_table() -> str:
+    lines = ["| strip | cells | grip | first T1 at | lowest eigenvalue crosses 0? | neck mode crosses 0? | "
+             "lowest eigenvalue (at stretch) | its mode |", "|---|---|---|---|---|---|---|---|"]
+    for length, width in SIZES:
+        for grip in ("clamp", "slide"):
+            r = tissue.uniaxial_stretch(length=length, width=width, grip=grip, solver="newton", step=0.002,
+                                        max_stretch=1.55, stability=True, snapshot_stretches=(1.0,))
+            st = r.summary["stability"]
+
+            def when(x: float) -> str:
+                return "no" if not math.isfinite(x) else f"{x:.3f}"
+
+            lines.append(f"| {length} x {width} | {r.summary['n_cells']} | {grip} | {when(st['first_t1_stretch'])} | "
+                         f"{when(st['crossing_stretch'])} | {when(st['neck_crossing_stretch'])} | "
+                         f"{st['lowest_eigenvalue']:.2e} ({st['lowest_at_stretch']:.2f}) | {st['mode']} "
+                         f"({st['mode_symmetry']:+.2f}) |")
+            print(lines[-1], flush=True)
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("docs/figures"))
     parser.add_argument("--quick", action="store_true", help="fewer shape indices, a shorter strip run")
+    parser.add_argument("--sizes", action="store_true", help="the Fig 8 sizes with both grips, as a markdown table")
     args = parser.parse_args()
+    if args.sizes:
+        print(size_table())
+        return
     chis = [3.5, 3.7] if args.quick else [3.5, 3.6, 3.65, 3.7, 3.71, 3.72]
     scan = periodic_scan(chis, 0.16, 0.05 if args.quick else 0.01, quick=args.quick)
     r = strip(12, 5, 0.005, 1.6) if args.quick else strip(30, 10, 0.001, 1.6)

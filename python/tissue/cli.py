@@ -32,8 +32,8 @@ def _stretch_parser(sub) -> None:
     p.add_argument("--solver", choices=SOLVERS, default=d.solver, help="relaxation solver")
     p.add_argument("--tol", type=float, default=d.tol, help="convergence: max |F| over free vertices")
     p.add_argument("--max-iter", type=int, default=d.max_iter, help="solver iteration limit per relaxation")
-    p.add_argument("--grip", choices=GRIPS, default=d.grip, help="clamp: grips hold x and y; slide: x only (experimental: edges on the grip face can collapse, "
-                        "which stops the run with ConvergenceError, see docs/tensile.md)")
+    p.add_argument("--grip", choices=GRIPS, default=d.grip, help="clamp: grips hold x and y; slide: x only, the ends free to "
+                        "contract (grip-face edges merge or flip on the grip lines, docs/tensile.md)")
     p.add_argument("--t1-mode", choices=T1_MODES, default=d.t1_mode, help="transform short edges one at a time or all at once")
     p.add_argument("--new-length-factor", type=float, default=d.new_length_factor, help="new T1 edge length / d_T")
     p.add_argument("--predictor", choices=PREDICTORS, default=d.predictor, help="initial guess for each step")

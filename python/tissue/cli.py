@@ -11,7 +11,7 @@ from pathlib import Path
 
 from . import disorder, plotting, theory
 from .errors import TissueError
-from .params import D_T
+from .params import D_T, DISORDER_CHI, PAPER_CHI, PAPER_KAPPA
 from .scene import SOLVERS, T1_MODES
 from .tensile import GRIPS, PREDICTORS, StretchConfig, uniaxial_stretch
 
@@ -57,8 +57,8 @@ def _stretch_parser(sub) -> None:
 def _theory_parser(sub) -> None:
     p = sub.add_parser("theory", help="predictions of the multiscale constitutive model (Eqs 8-21), as JSON",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--kappa", type=float, default=0.16, help="rigidity ratio K_P/(K_A A0)")
-    p.add_argument("--chi", type=float, default=3.7, help="shape index P0/sqrt(A0)")
+    p.add_argument("--kappa", type=float, default=PAPER_KAPPA, help="rigidity ratio K_P/(K_A A0)")
+    p.add_argument("--chi", type=float, default=PAPER_CHI, help="shape index P0/sqrt(A0)")
     p.add_argument("--d-t", type=float, default=D_T, help="T1 threshold d_T")
     p.add_argument("--branch", choices=("derived", "printed"), default="derived", help="post-T1 branch of Eq (20) (docs/theory.md)")
     p.add_argument("--plot", type=Path, default=None, help="also draw the Fig 5b/6b curve with the Maxwell lobes to this file")
@@ -74,8 +74,8 @@ def _ensemble_parser(sub) -> None:
     p.add_argument("--cells", type=int, default=300, help="cells per sample, N")
     p.add_argument("--aspect", type=float, default=3.0, help="aspect ratio L/W of each sample")
     p.add_argument("--lloyd", type=int, default=0, help="Lloyd iterations (more regular tissues)")
-    p.add_argument("--kappa", type=float, default=0.16, help="rigidity ratio")
-    p.add_argument("--chi", type=float, default=3.5, help="shape index (the paper uses 3.5 for disordered tissues)")
+    p.add_argument("--kappa", type=float, default=PAPER_KAPPA, help="rigidity ratio")
+    p.add_argument("--chi", type=float, default=DISORDER_CHI, help="shape index (the paper uses 3.5 for disordered tissues)")
     p.add_argument("--step", type=float, default=0.001, help="grip displacement per loading step, fraction of L")
     p.add_argument("--max-stretch", type=float, default=3.0, help="stop a sample at this stretch")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")

@@ -27,7 +27,7 @@ from ._tissue import Tissue
 from .builders import hexagonal_strip
 from .errors import InvalidParameterError, TopologyError
 from .measure import centroids, edge_between, interior_cells
-from .params import vertex_model
+from .params import PAPER_CHI, PAPER_KAPPA, vertex_model
 
 #: Directions (degrees from +x) of the slip line from the defect site to the free edge it ends
 #: on: 60 up-right, 120 up-left, 240 down-left, 300 down-right.
@@ -143,10 +143,10 @@ def defect_pair(
     site: tuple[float, float] | None = None,
     orientation: int = 240,
     *,
-    kappa: float = 0.16,
-    chi: float = 3.7,
+    kappa: float = PAPER_KAPPA,
+    chi: float = PAPER_CHI,
     relax: bool = True,
-    tol: float = 1e-8,
+    tol: float | None = None,
 ) -> tuple[Tissue, DefectSite]:
     """A :func:`tissue.hexagonal_strip` with one pentagon-heptagon pair (a dislocation).
 
@@ -156,7 +156,7 @@ def defect_pair(
     direction of the slip line along which the partner dislocation is glided out of the tissue
     by one T1 per row; it sets the dislocation's Burgers vector (along the slip line, length one
     cell spacing) and on which free edge the boundary kink sits. With ``relax`` the tissue is
-    relaxed (FIRE, no transitions, max |F| < ``tol``) at ``kappa``, ``chi``.
+    relaxed (FIRE, no transitions, max |F| < ``tol``, default the core's) at ``kappa``, ``chi``.
 
     Returns the tissue and a :class:`DefectSite`. Raises InvalidParameterError if the strip is
     too small for the slip line to stay clear of the grips (1.5 cell lengths from each end) or
@@ -192,10 +192,10 @@ def slip_step(
     site: tuple[float, float] | None = None,
     orientation: int = 240,
     *,
-    kappa: float = 0.16,
-    chi: float = 3.7,
+    kappa: float = PAPER_KAPPA,
+    chi: float = PAPER_CHI,
     relax: bool = True,
-    tol: float = 1e-8,
+    tol: float | None = None,
 ) -> tuple[Tissue, dict[int, int]]:
     """The control for :func:`defect_pair`: the same slip line continued through the site to
     the opposite free edge, so that both dislocations of the first T1 leave the lattice. The

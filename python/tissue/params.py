@@ -20,7 +20,7 @@ from typing import Any
 from ._core import SOLVER_NAMES, BoxOptions, RelaxOptions, T1Options, VertexModel
 from .errors import InvalidParameterError
 
-__all__ = ["BoxOptions", "DEFAULT_RELAX", "DEFAULT_T1", "D_T", "RelaxOptions", "T1Options", "VertexModel", "SOLVERS", "T1_MODES",
+__all__ = ["BoxOptions", "DEFAULT_RELAX", "DEFAULT_T1", "D_T", "PAPER_KAPPA", "PAPER_CHI", "DISORDER_CHI", "RelaxOptions", "T1Options", "VertexModel", "SOLVERS", "T1_MODES",
            "vertex_model", "relax_options", "t1_options"]
 
 #: The core's defaults, for every layer that needs one (a default is written once, in the core).
@@ -28,6 +28,11 @@ DEFAULT_RELAX: RelaxOptions = RelaxOptions()
 DEFAULT_T1: T1Options = T1Options()
 #: The paper's T1 threshold edge length d_T (sqrt(A0)).
 D_T: float = DEFAULT_T1.d_t
+#: The paper's vertex model (Sec 3): rigidity ratio kappa and the shape index of its ordered
+#: strips, and the shape index of its disordered ones (Sec 5). The experiments' defaults.
+PAPER_KAPPA: float = 0.16
+PAPER_CHI: float = 3.7
+DISORDER_CHI: float = 3.5
 #: Relaxation solvers (docs/performance.md has the measurements that chose the default).
 SOLVERS: tuple[str, ...] = tuple(SOLVER_NAMES)
 #: How the short edges found after one relaxation are transformed (docs/topology.md).

@@ -30,7 +30,7 @@ from ._validate import check_parameter
 from .builders import from_periodic_polygons, hexagonal_periodic, hexagonal_periodic_rotated
 from .errors import InvalidParameterError
 from .measure import cells_along_axes, edge_orientations, neighbour_sets
-from .params import D_T, DEFAULT_T1, BoxOptions, RelaxOptions, T1Options, vertex_model
+from .params import D_T, DEFAULT_T1, PAPER_CHI, PAPER_KAPPA, BoxOptions, RelaxOptions, T1Options, vertex_model
 from .stability import lowest_modes
 from .theory import rearranged_stress
 
@@ -136,8 +136,8 @@ class PeriodicResult:
 def periodic_uniaxial(
     cols: int = 4,
     rows: int = 4,
-    kappa: float = 0.16,
-    chi: float = 3.7,
+    kappa: float = PAPER_KAPPA,
+    chi: float = PAPER_CHI,
     d_t: float = D_T,
     step: float = 1e-3,
     max_stretch: float = 2.0,

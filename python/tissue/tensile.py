@@ -35,7 +35,7 @@ from .builders import hexagonal_strip
 from .errors import CheckpointError, ConvergenceError, InvalidParameterError, TheoryError, TissueError
 from .io import checkpoints
 from .measure import cell_length, centroids, local_stretch, width_profile
-from .params import D_T, DEFAULT_RELAX, DEFAULT_T1, SOLVERS, T1_MODES, RelaxOptions, T1Options, VertexModel
+from .params import D_T, DEFAULT_RELAX, DEFAULT_T1, PAPER_CHI, PAPER_KAPPA, SOLVERS, T1_MODES, RelaxOptions, T1Options, VertexModel
 from .scene import Scene
 
 T1_KINDS = ("bulk", "boundary_edge", "boundary_end", "rupture")
@@ -54,8 +54,8 @@ class StretchConfig:
 
     length: float = 30.0
     width: float = 10.0
-    kappa: float = 0.16
-    chi: float = 3.7
+    kappa: float = PAPER_KAPPA
+    chi: float = PAPER_CHI
     d_t: float = D_T
     step: float = 0.001
     max_stretch: float = 3.0

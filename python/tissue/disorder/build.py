@@ -8,7 +8,7 @@ import numpy as np
 from .._tissue import Tissue
 from ..builders import voronoi_tissue
 from ..errors import InvalidParameterError
-from ..params import RelaxOptions, T1Options, vertex_model
+from ..params import DISORDER_CHI, PAPER_KAPPA, RelaxOptions, T1Options, vertex_model
 from ..tensile import relax_in_grips
 
 #: The clipped tessellation's end vertices lie on x = 0 and x = L up to this round-off.
@@ -21,10 +21,10 @@ def voronoi_strip(
     seed: int = 0,
     lloyd: int = 0,
     *,
-    kappa: float = 0.16,
-    chi: float = 3.5,
+    kappa: float = PAPER_KAPPA,
+    chi: float = DISORDER_CHI,
     relax: bool = True,
-    tol: float = 1e-8,
+    tol: float | None = None,
 ) -> Tissue:
     """A disordered strip of ``n_cells`` cells, L / W = ``aspect``, L W = ``n_cells``, length
     along the load axis x, bitwise reproducible from the arguments.

@@ -15,6 +15,7 @@ import numpy as np
 
 from .. import sweep, theory
 from ..errors import InvalidParameterError, TheoryError
+from ..params import DISORDER_CHI, PAPER_KAPPA
 from ..tensile import uniaxial_stretch
 from .analysis import analyse, analyse_curve
 from .build import voronoi_strip
@@ -22,7 +23,7 @@ from .store import save_run
 
 #: Parameters :func:`sample_run` understands, with their defaults.
 SAMPLE_DEFAULTS: dict[str, Any] = {
-    "seed": 0, "n_cells": 300, "aspect": 3.0, "chi": 3.5, "kappa": 0.16, "lloyd": 0,
+    "seed": 0, "n_cells": 300, "aspect": 3.0, "chi": DISORDER_CHI, "kappa": PAPER_KAPPA, "lloyd": 0,
     "step": 0.001, "max_stretch": 3.0, "snapshot_every": 0.025, "curves": None,
 }
 
@@ -70,7 +71,7 @@ def ordered_run(params: Mapping[str, Any]) -> dict[str, Any]:
     ``width``, default 30 x 10) stretched with ``chi``, ``kappa``, ``step``, ``max_stretch`` and
     analysed by the same rules as the disordered samples (:func:`analyse_curve`), so that
     ordered and disordered numbers compare like with like."""
-    known = {"length": 30.0, "width": 10.0, "chi": 3.5, "kappa": 0.16, "step": 0.001, "max_stretch": 3.0}
+    known = {"length": 30.0, "width": 10.0, "chi": DISORDER_CHI, "kappa": PAPER_KAPPA, "step": 0.001, "max_stretch": 3.0}
     unknown = [k for k in params if k not in known]
     if unknown:
         raise InvalidParameterError(f"unknown ordered-run parameter(s) {', '.join(map(repr, unknown))}; known: {', '.join(known)}")
@@ -93,8 +94,8 @@ def ensemble(
     n_samples: int,
     n_cells: int = 300,
     aspect: float = 3.0,
-    chi: float = 3.5,
-    kappa: float = 0.16,
+    chi: float = DISORDER_CHI,
+    kappa: float = PAPER_KAPPA,
     *,
     lloyd: int = 0,
     step: float = 0.001,

@@ -129,6 +129,14 @@ def _event_columns(events: Mapping | None) -> dict[str, np.ndarray] | None:
     return cols
 
 
+def _h5_write_header(f: Any, fmt: str, version: int, meta_text: str | None) -> None:
+    """The root attributes every tissue HDF5 file starts with: format, version, meta (JSON)."""
+    f.attrs["format"] = fmt
+    f.attrs["version"] = version
+    if meta_text is not None:
+        f.attrs["meta"] = meta_text
+
+
 def _h5_write_fields(group: Any, fields: Mapping[str, np.ndarray]) -> None:
     for name, a in fields.items():
         # Lossless gzip only where it pays; tiny datasets stay contiguous.
@@ -167,12 +175,10 @@ def save(
     ev = _event_columns(events)
 
     if path.suffix.lower() in HDF5_SUFFIXES:
+
         def write(tmp: str) -> None:
             with h5py.File(tmp, "w") as f:
-                f.attrs["format"] = FORMAT
-                f.attrs["version"] = VERSION
-                if meta_text is not None:
-                    f.attrs["meta"] = meta_text
+                _h5_write_header(f, FORMAT, VERSION, meta_text)
                 _h5_write_fields(f, fields)
                 if ev is not None:
                     _h5_write_events(f, ev)

@@ -29,6 +29,7 @@ from .snapshots import (
     _frames_from_raw,
     _h5_kind,
     _h5_write_events,
+    _h5_write_header,
     _h5_write_fields,
     _meta_json,
     _read_h5_raw,
@@ -90,12 +91,10 @@ def write_trajectory(
     ev = _event_columns(events)
     if path.suffix.lower() not in HDF5_SUFFIXES:
         return _write_npz_trajectory(path, frames, ev, meta_text)
+
     def write(tmp: str) -> None:
         with h5py.File(tmp, "w") as f:
-            f.attrs["format"] = TRAJECTORY_FORMAT
-            f.attrs["version"] = TRAJECTORY_VERSION
-            if meta_text is not None:
-                f.attrs["meta"] = meta_text
+            _h5_write_header(f, TRAJECTORY_FORMAT, TRAJECTORY_VERSION, meta_text)
             group = f.create_group("frames")
             n = 0
             for name, stretch, step, fields in _frame_records(frames):

@@ -102,7 +102,9 @@ def fig2(result: StretchResult, path: str | Path, n_snapshots: int = 6) -> Path:
     pc = None
     for i, s in enumerate(snaps):
         ax = fig.add_subplot(gs[i, 0])
-        pc = draw_tissue(ax, s["tissue"], s["cell_stress"][:, 0, 0], cmap="coolwarm", norm=norm, linewidth=0.2)
+        # sigma_xx is tension almost everywhere: a sequential map from 0, not a diverging one
+        # (which would show the stress-free strip as compression).
+        pc = draw_tissue(ax, s["tissue"], s["cell_stress"][:, 0, 0], cmap="viridis", norm=norm, linewidth=0.2)
         ax.set_xlim(xmin - 0.5, xmax + 0.5)
         ax.text(-0.01, 0.5, rf"$\lambda$ = {s['stretch']:.2f}", transform=ax.transAxes, ha="right", va="center", fontsize=8)
     if pc is not None:

@@ -10,9 +10,9 @@ the T1 threshold of Eq (18)?
    mirror symmetry of its mode (+1 neck, -1 bending / shear band), the lowest neck-like
    eigenvalue, against the stretch of the first T1.
 
-3. ``--sizes``: the Fig 8 sizes (L x W from 10 x 5 to 60 x 20), clamped and sliding grips, steps
+3. ``--sizes``: the Fig 8 sizes (L x W from 10 x 5 to 60 x 20, W up to 30), clamped and sliding grips, steps
    of 0.2 % to stretch 1.55 with ``stability=True``: a markdown table of the first T1 against the
-   first zero of the lowest and of the lowest neck-like eigenvalue (about 8 min on 2 cores).
+   first zero of the lowest and of the lowest neck-like eigenvalue (about 15 min on 2 cores).
 
 Prints a table and writes ``stability.png`` into ``--out`` (docs/stability.md has the numbers).
 """
@@ -59,7 +59,8 @@ def strip(length: float, width: float, step: float, max_stretch: float) -> tissu
     return r
 
 
-SIZES = ((10, 5), (20, 5), (10, 10), (20, 10), (30, 10), (30, 20), (60, 20))
+SIZES = ((10, 5), (20, 5), (10, 10), (20, 10), (30, 10), (30, 20), (60, 20),
+         (10, 15), (10, 20), (10, 30), (20, 15), (20, 20), (20, 30))
 
 
 def size_table() -> str:

@@ -20,7 +20,7 @@ use nalgebra::{Matrix2, Vector2};
 use crate::error::{bad_param, CoreError, Result};
 use crate::geometry::Vec2;
 use crate::graph::{CellKey, Tissue, VertexKey};
-use crate::scene::{Event, Scene, T1Options};
+use crate::scene::{self, Scene, T1Options};
 
 /// Convergence of the box: |sum_i a_i sigma_i,yy| / (Lx Ly) below `stress_tol` (K_A A0).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -352,22 +352,9 @@ impl PeriodicUniaxial {
         let h = mesh.edge_halfedges[e];
         let vertices = [mesh.edges[e][0], mesh.edges[e][1]];
         let tr = tissue.transition(h, opts.new_length_factor * opts.d_t, &held)?;
-        let mesh = tissue.mesh();
-        let cell = |c: Option<crate::graph::CellKey>| c.map_or(-1, |c| mesh.cell_index[c] as i64);
-        self.scene.events.push(Event {
-            step,
-            load: lambda,
-            kind: tr.kind,
-            vertices,
-            cells: [
-                cell(tr.cells[0]),
-                cell(tr.cells[1]),
-                cell(tr.cells[2]),
-                cell(tr.cells[3]),
-            ],
-            position: tr.position,
-            length: tr.length,
-        });
+        self.scene
+            .events
+            .push(scene::event(tissue.mesh(), vertices, &tr, step, lambda));
         Ok(true)
     }
 

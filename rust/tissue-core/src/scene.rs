@@ -502,7 +502,9 @@ impl Scene {
 
 /// The log entry of `tr`; cells keep their dense index for life, vertices are given as they
 /// were numbered before the transition.
-fn event(
+/// The log entry of transition `tr` of the edge `vertices`, in the dense indices of `mesh` (the
+/// mesh after the transition).
+pub(crate) fn event(
     mesh: &crate::mesh::Mesh,
     vertices: [u32; 2],
     tr: &Transition,

@@ -3,6 +3,7 @@ reproduction behind the `slow` marker (`bash scripts/test.sh -m slow`)."""
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -31,6 +32,8 @@ def test_validation_quick(tmp_path):
 def test_fig8_quick(tmp_path):
     p = run("fig8_size.py", "--quick", "--workers", "2", "--out", str(tmp_path / "r"), "--figure", str(tmp_path / "f.png"))
     assert p.stdout.count("symmetric") >= 4
+    # The periodic box, the infinite-size limit, bifurcates at Eq 18's lambda_T and s_T.
+    assert re.search(r"\| 4 x 4 \| 16 \| 1\.532 \| 0\.0521 \| [+-]0\.0 % \|", p.stdout)
     assert (tmp_path / "f.png").stat().st_size > 10_000
 
 

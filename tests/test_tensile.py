@@ -174,3 +174,34 @@ def test_default_run_is_byte_identical_to_the_recorded_one(tmp_path):
     recorded = dict(line.split()[::-1] for line in (Path(__file__).parent / "data" / "default_run.sha256").read_text().splitlines())
     for name, digest in recorded.items():
         assert hashlib.sha256((tmp_path / name).read_bytes()).hexdigest() == digest, f"{name} differs from the recorded run"
+
+
+# ------------------------------------------------------------------ the mode from the shape
+
+
+def _deformed_strip(shape: str) -> tissue.Tissue:
+    """A 40 x 10 strip whose vertices are moved to a neck (both edges pulled in at x = 20) or a
+    shear band (the right half shifted down across an oblique band, the band itself thinned)."""
+    t = tissue.hexagonal_strip(40, 10)
+    v = t.vertices.copy()
+    x, y = v[:, 0], v[:, 1]
+    yc = 0.5 * (y.max() + y.min())
+    if shape == "neck":
+        v[:, 1] = yc + (y - yc) * (1 - 0.5 * np.exp(-((x - 20) / 3) ** 2))
+    else:
+        s = (x - 20) + 0.8 * (y - yc)  # an oblique coordinate across the band
+        v[:, 1] = yc + (y - yc) * (1 - 0.45 * np.exp(-(s / 3) ** 2)) - 2.5 * np.tanh(s / 3)
+    t.vertices = v
+    return t
+
+
+def test_neck_mode_tells_a_neck_from_a_shear_band_by_the_shape():
+    from tissue import measure
+
+    straight = measure.neck_mode(tissue.hexagonal_strip(40, 10))
+    assert straight["mode"] == "none" and straight["depth"] < 0.1
+    neck = measure.neck_mode(_deformed_strip("neck"))
+    assert neck["mode"] == "symmetric" and neck["offset_ratio"] < 0.3
+    assert abs(neck["neck_x"] - 20) < 2 and neck["depth"] > 0.4 * neck["width"]
+    band = measure.neck_mode(_deformed_strip("band"))
+    assert band["mode"] == "antisymmetric" and band["offset_ratio"] > 0.8

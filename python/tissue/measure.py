@@ -22,6 +22,8 @@ __all__ = [
     "centroids",
     "local_stretch",
     "width_profile",
+    "strip_outline",
+    "neck_mode",
     "cell_width",
     "cell_length",
     "mean_width",
@@ -68,6 +70,65 @@ def width_profile(t: Tissue, x_left: float, x_right: float, bins: int) -> tuple[
     np.minimum.at(lo, b, v[:, 1])
     w = np.where(np.isfinite(hi), hi - lo, 0.0)
     return 0.5 * (edges[1:] + edges[:-1]), w
+
+
+def strip_outline(t: Tissue, margin: float = 2.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(x, top, bottom): the strip's upper and lower outline in slices one cell length wide
+    along x, leaving out ``margin`` cell lengths at each end (the grips). Each slice's top and
+    bottom are the extreme y of its vertices, smoothed by a running median over three slices
+    (the zigzag of a free edge is half a cell)."""
+    v = t.vertices
+    ell = cell_length(t)
+    lo, hi = v[:, 0].min() + margin * ell, v[:, 0].max() - margin * ell
+    bins = max(int((hi - lo) / ell), 3)
+    edges = np.linspace(lo, hi, bins + 1)
+    inside = (v[:, 0] >= lo) & (v[:, 0] <= hi)
+    b = np.clip(np.searchsorted(edges, v[inside, 0]) - 1, 0, bins - 1)
+    top, bottom = np.full(bins, -np.inf), np.full(bins, np.inf)
+    np.maximum.at(top, b, v[inside, 1])
+    np.minimum.at(bottom, b, v[inside, 1])
+    keep = np.isfinite(top)
+    x, top, bottom = 0.5 * (edges[1:] + edges[:-1])[keep], top[keep], bottom[keep]
+
+    def median3(a: np.ndarray) -> np.ndarray:
+        if len(a) < 3:
+            return a
+        padded = np.concatenate([a[:1], a, a[-1:]])
+        return np.median(np.stack([padded[:-2], padded[1:-1], padded[2:]]), axis=0)
+
+    return x, median3(top), median3(bottom)
+
+
+#: A neck counts as formed once its depth (the unnecked width minus the narrowest) reaches
+#: this fraction of the unnecked width; :func:`neck_mode` classifies only formed necks.
+NECK_DEPTH = 0.25
+#: Centre-line offset over neck depth above which the mode is a shear band (docs/validation.md).
+SHEAR_OFFSET = 0.5
+
+
+def neck_mode(t: Tissue, margin: float = 2.0) -> dict[str, Any]:
+    """The mode of a deformed strip from its shape (docs/validation.md, Fig 8).
+
+    From :func:`strip_outline`: the width profile w(x) = top - bottom and the centre line
+    c(x) = (top + bottom) / 2. The unnecked ``width`` is the 90th percentile of w (the neck may
+    have spread over most of the strip), the neck's ``depth`` width - min(w); the centre line's
+    lateral ``offset`` is max(c) - min(c). A symmetric neck thins both edges alike and leaves
+    the centre line straight (offset << depth); an antisymmetric shear band moves the two
+    halves of the strip sideways against each other, so the centre line steps by about the
+    depth. ``mode`` is "none" while depth < NECK_DEPTH * width, else "antisymmetric" if
+    offset / depth > SHEAR_OFFSET, else "symmetric". ``neck_x`` is where w is smallest."""
+    x, top, bottom = strip_outline(t, margin)
+    w, c = top - bottom, 0.5 * (top + bottom)
+    w_far = float(np.percentile(w, 90))
+    depth = w_far - float(w.min())
+    offset = float(c.max() - c.min())
+    ratio = offset / depth if depth > 0 else math.inf
+    if depth < NECK_DEPTH * w_far:
+        mode = "none"
+    else:
+        mode = "antisymmetric" if ratio > SHEAR_OFFSET else "symmetric"
+    return {"mode": mode, "depth": depth, "width": w_far, "offset": offset, "offset_ratio": ratio,
+            "neck_x": float(x[np.argmin(w)])}
 
 
 def _hexagon_edge(t: Tissue) -> float:

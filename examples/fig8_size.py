@@ -24,6 +24,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from matplotlib.colors import Normalize
 
 from tissue import measure, plotting, sweep, theory
 from tissue.params import D_T, PAPER_CHI, PAPER_KAPPA
@@ -91,6 +92,8 @@ def main() -> None:
     ap.add_argument("--widths", nargs="+", type=float, default=WIDTHS)
     ap.add_argument("--big", type=int, default=2000, help="strips of more cells stop at --big-stretch")
     ap.add_argument("--big-stretch", type=float, default=1.9)
+    ap.add_argument("--modes-figure", type=Path, default=Path("figures/fig8a_modes.png"),
+                    help="Fig 8a: snapshots of L = 10 strips of every width, both grips")
     a = ap.parse_args()
     if a.quick:
         lengths, widths, boxes, step = [8.0, 12.0], [3.0, 6.0], [(4, 4)], 0.005
@@ -109,6 +112,53 @@ def main() -> None:
     fig = figure(table, box_table, pred)
     plotting.save(fig, a.figure, dpi=160)
     print(f"figure: {a.figure}")
+    if a.quick:
+        fig, lines = mode_figure(6.0, [3.0, 6.0], a.grips, (1.3, 1.6), step)
+    else:
+        fig, lines = mode_figure(10.0, widths, a.grips, MODE_STRETCHES, step)
+    print("\n".join(lines))
+    plotting.save(fig, a.modes_figure, dpi=130)
+    print(f"figure: {a.modes_figure}")
+
+
+#: The paper's Fig 8a shows L = 10 strips at these stretches.
+MODE_STRETCHES = (1.4, 2.1)
+
+
+def mode_figure(length: float, widths: list[float], grips: list[str], stretches: tuple[float, ...], step: float):
+    """Fig 8a: strips of one length and every width, both grips, at ``stretches`` (or their last
+    state before rupture), cells coloured by whether they changed neighbours. Each panel gives
+    the outline's mode (:func:`tissue.measure.neck_mode`) and the mirror symmetry of the strain
+    localized since lambda_T (:func:`tissue.measure.localization_symmetry`: +1 a neck or an X of
+    two bands, below 0.5 one oblique band). Returns the figure and a line per panel."""
+    from tissue import uniaxial_stretch
+
+    grid = np.round(np.arange(1.0 + SNAPSHOT_EVERY, max(stretches) + 1e-9, SNAPSHOT_EVERY), 3)
+    fig = plotting.figure(figsize=(2.2 * len(widths), 2.3 * len(grips) * len(stretches)), layout="constrained")
+    axes = np.atleast_2d(fig.subplots(len(grips) * len(stretches), len(widths)))
+    lines = ["| grip | W | stretch | outline mode (offset/depth) | localization symmetry since lambda_T |", "|---|---|---|---|---|"]
+    for j, width in enumerate(widths):
+        for g, grip in enumerate(grips):
+            r = uniaxial_stretch(length=length, width=width, grip=grip, step=step, max_stretch=max(stretches) + 0.01,
+                                 snapshot_stretches=tuple(grid))
+            lam_t = r.summary["lambda_T"]
+            before = [sn for sn in r.snapshots if sn["stretch"] <= lam_t]
+            ref = before[-1]["tissue"] if before else r.initial
+            for k, lam in enumerate(stretches):
+                snap = min(r.snapshots, key=lambda sn: abs(sn["stretch"] - lam))
+                t = snap["tissue"]
+                m = measure.neck_mode(t)
+                sym = measure.localization_symmetry(ref, t) if t.n_cells == ref.n_cells else math.nan
+                ax = axes[g * len(stretches) + k, j]
+                plotting.draw_tissue(ax, t, snap["rearranged"].astype(float), cmap="coolwarm", norm=Normalize(0, 1), linewidth=0.2)
+                ax.set_aspect("equal")
+                ax.autoscale_view()
+                ax.set_axis_off()
+                ax.set_title(f"W = {width:g}, {grip}, $\\lambda$ = {snap['stretch']:.2f}\n{m['mode']} ({m['offset_ratio']:.2f}), "
+                             f"sym {sym:+.2f}", fontsize=7)
+                lines.append(f"| {grip} | {width:g} | {snap['stretch']:.2f} | {m['mode']} ({m['offset_ratio']:.2f}) | {sym:+.2f} |")
+    fig.suptitle(f"Fig 8a: L = {length:g}; red: cells that changed neighbours", fontsize=9)
+    return fig, lines
 
 
 def report(table, box_table, pred) -> str:
@@ -159,6 +209,9 @@ def figure(table, box_table, pred):
             if box is not None and math.isfinite(box[key]):
                 ax.axhline(box[key], color="0.5", ls=":", lw=1.0, label=f"periodic {box['cols']} x {box['rows']}")
             ax.set_xscale("log", base=2)
+            ticks = sorted({r[across] for r in rows})
+            ax.set_xticks(ticks, [f"{v:g}" for v in ticks])
+            ax.minorticks_off()
             ax.set_xlabel(f"initial {across} {across[0].upper()} ($\\sqrt{{A_0}}$)")
             if j == 0:
                 ax.set_ylabel(f"{name} ($K_A A_0$)")

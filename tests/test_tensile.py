@@ -205,3 +205,20 @@ def test_neck_mode_tells_a_neck_from_a_shear_band_by_the_shape():
     assert abs(neck["neck_x"] - 20) < 2 and neck["depth"] > 0.4 * neck["width"]
     band = measure.neck_mode(_deformed_strip("band"))
     assert band["mode"] == "antisymmetric" and band["offset_ratio"] > 0.8
+
+
+def test_localization_symmetry_is_high_for_a_neck_and_low_for_one_oblique_band():
+    from tissue import measure
+
+    t0 = tissue.hexagonal_strip(40, 10)
+    v0 = t0.vertices
+    yc = 0.5 * (v0[:, 1].max() + v0[:, 1].min())
+    for across, expected in ((0.0, "neck"), (1.0, "band")):  # band at 45 degrees
+        t = t0.copy()
+        v = v0.copy()
+        s = (v0[:, 0] - 20) + across * (v0[:, 1] - yc)  # the coordinate across the localized zone
+        v[:, 0] += 2.0 * np.tanh(s)  # stretch concentrated where s ~ 0
+        t.vertices = v
+        sym = measure.localization_symmetry(t0, t)
+        assert (sym > 0.9) if expected == "neck" else (sym < 0.5), (expected, sym)
+    assert np.isnan(measure.localization_symmetry(t0, t0.copy()))

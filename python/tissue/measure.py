@@ -24,6 +24,7 @@ __all__ = [
     "width_profile",
     "strip_outline",
     "neck_mode",
+    "localization_symmetry",
     "cell_width",
     "cell_length",
     "mean_width",
@@ -129,6 +130,24 @@ def neck_mode(t: Tissue, margin: float = 2.0) -> dict[str, Any]:
         mode = "antisymmetric" if ratio > SHEAR_OFFSET else "symmetric"
     return {"mode": mode, "depth": depth, "width": w_far, "offset": offset, "offset_ratio": ratio,
             "neck_x": float(x[np.argmin(w)])}
+
+
+def localization_symmetry(initial: Tissue, current: Tissue, neighbours: int = 12) -> float:
+    """Mirror symmetry, about the strip's axis, of where the strain has localized between
+    ``initial`` and ``current`` (the same cells): each cell's longitudinal stretch F_xx
+    (:func:`local_stretch`) minus the median, correlated with its mirror image, each cell paired
+    with the cell whose initial centroid is nearest to its mirrored one (x, 2 y_c - y).
+    +1 for a mirror-symmetric pattern (a neck, or two crossing shear bands), about 0 or below
+    for a single oblique band (an antisymmetric mode); NaN before anything localizes."""
+    x0, x = initial.centroids(), current.centroids()
+    if len(x0) != len(x):
+        raise InvalidParameterError(f"initial and current must have the same cells, got {len(x0)} and {len(x)}")
+    f = local_stretch(x0, x, neighbours)
+    f = f - np.median(f)
+    yc = 0.5 * (x0[:, 1].min() + x0[:, 1].max())
+    _, partner = cKDTree(x0).query(np.column_stack([x0[:, 0], 2 * yc - x0[:, 1]]))
+    norm = float(f @ f)
+    return float(f @ f[partner] / norm) if norm > 1e-12 * len(f) else math.nan
 
 
 def _hexagon_edge(t: Tissue) -> float:

@@ -19,6 +19,8 @@ import numpy as np
 from tissue import sweep, theory
 
 KEYS = ("s_T", "lambda_T", "s_star", "lambda_U", "lambda_N")
+#: Where docs/validation.md's Fig 8 section starts: kept when the page is regenerated.
+FIG8_SECTION = "## Fig 8"
 
 
 def curve_run(params: dict) -> dict:
@@ -62,7 +64,9 @@ def main() -> None:
         rows.append((r, pred))
     md = report(rows, table, a.quick)
     doc = a.doc or Path("docs/validation-quick.md" if a.quick else "docs/validation.md")
-    doc.write_text(md)
+    # The Fig 8 size study (examples/fig8_size.py) is written into the same page by hand.
+    kept = doc.read_text().partition(FIG8_SECTION)[1:] if doc.exists() else ("", "")
+    doc.write_text(md + ("\n" + "".join(kept) if kept[0] else ""))
     print(md)
     figures(rows, a)
 

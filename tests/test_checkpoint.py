@@ -22,7 +22,9 @@ from tissue.errors import InvalidParameterError
 from tissue.tensile import CURVE_COLUMNS, uniaxial_stretch
 
 # A short strip that rearranges from stretch ~1.45 on: a few seconds per run.
-SMALL = dict(length=12.0, width=4.0, step=0.002, max_stretch=1.9, snapshot_stretches=(1.3, 1.6, 1.8))
+# Clamped grips: this narrow strip then necks and propagates past step 400 (in the default
+# sliding grips it snaps at stretch 1.56, step 281); sliding grips resume in test_grips.py.
+SMALL = dict(length=12.0, width=4.0, step=0.002, max_stretch=1.9, grip="clamp", snapshot_stretches=(1.3, 1.6, 1.8))
 NOT_RESULTS = {"wall_seconds", "resumed_at_steps"}  # timing and provenance, not results
 
 
@@ -93,7 +95,7 @@ def test_sigint_mid_solve_rolls_back_to_the_last_step(reference, tmp_path):
 
 def _cli(out: Path, *extra: str) -> list[str]:
     return [sys.executable, "-m", "tissue", "stretch", "--length", "12", "--width", "4", "--step", "0.002",
-            "--max-stretch", "1.9", "--snapshots", "1.3,1.6,1.8", "--no-figures", "--quiet", "--out", str(out), *extra]
+            "--max-stretch", "1.9", "--grip", "clamp", "--snapshots", "1.3,1.6,1.8", "--no-figures", "--quiet", "--out", str(out), *extra]
 
 
 def _outputs(out: Path) -> dict[str, bytes]:

@@ -16,7 +16,10 @@ from tissue import theory
 from tissue.cli import main
 from tissue.tensile import StretchConfig, uniaxial_stretch
 
-SMALL = dict(length=12, width=5, step=0.004, snapshot_stretches=(1.0, 1.2, 1.5, 1.8, 2.1))
+# A short strip in clamped grips: on a strip this short the sliding grips' plateau is 27 % above
+# Eq (21)'s s_* (W = 5 strips have the highest s_*, docs/validation.md, Fig 8) and the checks
+# below need a plateau; the default (sliding) grips run in test_grips.py and the default-run hash.
+SMALL = dict(length=12, width=5, step=0.004, grip="clamp", snapshot_stretches=(1.0, 1.2, 1.5, 1.8, 2.1))
 
 
 @pytest.fixture(scope="module")
@@ -166,7 +169,7 @@ def test_cli_stretch_and_theory(tmp_path):
 
 
 def test_default_run_is_byte_identical_to_the_recorded_one(tmp_path):
-    """The default `tissue stretch` (FIRE, clamped 30 x 10 strip to rupture) writes exactly the
+    """The default `tissue stretch` (FIRE, 30 x 10 strip in sliding grips to rupture) writes exactly the
     curve.csv and events.csv recorded in tests/data/default_run.sha256: a refactoring must not
     change a bit. A deliberate change of the physics or the default solver updates the file
     (and says so in its commit)."""

@@ -9,9 +9,10 @@ the grip faces (docs/tensile.md, "Nominal stress").
 
 Grips (docs/tensile.md, :func:`grip_vertices`): the vertices within 0.75 cell lengths of each
 end, i.e. the outer vertical edge of the end cell of every row of a hexagonal strip.
-``grip="clamp"`` holds them in x and y (the default); ``grip="slide"`` holds x only, letting
-the ends contract laterally (the grip-face edges that shorten are merged or flipped on the grip
-line, docs/topology.md). A tissue given to the test is gripped as given and relaxed in its grips
+``grip="slide"`` (the default) holds x only, letting the ends contract laterally (the grip-face
+edges that shorten are merged or flipped on the grip line, docs/topology.md); ``grip="clamp"``
+holds them in x and y. Sliding grips are the default because their results do not depend on
+the strip's size (docs/validation.md, Fig 8); clamped ones start the neck at their corners. A tissue given to the test is gripped as given and relaxed in its grips
 (:func:`relax_in_grips`), so that an irregular end is held whole.
 """
 
@@ -58,12 +59,12 @@ class StretchConfig:
     chi: float = PAPER_CHI
     d_t: float = D_T
     step: float = 0.001
-    max_stretch: float = 3.0
+    max_stretch: float = 3.5
     solver: str = DEFAULT_RELAX.solver
     tol: float = 1e-7
     dt: float | None = None
     max_iter: int = 2_000_000
-    grip: str = "clamp"
+    grip: str = "slide"
     t1_mode: str = DEFAULT_T1.mode
     new_length_factor: float = DEFAULT_T1.new_length_factor
     predictor: str = "secant"

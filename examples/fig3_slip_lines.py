@@ -17,4 +17,5 @@ if __name__ == "__main__":
     a = p.parse_args()
     result = uniaxial_stretch(length=a.length, width=a.width, chi=a.chi, kappa=a.kappa, progress=True,
                               snapshot_stretches=(1.6, 1.7, 1.8, 1.9, 2.0))
-    print(plotting.fig3(result, a.out))
+    plotting.fig3(result, a.out)
+    print(a.out)

@@ -16,7 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from tissue import sweep, theory
+from matplotlib import colormaps
+
+from tissue import plotting, sweep, theory
 
 KEYS = ("s_T", "lambda_T", "s_star", "lambda_U", "lambda_N")
 
@@ -109,20 +111,20 @@ def report(rows, table, quick: bool) -> str:
 
 
 def figures(rows, a) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """Fig 7 (measured against predicted, over chi) and Fig 4c-d (elastic branches against Eq
+    17), as matplotlib Figures without pyplot (the backend is left alone)."""
     a.figures.mkdir(parents=True, exist_ok=True)
     chi_rows = sorted([(r, p) for r, p in rows if abs(r["kappa"] - 0.16) < 1e-12], key=lambda rp: rp[0]["chi"])
-    fig, axes = plt.subplots(2, 3, figsize=(10, 6))
+    fig = plotting.figure(figsize=(10, 6), layout="constrained")
+    axes = fig.subplots(2, 3)
     ax = axes[0, 0]
-    cmap = plt.get_cmap("viridis")
+    cmap = colormaps["viridis"]
     for i, (r, _) in enumerate(chi_rows):
         c = np.genfromtxt(a.out / "curves" / r["curve"], delimiter=",", names=True)
         ax.plot(c["stretch"], c["stress"], color=cmap(i / max(1, len(chi_rows) - 1)), lw=0.9, label=f"$\\chi$ = {r['chi']:.2f}")
-    ax.set_xlabel(r"$\lambda$"), ax.set_ylabel("$s$"), ax.legend(fontsize=6), ax.set_title("(a) simulated curves", fontsize=9)
+    ax.set_xlabel(r"stretch $\lambda$"), ax.set_ylabel(r"nominal stress $s$ ($K_A A_0$)"), ax.legend(fontsize=6)
+    ax.set_title("simulated curves", fontsize=9)
+    plotting.panel_letter(ax, "a")
     chi = np.array([r["chi"] for r, _ in chi_rows])
     chi_fine = np.linspace(chi.min(), min(chi.max(), 3.72), 60)
     th = {k: [] for k in KEYS}
@@ -133,28 +135,33 @@ def figures(rows, a) -> None:
             p = {k: math.nan for k in KEYS}
         for k in KEYS:
             th[k].append(p[k])
-    for ax, k, label in zip(axes.flat[1:], KEYS, ["(b) $s_T$", "(b) $\\lambda_T$", "(c) $s_*$", "(d) $\\lambda_U$", "(e) $\\lambda_N$"]):
+    labels = {"s_T": r"$s_T$ ($K_A A_0$)", "lambda_T": r"$\lambda_T$", "s_star": r"$s_*$ ($K_A A_0$)",
+              "lambda_U": r"$\lambda_U$", "lambda_N": r"$\lambda_N$"}
+    for ax, k, letter in zip(axes.flat[1:], KEYS, "bcdef"):
         ax.plot(chi_fine, th[k], "k-", lw=1, label="theory")
         ax.plot(chi, [r[k] for r, _ in chi_rows], "o", color="C3", ms=4, label="simulation")
-        ax.set_xlabel(r"$\chi$"), ax.set_title(label, fontsize=9), ax.legend(fontsize=6)
-    fig.tight_layout()
-    fig.savefig(a.figures / "fig7_chi_sweep.png", dpi=160)
-    # Fig 4c-d: elastic branches, simulation against Eq (17).
-    fig, axes = plt.subplots(1, 2, figsize=(8, 3.2))
-    for ax, group, key, label in ((axes[0], chi_rows, "chi", r"$\chi$"),
-                                  (axes[1], sorted([(r, p) for r, p in rows if abs(r["chi"] - 3.7) < 1e-12], key=lambda rp: rp[0]["kappa"]), "kappa", r"$\kappa$")):
+        ax.set_xlabel(r"shape index $\chi$"), ax.set_ylabel(labels[k]), ax.legend(fontsize=6)
+        plotting.panel_letter(ax, letter)
+    plotting.save(fig, a.figures / "fig7_chi_sweep.png", dpi=160)
+    # Fig 4c-d: elastic branches, simulation (open markers, thinned) against Eq (17) (lines on top).
+    fig = plotting.figure(figsize=(8, 3.2), layout="constrained")
+    axes = fig.subplots(1, 2)
+    kappa_rows = sorted([(r, p) for r, p in rows if abs(r["chi"] - 3.7) < 1e-12], key=lambda rp: rp[0]["kappa"])
+    for ax, group, key, label, letter in ((axes[0], chi_rows, "chi", r"$\chi$", "c"), (axes[1], kappa_rows, "kappa", r"$\kappa$", "d")):
         for i, (r, _) in enumerate(group):
             c = np.genfromtxt(a.out / "curves" / r["curve"], delimiter=",", names=True)
             el = c["stretch"] <= r["lambda_T"]
-            col = f"C{i}"
-            ax.plot(c["stretch"][el], c["stress"][el], "o", ms=2, color=col, label=f"{label} = {r[key]:.2f} sim")
+            every = max(1, int(el.sum()) // 12)
+            ax.plot(c["stretch"][el][::every], c["stress"][el][::every], "o", ms=3.5, mfc="none", mew=0.8, color=f"C{i}",
+                    zorder=2, label=f"{label} = {r[key]:.2f}")
             lam = np.linspace(1, r["lambda_T"], 100)
-            ax.plot(lam, theory.elastic_stress(lam, r["kappa"], r["chi"]), "-", color=col, lw=0.8)
-        ax.set_xlabel(r"$\lambda$"), ax.set_ylabel("$s$"), ax.legend(fontsize=6)
-    axes[0].set_title("(c) elastic branch, lines: Eq (17)", fontsize=9)
-    axes[1].set_title("(d) elastic branch, lines: Eq (17)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(a.figures / "fig4_elastic.png", dpi=160)
+            ax.plot(lam, theory.elastic_stress(lam, r["kappa"], r["chi"]), "-", color=f"C{i}", lw=1.2, zorder=3)
+        ax.plot([], [], "-", color="0.3", lw=1.2, label="Eq (17)")
+        ax.plot([], [], "o", mfc="none", color="0.3", ms=3.5, label="simulation")
+        ax.set_xlabel(r"stretch $\lambda$"), ax.set_ylabel(r"nominal stress $s$ ($K_A A_0$)"), ax.legend(fontsize=6)
+        ax.set_title("elastic branch", fontsize=9)
+        plotting.panel_letter(ax, letter)
+    plotting.save(fig, a.figures / "fig4_elastic.png", dpi=160)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The whole test suite from a fresh clone: set-up, the Rust habits (format, lints), the Rust
-# core's tests, the extension's stub, then pytest.
+# core's tests, the extension's stub, the package metadata as an index would show it, then pytest.
 # Extra arguments go to pytest (e.g. `bash scripts/test.sh -m slow`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -10,4 +10,8 @@ cargo clippy --release --all-targets --quiet -- -D warnings
 cargo test -p tissue-core --release --quiet
 # The hand-written stub of the extension must match it.
 .venv/bin/python -m mypy.stubtest tissue._core
+# The sdist's metadata (license, classifiers, README rendering), as PyPI would check it: seconds.
+rm -rf target/sdist-check
+.venv/bin/maturin sdist --quiet --out target/sdist-check > /dev/null
+.venv/bin/python -m twine check --strict target/sdist-check/*
 .venv/bin/python -m pytest "$@"

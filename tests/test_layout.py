@@ -13,8 +13,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "python" / "tissue"
 
 #: Floor of every module, lowest first; a module may import only from its own floor or below.
 FLOORS: dict[str, int] = {
-    "tissue._core": 0, "tissue.errors": 0, "tissue._validate": 0,
-    "tissue._tissue": 1, "tissue.scene": 1, "tissue.builders": 1, "tissue.params": 1,
+    "tissue._core": 0, "tissue.errors": 0, "tissue._validate": 0, "tissue._progress": 0, "tissue._polygons": 0,
+    "tissue._tissue": 1, "tissue.scene": 1, "tissue.builders": 1, "tissue.params": 1, "tissue.threads": 1,
     "tissue.measure": 2, "tissue.theory": 2, "tissue.reference": 2, "tissue.stability": 2,
     "tissue.io": 3,
     "tissue.sweep": 4,
@@ -25,7 +25,7 @@ FLOORS: dict[str, int] = {
 }
 
 #: May be imported inside a function: optional dependencies the package works without.
-OPTIONAL = {"distributed", "dask", "tyssue", "pandas", "shapely", "xarray", "imageio", "imageio_ffmpeg", "IPython"}
+OPTIONAL = {"distributed", "dask", "tyssue", "pandas", "shapely", "xarray", "imageio", "imageio_ffmpeg", "IPython", "matplotlib"}
 
 
 def _modules() -> dict[str, Path]:

@@ -8,7 +8,7 @@ tension positive).
 import importlib
 from typing import Any
 
-from . import defects, disorder, errors, io, measure, params, periodic, stability, sweep, tensile, theory
+from . import defects, disorder, errors, io, measure, params, periodic, stability, sweep, tensile, theory, threads
 from ._core import __version__
 from ._tissue import Tissue
 from .builders import (
@@ -23,6 +23,7 @@ from .io import export_vtk, load, read_trajectory, save, write_trajectory
 from .params import BoxOptions, RelaxOptions, T1Options, VertexModel
 from .periodic import PeriodicResult, periodic_uniaxial
 from .scene import Scene
+from .threads import set_num_threads
 from .tensile import StretchConfig, StretchResult, uniaxial_stretch
 from .errors import (
     CheckpointError,
@@ -33,6 +34,7 @@ from .errors import (
     NonFiniteError,
     NumericalError,
     TheoryError,
+    ThreadPoolError,
     TissueError,
     TopologyError,
 )
@@ -50,6 +52,8 @@ __all__ = [
     "sweep",
     "tensile",
     "theory",
+    "threads",
+    "set_num_threads",
     "Tissue",
     "Scene",
     "VertexModel",
@@ -83,6 +87,7 @@ __all__ = [
     "InvertedCellError",
     "TheoryError",
     "CheckpointError",
+    "ThreadPoolError",
 ]
 
 #: Submodules imported on first use (SPEC 1 lazy loading): plotting pulls in matplotlib, which

@@ -5,10 +5,12 @@ from typing import Any, ClassVar, final
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["BoxOptions", "PeriodicUniaxial", "RelaxOptions", "SOLVER_NAMES", "Scene", "T1Options", "Tissue", "VertexModel", "__version__"]
+__all__ = ["BoxOptions", "PeriodicUniaxial", "RelaxOptions", "SOLVER_NAMES", "Scene", "T1Options", "Tissue", "VertexModel", "__version__", "set_num_threads"]
 
 __version__: str
 SOLVER_NAMES: list[str]
+
+def set_num_threads(n: int) -> int: ...
 
 @final
 class VertexModel:

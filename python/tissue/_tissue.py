@@ -7,12 +7,14 @@ in K_A A0 (tension positive). ``kappa = K_P / (K_A A0)`` and ``chi = P0 / sqrt(A
 from __future__ import annotations
 
 from collections.abc import Sequence
+from io import BytesIO
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 
 from . import _core
+from ._polygons import chain_loops, merge_corners, signed_area
 from ._validate import as_cells, as_vertices, check_parameter, index as _index
 from .errors import InvalidParameterError, InvalidTissueError
 from .params import RelaxOptions, VertexModel, relax_options, vertex_model
@@ -43,6 +45,93 @@ class Tissue:
         than 3 vertices, bad or repeated indices, clockwise or self-intersecting cells, coincident
         or unused vertices, edges used twice in one direction, overlapping cells, pinch points."""
         return cls(_core.Tissue.from_polygons(as_vertices(vertices), as_cells(cells)))
+
+    # -- other libraries (each an optional dependency) --------------------------------------
+
+    @classmethod
+    def from_shapely(cls, polygons: Any, merge_tol: float = 1e-9) -> Tissue:
+        """Build a tissue from shapely polygons (a list of ``Polygon``, a ``MultiPolygon`` or a
+        ``GeometryCollection`` of them), one cell each, in order. Corners closer than
+        ``merge_tol`` (sqrt(A0)) are merged into one vertex (their mean), and a corner within
+        ``merge_tol`` of a neighbour's side is inserted into that side, so polygons that were
+        drawn or computed separately (a segmentation, a GIS layer) share their vertices as a
+        tissue must. Clockwise polygons are reoriented; a polygon with holes is refused
+        (InvalidTissueError), and so is anything :meth:`from_polygons` refuses."""
+        import shapely
+        from shapely.geometry import Polygon
+        from shapely.geometry.polygon import orient
+
+        geoms = list(getattr(polygons, "geoms", polygons))
+        rings = []
+        for c, g in enumerate(geoms):
+            if not isinstance(g, Polygon):
+                raise InvalidTissueError(f"polygons[{c}] is a {type(g).__name__}, not a shapely Polygon")
+            if len(g.interiors):
+                raise InvalidTissueError(f"polygons[{c}] has {len(g.interiors)} hole(s); a cell is a simple polygon")
+            if g.is_empty or not shapely.is_valid(g):
+                raise InvalidTissueError(f"polygons[{c}] is empty or not a valid polygon ({shapely.is_valid_reason(g)})")
+            rings.append(np.asarray(orient(g, 1.0).exterior.coords)[:-1, :2])
+        vertices, cells = merge_corners(rings, check_parameter("merge_tol", merge_tol))
+        return cls.from_polygons(vertices, cells)
+
+    def to_shapely(self) -> list[Any]:
+        """Every cell as a shapely ``Polygon`` (counterclockwise), in cell order; a periodic
+        tissue's cells unwrapped (:meth:`cell_polygons`)."""
+        from shapely.geometry import Polygon
+
+        return [Polygon(p) for p in self.cell_polygons()]
+
+    def to_tyssue(self) -> Any:
+        """This tissue as a tyssue ``Sheet`` (2D, its geometry updated by ``PlanarGeometry``):
+        ``vert_df`` x, y in vertex order; ``face_df`` one face per cell, in cell order;
+        ``edge_df`` one half-edge per cell side, srce -> trgt counterclockwise around its face
+        (tyssue's orientation, positive areas). tyssue is optional; :meth:`tyssue_datasets`
+        gives the same tables without it (pandas only). Free boundaries only."""
+        from tyssue import PlanarGeometry, Sheet, config
+
+        sheet = Sheet("tissue", self.tyssue_datasets(), specs=config.geometry.planar_spec(), coords=["x", "y"])
+        PlanarGeometry.update_all(sheet)
+        return sheet
+
+    def tyssue_datasets(self) -> dict[str, Any]:
+        """The ``{"vert", "edge", "face"}`` DataFrames a tyssue ``Sheet`` is built from (see
+        :meth:`to_tyssue`; pandas is optional)."""
+        import pandas as pd
+
+        if self.periodic_box() is not None:
+            raise InvalidParameterError("a periodic tissue has no tyssue Sheet equivalent here (free boundaries only)")
+        cells = self.cells
+        srce = np.concatenate(cells)
+        trgt = np.concatenate([np.roll(c, -1) for c in cells])
+        face = np.repeat(np.arange(self.n_cells), [len(c) for c in cells])
+        v = self.vertices
+        return {
+            "vert": pd.DataFrame({"x": v[:, 0], "y": v[:, 1]}, index=pd.RangeIndex(self.n_vertices, name="vert")),
+            "edge": pd.DataFrame({"srce": srce, "trgt": trgt, "face": face}, index=pd.RangeIndex(len(srce), name="edge")),
+            "face": pd.DataFrame({"area": self.areas()}, index=pd.RangeIndex(self.n_cells, name="face")),
+        }
+
+    @classmethod
+    def from_tyssue(cls, sheet: Any) -> Tissue:
+        """A tissue from a 2D tyssue ``Sheet`` (or anything with its ``vert_df`` (x, y),
+        ``edge_df`` (srce, trgt, face) and ``face_df``): one cell per face in ``face_df``
+        order, its corners chained from the face's half-edges and made counterclockwise;
+        vertices in ``vert_df`` order (unused ones dropped). Raises InvalidTissueError for a
+        face whose edges are not one loop, and whatever :meth:`from_polygons` refuses."""
+        vert, edge, face = sheet.vert_df, sheet.edge_df, sheet.face_df
+        vpos = {k: i for i, k in enumerate(vert.index)}
+        xy = vert[["x", "y"]].to_numpy(dtype=float)
+        loops = chain_loops(edge["srce"].map(vpos).to_numpy(), edge["trgt"].map(vpos).to_numpy(), edge["face"].to_numpy())
+        cells = []
+        for f in face.index:
+            if f not in loops:
+                raise InvalidTissueError(f"face {f} has no edges")
+            loop = loops[f]
+            cells.append(loop if signed_area(xy[loop]) > 0 else loop[::-1])
+        used = np.unique(np.concatenate(cells)) if cells else np.zeros(0, dtype=int)
+        remap = np.full(len(xy), -1, dtype=np.int64)
+        remap[used] = np.arange(len(used))
+        return cls.from_polygons(xy[used], [remap[c] for c in cells])
 
     def copy(self) -> Tissue:
         """An independent copy (the graph and positions)."""
@@ -265,6 +354,66 @@ class Tissue:
             fixed = np.ascontiguousarray(fixed)
         return self._core.relax(model, opts, fixed)
 
+    # -- drawing (matplotlib, imported on first use) ----------------------------------------
+
+    def plot(self, ax: Any = None, color: Any = None, *, cmap: str | Any = "viridis", norm: Any = None,
+             edgecolor: Any = "k", linewidth: float = 0.3) -> Any:
+        """Draw every cell as a polygon on ``ax`` (a matplotlib Axes; None: on a new Figure,
+        made without pyplot, so the backend never changes). Returns the Axes; the cells are its
+        last collection (``ax.collections[-1]``, e.g. for ``fig.colorbar``).
+
+        ``color`` is None (light grey), one matplotlib colour for every cell, or one number per
+        cell (e.g. ``t.areas()`` or a stress component), mapped through ``cmap`` and ``norm``;
+        NaN values are drawn in the colour map's "bad" colour (transparent by default). A
+        periodic tissue is drawn with its cells unwrapped (:meth:`cell_polygons`)."""
+        from matplotlib.collections import PolyCollection
+        from matplotlib.figure import Figure
+
+        if ax is None:
+            ax = Figure(figsize=(6.0, 6.0 * _aspect(self))).subplots()
+        pc = PolyCollection(self.cell_polygons(), edgecolors=edgecolor, linewidths=linewidth)
+        values = None if color is None or isinstance(color, str) else np.asarray(color)
+        if values is not None and values.ndim == 1 and values.dtype.kind in "iuf":
+            if len(values) != self.n_cells:
+                raise InvalidParameterError(f"color has {len(values)} values but the tissue has {self.n_cells} cells")
+            pc.set_array(values)
+            pc.set_cmap(cmap)
+            if norm is not None:
+                pc.set_norm(norm)
+        else:
+            pc.set_facecolor("#e8e8e8" if color is None else color)
+        ax.add_collection(pc)
+        ax.set_aspect("equal")
+        ax.autoscale_view()
+        ax.set_axis_off()
+        return ax
+
+    #: Above this many cells a notebook shows the text repr rather than a drawing (drawing 1e5
+    #: polygons takes seconds).
+    MAX_DRAWN_CELLS = 20_000
+
+    def _repr_png_(self) -> bytes | None:
+        """The tissue drawn, for Jupyter's rich display (None above MAX_DRAWN_CELLS cells or
+        without matplotlib: the text repr is shown instead)."""
+        if self.n_cells > self.MAX_DRAWN_CELLS:
+            return None
+        try:
+            ax = self.plot()
+        except ImportError:
+            return None
+        buf = BytesIO()
+        ax.figure.savefig(buf, format="png", dpi=80, bbox_inches="tight")
+        return buf.getvalue()
+
     def __repr__(self) -> str:
         pieces, holes = self.topology()
         return f"Tissue({self.n_cells} cells, {self.n_vertices} vertices, {self.n_edges} edges, {pieces} piece(s), {holes} hole(s))"
+
+
+def _aspect(t: Tissue) -> float:
+    """Height over width of the tissue's bounding box, clamped to [0.05, 1.5] for a figure."""
+    if t.n_vertices == 0:
+        return 1.0
+    pts = np.concatenate(t.cell_polygons()) if t.n_cells else t.vertices
+    w, h = np.ptp(pts, axis=0)
+    return float(np.clip(h / w if w > 0 else 1.0, 0.05, 1.5))

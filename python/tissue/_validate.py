@@ -3,9 +3,12 @@ InvalidParameterError / InvalidTissueError that names the argument and the value
 
 from __future__ import annotations
 
+import difflib
+import functools
+import inspect
 import math
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -82,3 +85,31 @@ def even_int(name: str, v: object, minimum: int = 2, even: bool = False) -> int:
         need = f"an {'even ' if even else ''}integer >= {minimum}"
         raise InvalidParameterError(f"{name} must be {need}, got {v!r}")
     return int(v)
+
+
+def check_keywords(what: str, given: Iterable[str], valid: Iterable[str], noun: str = "argument") -> None:
+    """Raise InvalidParameterError for the first name in ``given`` that is not in ``valid``,
+    naming the nearest valid one (a typo such as ``lenght`` for ``length``)."""
+    known = list(valid)
+    for name in given:
+        if name not in known:
+            near = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
+            hint = f"did you mean {near[0]!r}?" if near else f"the valid ones are {', '.join(sorted(known))}"
+            raise InvalidParameterError(f"{what} got an unknown {noun} {name!r}; {hint}")
+
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def checked_keywords(fn: F) -> F:
+    """Decorate a public function so that an unknown keyword argument raises
+    InvalidParameterError naming the nearest valid one, instead of Python's plain TypeError."""
+    params = inspect.signature(fn).parameters.values()
+    names = [p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        check_keywords(f"{fn.__name__}()", kwargs, names)
+        return fn(*args, **kwargs)
+
+    return wrapper  # type: ignore[return-value]

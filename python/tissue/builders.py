@@ -13,10 +13,11 @@ from scipy.spatial import Voronoi
 
 from . import _core
 from ._tissue import Tissue
-from ._validate import as_cells, as_vertices, check_parameter, even_int, positive_int
+from ._validate import as_cells, as_vertices, check_parameter, checked_keywords, even_int, positive_int
 from .errors import InvalidParameterError, InvalidTissueError
 
 
+@checked_keywords
 def hexagonal_strip(length: float = 30.0, width: float = 10.0) -> Tissue:
     """A strip of unit-area regular hexagons, ``length`` along the load axis x and ``width``
     along y (sqrt(A0)), oriented as in the paper: two edges of every cell perpendicular to x.
@@ -27,11 +28,13 @@ def hexagonal_strip(length: float = 30.0, width: float = 10.0) -> Tissue:
     return Tissue(_core.Tissue.hexagonal_strip(length, width))
 
 
+@checked_keywords
 def hexagonal_patch(cols: int, rows: int) -> Tissue:
     """A ``cols`` x ``rows`` patch of unit-area regular hexagons (same orientation as the strip)."""
     return Tissue(_core.Tissue.hexagonal_patch(positive_int("cols", cols), positive_int("rows", rows)))
 
 
+@checked_keywords
 def voronoi_tissue(n_cells: int, aspect: float = 1.0, seed: int = 0, lloyd: int = 0) -> Tissue:
     """A disordered tissue: the Voronoi tessellation of ``n_cells`` uniform random seeds in an
     L x W rectangle with L / W = ``aspect`` and L W = n_cells (mean cell area 1), clipped
@@ -105,6 +108,7 @@ def from_periodic_polygons(vertices: Any, cells: Any, images: Any, box: tuple[fl
     return Tissue(_core.Tissue.from_periodic_polygons(as_vertices(vertices), cells, imgs, (lx, ly)))
 
 
+@checked_keywords
 def hexagonal_periodic(cols: int = 4, rows: int = 4) -> Tissue:
     """A periodic ``cols`` x ``rows`` lattice of unit-area regular hexagons in the paper's
     orientation (two edges of every cell perpendicular to x, odd rows shifted by half a cell),
@@ -115,6 +119,7 @@ def hexagonal_periodic(cols: int = 4, rows: int = 4) -> Tissue:
     return Tissue(_core.Tissue.hexagonal_periodic(cols, rows))
 
 
+@checked_keywords
 def hexagonal_periodic_rotated(cols: int = 6, rows: int = 2) -> Tissue:
     """The same lattice turned by 90 degrees, two edges of every cell *parallel* to x (the
     rearranged, armchair-along-x lattice of Sec 4.1.3): ``cols`` columns along x (even),

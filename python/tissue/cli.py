@@ -1,5 +1,6 @@
-"""The `tissue` command line: ``tissue stretch`` (the paper's tensile test) and
-``tissue theory`` (the constitutive model's predictions)."""
+"""The `tissue` command line: ``tissue stretch`` (the paper's tensile test), ``tissue theory``
+(the constitutive model's predictions) and ``tissue ensemble`` (many disordered strips, on a
+local pool or a Dask cluster). ``tissue`` alone, or ``python -m tissue``, prints the help."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import sys
 from pathlib import Path
 
 from . import disorder, plotting, theory
+from ._core import __version__
 from .errors import TissueError
 from .params import D_T, DISORDER_CHI, PAPER_CHI, PAPER_KAPPA
 from .scene import SOLVERS, T1_MODES
@@ -79,6 +81,9 @@ def _ensemble_parser(sub) -> None:
     p.add_argument("--step", type=float, default=0.001, help="grip displacement per loading step, fraction of L")
     p.add_argument("--max-stretch", type=float, default=3.0, help="stop a sample at this stretch")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the samples on the Dask cluster of this scheduler (e.g. tcp://host:8786) instead of local "
+                        "processes; needs tissue[dask]. Each worker's engine threads = its own thread count")
     p.add_argument("--curves", type=Path, default=None, help="also keep every sample's curve in this folder")
     p.add_argument("--out", type=Path, default=Path("results/ensemble.csv"), help="the per-sample table (CSV)")
     p.add_argument("--resume", action="store_true",
@@ -100,18 +105,42 @@ def run_ensemble(args: argparse.Namespace) -> int:
         return _fail(f"--out must name a .csv file, got {args.out}")
     if (msg := _check_out(args.out.parent)) is not None:
         return _fail(msg)
+    client = None
+    if args.scheduler is not None:
+        if args.workers is not None:
+            return _fail("--workers sizes the local process pool; with --scheduler the cluster's workers run the samples")
+        try:
+            client = _dask_client(args.scheduler)
+        except (ImportError, OSError) as exc:
+            return _fail(str(exc))
     try:
         table = disorder.ensemble(args.samples, args.cells, args.aspect, args.chi, args.kappa, lloyd=args.lloyd,
                                   step=args.step, max_stretch=args.max_stretch, first_seed=args.first_seed,
                                   curves=args.curves, out=args.out, resume=not args.no_resume,
-                                  workers=args.workers, progress=not args.quiet)
+                                  workers=args.workers, executor=client, progress=not args.quiet)
     except TissueError as exc:
         return _fail(str(exc))
+    finally:
+        if client is not None:
+            client.close()
     if not args.quiet:
         print(f"{len(table.ok)} samples ok, {len(table.failed)} failed; table in {args.out}")
         for r in table.failed:
             print(f"  failed seed {r.get('seed')}: {r.get('error')}", file=sys.stderr)
     return 0 if not table.failed else 1
+
+
+def _dask_client(address: str):
+    """A ``distributed.Client`` connected to the scheduler at ``address``; ImportError without
+    dask.distributed, OSError naming the address if it does not answer within 10 s."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ImportError("--scheduler needs dask.distributed: pip install 'tissue[dask]'") from None
+    try:
+        return Client(address, timeout="10s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise OSError(f"--scheduler {address}: no Dask scheduler answered there ({type(exc).__name__}: {exc})") from None
 
 
 def _fail(msg: str) -> int:
@@ -215,6 +244,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The `tissue` argument parser with its three subcommands."""
     parser = argparse.ArgumentParser(prog="tissue", description="Vertex-model simulations of epithelial tissue mechanics "
                                      "(He & Xue, necking of epithelial tissues).")
+    parser.add_argument("--version", action="version", version=f"tissue {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, title="commands")
     _stretch_parser(sub)
     _theory_parser(sub)
@@ -223,8 +253,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the `tissue` command; ``argv`` defaults to sys.argv[1:]."""
-    args = build_parser().parse_args(argv)
+    """Entry point of the `tissue` command; ``argv`` defaults to sys.argv[1:]. No arguments at
+    all print the help (exit 0)."""
+    parser = build_parser()
+    if not (sys.argv[1:] if argv is None else argv):
+        parser.print_help()
+        return 0
+    args = parser.parse_args(argv)
     return {"stretch": run_stretch, "theory": run_theory, "ensemble": run_ensemble}[args.command](args)
 
 

@@ -59,5 +59,9 @@ class CheckpointError(InvalidParameterError):
     """The file given as a checkpoint is missing, damaged, foreign, or from another run."""
 
 
+class ThreadPoolError(TissueError, RuntimeError):
+    """The engine's thread pool exists already and cannot be resized (:func:`tissue.set_num_threads`)."""
+
+
 class InternalError(TissueError):
     """A bug inside tissue-core (a caught Rust panic). Please report it with the input."""

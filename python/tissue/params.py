@@ -18,6 +18,7 @@ from __future__ import annotations
 from typing import Any
 
 from ._core import SOLVER_NAMES, BoxOptions, RelaxOptions, T1Options, VertexModel
+from ._validate import check_keywords
 from .errors import InvalidParameterError
 
 __all__ = ["BoxOptions", "DEFAULT_RELAX", "DEFAULT_T1", "D_T", "PAPER_KAPPA", "PAPER_CHI", "DISORDER_CHI", "RelaxOptions", "T1Options", "VertexModel", "SOLVERS", "T1_MODES",
@@ -40,6 +41,7 @@ T1_MODES: tuple[str, ...] = ("sequential", "simultaneous")
 
 
 def _build(cls: type, what: str, settings: dict[str, Any]) -> Any:
+    check_keywords(what, settings, settings_of(cls))
     try:
         return cls(**settings)
     except TypeError as exc:  # an unknown keyword or a value of the wrong type

@@ -21,12 +21,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from . import _core, theory
 from ._tissue import Tissue
-from ._validate import check_parameter
+from ._validate import check_parameter, checked_keywords
 from .builders import from_periodic_polygons, hexagonal_periodic, hexagonal_periodic_rotated
 from .errors import InvalidParameterError
 from .measure import cells_along_axes, edge_orientations, neighbour_sets
@@ -113,6 +114,29 @@ class PeriodicResult:
     #: of Eq (2) over the vertices at the step's box, the two translations projected out), K_A A0.
     lowest_eigenvalue: np.ndarray | None = None
 
+    def __repr__(self) -> str:
+        lt = self.lambda_T
+        first = f", the first at stretch {lt:.4f}" if math.isfinite(lt) else ""
+        return (f"PeriodicResult({self.shape[0]} x {self.shape[1]}{' rotated' if self.rotated else ''} lattice, "
+                f"kappa {self.kappa:g}, chi {self.chi:g}, d_t {self.d_t:g};\n"
+                f"  {len(self.stretch)} steps to stretch {self.stretch[-1]:.4f}, s from {self.stress.min():.4f} to "
+                f"{self.stress.max():.4f} (K_A A0);\n"
+                f"  {int(self.transitions.sum())} T1s{first}; {len(self.snapshots)} snapshots)")
+
+    def to_frame(self) -> Any:
+        """The per-step curve as a ``pandas.DataFrame``: stretch, stress, lateral, sigma_xx,
+        sigma_xy, sigma_yy, energy, transitions, t1_count, changed, shortest_edge (pandas is
+        optional)."""
+        import pandas as pd
+
+        cols = {"stretch": self.stretch, "stress": self.stress, "lateral": self.lateral,
+                "sigma_xx": self.sigma[:, 0, 0], "sigma_xy": self.sigma[:, 0, 1], "sigma_yy": self.sigma[:, 1, 1],
+                "energy": self.energy, "transitions": self.transitions, "t1_count": self.t1_count,
+                "changed": self.changed, "shortest_edge": self.shortest_edge}
+        if self.lowest_eigenvalue is not None:
+            cols["lowest_eigenvalue"] = self.lowest_eigenvalue
+        return pd.DataFrame(cols)
+
     @property
     def t1_count(self) -> np.ndarray:
         """Cumulative T1 count per step."""
@@ -133,6 +157,7 @@ class PeriodicResult:
         return out
 
 
+@checked_keywords
 def periodic_uniaxial(
     cols: int = 4,
     rows: int = 4,

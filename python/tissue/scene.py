@@ -14,7 +14,7 @@ import numpy as np
 
 from . import _core
 from ._tissue import Tissue
-from ._validate import index
+from ._validate import check_keywords, index
 from .errors import InvalidParameterError
 from .params import (
     SOLVERS,
@@ -66,6 +66,7 @@ class Scene:
         if not isinstance(tissue, Tissue):
             raise InvalidParameterError(f"tissue must be a tissue.Tissue, got {type(tissue).__name__}")
         self.tissue = tissue
+        check_keywords("Scene()", settings, sorted(T1_SETTINGS | settings_of(RelaxOptions)))
         t1_settings = {k: settings.pop(k) for k in list(settings) if k in T1_SETTINGS}
         self._core = _core.Scene(vertex_model(kappa, chi), relax_options(relax, name="relax", **settings),
                                  t1_options(t1, **t1_settings))

@@ -45,6 +45,10 @@ class Modes:
         """The lowest eigenvalue (K_A A0); < 0 means the equilibrium is unstable."""
         return float(self.values[0])
 
+    def __repr__(self) -> str:
+        vals = ", ".join(f"{v:.4g}" for v in self.values[:6])
+        return f"Modes({len(self.values)} modes of {self.vectors.shape[1]} vertices, eigenvalues {vals} (K_A A0), {self.n_rigid} rigid)"
+
 
 def free_mask(tissue: Tissue, fixed: Any = None) -> np.ndarray:
     """(2V,) bool over the degrees of freedom x0, y0, x1, y1, ...: True where free. ``fixed`` is

@@ -34,8 +34,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
-
+from ._progress import Progress
+from .threads import dask_worker_plugin
 from .errors import InvalidParameterError
 from .io import atomic_write, json_default
 
@@ -104,6 +104,18 @@ class SweepTable:
 
     def __len__(self) -> int:
         return len(self.rows)
+
+    def __repr__(self) -> str:
+        cols = self.columns if len(self.columns) <= 12 else [*self.columns[:10], "...", *self.columns[-2:]]
+        return (f"SweepTable({len(self.rows)} rows: {len(self.ok)} ok, {len(self.failed)} failed; "
+                f"{len(self.columns)} columns: {', '.join(cols)})")
+
+    def to_pandas(self) -> Any:
+        """The table as a ``pandas.DataFrame``, one row per parameter set, columns in order
+        (pandas is optional); each column typed as :meth:`column` types it."""
+        import pandas as pd
+
+        return pd.DataFrame({c: self.column(c) for c in self.columns}, columns=self.columns)
 
     @property
     def ok(self) -> list[Row]:
@@ -224,8 +236,8 @@ def run(
       ``os.cpu_count()``), started with ``spawn``. Any :class:`concurrent.futures.Executor`
       (e.g. a ``ThreadPoolExecutor``) or a ``dask.distributed.Client`` may be passed instead;
       it is used as is and left running.
-    - ``progress``: a progress bar with ok/failed counts (quiet when stderr is not a terminal);
-      each failure is also printed as one line.
+    - ``progress``: a progress bar with ok/failed counts (tqdm.auto; when stderr is not a
+      terminal, a log line every 5 % of the runs); each failure is also printed as one line.
     - ``out``: the CSV to write at the end (atomically). Meanwhile every finished row is appended
       to ``<out>.partial`` (one JSON line, flushed), deleted once the CSV is written.
     - ``resume``: with ``out``, first read ``<out>`` and ``<out>.partial`` if present and skip
@@ -301,8 +313,7 @@ def _run_todo(fn, params, keys, todo, rows, *, executor, workers, progress, jour
             journal_path.parent.mkdir(parents=True, exist_ok=True)
             journal = open(journal_path, "a", encoding="utf-8")
         if progress:
-            bar = tqdm(total=len(rows), initial=n_done, unit="run", desc="sweep", dynamic_ncols=True, disable=None)
-            bar.set_postfix_str(f"ok={n_ok} failed=0")
+            bar = Progress(len(rows), initial=n_done, unit="run", desc="sweep")
         for i in todo:
             futures[submit(_run_one, fn, params[i])] = i
         for fut in as_completed(list(futures)):
@@ -316,11 +327,10 @@ def _run_todo(fn, params, keys, todo, rows, *, executor, workers, progress, jour
                 n_ok += 1
             else:
                 n_failed += 1
-                if progress:
-                    tqdm.write(f"sweep: failed {_short(params[i])}: {row['error']}", file=sys.stderr)
+                if bar is not None:
+                    bar.write(f"sweep: failed {_short(params[i])}: {row['error']}")
             if bar is not None:
-                bar.update(1)
-                bar.set_postfix_str(f"ok={n_ok} failed={n_failed}")
+                bar.update(1, ok=n_ok, failed=n_failed)
     except BaseException as exc:
         for fut in futures:
             fut.cancel()
@@ -387,6 +397,10 @@ def _backend(executor: Any) -> tuple[Callable, Callable]:
         except ImportError:
             raise InvalidParameterError(f"executor {type(executor).__name__} looks like a Dask client but "
                                         "dask.distributed is not installed (pip install 'tissue[dask]')") from None
+
+        # Each worker's engine threads = its own thread count, not one per core of the node.
+        register = getattr(executor, "register_plugin", None) or getattr(executor, "register_worker_plugin")
+        register(dask_worker_plugin())
 
         def submit(f: Callable, *args: Any) -> Any:
             # pure=False: every call is a new task, never a result cached under the same hash.

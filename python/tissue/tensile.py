@@ -27,10 +27,10 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
-from tqdm import tqdm
-
 from . import io, stability, theory
+from ._progress import Progress
 from ._tissue import Tissue
+from ._validate import check_keywords
 from .builders import hexagonal_strip
 from .errors import CheckpointError, ConvergenceError, InvalidParameterError, TheoryError, TissueError
 from .io import checkpoints
@@ -147,6 +147,66 @@ class StretchResult:
     final: Tissue
     rearranged: np.ndarray = field(repr=False)  # (C,) bool: cell changed neighbours
 
+    def __repr__(self) -> str:
+        sm, c = self.summary, self.curve
+        end = "ruptured" if sm.get("ruptured") else "interrupted" if sm.get("interrupted") else \
+            "stopped" if sm.get("stopped") else "not ruptured"
+        stages = ", ".join(f"{k} {a:.3f}-{b:.3f}" for k, (a, b) in sm.get("stages", {}).items()) or "none"
+        return (f"StretchResult({sm.get('n_cells', self.final.n_cells)} cells, {len(c['step']) - 1} steps to stretch "
+                f"{c['stretch'][-1]:.3f}, {end};\n"
+                f"  lambda_T {sm.get('lambda_T', math.nan):.4f}, s_T {sm.get('s_T', math.nan):.4f}, "
+                f"s_star {sm.get('s_star', math.nan):.4f} (K_A A0);\n"
+                f"  stages: {stages};\n"
+                f"  {len(self.events['step'])} transitions, {len(self.snapshots)} snapshots, "
+                f"{sm.get('wall_seconds', math.nan):.1f} s wall)")
+
+    def curve_frame(self) -> Any:
+        """The curve as a ``pandas.DataFrame``, one row per loading step (pandas is optional)."""
+        import pandas as pd
+
+        return pd.DataFrame({k: np.asarray(v) for k, v in self.curve.items()})
+
+    def events_frame(self) -> Any:
+        """The transitions as a ``pandas.DataFrame``, one row per event, ``kind`` categorical."""
+        import pandas as pd
+
+        df = pd.DataFrame({k: np.asarray(v) for k, v in self.events.items()})
+        df["kind"] = pd.Categorical(df["kind"].astype(str), categories=[*T1_KINDS, *sorted(set(df["kind"].astype(str)) - set(T1_KINDS))])
+        return df
+
+    def cell_dataset(self) -> Any:
+        """The per-cell fields of the snapshots as an ``xarray.Dataset`` over (stretch, cell):
+        ``sigma_xx``, ``sigma_xy``, ``sigma_yy`` (K_A A0), ``area`` (A0), ``perimeter``,
+        ``x``, ``y`` (centroid, sqrt(A0)) and ``rearranged`` (changed neighbours by then), with
+        the ``step`` of each snapshot as a coordinate. xarray is optional. Raises
+        InvalidParameterError if the cell count changed between snapshots (cells merged)."""
+        import xarray as xr
+
+        if not self.snapshots:
+            raise InvalidParameterError("this run has no snapshots (snapshot_stretches=()): no cell fields to gather")
+        counts = {s["tissue"].n_cells for s in self.snapshots}
+        if len(counts) != 1:
+            raise InvalidParameterError(f"the snapshots have different cell counts {sorted(counts)}: one cell axis cannot hold them")
+        sig = np.stack([s["cell_stress"] for s in self.snapshots])
+        cen = np.stack([s["tissue"].centroids() for s in self.snapshots])
+        dims = ("stretch", "cell")
+        data = {
+            "sigma_xx": (dims, sig[:, :, 0, 0]), "sigma_xy": (dims, sig[:, :, 0, 1]), "sigma_yy": (dims, sig[:, :, 1, 1]),
+            "area": (dims, np.stack([s["tissue"].areas() for s in self.snapshots])),
+            "perimeter": (dims, np.stack([s["tissue"].perimeters() for s in self.snapshots])),
+            "x": (dims, cen[:, :, 0]), "y": (dims, cen[:, :, 1]),
+            "rearranged": (dims, np.stack([s["rearranged"] for s in self.snapshots])),
+        }
+        coords = {"stretch": [float(s["stretch"]) for s in self.snapshots], "cell": np.arange(counts.pop()),
+                  "step": ("stretch", [int(s["step"]) for s in self.snapshots])}
+        units = {"sigma_xx": "K_A A0", "sigma_xy": "K_A A0", "sigma_yy": "K_A A0", "area": "A0", "perimeter": "sqrt(A0)",
+                 "x": "sqrt(A0)", "y": "sqrt(A0)"}
+        ds = xr.Dataset(data, coords=coords, attrs={k: v for k, v in dataclasses.asdict(self.config).items()
+                                                    if isinstance(v, (int, float, str))})
+        for k, u in units.items():
+            ds[k].attrs["units"] = u
+        return ds
+
     def write(self, out: str | Path) -> Path:
         """Write curve.csv, events.csv, summary.json and snapshots/*.npz into ``out``, every
         file atomically (the figures: :func:`tissue.plotting.stretch_figures`)."""
@@ -183,8 +243,9 @@ def uniaxial_stretch(
     grips (:func:`relax_in_grips`: ends held in x, the right grip unloaded), so that its ends
     stay as they were built. ``length`` and ``width`` are then ignored.
 
-    ``progress=True`` shows a progress bar on the terminal; a callable is called with each
-    step's record instead. Ctrl-C stops the run early and returns what was computed so far
+    ``progress=True`` shows a progress bar (tqdm.auto: a widget in a notebook, a bar on a
+    terminal) or, when stderr is not a terminal (a batch job's log), one line every 5 % of the
+    steps; a callable is called with each step's record instead. Ctrl-C stops the run early and returns what was computed so far
     (``summary["interrupted"]`` is True); so does a solver or topology error during loading
     (``summary["stopped"]`` says which, at what step).
 
@@ -194,6 +255,8 @@ def uniaxial_stretch(
     of an uninterrupted run (docs/robustness.md); the configuration must be the one the
     checkpoint was written with.
     """
+    check_keywords("uniaxial_stretch()", overrides, [f.name for f in dataclasses.fields(StretchConfig)]
+                   + ["config", "tissue", "progress", "checkpoint", "checkpoint_every", "resume"])
     cfg = dataclasses.replace(config or StretchConfig(), **overrides).validate()
     if tissue is not None and not isinstance(tissue, Tissue):
         raise InvalidParameterError(f"tissue must be a tissue.Tissue, got {type(tissue).__name__}")
@@ -434,8 +497,7 @@ class _Run:
         wall0 = time.perf_counter()
         bar = None
         if progress is True and not self.finished:
-            bar = tqdm(total=self.n_steps, initial=self.step, unit="step", desc="stretch", leave=False,
-                       dynamic_ncols=True, mininterval=0.5, disable=None)
+            bar = Progress(self.n_steps, initial=self.step, unit="step", desc="stretch")
         clean = self._clean_state()
         last_save = time.monotonic()
         interrupted, stopped = False, None
@@ -444,8 +506,7 @@ class _Run:
                 rec = self._advance()
                 clean = self._clean_state()
                 if bar is not None:
-                    bar.update(1)
-                    bar.set_postfix(stretch=f"{rec['stretch']:.3f}", s=f"{rec['stress']:.4f}", T1=rec["t1_count"])
+                    bar.update(1, stretch=f"{rec['stretch']:.3f}", s=f"{rec['stress']:.4f}", T1=rec["t1_count"])
                 elif callable(progress):
                     progress(rec)
                 if checkpoint is not None and time.monotonic() - last_save >= every:
@@ -743,11 +804,7 @@ def stretch_run(params: Mapping[str, Any]) -> dict[str, Any]:
     Unknown keys are an error (a seed, for instance: the hexagonal strip has no randomness).
     An interrupted test raises KeyboardInterrupt rather than passing as a finished row.
     """
-    fields = [f.name for f in dataclasses.fields(StretchConfig)]
-    unknown = [k for k in params if k not in fields]
-    if unknown:
-        raise InvalidParameterError(f"unknown tensile-test parameter(s) {', '.join(map(repr, unknown))}; "
-                                    f"the StretchConfig fields are {', '.join(fields)}")
+    check_keywords("stretch_run", params, [f.name for f in dataclasses.fields(StretchConfig)], noun="tensile-test parameter")
     s = uniaxial_stretch(**params).summary
     if s["interrupted"]:
         raise KeyboardInterrupt("tensile test interrupted")

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from .. import sweep, theory
+from .._validate import check_keywords, checked_keywords
 from ..errors import InvalidParameterError, TheoryError
 from ..params import DISORDER_CHI, PAPER_KAPPA
 from ..tensile import uniaxial_stretch
@@ -37,10 +38,7 @@ def sample_run(params: Mapping[str, Any]) -> dict[str, Any]:
     ``theory_lambda_T``. With ``curves`` (a folder), the run's curve, events, initial tissue and
     snapshots at lambda_T, half-way to the thread and at the thread are also saved there as
     ``<key>.npz`` (:func:`save_run`) for the figures. Unknown parameters are an error."""
-    unknown = [k for k in params if k not in SAMPLE_DEFAULTS]
-    if unknown:
-        raise InvalidParameterError(f"unknown sample parameter(s) {', '.join(map(repr, unknown))}; "
-                                    f"known: {', '.join(SAMPLE_DEFAULTS)}")
+    check_keywords("sample_run", params, SAMPLE_DEFAULTS, noun="sample parameter")
     p = {**SAMPLE_DEFAULTS, **params}
     t0 = time.perf_counter()
     t = voronoi_strip(int(p["n_cells"]), float(p["aspect"]), int(p["seed"]), int(p["lloyd"]),
@@ -72,9 +70,7 @@ def ordered_run(params: Mapping[str, Any]) -> dict[str, Any]:
     analysed by the same rules as the disordered samples (:func:`analyse_curve`), so that
     ordered and disordered numbers compare like with like."""
     known = {"length": 30.0, "width": 10.0, "chi": DISORDER_CHI, "kappa": PAPER_KAPPA, "step": 0.001, "max_stretch": 3.0}
-    unknown = [k for k in params if k not in known]
-    if unknown:
-        raise InvalidParameterError(f"unknown ordered-run parameter(s) {', '.join(map(repr, unknown))}; known: {', '.join(known)}")
+    check_keywords("ordered_run", params, known, noun="ordered-run parameter")
     p = {**known, **params}
     t0 = time.perf_counter()
     r = uniaxial_stretch(length=float(p["length"]), width=float(p["width"]), chi=float(p["chi"]), kappa=float(p["kappa"]),
@@ -90,6 +86,7 @@ def sample_key(p: Mapping[str, Any]) -> str:
     return f"n{int(p['n_cells'])}_a{float(p['aspect']):g}_chi{float(p['chi']):g}_k{float(p['kappa']):g}_l{int(p['lloyd'])}_s{int(p['seed'])}"
 
 
+@checked_keywords
 def ensemble(
     n_samples: int,
     n_cells: int = 300,

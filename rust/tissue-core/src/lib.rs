@@ -29,6 +29,7 @@ pub mod relax;
 pub mod scene;
 pub mod state;
 pub mod stress;
+pub mod threads;
 pub mod topology;
 
 pub use energy::{CellGeometry, VertexModel};

@@ -15,6 +15,12 @@ mod tissue;
 
 use pyo3::prelude::*;
 
+/// Build rayon's global thread pool with `n` threads unless it exists; returns its size.
+#[pyfunction]
+fn set_num_threads(n: usize) -> usize {
+    tissue_core::threads::set_num_threads(n)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<tissue::PyTissue>()?;
@@ -24,6 +30,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<params::PyBoxOptions>()?;
     m.add_class::<scene::PyScene>()?;
     m.add_class::<periodic_uniaxial::PyPeriodicUniaxial>()?;
+    m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     // The solver names the core takes, so Python writes the list nowhere else.
     m.add("SOLVER_NAMES", tissue_core::options::SOLVER_NAMES.to_vec())?;

@@ -1,0 +1,103 @@
+"""Progress reports for long loops: a tqdm bar on a terminal or in a notebook, a log line every
+few percent anywhere else (a batch job's log, a pipe, CI).
+
+``progress=True`` is honoured wherever the output goes: tqdm alone (``disable=None``) would stay
+silent when stderr is not a terminal, which is exactly where a batch job wants to see how far
+it got. The bar redraws at most every :data:`MIN_INTERVAL` seconds; the log writes one line per
+:data:`LOG_EVERY` of the total (docs/users.md, "Progress").
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+import warnings
+from typing import Any, TextIO
+
+from tqdm import tqdm as terminal_tqdm
+from tqdm.auto import tqdm as auto_tqdm
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")  # in a notebook, tqdm.autonotebook warns that it is experimental
+    from tqdm import autonotebook
+
+#: Seconds between two redraws of a bar.
+MIN_INTERVAL = 0.5
+#: Fraction of the total between two log lines when the output is not a terminal.
+LOG_EVERY = 0.05
+
+
+def _in_notebook() -> bool:
+    """tqdm.auto chose its notebook widget (a Jupyter kernel with ipywidgets)."""
+    return autonotebook.tqdm is not terminal_tqdm
+
+
+class Progress:
+    """Count ``total`` units of work (``unit``, labelled ``desc``), starting at ``initial``.
+
+    ``update(n, **postfix)`` advances and sets the numbers shown beside the count; ``write``
+    prints a line without breaking the bar; ``close`` ends it. In a notebook it is tqdm.auto's
+    widget, on a terminal a bar, otherwise (``stream`` not a tty) a line such as
+    ``stretch: 35% (683/1950 step) stretch=1.683 s=0.0220, 12 s`` every 5 % of the total.
+    """
+
+    def __init__(self, total: int, *, desc: str, unit: str, initial: int = 0, leave: bool = False,
+                 stream: TextIO | None = None):
+        self.total, self.n, self.desc, self.unit = int(total), int(initial), desc, unit
+        self.stream = stream if stream is not None else sys.stderr
+        self._postfix: dict[str, Any] = {}
+        self._t0 = time.monotonic()
+        self._next_log = self._next_mark(self.n)
+        self.bar: Any = None
+        self._logged = self.n
+        if _in_notebook():
+            self.bar = auto_tqdm(total=total, initial=initial, desc=desc, unit=unit, leave=leave,
+                                 mininterval=MIN_INTERVAL)
+        elif _isatty(self.stream):
+            self.bar = terminal_tqdm(total=total, initial=initial, desc=desc, unit=unit, leave=leave,
+                                     file=self.stream, dynamic_ncols=True, mininterval=MIN_INTERVAL)
+
+    def _next_mark(self, n: int) -> int:
+        step = max(1, round(LOG_EVERY * self.total))
+        return (n // step + 1) * step
+
+    def update(self, n: int = 1, **postfix: Any) -> None:
+        self.n += n
+        self._postfix = postfix
+        if self.bar is not None:
+            if postfix:
+                self.bar.set_postfix(postfix, refresh=False)
+            self.bar.update(n)
+        elif self.n >= self._next_log or self.n >= self.total:
+            self._next_log = self._next_mark(self.n)
+            self._log()
+            self._logged = self.n
+
+    def _log(self) -> None:
+        pct = 100.0 * self.n / self.total if self.total else 100.0
+        extra = " ".join(f"{k}={v}" for k, v in self._postfix.items())
+        print(f"{self.desc}: {pct:3.0f}% ({self.n}/{self.total} {self.unit}) {extra}".rstrip()
+              + f", {time.monotonic() - self._t0:.0f} s", file=self.stream, flush=True)
+
+    def write(self, line: str) -> None:
+        if self.bar is not None:
+            self.bar.write(line, file=self.stream)
+        else:
+            print(line, file=self.stream, flush=True)
+
+    def close(self) -> None:
+        """End the bar; in a log, a last line where the work stopped (e.g. a rupture before the
+        total), unless that line was just written."""
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+        elif self._logged != self.n:
+            self._log()
+            self._logged = self.n
+
+
+def _isatty(stream: TextIO) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):  # a closed or stand-in stream
+        return False

@@ -43,8 +43,9 @@ fig"""),
     ("code", """import matplotlib
 
 backend = matplotlib.get_backend()
-plotting.constitutive(0.16, 3.7).figure          # Fig 5b: the curve and its Maxwell line
-assert matplotlib.get_backend() == backend       # plotting never switches the backend"""),
+fig = plotting.constitutive(0.16, 3.7).figure    # Fig 5b: the curve and its Maxwell line
+assert matplotlib.get_backend() == backend       # plotting never switches the backend
+fig"""),
 ]
 
 CUSTOM_SCENE = [

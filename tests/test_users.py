@@ -114,7 +114,7 @@ def test_figures_are_returned_and_saved_on_request(run, tmp_path):
 
     fig = plotting.fig2(run)
     assert isinstance(fig, Figure) and not list(tmp_path.iterdir())
-    letters = [t.get_text() for ax in fig.axes for t in ax.texts if t.get_text().startswith("(")]
+    letters = [ax.get_title(loc="left") for ax in fig.axes if ax.get_title(loc="left")]
     assert letters == ["(a)", "(b)"]
     assert isinstance(plotting.fig3(run, tmp_path / "f3.svg"), Figure)
     assert (tmp_path / "f3.svg").read_text().lstrip().startswith("<?xml")

@@ -81,9 +81,9 @@ def draw_tissue(ax: Axes, tissue: Tissue, values: np.ndarray | None = None, *, c
 
 
 def panel_letter(ax: Axes, letter: str) -> None:
-    """Write "(a)", "(b)", ... at the top left corner of ``ax``, outside it."""
-    ax.text(0.0, 1.0, f"({letter})", transform=ax.transAxes, ha="right", va="bottom", fontsize=10,
-            fontweight="bold")
+    """Write "(a)", "(b)", ... above the top left corner of ``ax`` (its left-hand title, clear
+    of the tick labels and of a centred title)."""
+    ax.set_title(f"({letter})", loc="left", fontsize=10, fontweight="bold")
 
 
 def stress_curve(ax: Axes, result: StretchResult, *, stages: bool = True, theory: bool = True, label: str | None = None,

@@ -128,8 +128,6 @@ client"""),
 table                                             # SweepTable: rows, ok / failed"""),
     ("code", """frame = table.to_pandas()
 frame[["seed", "n_cells", "lambda_T", "s_T", "status"]]"""),
-    ("code", """# The engine's thread pool in each worker: sized to the worker's one thread.
-client.run(tissue._core.set_num_threads, 1)        # returns each pool's size (1), resizes nothing"""),
     ("code", """client.close()
 cluster.close()"""),
 ]

@@ -12,6 +12,6 @@ cargo test -p tissue-core --release --quiet
 .venv/bin/python -m mypy.stubtest tissue._core
 # The sdist's metadata (license, classifiers, README rendering), as PyPI would check it: seconds.
 rm -rf target/sdist-check
-.venv/bin/maturin sdist --quiet --out target/sdist-check > /dev/null
+.venv/bin/maturin sdist --out target/sdist-check > /dev/null 2>&1
 .venv/bin/python -m twine check --strict target/sdist-check/*
 .venv/bin/python -m pytest "$@"

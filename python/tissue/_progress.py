@@ -62,6 +62,7 @@ class Progress:
         return (n // step + 1) * step
 
     def update(self, n: int = 1, **postfix: Any) -> None:
+        """Advance by ``n`` units and show ``postfix`` (name=value) beside the count."""
         self.n += n
         self._postfix = postfix
         if self.bar is not None:
@@ -80,6 +81,7 @@ class Progress:
               + f", {time.monotonic() - self._t0:.0f} s", file=self.stream, flush=True)
 
     def write(self, line: str) -> None:
+        """Print ``line`` without breaking the bar (e.g. a failed run of a sweep)."""
         if self.bar is not None:
             self.bar.write(line, file=self.stream)
         else:

@@ -23,7 +23,7 @@ from tissue.tensile import CURVE_COLUMNS, uniaxial_stretch
 
 # A short strip that rearranges from stretch ~1.45 on: a few seconds per run.
 SMALL = dict(length=12.0, width=4.0, step=0.002, max_stretch=1.9, snapshot_stretches=(1.3, 1.6, 1.8))
-NOT_RESULTS = {"wall_seconds", "resumed_at_steps"}  # timing and provenance, not results
+NOT_RESULTS = {"wall_seconds", "resumed_at_steps", "provenance"}  # timing and provenance, not results
 
 
 def assert_same_result(a: tissue.StretchResult, b: tissue.StretchResult) -> None:

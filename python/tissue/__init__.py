@@ -23,7 +23,7 @@ from .io import export_vtk, load, read_trajectory, save, write_trajectory
 from .params import BoxOptions, RelaxOptions, T1Options, VertexModel
 from .periodic import PeriodicResult, periodic_uniaxial
 from .scene import Scene
-from .tensile import StretchConfig, StretchResult, uniaxial_stretch
+from .tensile import StretchConfig, StretchResult, load_frames, load_run, uniaxial_stretch
 from .errors import (
     CheckpointError,
     ConvergenceError,
@@ -64,6 +64,8 @@ __all__ = [
     "StretchConfig",
     "StretchResult",
     "uniaxial_stretch",
+    "load_run",
+    "load_frames",
     "hexagonal_patch",
     "hexagonal_strip",
     "voronoi_tissue",

@@ -1,5 +1,6 @@
-"""The `tissue` command line: ``tissue stretch`` (the paper's tensile test) and
-``tissue theory`` (the constitutive model's predictions)."""
+"""The `tissue` command line: ``tissue stretch`` (the paper's tensile test), ``tissue theory``
+(the constitutive model's predictions), ``tissue ensemble`` (disordered strips), and ``tissue
+animate`` / ``tissue export`` (a run's movie; its files for ParaView or as one trajectory)."""
 
 from __future__ import annotations
 
@@ -9,11 +10,11 @@ import math
 import sys
 from pathlib import Path
 
-from . import disorder, plotting, theory
+from . import disorder, io, plotting, theory
 from .errors import TissueError
 from .params import D_T, DISORDER_CHI, PAPER_CHI, PAPER_KAPPA
 from .scene import SOLVERS, T1_MODES
-from .tensile import GRIPS, PREDICTORS, StretchConfig, uniaxial_stretch
+from .tensile import FRAME_SOURCES, GRIPS, PREDICTORS, StretchConfig, load_frames, load_run, uniaxial_stretch
 
 
 def _stretch_parser(sub) -> None:
@@ -42,6 +43,10 @@ def _stretch_parser(sub) -> None:
                         "(curve.csv columns lowest_eigenvalue, mode_symmetry; summary.json 'stability')")
     p.add_argument("--snapshots", type=str, default=",".join(f"{s:g}" for s in d.snapshot_stretches),
                    help="comma-separated stretches at which to save snapshots")
+    p.add_argument("--frames-every", type=float, default=None, metavar="DSTRETCH",
+                   help="also save a frame (tissue, cell stress, rearranged cells) every DSTRETCH of stretch into "
+                        "OUT/frames/, each as soon as its step is solved: the frames of `tissue animate` and "
+                        "`tissue export` (e.g. 0.02: about 100 frames, 2 MB, for the default run)")
     p.add_argument("--figure-format", default=None, choices=("png", "pdf", "svg"), help="format of the figures (default png)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--out", type=Path, default=Path("results/stretch"), help="output folder")
@@ -85,6 +90,75 @@ def _ensemble_parser(sub) -> None:
                    help="keep the samples already in --out or its journal (--out.partial) and run the rest (the default)")
     p.add_argument("--no-resume", action="store_true", help="recompute samples already in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _animate_parser(sub) -> None:
+    p = sub.add_parser("animate", help="a movie of a tensile run: cells coloured by sigma_xx beside the stress-stretch curve",
+                       description="Turn the frames a `tissue stretch` run saved (OUT/frames/ from --frames-every, else "
+                                   "its snapshots) into a movie: .gif (Pillow) or .mp4 (needs the optional package "
+                                   "imageio-ffmpeg).",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("run", type=Path, metavar="DIR", help="the --out folder of a tensile run")
+    p.add_argument("--out", type=Path, default=None, help="the movie, .gif or .mp4 (default DIR/necking.gif)")
+    p.add_argument("--source", choices=FRAME_SOURCES, default="auto",
+                   help="which tissues: DIR/frames, DIR/snapshots, or the frames if there are any")
+    p.add_argument("--fps", type=float, default=10.0, help="frames per second")
+    p.add_argument("--dpi", type=int, default=80, help="resolution: dots per inch of the 8-9 inch wide picture")
+    p.add_argument("--every", type=int, default=1, help="keep every n-th frame (and the last): a smaller file")
+
+
+def _export_parser(sub) -> None:
+    p = sub.add_parser("export", help="a tensile run's frames for ParaView (.pvd + .vtu) or as one trajectory (HDF5/.npz)",
+                       description="Export the tissues a `tissue stretch` run saved (OUT/frames/ from --frames-every, "
+                                   "else its snapshots). --vtk writes a ParaView collection, the stretch as time "
+                                   "(open it with File > Open > run.pvd); --trajectory one file with every frame, the "
+                                   "event log and the parameters and summary (docs/formats.md).",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("run", type=Path, metavar="DIR", help="the --out folder of a tensile run")
+    p.add_argument("--vtk", type=Path, nargs="?", const=True, default=None, metavar="OUT",
+                   help="write OUT.pvd and a .vtu per frame beside it (OUT a .pvd file or a folder; "
+                        "default DIR/vtk/run.pvd)")
+    p.add_argument("--trajectory", type=Path, default=None, metavar="FILE",
+                   help="write every frame into one trajectory file: HDF5 for .h5/.hdf5, .npz otherwise")
+    p.add_argument("--source", choices=FRAME_SOURCES, default="auto",
+                   help="which tissues: DIR/frames, DIR/snapshots, or the frames if there are any")
+
+
+def run_animate(args: argparse.Namespace) -> int:
+    """`tissue animate`: returns the exit code (0 ok, 2 bad input)."""
+    try:
+        frames = load_frames(args.run, args.source)
+        path = plotting.animate(args.run, args.out, frames=frames, fps=args.fps, dpi=args.dpi, every=args.every)
+    except TissueError as exc:
+        return _fail(str(exc))
+    kept = len(frames[:: args.every]) + (1 if (len(frames) - 1) % args.every else 0)
+    print(f"{path} ({kept} frames, {path.stat().st_size / 1e6:.2f} MB)")
+    return 0
+
+
+def run_export(args: argparse.Namespace) -> int:
+    """`tissue export`: returns the exit code (0 ok, 2 bad input)."""
+    if args.vtk is None and args.trajectory is None:
+        return _fail("nothing to export: give --vtk [OUT] and/or --trajectory FILE")
+    try:
+        result = load_run(args.run)
+        frames = load_frames(args.run, args.source)
+        if not frames:
+            return _fail(f"{args.run} holds no frames or snapshots to export")
+        written = []
+        if args.vtk is not None:
+            vtk = args.run / "vtk" / "run.pvd" if args.vtk is True else args.vtk
+            written.append(io.export_vtk(vtk, frames))
+        if args.trajectory is not None:
+            meta = {"parameters": result.summary.get("parameters", {}), "summary": result.summary}
+            written.append(io.write_trajectory(args.trajectory, frames, events=result.events, meta=meta))
+    except TissueError as exc:
+        return _fail(str(exc))
+    except OSError as exc:
+        return _fail(f"cannot write {exc.filename or ''}: {exc.strerror or exc}")
+    for path in written:
+        print(f"{path} ({len(frames)} frames)")
+    return 0
 
 
 def run_ensemble(args: argparse.Namespace) -> int:
@@ -149,6 +223,8 @@ def run_stretch(args: argparse.Namespace) -> int:
         return _fail("--figure-format and --no-figures contradict each other: drop one")
     if not (math.isfinite(args.checkpoint_every) and args.checkpoint_every >= 0):
         return _fail(f"--checkpoint-every must be a number of seconds >= 0, got {args.checkpoint_every}")
+    if args.frames_every is not None and not (math.isfinite(args.frames_every) and args.frames_every > 0):
+        return _fail(f"--frames-every must be a stretch increment > 0, got {args.frames_every}")
     if (msg := _check_out(args.out)) is not None:
         return _fail(msg)
     ckpt = args.out / "checkpoint.npz"
@@ -162,8 +238,9 @@ def run_stretch(args: argparse.Namespace) -> int:
     elif not args.resume and ckpt.exists():
         return _fail(f"{ckpt} holds an unfinished run: add --resume to continue it, or delete the file to start afresh")
     try:
+        frames = None if args.frames_every is None else args.out / "frames"
         result = uniaxial_stretch(cfg, progress=not args.quiet, checkpoint=ckpt, checkpoint_every=args.checkpoint_every,
-                                  resume=resume)
+                                  resume=resume, frames=frames, frame_every=args.frames_every or 0.02)
     except TissueError as exc:
         return _fail(f"the run stopped: {exc}")
     result.write(args.out)
@@ -171,27 +248,42 @@ def run_stretch(args: argparse.Namespace) -> int:
         print(f"tissue: interrupted at stretch {result.curve['stretch'][-1]:.4f}; partial results in {args.out}/, "
               "continue with the same command and --resume", file=sys.stderr)
         return 130
+    # The results are written and final (a stopped run would stop again): nothing to resume,
+    # whatever happens to the figures.
+    ckpt.unlink(missing_ok=True)
     if result.summary.get("stopped"):
         print(f"tissue: warning: the run stopped early: {result.summary['stopped']}", file=sys.stderr)
     if not args.no_figures:
         plotting.stretch_figures(result, args.out, args.figure_format or "png")
-    ckpt.unlink(missing_ok=True)  # the results are final (a stopped run would stop again): nothing to resume
     if not args.quiet:
         print(format_summary(result.summary))
         print(f"results in {args.out}/")
     return 0
 
 
+#: What the summary table prints for a value the run never reached (a stage it stopped before).
+NOT_REACHED = "not reached"
+
+
+def _cell(value: float, fmt: str, width: int) -> str:
+    """``value`` in ``fmt``, or "not reached" for NaN (or a missing value), right-aligned."""
+    return f"{value:{fmt}}" if isinstance(value, (int, float)) and math.isfinite(value) else f"{NOT_REACHED:>{width}}"
+
+
 def format_summary(sm: dict) -> str:
-    """The terminal table of a run's summary: simulation, theory and relative difference."""
+    """The terminal table of a run's summary: simulation, theory and relative difference; a
+    value the run never reached (NaN: no T1 yet, no neck, no rupture) reads "not reached"."""
     th, rel = sm.get("theory", {}), sm.get("relative_difference", {})
-    lines = [f"{'':>10}  {'simulation':>11}  {'theory':>9}  {'rel. diff':>9}"]
+    lines = [f"{'':>10}  {'simulation':>11}  {'theory':>11}  {'rel. diff':>11}"]
     for key in ("lambda_T", "s_T", "s_star", "lambda_U", "lambda_N"):
         v, t, r = sm.get(key, math.nan), th.get(key, math.nan), rel.get(key, math.nan)
-        lines.append(f"{key:>10}  {v:11.5f}  {t:9.5f}  {r:+9.1%}")
-    lines.append(f"{'failure':>10}  {sm.get('failure_stretch', math.nan):11.3f}   (stretch at rupture)")
-    stages = ", ".join(f"{k} {a:.3f}-{b:.3f}" for k, (a, b) in sm.get("stages", {}).items())
-    lines.append(f"stages: {stages}")
+        rel_text = _cell(r, "+11.1%", 11) if math.isfinite(v) else ""
+        lines.append(f"{key:>10}  {_cell(v, '11.5f', 11)}  {_cell(t, '11.5f', 11)}  {rel_text}".rstrip())
+    lines.append(f"{'failure':>10}  {_cell(sm.get('failure_stretch', math.nan), '11.3f', 11)}   (stretch at rupture)")
+    stages = sm.get("stages", {})
+    names = ("elastic", "propagation", "stiffening", "failure")
+    lines.append("stages: " + ", ".join(f"{k} {stages[k][0]:.3f}-{stages[k][1]:.3f}" if k in stages else f"{k} {NOT_REACHED}"
+                                       for k in names))
     lines.append(f"{sm.get('steps')} steps, {sum(sm.get('event_counts', {}).values())} transitions, {sm.get('wall_seconds', 0):.1f} s wall")
     return "\n".join(lines)
 
@@ -200,8 +292,12 @@ def run_theory(args: argparse.Namespace) -> int:
     """`tissue theory`: print the predictions as JSON; returns the exit code."""
     try:
         pred = theory.necking(args.kappa, args.chi, args.d_t, branch=args.branch)
+        if args.plot is not None:  # before printing anything: a bad file name is bad input
+            plotting.figure_format(args.plot)
     except ValueError as exc:
         return _fail(str(exc))
+    if args.plot is not None and (msg := _check_out(args.plot.parent)) is not None:
+        return _fail(msg.replace("--out", "--plot"))
     out = {"kappa": args.kappa, "chi": args.chi, "d_t": args.d_t, "branch": args.branch, **pred.as_dict()}
     print(json.dumps(out, indent=2))
     if args.plot is not None:
@@ -212,20 +308,24 @@ def run_theory(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The `tissue` argument parser with its three subcommands."""
+    """The `tissue` argument parser with its subcommands."""
     parser = argparse.ArgumentParser(prog="tissue", description="Vertex-model simulations of epithelial tissue mechanics "
                                      "(He & Xue, necking of epithelial tissues).")
     sub = parser.add_subparsers(dest="command", required=True, title="commands")
     _stretch_parser(sub)
     _theory_parser(sub)
     _ensemble_parser(sub)
+    _animate_parser(sub)
+    _export_parser(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `tissue` command; ``argv`` defaults to sys.argv[1:]."""
     args = build_parser().parse_args(argv)
-    return {"stretch": run_stretch, "theory": run_theory, "ensemble": run_ensemble}[args.command](args)
+    commands = {"stretch": run_stretch, "theory": run_theory, "ensemble": run_ensemble, "animate": run_animate,
+                "export": run_export}
+    return commands[args.command](args)
 
 
 if __name__ == "__main__":

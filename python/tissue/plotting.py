@@ -8,21 +8,28 @@ name's suffix (.png, .pdf, .svg).
 
 from __future__ import annotations
 
+import io as _bytes_io
+import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.cm import ScalarMappable
 from matplotlib.axes import Axes
+from matplotlib.backend_bases import FigureCanvasBase
 from matplotlib.collections import PolyCollection
 from matplotlib.colors import Normalize, TwoSlopeNorm
 from matplotlib.figure import Figure
+from PIL import Image
 
 from . import theory
 from ._tissue import Tissue
-from .errors import TheoryError
+from .errors import InvalidParameterError, TheoryError
 from .io import atomic_write
 from .params import D_T
-from .tensile import StretchResult
+from .tensile import StretchResult, load_frames, load_run
 
 STAGE_COLOURS = {"elastic": "#dbe9f6", "propagation": "#fde0c5", "stiffening": "#d9f0d3", "failure": "#f4cccc"}
 
@@ -33,10 +40,22 @@ def figure(**kwargs: Any) -> Figure:
     return Figure(**kwargs)
 
 
+def figure_format(path: str | Path) -> str:
+    """The image format of a file name's suffix (png without one); InvalidParameterError,
+    naming the file and the formats there are, for a suffix matplotlib cannot write."""
+    fmt = Path(path).suffix.lstrip(".").lower() or "png"
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if fmt not in formats:
+        raise InvalidParameterError(f"cannot draw a figure into {path}: .{fmt} is not an image format matplotlib "
+                                    f"writes (use one of {', '.join('.' + f for f in sorted(formats))})")
+    return fmt
+
+
 def save(fig: Figure, path: str | Path, dpi: int = 200) -> Path:
     """Write ``fig`` to ``path`` atomically, in the format of its suffix (default png)."""
     path = Path(path)
-    atomic_write(path, lambda p: fig.savefig(p, dpi=dpi, bbox_inches="tight", format=path.suffix.lstrip(".") or "png"))
+    fmt = figure_format(path)
+    atomic_write(path, lambda p: fig.savefig(p, dpi=dpi, bbox_inches="tight", format=fmt))
     return path
 
 
@@ -123,9 +142,11 @@ def fig3(result: StretchResult, path: str | Path) -> Path:
     """Fig 3: during neck propagation, the cells that changed neighbours (coloured by the
     stretch at which they first did, which shows the slip lines of the front) and the shear
     stress tau = sigma_xy, localised at the front."""
-    snaps = [s for s in result.snapshots if s["rearranged"].any()]
-    if not snaps:
-        snaps = result.snapshots[-1:]
+    snaps = [s for s in result.snapshots if s["rearranged"].any()] or result.snapshots[-1:]
+    if not snaps:  # a run saved without snapshots: its final tissue
+        t = result.final
+        snaps = [{"tissue": t, "cell_stress": t.cell_stress(result.config.model), "rearranged": result.rearranged,
+                  "stretch": float(result.curve["stretch"][-1])}]
     frac = [s["rearranged"].mean() for s in snaps]
     s = snaps[int(np.argmin(np.abs(np.asarray(frac) - 0.5)))]
     ev = result.events
@@ -234,3 +255,164 @@ def constitutive(kappa: float, chi: float, d_t: float = D_T, ax: Axes | None = N
 
 #: The name the theory module had for :func:`constitutive`.
 plot_constitutive = constitutive
+
+
+# --------------------------------------------------------------------------- movies
+
+#: The movie formats :func:`animate` writes: GIF through Pillow (a dependency of matplotlib),
+#: MP4 (H.264) through the optional package imageio-ffmpeg (``pip install tissue[movie]``).
+MOVIE_FORMATS = (".gif", ".mp4")
+
+
+def _stage_at(stages: dict, lam: float) -> str:
+    for name, (a, b) in stages.items():
+        if a <= lam <= b:
+            return name
+    return ""
+
+
+def _movie_layout(frames: Sequence[dict]) -> tuple[tuple[float, float], tuple[float, float], bool]:
+    """The tissue's fixed view over the whole movie (x range, y range) and whether the curve
+    goes beside it (a compact tissue) or under it (a long strip, wider than 2.5 x its height)."""
+    lo = np.min([fr["tissue"].vertices.min(axis=0) for fr in frames], axis=0) - 0.5
+    hi = np.max([fr["tissue"].vertices.max(axis=0) for fr in frames], axis=0) + 0.5
+    return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1])), (hi[0] - lo[0]) <= 2.5 * (hi[1] - lo[1])
+
+
+def movie_frames(run: StretchResult | str | os.PathLike, frames: Sequence[dict] | None = None, *,
+                 dpi: int = 80, every: int = 1, vmax: float | None = None):
+    """The images of :func:`animate`, one (H, W, 3) uint8 array per frame, as a generator.
+
+    Each image shows the tissue coloured by sigma_xx (viridis from 0 to ``vmax``, the 99th
+    percentile of sigma_xx over every frame by default, the same for the whole movie) and the
+    stress-stretch curve with a marker at the frame's stretch; the title gives the stretch, the
+    nominal stress and the stage. The curve goes beside the tissue, or under it for a long strip.
+    """
+    if isinstance(run, (str, os.PathLike)):
+        run_dir = Path(run)
+        result = load_run(run_dir)
+        frames = load_frames(run_dir) if frames is None else frames
+    else:
+        result = run
+        frames = result.snapshots if frames is None else frames
+    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+        raise InvalidParameterError(f"every must be a whole number of frames >= 1, got {every!r}")
+    if isinstance(dpi, bool) or not isinstance(dpi, int) or not 10 <= dpi <= 600:
+        raise InvalidParameterError(f"dpi must be an integer in [10, 600], got {dpi!r}")
+    frames = list(frames)
+    if not frames:
+        raise InvalidParameterError("no frames to animate: the run saved neither frames nor snapshots "
+                                    "(run it with tissue stretch --frames-every 0.02, or frames= in Python)")
+    frames = frames[::every] + ([frames[-1]] if (len(frames) - 1) % every else [])
+    if vmax is None:
+        sxx = np.concatenate([fr["cell_stress"][:, 0, 0] for fr in frames])
+        vmax = float(np.percentile(sxx, 99))
+    if not (np.isfinite(vmax) and vmax > 0):
+        vmax = 1.0
+    norm = Normalize(vmin=0.0, vmax=vmax)
+    xlim, ylim, beside = _movie_layout(frames)
+    span = (xlim[1] - xlim[0]) / (ylim[1] - ylim[0])
+    if beside:
+        fig = figure(figsize=(9.0, 3.6), dpi=dpi, layout="constrained")
+        ax_t, ax_c = fig.subplots(1, 2, width_ratios=[1.2, 1.0])
+    else:
+        width = 8.0
+        fig = figure(figsize=(width, 3.2 + 0.9 * width / span), dpi=dpi, layout="constrained")
+        ax_t, ax_c = fig.subplots(2, 1, height_ratios=[max(0.25, 1.0 / span) * 3.0, 1.0])
+    canvas = FigureCanvasAgg(fig)
+    cb = fig.colorbar(ScalarMappable(norm=norm, cmap="viridis"), ax=ax_t, fraction=0.04, pad=0.01,
+                      shrink=0.9 if beside else 1.0)
+    cb.set_label(r"$\sigma_{xx}$ ($K_A A_0$)", fontsize=8)
+    cb.ax.tick_params(labelsize=7)
+    stress_curve(ax_c, result, theory=False)
+    ax_c.get_legend().remove()
+    ax_c.tick_params(labelsize=7)
+    curve = result.curve
+    (marker,) = ax_c.plot([], [], "o", color="k", ms=6, zorder=5)
+    title = fig.suptitle("", fontsize=9)
+    stages = result.summary.get("stages", {})
+    pc = None
+    for fr in frames:
+        if pc is not None:
+            pc.remove()
+        pc = draw_tissue(ax_t, fr["tissue"], fr["cell_stress"][:, 0, 0], cmap="viridis", norm=norm, linewidth=0.2)
+        ax_t.set_xlim(*xlim)
+        ax_t.set_ylim(*ylim)
+        i = int(np.clip(fr["step"], 0, len(curve["stretch"]) - 1))
+        lam, s = float(curve["stretch"][i]), float(curve["stress"][i])
+        marker.set_data([lam], [s])
+        stage = _stage_at(stages, lam)
+        title.set_text(rf"$\lambda$ = {lam:.3f}   $s$ = {s:.4f} $K_A A_0$" + (f"   ({stage})" if stage else ""))
+        canvas.draw()
+        fig.set_layout_engine("none")  # laid out once: the axes must not shift from frame to frame
+        yield np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+def animate(run: StretchResult | str | os.PathLike, path: str | os.PathLike | None = None, *,
+            frames: Sequence[dict] | None = None, fps: float = 10.0, dpi: int = 80, every: int = 1,
+            vmax: float | None = None) -> Path:
+    """A movie of a tensile run: the tissue coloured by sigma_xx beside the stress-stretch curve
+    with a moving marker (:func:`movie_frames`), one movie frame per saved frame.
+
+    ``run`` is the folder of a run (``tissue stretch --out``; its dense frames from
+    ``--frames-every`` if it has them, else its snapshots) or a :class:`StretchResult` (its
+    snapshots, or ``frames``: e.g. :func:`tissue.tensile.load_frames`). ``path`` ends in .gif
+    (Pillow, 256 colours, looping) or .mp4 (H.264 through imageio-ffmpeg, an optional
+    dependency: InvalidParameterError saying how to install it if it is missing); default
+    ``<run folder>/necking.gif``. ``every`` keeps every n-th frame (and the last). The file is
+    written atomically. Returns its path.
+    """
+    if path is None:
+        if not isinstance(run, (str, os.PathLike)):
+            raise InvalidParameterError("path is needed when run is a StretchResult (there is no run folder to write into)")
+        path = Path(run) / "necking.gif"
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in MOVIE_FORMATS:
+        raise InvalidParameterError(f"cannot write a movie to {path}: the file must end in {' or '.join(MOVIE_FORMATS)}")
+    if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not 0 < fps <= 100:
+        raise InvalidParameterError(f"fps must be a number of frames per second in (0, 100], got {fps!r}")
+    writer = _write_mp4 if suffix == ".mp4" else _write_gif
+    encoder = _mp4_encoder() if suffix == ".mp4" else None
+    images = movie_frames(run, frames, dpi=dpi, every=every, vmax=vmax)
+    return atomic_write(path, lambda tmp: writer(tmp, images, float(fps), encoder))
+
+
+def _write_gif(tmp: str, images: Any, fps: float, _encoder: Any) -> None:
+    # One adaptive palette per image (each differs little from the next); the last frame is
+    # held for a second so the loop does not jump straight back to the start.
+    pictures = [Image.fromarray(a).quantize(colors=256, method=Image.Quantize.MEDIANCUT) for a in images]
+    durations = [round(1000 / fps)] * len(pictures)
+    durations[-1] = max(durations[-1], 1000)
+    buf = _bytes_io.BytesIO()
+    pictures[0].save(buf, format="GIF", save_all=True, append_images=pictures[1:], duration=durations, loop=0,
+                     optimize=True, disposal=1)
+    Path(tmp).write_bytes(buf.getvalue())
+
+
+def _mp4_encoder() -> Any:
+    """imageio-ffmpeg's writer, or InvalidParameterError saying how to get it."""
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        raise InvalidParameterError("writing .mp4 needs an encoder: install the optional package imageio-ffmpeg "
+                                    "(pip install imageio-ffmpeg, or tissue[movie]), or write a .gif") from None
+    return imageio_ffmpeg
+
+
+def _write_mp4(tmp: str, images: Any, fps: float, encoder: Any) -> None:
+    writer = None
+    try:
+        for a in images:
+            # H.264 in yuv420p wants even sides: pad with white rather than let ffmpeg rescale.
+            h, w = a.shape[0] + a.shape[0] % 2, a.shape[1] + a.shape[1] % 2
+            if (h, w) != a.shape[:2]:
+                a = np.pad(a, ((0, h - a.shape[0]), (0, w - a.shape[1]), (0, 0)), constant_values=255)
+            if writer is None:
+                writer = encoder.write_frames(tmp, (w, h), fps=fps, codec="libx264", pix_fmt_in="rgb24",
+                                              output_params=["-f", "mp4"], macro_block_size=1, quality=7)
+                writer.send(None)
+            writer.send(np.ascontiguousarray(a))
+    finally:
+        if writer is not None:
+            writer.close()

@@ -18,8 +18,12 @@ line, docs/topology.md). A tissue given to the test is gripped as given and rela
 from __future__ import annotations
 
 import dataclasses
+import datetime
 import json
 import math
+import os
+import platform
+import sys
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -30,9 +34,10 @@ import numpy as np
 from tqdm import tqdm
 
 from . import io, stability, theory
+from ._core import __version__
 from ._tissue import Tissue
 from .builders import hexagonal_strip
-from .errors import CheckpointError, ConvergenceError, InvalidParameterError, TheoryError, TissueError
+from .errors import CheckpointError, ConvergenceError, InvalidParameterError, InvalidTissueError, TheoryError, TissueError
 from .io import checkpoints
 from .measure import cell_length, centroids, local_stretch, width_profile
 from .params import D_T, DEFAULT_RELAX, DEFAULT_T1, PAPER_CHI, PAPER_KAPPA, SOLVERS, T1_MODES, RelaxOptions, T1Options, VertexModel
@@ -148,8 +153,9 @@ class StretchResult:
     rearranged: np.ndarray = field(repr=False)  # (C,) bool: cell changed neighbours
 
     def write(self, out: str | Path) -> Path:
-        """Write curve.csv, events.csv, summary.json and snapshots/*.npz into ``out``, every
-        file atomically (the figures: :func:`tissue.plotting.stretch_figures`)."""
+        """Write curve.csv, events.csv, summary.json, snapshots/*.npz and the initial and final
+        tissues (initial.npz, final.npz) into ``out``, every file atomically; :func:`load_run`
+        reads the folder back (the figures: :func:`tissue.plotting.stretch_figures`)."""
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         columns = list(self.curve)
@@ -160,10 +166,174 @@ class StretchResult:
         ev_rows = [",".join(str(self.events[c][i]) for c in ev_cols) for i in range(len(self.events["step"]))]
         io.atomic_write(out / "events.csv", lambda p: Path(p).write_text("\n".join([",".join(ev_cols), *ev_rows]) + "\n"))
         io.atomic_write(out / "summary.json", lambda p: Path(p).write_text(json.dumps(self.summary, indent=2, default=io.json_default) + "\n"))
+        params = dataclasses.asdict(self.config)
+        stress_at = dict(zip(self.curve["step"].tolist(), self.curve["stress"].tolist()))
         for snap in self.snapshots:
-            io.save(out / "snapshots" / f"stretch_{snap['stretch']:.3f}.npz", snap["tissue"], cell_stress=snap["cell_stress"],
-                    meta={"stretch": snap["stretch"], "step": snap["step"], **dataclasses.asdict(self.config)})
+            _save_frame(out / "snapshots" / f"stretch_{snap['stretch']:.3f}.npz", snap, stress_at.get(snap["step"]), params)
+        model = self.config.model
+        last = int(self.curve["step"][-1])
+        for name, t, step, rearranged in (("initial", self.initial, 0, np.zeros(self.initial.n_cells, dtype=bool)),
+                                          ("final", self.final, last, self.rearranged)):
+            frame = {"stretch": float(self.curve["stretch"][step]), "step": step, "tissue": t,
+                     "cell_stress": t.cell_stress(model), "rearranged": rearranged}
+            _save_frame(out / f"{name}.npz", frame, stress_at.get(step), params)
         return out
+
+
+def _save_frame(path: Path, frame: Mapping[str, Any], stress: float | None, params: dict[str, Any]) -> Path:
+    """One tissue of a run as a snapshot file: the tissue, its cell stress and rearranged
+    cells, and meta ``{"stretch", "step", "stress", "parameters"}`` (docs/formats.md, "A run's
+    folder"): the step number and the nominal stress s there, the run's StretchConfig apart."""
+    meta = {"stretch": float(frame["stretch"]), "step": int(frame["step"]),
+            "stress": math.nan if stress is None else float(stress), "parameters": params}
+    return io.save(path, frame["tissue"], cell_stress=frame["cell_stress"], rearranged=frame["rearranged"], meta=meta)
+
+
+#: Where a run's folder keeps tissues (:func:`load_frames`): the dense frames of ``frames=``
+#: (``tissue stretch --frames-every``) and the snapshots at the chosen stretches.
+FRAME_SOURCES = ("auto", "frames", "snapshots")
+#: Columns of curve.csv and events.csv that hold whole numbers or text (CSV does not say).
+_INT_COLUMNS = frozenset({"step", "t1_count", "iterations", "transitions", "vertex_a", "vertex_b",
+                          "cell_1", "cell_2", "cell_3", "cell_4"})
+_TEXT_COLUMNS = frozenset({"kind"})
+
+
+def _read_csv(path: Path) -> dict[str, np.ndarray]:
+    """A CSV file of :meth:`StretchResult.write` as columns: integers, text (``kind``) or floats."""
+    lines = path.read_text(encoding="utf-8").splitlines()
+    if not lines or not lines[0]:
+        raise InvalidTissueError(f"{path}: empty, expected a header line")
+    names = lines[0].split(",")
+    cells = [line.split(",") for line in lines[1:] if line]
+    bad = [i + 2 for i, row in enumerate(cells) if len(row) != len(names)]
+    if bad:
+        raise InvalidTissueError(f"{path}: line {bad[0]} has another number of fields than the header ({len(names)})")
+    out: dict[str, np.ndarray] = {}
+    for j, name in enumerate(names):
+        col = [row[j] for row in cells]
+        try:
+            if name in _TEXT_COLUMNS:
+                out[name] = np.array(col, dtype=str) if col else np.array([], dtype=str)
+            elif name in _INT_COLUMNS:
+                out[name] = np.array([int(float(v)) for v in col], dtype=np.int64)
+            else:
+                out[name] = np.array([float(v) for v in col], dtype=np.float64)
+        except ValueError as exc:
+            raise InvalidTissueError(f"{path}: column {name!r} holds a value that is not a number ({exc})") from None
+    return out
+
+
+def _config_of(params: Mapping[str, Any]) -> StretchConfig:
+    """The StretchConfig a run recorded (summary.json "parameters" or a frame's meta); fields
+    added since the file was written take their defaults, unknown ones are ignored."""
+    known = {f.name for f in dataclasses.fields(StretchConfig)}
+    kw = {k: v for k, v in params.items() if k in known}
+    if "snapshot_stretches" in kw:
+        kw["snapshot_stretches"] = tuple(kw["snapshot_stretches"])
+    return StretchConfig(**kw)
+
+
+def _rearranged_until(events: Mapping[str, np.ndarray], step: int, n_cells: int) -> np.ndarray:
+    """The cells a T1-kind transition involved up to ``step`` (how the run marks them)."""
+    out = np.zeros(n_cells, dtype=bool)
+    if not len(events.get("step", ())):
+        return out
+    sel = (events["step"] <= step) & np.isin(events["kind"], T1_KINDS)
+    cells = np.concatenate([events[f"cell_{i}"][sel] for i in range(1, 5)])
+    out[cells[(cells >= 0) & (cells < n_cells)]] = True
+    return out
+
+
+def _read_frame(path: Path, run_dir: Path, cache: dict[str, Any]) -> dict[str, Any]:
+    """One frame or snapshot file as a frame dict. Snapshots written before the step number,
+    the rearranged cells and the parameters were stored apart (meta["step"] was the loading
+    increment) get them from the run's summary.json and events.csv."""
+    t, extra = io.load_snapshot(path)
+    meta = extra.get("meta", {})
+    if "stretch" not in meta:
+        raise InvalidTissueError(f"{path}: not a frame of a tensile run (its meta has no 'stretch')")
+    stretch = float(meta["stretch"])
+    step = meta.get("step")
+    if isinstance(meta.get("parameters"), Mapping):
+        cfg = _config_of(meta["parameters"])
+    else:  # the old flat layout, whose "step" was the loading increment
+        if "config" not in cache:
+            cache["config"] = load_run_config(run_dir)
+        cfg = cache["config"]
+        step = round((stretch - 1.0) / cfg.step)
+    if isinstance(step, bool) or not isinstance(step, int):
+        raise InvalidTissueError(f"{path}: meta step must be an integer step number, got {step!r}")
+    rearranged = extra.get("rearranged")
+    if rearranged is None:
+        if "events" not in cache:
+            cache["events"] = _read_csv(run_dir / "events.csv")
+        rearranged = _rearranged_until(cache["events"], step, t.n_cells)
+    cell_stress = extra.get("cell_stress")
+    if cell_stress is None:
+        cell_stress = t.cell_stress(cfg.model)
+    return {"stretch": stretch, "step": step, "tissue": t, "cell_stress": cell_stress, "rearranged": rearranged,
+            "stress": float(meta.get("stress", math.nan))}
+
+
+def load_run_config(run_dir: str | Path) -> StretchConfig:
+    """The StretchConfig of the run in ``run_dir`` (its summary.json)."""
+    path = Path(run_dir) / "summary.json"
+    if not path.is_file():
+        raise InvalidParameterError(f"{run_dir} is not the folder of a finished tensile run: it has no summary.json")
+    try:
+        return _config_of(json.loads(path.read_text(encoding="utf-8"))["parameters"])
+    except (ValueError, KeyError, TypeError) as exc:
+        raise InvalidTissueError(f"{path}: no readable 'parameters' ({type(exc).__name__}: {exc})") from None
+
+
+def load_frames(run_dir: str | Path, source: str = "auto") -> list[dict[str, Any]]:
+    """The tissues a tensile run saved, as frame dicts (``stretch``, ``step``, ``tissue``,
+    ``cell_stress``, ``rearranged``, ``stress`` = the nominal stress s there, NaN if not
+    recorded), in step order: ``source="frames"`` the dense frames in ``run_dir/frames``
+    (``frames=`` of :func:`uniaxial_stretch`, ``tissue stretch --frames-every``; also while the
+    run is still going), ``"snapshots"`` those in ``run_dir/snapshots``, ``"auto"`` the frames if
+    there are any, else the snapshots. A list of frames for :func:`tissue.io.export_vtk`,
+    :func:`tissue.io.write_trajectory` and :func:`tissue.plotting.animate`."""
+    run_dir = Path(run_dir)
+    if source not in FRAME_SOURCES:
+        raise InvalidParameterError(f"source must be one of {', '.join(FRAME_SOURCES)}; got {source!r}")
+    if not run_dir.is_dir():
+        raise InvalidParameterError(f"{run_dir} is not a folder (expected the --out folder of a tensile run)")
+    if source == "auto":
+        source = "frames" if any((run_dir / "frames").glob("*.npz")) else "snapshots"
+    files = sorted((run_dir / source).glob("*.npz"))
+    cache: dict[str, Any] = {}
+    frames = [_read_frame(f, run_dir, cache) for f in files]
+    return sorted(frames, key=lambda fr: (fr["step"], fr["stretch"]))
+
+
+def load_run(run_dir: str | Path) -> StretchResult:
+    """The :class:`StretchResult` of a run written by :meth:`StretchResult.write` (``tissue
+    stretch --out run_dir``): curve (to the 10 significant digits of curve.csv), events,
+    summary, configuration, snapshots with their stress and rearranged cells, and the initial
+    and final tissues. Folders written before initial.npz and final.npz existed take them from
+    the first and last snapshot. The figures of the run follow from it
+    (:func:`tissue.plotting.stretch_figures`)."""
+    run_dir = Path(run_dir)
+    cfg = load_run_config(run_dir)
+    summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
+    for name in ("curve.csv", "events.csv"):
+        if not (run_dir / name).is_file():
+            raise InvalidParameterError(f"{run_dir} is not the folder of a finished tensile run: it has no {name}")
+    curve, events = _read_csv(run_dir / "curve.csv"), _read_csv(run_dir / "events.csv")
+    snapshots = load_frames(run_dir, "snapshots")
+    ends = []
+    for name, fallback in (("initial", 0), ("final", -1)):
+        path = run_dir / f"{name}.npz"
+        if path.is_file():
+            ends.append(_read_frame(path, run_dir, {}))
+        elif snapshots:
+            ends.append(snapshots[fallback])
+        else:
+            raise InvalidParameterError(f"{run_dir} has neither {name}.npz nor snapshots: no tissue to load")
+    initial, final = ends
+    return StretchResult(cfg, curve, events, snapshots, summary, initial["tissue"], final["tissue"],
+                         _rearranged_until(events, int(curve["step"][-1]), final["tissue"].n_cells))
 
 
 def uniaxial_stretch(
@@ -174,6 +344,8 @@ def uniaxial_stretch(
     checkpoint: str | Path | None = None,
     checkpoint_every: float = 60.0,
     resume: bool = False,
+    frames: str | Path | None = None,
+    frame_every: float = 0.02,
     **overrides: Any,
 ) -> StretchResult:
     """Run the tensile test. Keyword overrides replace fields of ``config`` (paper defaults).
@@ -193,12 +365,20 @@ def uniaxial_stretch(
     With ``resume=True`` the run continues from that file and gives bit for bit the results
     of an uninterrupted run (docs/robustness.md); the configuration must be the one the
     checkpoint was written with.
+
+    ``frames`` names a folder that receives a frame (a snapshot file, :func:`load_frames`) every
+    ``frame_every`` of stretch (rounded to a whole number of loading steps), at the start and
+    at the last step, each written as soon as its step is solved: the frames of a movie
+    (:func:`tissue.plotting.animate`) or of a ParaView time series, kept on disk if the run is
+    interrupted. Frames are named by step (``step_000040.npz``), so a resumed run rewrites the
+    same files with the same bytes. They do not change what the run computes.
     """
     cfg = dataclasses.replace(config or StretchConfig(), **overrides).validate()
     if tissue is not None and not isinstance(tissue, Tissue):
         raise InvalidParameterError(f"tissue must be a tissue.Tissue, got {type(tissue).__name__}")
     if not (isinstance(checkpoint_every, (int, float)) and math.isfinite(checkpoint_every) and checkpoint_every >= 0):
         raise InvalidParameterError(f"checkpoint_every must be a number of seconds >= 0, got {checkpoint_every!r}")
+    frame_steps = _frame_steps(frame_every, cfg.step) if frames is not None else 0
     if resume:
         if checkpoint is None:
             raise InvalidParameterError("resume=True needs checkpoint=<the file to resume from>")
@@ -207,7 +387,36 @@ def uniaxial_stretch(
         run = _Run.load(checkpoint, cfg)
     else:
         run = _Run.start(cfg, tissue)
-    return run.go(progress, None if checkpoint is None else Path(checkpoint), float(checkpoint_every))
+    writer = None if frames is None else _FrameWriter(Path(frames), frame_steps, cfg)
+    return run.go(progress, None if checkpoint is None else Path(checkpoint), float(checkpoint_every), writer)
+
+
+def _frame_steps(frame_every: Any, step: float) -> int:
+    """Loading steps between two frames: ``frame_every`` (a stretch) in whole steps, at least 1."""
+    if isinstance(frame_every, bool) or not isinstance(frame_every, (int, float)) or not math.isfinite(frame_every) \
+            or frame_every <= 0:
+        raise InvalidParameterError(f"frame-every must be a stretch increment > 0, got {frame_every!r}")
+    return max(1, round(frame_every / step))
+
+
+class _FrameWriter:
+    """Writes a run's frames into a folder as the run goes (:func:`uniaxial_stretch`, ``frames=``)."""
+
+    def __init__(self, folder: Path, every: int, cfg: StretchConfig):
+        self.folder, self.every, self.cfg = folder, every, cfg
+        self.params = dataclasses.asdict(cfg)
+        self.written = -1  # the step of the last frame written
+        folder.mkdir(parents=True, exist_ok=True)
+
+    def write(self, run: _Run, last: bool = False) -> None:
+        """The frame of the run's last completed step, if a frame falls on it (or ``last``)."""
+        if (run.step % self.every and not last) or run.step == self.written:
+            return
+        self.written = run.step
+        t = run.t
+        frame = {"stretch": run.rows["stretch"][-1], "step": run.step, "tissue": t,
+                 "cell_stress": t.cell_stress(self.cfg.model), "rearranged": run.rearranged}
+        _save_frame(self.folder / f"step_{run.step:06d}.npz", frame, run.rows["stress"][-1], self.params)
 
 
 def grip_vertices(t: Tissue) -> tuple[np.ndarray, np.ndarray]:
@@ -428,7 +637,8 @@ class _Run:
                                    "rearranged": self.rearranged.copy()})
         return rec
 
-    def go(self, progress: bool | Callable[[dict], None], checkpoint: Path | None, every: float) -> StretchResult:
+    def go(self, progress: bool | Callable[[dict], None], checkpoint: Path | None, every: float,
+           frames: _FrameWriter | None = None) -> StretchResult:
         """Load step by step to rupture or max_stretch; Ctrl-C or a solver error stops early
         with everything computed so far, rolled back to the last completed step."""
         wall0 = time.perf_counter()
@@ -440,9 +650,13 @@ class _Run:
         last_save = time.monotonic()
         interrupted, stopped = False, None
         try:
+            if frames is not None:
+                frames.write(self)  # step 0, or the step a resumed run starts from
             while not self.finished:
                 rec = self._advance()
                 clean = self._clean_state()
+                if frames is not None:
+                    frames.write(self)
                 if bar is not None:
                     bar.update(1)
                     bar.set_postfix(stretch=f"{rec['stretch']:.3f}", s=f"{rec['stress']:.4f}", T1=rec["t1_count"])
@@ -462,6 +676,8 @@ class _Run:
                 bar.close()
         if interrupted or stopped:
             self._restore(clean)  # the interrupted step left the tissue half-solved
+        if frames is not None and not interrupted:
+            frames.write(self, last=True)  # the run ends here: its last step is a frame
         if checkpoint is not None:
             self._save(checkpoint, clean, wall0)
         return self._result(interrupted, stopped, self.elapsed + time.perf_counter() - wall0)
@@ -565,12 +781,31 @@ class _Run:
         )
         if self.resumed_at:
             summary["resumed_at_steps"] = list(self.resumed_at)
+        summary["provenance"] = provenance()
         _add_region_stretches(summary, self.snapshots, self.x0, self.interior, curve)
         if cfg.stability:
             summary["stability"] = _stability_summary(curve)
         _add_theory(summary, cfg)
         events = {("stretch" if k == "load" else k): v for k, v in self.scene.events().items()}  # the load is the stretch
         return StretchResult(cfg, curve, events, self.snapshots, summary, self.initial, self.t, self.rearranged)
+
+
+def provenance() -> dict[str, Any]:
+    """Where a result comes from: the package version, the command line, the date (UTC, ISO
+    8601), the threads of the engine's pool (RAYON_NUM_THREADS, else the cores this process may
+    use) and the machine. Results do not depend on the thread count; it is there to read timings."""
+    env = os.environ.get("RAYON_NUM_THREADS", "")
+    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return {
+        "tissue_version": __version__,
+        "command": list(sys.argv),
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "threads": int(env) if env.isdigit() and int(env) > 0 else usable,
+        "cpu_count": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+    }
 
 
 def _columns(cfg: StretchConfig) -> tuple[str, ...]:

@@ -340,6 +340,7 @@ def movie_frames(run: StretchResult | str | os.PathLike, frames: Sequence[dict] 
         ax_t.set_ylim(*ylim)
         i = int(np.clip(fr["step"], 0, len(curve["stretch"]) - 1))
         lam, s = float(curve["stretch"][i]), float(curve["stress"][i])
+        s = 0.0 if abs(s) < 5e-5 else s  # no "-0.0000" after rupture
         marker.set_data([lam], [s])
         stage = _stage_at(stages, lam)
         title.set_text(rf"$\lambda$ = {lam:.3f}   $s$ = {s:.4f} $K_A A_0$" + (f"   ({stage})" if stage else ""))

@@ -285,6 +285,8 @@ def test_summary_table_says_not_reached_instead_of_nan():
     assert "nan" not in text.lower()
     assert text.count("not reached") == 6  # s_star, lambda_U, lambda_N, failure, stiffening, failure stage
     assert "-5.0%" in text
+    text = format_summary({**sm, "lambda_T": float("nan"), "s_T": float("nan"), "stages": {}})
+    assert "elastic throughout" in text and "nan" not in text.lower()
 
 
 def test_cli_stretch_without_snapshots_finishes_and_leaves_no_checkpoint(tmp_path, cli):

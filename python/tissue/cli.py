@@ -282,8 +282,10 @@ def format_summary(sm: dict) -> str:
     lines.append(f"{'failure':>10}  {_cell(sm.get('failure_stretch', math.nan), '11.3f', 11)}   (stretch at rupture)")
     stages = sm.get("stages", {})
     names = ("elastic", "propagation", "stiffening", "failure")
-    lines.append("stages: " + ", ".join(f"{k} {stages[k][0]:.3f}-{stages[k][1]:.3f}" if k in stages else f"{k} {NOT_REACHED}"
-                                       for k in names))
+    shown = [f"{k} {stages[k][0]:.3f}-{stages[k][1]:.3f}" if k in stages else f"{k} {NOT_REACHED}" for k in names]
+    if not stages:  # no T1 yet: the whole run is the elastic stage
+        shown[0] = "elastic throughout (no T1 transition)"
+    lines.append("stages: " + ", ".join(shown))
     lines.append(f"{sm.get('steps')} steps, {sum(sm.get('event_counts', {}).values())} transitions, {sm.get('wall_seconds', 0):.1f} s wall")
     return "\n".join(lines)
 

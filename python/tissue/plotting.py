@@ -1,5 +1,6 @@
 """Figures a paper would print: tissues coloured by a per-cell field, stress-stretch curves
-(Figs 2, 3), and the constitutive curve with its Maxwell construction (Figs 5b, 6b).
+(Figs 2, 3), and the constitutive curve with its Maxwell construction (Figs 5b, 6b); and
+movies of a tensile run (:func:`animate`: GIF through Pillow, MP4 through imageio-ffmpeg).
 
 Figures are made as :class:`matplotlib.figure.Figure` objects without pyplot, so plotting never
 switches the user's backend; :func:`save` writes one atomically, in the format of the file

@@ -321,3 +321,11 @@ def test_run_config_round_trips_through_the_frames(run_dir):
     assert extra["meta"]["parameters"] == dataclasses.asdict(load_run(run_dir).config) | {
         "snapshot_stretches": [1.0, 1.3, 1.5]}
     assert fr["stretch"] == 1.0 and not fr["rearranged"].any()
+
+
+def test_a_new_run_in_the_same_folder_replaces_the_old_frames_and_snapshots(tmp_path):
+    kw = dict(length=6, width=3, step=0.01, max_stretch=1.1)
+    uniaxial_stretch(**kw, snapshot_stretches=(1.0, 1.05), frames=tmp_path / "frames", frame_every=0.02).write(tmp_path)
+    uniaxial_stretch(**kw, snapshot_stretches=(1.08,), frames=tmp_path / "frames", frame_every=0.05).write(tmp_path)
+    assert [f["step"] for f in load_frames(tmp_path, "frames")] == [0, 5, 10]
+    assert [s["step"] for s in load_run(tmp_path).snapshots] == [8]

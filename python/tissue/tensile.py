@@ -168,8 +168,13 @@ class StretchResult:
         io.atomic_write(out / "summary.json", lambda p: Path(p).write_text(json.dumps(self.summary, indent=2, default=io.json_default) + "\n"))
         params = dataclasses.asdict(self.config)
         stress_at = dict(zip(self.curve["step"].tolist(), self.curve["stress"].tolist()))
+        written = set()
         for snap in self.snapshots:
-            _save_frame(out / "snapshots" / f"stretch_{snap['stretch']:.3f}.npz", snap, stress_at.get(snap["step"]), params)
+            path = _save_frame(out / "snapshots" / f"stretch_{snap['stretch']:.3f}.npz", snap, stress_at.get(snap["step"]), params)
+            written.add(path.name)
+        for old in (out / "snapshots").glob("stretch_*.npz"):  # an earlier run's, which load_run would mix in
+            if old.name not in written:
+                old.unlink()
         model = self.config.model
         last = int(self.curve["step"][-1])
         for name, t, step, rearranged in (("initial", self.initial, 0, np.zeros(self.initial.n_cells, dtype=bool)),
@@ -387,7 +392,7 @@ def uniaxial_stretch(
         run = _Run.load(checkpoint, cfg)
     else:
         run = _Run.start(cfg, tissue)
-    writer = None if frames is None else _FrameWriter(Path(frames), frame_steps, cfg)
+    writer = None if frames is None else _FrameWriter(Path(frames), frame_steps, cfg, fresh=not resume)
     return run.go(progress, None if checkpoint is None else Path(checkpoint), float(checkpoint_every), writer)
 
 
@@ -402,11 +407,14 @@ def _frame_steps(frame_every: Any, step: float) -> int:
 class _FrameWriter:
     """Writes a run's frames into a folder as the run goes (:func:`uniaxial_stretch`, ``frames=``)."""
 
-    def __init__(self, folder: Path, every: int, cfg: StretchConfig):
+    def __init__(self, folder: Path, every: int, cfg: StretchConfig, fresh: bool):
         self.folder, self.every, self.cfg = folder, every, cfg
         self.params = dataclasses.asdict(cfg)
         self.written = -1  # the step of the last frame written
         folder.mkdir(parents=True, exist_ok=True)
+        if fresh:  # an earlier run's frames would mix with this one's
+            for old in folder.glob("step_*.npz"):
+                old.unlink()
 
     def write(self, run: _Run, last: bool = False) -> None:
         """The frame of the run's last completed step, if a frame falls on it (or ``last``)."""

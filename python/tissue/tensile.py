@@ -176,10 +176,10 @@ class StretchResult:
             if old.name not in written:
                 old.unlink()
         model = self.config.model
-        last = int(self.curve["step"][-1])
-        for name, t, step, rearranged in (("initial", self.initial, 0, np.zeros(self.initial.n_cells, dtype=bool)),
-                                          ("final", self.final, last, self.rearranged)):
-            frame = {"stretch": float(self.curve["stretch"][step]), "step": step, "tissue": t,
+        for name, t, row, rearranged in (("initial", self.initial, 0, np.zeros(self.initial.n_cells, dtype=bool)),
+                                         ("final", self.final, -1, self.rearranged)):
+            step = int(self.curve["step"][row])
+            frame = {"stretch": float(self.curve["stretch"][row]), "step": step, "tissue": t,
                      "cell_stress": t.cell_stress(model), "rearranged": rearranged}
             _save_frame(out / f"{name}.npz", frame, stress_at.get(step), params)
         return out

@@ -198,7 +198,7 @@ def test_every_cli_option_has_help():
 
     parser = build_parser()
     subs = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    assert set(subs.choices) == {"stretch", "theory", "ensemble"}
+    assert set(subs.choices) == {"stretch", "theory", "ensemble", "animate", "export"}
     assert all(a.help for a in subs._choices_actions)  # one-line help in `tissue --help`
     for name, sub in subs.choices.items():
         bare = [a.option_strings for a in sub._actions if not a.help]

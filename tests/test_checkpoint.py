@@ -25,7 +25,7 @@ from tissue.tensile import CURVE_COLUMNS, uniaxial_stretch
 # Clamped grips: this narrow strip then necks and propagates past step 400 (in the default
 # sliding grips it snaps at stretch 1.56, step 281); sliding grips resume in test_grips.py.
 SMALL = dict(length=12.0, width=4.0, step=0.002, max_stretch=1.9, grip="clamp", snapshot_stretches=(1.3, 1.6, 1.8))
-NOT_RESULTS = {"wall_seconds", "resumed_at_steps"}  # timing and provenance, not results
+NOT_RESULTS = {"wall_seconds", "resumed_at_steps", "provenance"}  # timing and provenance, not results
 
 
 def assert_same_result(a: tissue.StretchResult, b: tissue.StretchResult) -> None:

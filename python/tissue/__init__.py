@@ -24,7 +24,7 @@ from .params import BoxOptions, RelaxOptions, T1Options, VertexModel
 from .periodic import PeriodicResult, periodic_uniaxial
 from .scene import Scene
 from .threads import set_num_threads
-from .tensile import StretchConfig, StretchResult, uniaxial_stretch
+from .tensile import StretchConfig, StretchResult, load_frames, load_run, uniaxial_stretch
 from .errors import (
     CheckpointError,
     ConvergenceError,
@@ -68,6 +68,8 @@ __all__ = [
     "StretchConfig",
     "StretchResult",
     "uniaxial_stretch",
+    "load_run",
+    "load_frames",
     "hexagonal_patch",
     "hexagonal_strip",
     "voronoi_tissue",

@@ -32,9 +32,10 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
+
 from . import io, stability, theory
-from ._progress import Progress
 from ._core import __version__
+from ._progress import Progress
 from ._tissue import Tissue
 from ._validate import check_keywords
 from .builders import hexagonal_strip

@@ -18,7 +18,7 @@ import pytest
 
 import tissue
 from tissue.io import checkpoints as checkpoint
-from tissue.errors import InvalidParameterError
+from tissue.errors import InvalidParameterError, RunInterrupted
 from tissue.tensile import CURVE_COLUMNS, uniaxial_stretch
 
 # A short strip that rearranges from stretch ~1.45 on: a few seconds per run.
@@ -59,7 +59,9 @@ def test_interrupt_between_steps_then_resume_is_bitwise(reference, tmp_path):
         if rec["step"] == 400:
             raise KeyboardInterrupt
 
-    part = uniaxial_stretch(**SMALL, checkpoint=ck, checkpoint_every=1e9, progress=stop_at_step_400)
+    with pytest.raises(RunInterrupted) as stopped:
+        uniaxial_stretch(**SMALL, checkpoint=ck, checkpoint_every=1e9, progress=stop_at_step_400)
+    part = stopped.value.result
     assert part.summary["interrupted"] and part.summary["steps"] == 400
     assert checkpoint.read(ck, "stretch")[0]["step"] == 400
     resumed = uniaxial_stretch(**SMALL, checkpoint=ck, resume=True)
@@ -79,9 +81,11 @@ def test_sigint_mid_solve_rolls_back_to_the_last_step(reference, tmp_path):
             timers.append(threading.Timer(0.002, lambda: os.kill(os.getpid(), signal.SIGINT)))
             timers[0].start()
 
-    part = uniaxial_stretch(**SMALL, checkpoint=ck, checkpoint_every=1e9, progress=arm)
+    with pytest.raises(RunInterrupted) as stopped:
+        uniaxial_stretch(**SMALL, checkpoint=ck, checkpoint_every=1e9, progress=arm)
     for t in timers:
         t.join()
+    part = stopped.value.result
     assert part.summary["interrupted"]
     n = part.summary["steps"]
     assert len(part.curve["step"]) == n + 1 and part.curve["step"][-1] == n
@@ -241,7 +245,9 @@ def test_newton_with_stability_resumes_bit_for_bit(tmp_path):
         if rec["step"] == 250:
             raise KeyboardInterrupt
 
-    part = uniaxial_stretch(**small, checkpoint=ck, checkpoint_every=1e9, progress=stop)
+    with pytest.raises(RunInterrupted) as stopped:
+        uniaxial_stretch(**small, checkpoint=ck, checkpoint_every=1e9, progress=stop)
+    part = stopped.value.result
     assert part.summary["interrupted"]
     resumed = uniaxial_stretch(**small, checkpoint=ck, resume=True)
     for c in whole.curve:

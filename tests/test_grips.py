@@ -10,6 +10,7 @@ import pytest
 
 import tissue
 from tissue.io import checkpoints
+from tissue.errors import RunInterrupted
 from tissue.tensile import StretchConfig, _Run, uniaxial_stretch
 
 from test_checkpoint import assert_same_result
@@ -79,7 +80,9 @@ def test_resume_with_sliding_grips_is_bitwise(tmp_path):
         if rec["step"] == first_grip_step + 2:
             raise KeyboardInterrupt
 
-    part = uniaxial_stretch(**cfg, checkpoint=ck, checkpoint_every=1e9, progress=stop_after_grip_events)
+    with pytest.raises(RunInterrupted) as stopped:
+        uniaxial_stretch(**cfg, checkpoint=ck, checkpoint_every=1e9, progress=stop_after_grip_events)
+    part = stopped.value.result
     assert part.summary["interrupted"]
     assert np.isin(part.events["kind"], GRIP_KINDS).any()
     resumed = uniaxial_stretch(**cfg, checkpoint=ck, resume=True)

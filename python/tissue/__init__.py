@@ -33,7 +33,10 @@ from .errors import (
     NonFiniteError,
     NumericalError,
     TheoryError,
+    StorageError,
+    TissueBusyError,
     TissueError,
+    TissueFileNotFoundError,
     TopologyError,
 )
 
@@ -73,7 +76,10 @@ __all__ = [
     "hexagonal_periodic",
     "hexagonal_periodic_rotated",
     "periodic_uniaxial",
+    "StorageError",
+    "TissueBusyError",
     "TissueError",
+    "TissueFileNotFoundError",
     "InvalidTissueError",
     "InvalidParameterError",
     "TopologyError",

@@ -5,10 +5,16 @@ from typing import Any, ClassVar, final
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["BoxOptions", "PeriodicUniaxial", "RelaxOptions", "SOLVER_NAMES", "Scene", "T1Options", "Tissue", "VertexModel", "__version__"]
+__all__ = ["BYTES_PER_CELL", "BoxOptions", "MAX_CELLS", "MAX_COORDINATE", "PeriodicUniaxial", "RelaxOptions", "SOLVER_NAMES", "Scene", "T1Options", "Tissue",
+           "VertexModel", "__version__", "strip_shape"]
 
 __version__: str
 SOLVER_NAMES: list[str]
+BYTES_PER_CELL: int
+MAX_CELLS: int
+MAX_COORDINATE: float
+
+def strip_shape(length: float, width: float) -> tuple[int, int]: ...
 
 @final
 class VertexModel:

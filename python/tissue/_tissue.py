@@ -13,11 +13,16 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import _core
-from ._validate import as_cells, as_vertices, check_parameter, index as _index
-from .errors import InvalidParameterError, InvalidTissueError
+from ._validate import as_cells, as_vertices, check_parameter, index as _index, index_list
+from .errors import InvalidParameterError, InvalidTissueError, busy_aware
 from .params import RelaxOptions, VertexModel, relax_options, vertex_model
 
 
+#: Largest coordinate magnitude a tissue accepts, sqrt(A0) (the core's).
+MAX_COORDINATE: float = _core.MAX_COORDINATE
+
+
+@busy_aware
 class Tissue:
     """A confluent sheet of polygonal cells (vertex model).
 
@@ -76,6 +81,8 @@ class Tissue:
             raise InvalidTissueError(f"vertices has {a.shape[0]} rows but the tissue has {self.n_vertices} vertices")
         if not np.isfinite(a).all():
             raise InvalidTissueError("vertices must be finite")
+        if a.size and np.abs(a).max() > MAX_COORDINATE:
+            raise InvalidTissueError(f"vertices beyond {MAX_COORDINATE:g} (got {np.abs(a).max():g}): the geometry would overflow")
         self._core.set_vertices(a)
 
     @property
@@ -170,7 +177,7 @@ class Tissue:
         """What :meth:`t1` would do on ``edge`` (an index into :meth:`edges`): ``"bulk"``,
         ``"boundary_edge"``, ``"boundary_end"``, ``"rupture"``, ``"merge"``, or
         ``"refused: <reason>"``. ``fixed`` lists vertices that must not move."""
-        return self._core.classify_edge(_index("edge", edge), None if fixed is None else [int(v) for v in fixed])
+        return self._core.classify_edge(_index("edge", edge, self.n_edges, "edges"), self._fixed_list(fixed))
 
     def t1(self, edge: int, new_length: float = 0.15, fixed: Sequence[int] | None = None) -> dict:
         """Apply a topological transition to ``edge`` (an index into :meth:`edges`) in place.
@@ -186,8 +193,11 @@ class Tissue:
         change after a transition: call :meth:`edges` again.
         """
         new_length = check_parameter("new_length", new_length, positive=True, allow_zero=False)
-        kind, cells = self._core.transition(_index("edge", edge), new_length, None if fixed is None else [int(v) for v in fixed])
+        kind, cells = self._core.transition(_index("edge", edge, self.n_edges, "edges"), new_length, self._fixed_list(fixed))
         return {"kind": kind, "cells": cells}
+
+    def _fixed_list(self, fixed: Sequence[int] | None) -> list[int] | None:
+        return None if fixed is None else index_list("fixed", fixed, self.n_vertices, "vertices")
 
     # -- mechanics (Eqs 2, 3, 5-7) ---------------------------------------------------------
     # Each takes a tissue.VertexModel, or its kappa and chi as two numbers.
@@ -229,6 +239,8 @@ class Tissue:
         h = sp.csr_matrix((data, indices, indptr), shape=(n, n))
         if fixed is None:
             return h
+        if np.ma.is_masked(fixed):
+            raise InvalidParameterError("fixed is a masked array with masked entries; give a plain bool array")
         held = np.asarray(fixed)
         if held.dtype != bool or held.shape != (self.n_vertices, 2):
             raise InvalidParameterError(f"fixed must be a ({self.n_vertices}, 2) bool array, got {held.dtype} {held.shape}")
@@ -259,6 +271,8 @@ class Tissue:
         model = vertex_model(kappa, chi)
         opts = relax_options(options, **settings)
         if fixed is not None:
+            if np.ma.is_masked(fixed):
+                raise InvalidParameterError("fixed is a masked array with masked entries; give a plain bool array")
             fixed = np.asarray(fixed)
             if fixed.dtype != bool or fixed.shape != (self.n_vertices, 2):
                 raise InvalidParameterError(f"fixed must be a ({self.n_vertices}, 2) bool array, got {fixed.dtype} {fixed.shape}")

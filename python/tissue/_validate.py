@@ -9,10 +9,13 @@ from typing import Any
 
 import numpy as np
 
+from . import _core
 from .errors import InvalidParameterError, InvalidTissueError
 
 
 def _real_array(name: str, value: Any) -> np.ndarray:
+    if np.ma.is_masked(value):  # np.asarray would drop the mask and keep the hidden values
+        raise InvalidTissueError(f"{name} is a masked array with masked entries; fill or drop them first")
     try:
         a = np.asarray(value)
     except Exception as exc:  # ragged lists and the like
@@ -63,10 +66,35 @@ def check_parameter(name: str, value: Any, *, positive: bool = False, allow_zero
     return v
 
 
-def index(name: str, value: Any) -> int:
+def finite(name: str, value: Any) -> float:
+    """A finite float of any sign (a displacement), or InvalidParameterError naming it."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise InvalidParameterError(f"{name} must be finite, got {v}")
+    return v
+
+
+def index(name: str, value: Any, size: int | None = None, what: str = "") -> int:
+    """A non-negative integer index (below ``size`` if given: ``what`` names the range)."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
         raise InvalidParameterError(f"{name} must be a non-negative integer index, got {value!r}")
+    if size is not None and value >= size:
+        raise InvalidParameterError(f"{name} {value} out of range ({size} {what})")
     return int(value)
+
+
+def index_list(name: str, values: Any, size: int, what: str) -> list[int]:
+    """A list of indices below ``size`` (e.g. vertices), or InvalidParameterError naming the bad one."""
+    if isinstance(values, (str, bytes)) or np.ma.is_masked(values):
+        raise InvalidParameterError(f"{name} must be a list of integer indices, got {values!r}")
+    try:
+        items = list(values)
+    except TypeError:
+        raise InvalidParameterError(f"{name} must be a list of integer indices, got {values!r}") from None
+    return [index(f"{name} entry", v, size, what) for v in items]
 
 
 def positive_int(name: str, v: object) -> int:
@@ -82,3 +110,32 @@ def even_int(name: str, v: object, minimum: int = 2, even: bool = False) -> int:
         need = f"an {'even ' if even else ''}integer >= {minimum}"
         raise InvalidParameterError(f"{name} must be {need}, got {v!r}")
     return int(v)
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new allocation (Linux: MemAvailable of /proc/meminfo),
+    or None where that cannot be read."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def check_lattice_memory(what: str, cols: int, rows: int) -> None:
+    """Refuse a ``cols`` x ``rows`` lattice that exceeds the core's cell cap or would need more
+    memory than is available (the core's estimate per cell of a built, relaxed tissue), before
+    anything is allocated: an allocation failure would abort the interpreter."""
+    cells = cols * rows
+    need = cells * _core.BYTES_PER_CELL
+    if cells > _core.MAX_CELLS:
+        raise InvalidParameterError(f"a {cols} x {rows} {what} ({cells} cells) is too large: at most {_core.MAX_CELLS} cells are supported")
+    free = available_memory()
+    if free is not None and need > free:
+        raise InvalidParameterError(
+            f"a {cols} x {rows} {what} ({cells} cells) would need about {need / 2**30:.1f} GiB "
+            f"({_core.BYTES_PER_CELL} B per cell), more than the {free / 2**30:.1f} GiB available"
+        )

@@ -13,7 +13,7 @@ from scipy.spatial import Voronoi
 
 from . import _core
 from ._tissue import Tissue
-from ._validate import as_cells, as_vertices, check_parameter, even_int, positive_int
+from ._validate import as_cells, as_vertices, check_lattice_memory, check_parameter, even_int, positive_int
 from .errors import InvalidParameterError, InvalidTissueError
 
 
@@ -24,12 +24,15 @@ def hexagonal_strip(length: float = 30.0, width: float = 10.0) -> Tissue:
     unit hexagon's edge; odd rows are shifted by half a cell in +x."""
     length = check_parameter("length", length, positive=True, allow_zero=False)
     width = check_parameter("width", width, positive=True, allow_zero=False)
+    check_lattice_memory("strip", *_core.strip_shape(length, width))
     return Tissue(_core.Tissue.hexagonal_strip(length, width))
 
 
 def hexagonal_patch(cols: int, rows: int) -> Tissue:
     """A ``cols`` x ``rows`` patch of unit-area regular hexagons (same orientation as the strip)."""
-    return Tissue(_core.Tissue.hexagonal_patch(positive_int("cols", cols), positive_int("rows", rows)))
+    cols, rows = positive_int("cols", cols), positive_int("rows", rows)
+    check_lattice_memory("hexagonal patch", cols, rows)
+    return Tissue(_core.Tissue.hexagonal_patch(cols, rows))
 
 
 def voronoi_tissue(n_cells: int, aspect: float = 1.0, seed: int = 0, lloyd: int = 0) -> Tissue:
@@ -96,8 +99,13 @@ def from_periodic_polygons(vertices: Any, cells: Any, images: Any, box: tuple[fl
     cells = as_cells(cells)
     try:
         imgs = [[(int(a), int(b)) for a, b in np.asarray(img, dtype=np.int64).reshape(-1, 2)] for img in images]
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InvalidTissueError(f"images must be lists of integer pairs, one per cell corner: {exc}") from None
+    # The core stores image shifts as 32-bit integers; a tissue spans a few boxes at most.
+    for c, img in enumerate(imgs):
+        for shift in img:
+            if max(abs(shift[0]), abs(shift[1])) > 2**20:
+                raise InvalidTissueError(f"cell {c} has corner image {shift}: image shifts must be within +-{2**20} boxes")
     try:
         lx, ly = (float(x) for x in box)
     except (TypeError, ValueError):
@@ -112,6 +120,7 @@ def hexagonal_periodic(cols: int = 4, rows: int = 4) -> Tissue:
     ``cols`` >= 2."""
     cols = even_int("cols", cols)
     rows = even_int("rows", rows, even=True)
+    check_lattice_memory("periodic lattice", cols, rows)
     return Tissue(_core.Tissue.hexagonal_periodic(cols, rows))
 
 
@@ -121,4 +130,5 @@ def hexagonal_periodic_rotated(cols: int = 6, rows: int = 2) -> Tissue:
     ``rows`` >= 2 cells per column, box (cols 1.5 d, rows sqrt(3) d)."""
     cols = even_int("cols", cols, even=True)
     rows = even_int("rows", rows)
+    check_lattice_memory("rotated periodic lattice", cols, rows)
     return Tissue(_core.Tissue.hexagonal_periodic_rotated(cols, rows))

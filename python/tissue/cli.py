@@ -9,8 +9,8 @@ import math
 import sys
 from pathlib import Path
 
-from . import disorder, plotting, theory
-from .errors import TissueError
+from . import disorder, io, plotting, theory
+from .errors import RunInterrupted, TissueError
 from .params import D_T, DISORDER_CHI, PAPER_CHI, PAPER_KAPPA
 from .scene import SOLVERS, T1_MODES
 from .tensile import GRIPS, PREDICTORS, StretchConfig, uniaxial_stretch
@@ -132,7 +132,8 @@ def _check_out(out: Path) -> str | None:
 
 
 def run_stretch(args: argparse.Namespace) -> int:
-    """`tissue stretch`: returns the exit code (0 ok, 2 bad input or a failed start, 130 interrupted)."""
+    """`tissue stretch`: returns the exit code (0 ok, 1 stopped early by a solver or topology
+    error, 2 bad input, a failed start or --out in use by another run, 130 interrupted)."""
     try:
         snaps = tuple(float(s) for s in args.snapshots.split(",") if s.strip())
     except ValueError:
@@ -151,6 +152,20 @@ def run_stretch(args: argparse.Namespace) -> int:
         return _fail(f"--checkpoint-every must be a number of seconds >= 0, got {args.checkpoint_every}")
     if (msg := _check_out(args.out)) is not None:
         return _fail(msg)
+    try:
+        with io.folder_lock(args.out):
+            return _stretch_in(args, cfg)
+    except TissueError as exc:  # the folder in use, a full disk
+        return _fail(str(exc))
+
+
+#: What `tissue stretch` writes into --out (besides checkpoint.npz and the lock): a fresh run
+#: removes these first, so no file of an earlier run sits beside this run's results.
+_STRETCH_OUTPUTS = ("curve.csv", "events.csv", "summary.json", "snapshots/stretch_*.npz", "fig2_necking.*", "fig3_slip_lines.*")
+
+
+def _stretch_in(args: argparse.Namespace, cfg: StretchConfig) -> int:
+    """`tissue stretch` holding the lock of --out."""
     ckpt = args.out / "checkpoint.npz"
     resume = args.resume and ckpt.exists()
     if args.resume and not resume:
@@ -161,21 +176,31 @@ def run_stretch(args: argparse.Namespace) -> int:
         print(f"tissue: no checkpoint in {args.out}; starting afresh", file=sys.stderr)
     elif not args.resume and ckpt.exists():
         return _fail(f"{ckpt} holds an unfinished run: add --resume to continue it, or delete the file to start afresh")
+    if not resume:
+        for pattern in _STRETCH_OUTPUTS:
+            for old in args.out.glob(pattern):
+                old.unlink()
     try:
         result = uniaxial_stretch(cfg, progress=not args.quiet, checkpoint=ckpt, checkpoint_every=args.checkpoint_every,
                                   resume=resume)
-    except TissueError as exc:
-        return _fail(f"the run stopped: {exc}")
-    result.write(args.out)
-    if result.summary["interrupted"]:
+    except RunInterrupted as exc:
+        result = exc.result
+        result.write(args.out)
         print(f"tissue: interrupted at stretch {result.curve['stretch'][-1]:.4f}; partial results in {args.out}/, "
               "continue with the same command and --resume", file=sys.stderr)
         return 130
-    if result.summary.get("stopped"):
-        print(f"tissue: warning: the run stopped early: {result.summary['stopped']}", file=sys.stderr)
+    except TissueError as exc:
+        return _fail(f"the run stopped: {exc}")
+    result.write(args.out)
     if not args.no_figures:
         plotting.stretch_figures(result, args.out, args.figure_format or "png")
     ckpt.unlink(missing_ok=True)  # the results are final (a stopped run would stop again): nothing to resume
+    if result.summary.get("stopped"):
+        # A solver or topology error ended the loading: the partial results are written, but
+        # the run did not succeed (exit 1, as for an ensemble with failed samples).
+        print(f"tissue: error: the run stopped early: {result.summary['stopped']}; partial results in {args.out}/",
+              file=sys.stderr)
+        return 1
     if not args.quiet:
         print(format_summary(result.summary))
         print(f"results in {args.out}/")

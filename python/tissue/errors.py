@@ -7,6 +7,10 @@ converging) that happened during a valid run.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
+from typing import Any
+
 
 class TissueError(Exception):
     """Base class of every error `tissue` raises."""
@@ -61,3 +65,63 @@ class CheckpointError(InvalidParameterError):
 
 class InternalError(TissueError):
     """A bug inside tissue-core (a caught Rust panic). Please report it with the input."""
+
+
+class TissueBusyError(TissueError, RuntimeError):
+    """The tissue (or scene) is in use by another thread, e.g. a relaxation is running on it."""
+
+
+class StorageError(TissueError, OSError):
+    """A file could not be written (a full disk, no permission); ``errno`` says why. The
+    previous version of the file, if any, is kept."""
+
+
+class TissueFileNotFoundError(TissueError, FileNotFoundError):
+    """A tissue file, checkpoint or output named does not exist."""
+
+
+#: What the binding says when an object is borrowed by a call running in another thread.
+_BORROW_MESSAGES = frozenset({"Already borrowed", "Already mutably borrowed"})
+
+
+def _translate_busy(f: Callable[..., Any]) -> Callable[..., Any]:
+    @functools.wraps(f)
+    def call(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return f(*args, **kwargs)
+        except RuntimeError as exc:
+            if type(exc) is RuntimeError and str(exc) in _BORROW_MESSAGES:
+                raise TissueBusyError(
+                    "this tissue is in use by another thread (a relaxation or solve is running on it); "
+                    "wait for it to finish, or give each thread its own tissue.copy()"
+                ) from None
+            raise
+
+    return call
+
+
+def busy_aware(cls: type) -> type:
+    """Class decorator: every method and property of ``cls`` raises :class:`TissueBusyError`
+    instead of the binding's bare "Already borrowed" RuntimeError when its engine object is in
+    use by another thread."""
+    for name, attr in list(vars(cls).items()):
+        if name.startswith("__"):
+            continue
+        if isinstance(attr, property):
+            setattr(cls, name, property(*(None if f is None else _translate_busy(f) for f in (attr.fget, attr.fset, attr.fdel)),
+                                        doc=attr.__doc__))
+        elif isinstance(attr, (staticmethod, classmethod)):
+            setattr(cls, name, type(attr)(_translate_busy(attr.__func__)))
+        elif callable(attr):
+            setattr(cls, name, _translate_busy(attr))
+    return cls
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a long run (e.g. :func:`tissue.uniaxial_stretch`). It is a
+    KeyboardInterrupt, so a loop over runs stops too; ``result`` holds what was computed up
+    to the last completed step (its checkpoint, if any, is written)."""
+
+    def __init__(self, message: str, result: Any = None):
+        super().__init__(message)
+        self.result = result

@@ -42,7 +42,7 @@ T1_MODES: tuple[str, ...] = ("sequential", "simultaneous")
 def _build(cls: type, what: str, settings: dict[str, Any]) -> Any:
     try:
         return cls(**settings)
-    except TypeError as exc:  # an unknown keyword or a value of the wrong type
+    except (TypeError, OverflowError) as exc:  # an unknown keyword, a value of the wrong type or size
         raise InvalidParameterError(f"{what}: {exc}") from None
 
 

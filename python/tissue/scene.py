@@ -14,8 +14,8 @@ import numpy as np
 
 from . import _core
 from ._tissue import Tissue
-from ._validate import index
-from .errors import InvalidParameterError
+from ._validate import finite, index
+from .errors import InvalidParameterError, busy_aware
 from .params import (
     SOLVERS,
     T1_MODES,
@@ -34,6 +34,7 @@ T1_SETTINGS = settings_of(T1Options)
 __all__ = ["SOLVERS", "T1_MODES", "Scene"]
 
 
+@busy_aware
 class Scene:
     """Quasi-static mechanics of ``tissue`` under Eq (2): the vertex model (a
     :class:`tissue.VertexModel`, or ``kappa, chi``), how to relax (``relax``, a
@@ -124,11 +125,15 @@ class Scene:
 
     def set_group(self, name: str, vertices: Sequence[int] | np.ndarray) -> None:
         """Name a set of vertices (indices into ``tissue.vertices``), e.g. a grip."""
+        if np.ma.is_masked(vertices):
+            raise InvalidParameterError(f"group {name!r} is a masked array with masked entries; give plain indices")
         idx = np.asarray(vertices)
         if idx.ndim != 1 or (idx.size and not np.issubdtype(idx.dtype, np.integer)):
             raise InvalidParameterError(f"group {name!r} must be a 1-d array of vertex indices")
         if idx.size and idx.min() < 0:
             raise InvalidParameterError(f"group {name!r} has a negative vertex index {idx.min()}")
+        if idx.size and idx.max() >= self.tissue.n_vertices:
+            raise InvalidParameterError(f"group {name!r} has vertex index {idx.max()} out of range ({self.tissue.n_vertices} vertices)")
         self._core.set_group(self.tissue._core, name, [int(i) for i in idx])
 
     def group(self, name: str) -> np.ndarray:
@@ -141,7 +146,7 @@ class Scene:
 
     def move_group(self, name: str, dx: float, dy: float = 0.0) -> None:
         """Rigidly translate a group (displacement control)."""
-        self._core.move_group(self.tissue._core, name, float(dx), float(dy))
+        self._core.move_group(self.tissue._core, name, finite("dx", dx), finite("dy", dy))
 
     def reaction(self, name: str) -> np.ndarray:
         """(2,) force the surroundings exert on a group to hold it: sum of -F over its vertices
@@ -159,6 +164,8 @@ class Scene:
         tensile test) label the events logged. Returns iterations, relaxations, residual,
         transitions, refused. Raises NumericalError if the equilibrium is not a planar tissue
         (crossing edges, overlaps: the energy does not see them; :meth:`Tissue.check_planar`)."""
+        if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or not -(2**63) <= step < 2**63:
+            raise InvalidParameterError(f"step must be a 64-bit integer, got {step!r}")
         return self._core.solve(self.tissue._core, int(step), float(load))
 
     def energy(self) -> float:

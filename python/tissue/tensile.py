@@ -32,7 +32,7 @@ from tqdm import tqdm
 from . import io, stability, theory
 from ._tissue import Tissue
 from .builders import hexagonal_strip
-from .errors import CheckpointError, ConvergenceError, InvalidParameterError, TheoryError, TissueError
+from .errors import CheckpointError, ConvergenceError, InvalidParameterError, RunInterrupted, TheoryError, TissueError
 from .io import checkpoints
 from .measure import cell_length, centroids, local_stretch, width_profile
 from .params import D_T, DEFAULT_RELAX, DEFAULT_T1, PAPER_CHI, PAPER_KAPPA, SOLVERS, T1_MODES, RelaxOptions, T1Options, VertexModel
@@ -184,9 +184,11 @@ def uniaxial_stretch(
     stay as they were built. ``length`` and ``width`` are then ignored.
 
     ``progress=True`` shows a progress bar on the terminal; a callable is called with each
-    step's record instead. Ctrl-C stops the run early and returns what was computed so far
-    (``summary["interrupted"]`` is True); so does a solver or topology error during loading
-    (``summary["stopped"]`` says which, at what step).
+    step's record instead. Ctrl-C stops the run early with :class:`tissue.errors.RunInterrupted`
+    (a KeyboardInterrupt, so a loop over runs stops too) whose ``result`` is what was computed
+    so far (``summary["interrupted"]`` is True). A solver or topology error during loading
+    stops the run and returns what was computed (``summary["stopped"]`` says which, at what
+    step).
 
     ``checkpoint`` names a file (``.npz``) that receives the run's exact state at least every
     ``checkpoint_every`` seconds of wall time (0: after every step), on Ctrl-C and at the end.
@@ -195,8 +197,8 @@ def uniaxial_stretch(
     checkpoint was written with.
     """
     cfg = dataclasses.replace(config or StretchConfig(), **overrides).validate()
-    if tissue is not None and not isinstance(tissue, Tissue):
-        raise InvalidParameterError(f"tissue must be a tissue.Tissue, got {type(tissue).__name__}")
+    if tissue is not None:
+        _check_strip(tissue)
     if not (isinstance(checkpoint_every, (int, float)) and math.isfinite(checkpoint_every) and checkpoint_every >= 0):
         raise InvalidParameterError(f"checkpoint_every must be a number of seconds >= 0, got {checkpoint_every!r}")
     if resume:
@@ -207,7 +209,23 @@ def uniaxial_stretch(
         run = _Run.load(checkpoint, cfg)
     else:
         run = _Run.start(cfg, tissue)
-    return run.go(progress, None if checkpoint is None else Path(checkpoint), float(checkpoint_every))
+    result = run.go(progress, None if checkpoint is None else Path(checkpoint), float(checkpoint_every))
+    if result.summary["interrupted"]:
+        raise RunInterrupted(f"tensile test interrupted at stretch {result.curve['stretch'][-1]:.4f}", result)
+    return result
+
+
+def _check_strip(tissue: Any) -> None:
+    """Refuse a tissue the tensile test cannot grip: not a Tissue, periodic (no ends), or in
+    several pieces (the grips would not be joined, and no rupture could ever be seen)."""
+    if not isinstance(tissue, Tissue):
+        raise InvalidParameterError(f"tissue must be a tissue.Tissue, got {type(tissue).__name__}")
+    if tissue.periodic_box() is not None:
+        raise InvalidParameterError("tissue is periodic: the strip test needs free ends to grip "
+                                    "(use tissue.periodic_uniaxial for a periodic box)")
+    pieces, _ = tissue.topology()
+    if pieces != 1:
+        raise InvalidParameterError(f"tissue is in {pieces} pieces: the tensile test needs one piece joining its grips")
 
 
 def grip_vertices(t: Tissue) -> tuple[np.ndarray, np.ndarray]:

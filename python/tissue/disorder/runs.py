@@ -16,7 +16,8 @@ import numpy as np
 from .. import sweep, theory
 from ..errors import InvalidParameterError, TheoryError
 from ..params import DISORDER_CHI, PAPER_KAPPA
-from ..tensile import uniaxial_stretch
+from .._validate import check_parameter
+from ..tensile import StretchConfig, uniaxial_stretch
 from .analysis import analyse, analyse_curve
 from .build import voronoi_strip
 from .store import save_run
@@ -118,7 +119,13 @@ def ensemble(
     if seeds is None:
         if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or n_samples < 1:
             raise InvalidParameterError(f"n_samples must be a positive integer, got {n_samples!r}")
+        _check_int("first_seed", first_seed, 0)
         seeds = range(int(first_seed), int(first_seed) + int(n_samples))
+    # Every argument checked before any sample runs: a bad one would fail every sample alike.
+    _check_int("n_cells", n_cells, 2)
+    _check_int("lloyd", lloyd, 0)
+    check_parameter("aspect", aspect, positive=True, allow_zero=False)
+    StretchConfig(kappa=kappa, chi=chi, step=step, max_stretch=max_stretch).validate()
     params = sweep.grid(seed=list(seeds), n_cells=int(n_cells), aspect=float(aspect), chi=float(chi),
                         kappa=float(kappa), lloyd=int(lloyd), step=float(step), max_stretch=float(max_stretch))
     if curves is not None:
@@ -126,6 +133,11 @@ def ensemble(
             p["curves"] = str(curves)
     return sweep.run(sample_run, params, executor=executor, workers=workers, progress=progress, out=out, resume=resume,
                      key=_key_without_curves)
+
+
+def _check_int(name: str, v: Any, minimum: int) -> None:
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < minimum:
+        raise InvalidParameterError(f"{name} must be an integer >= {minimum}, got {v!r}")
 
 
 def _key_without_curves(p: Mapping[str, Any]) -> str:

@@ -10,7 +10,7 @@ ParaView, and checkpoints of long runs; every file written atomically (docs/form
 """
 
 from . import checkpoints
-from .atomic import atomic_write, json_default, remove_stale_temporaries
+from .atomic import atomic_write, folder_lock, json_default, remove_stale_temporaries
 from .snapshots import FORMAT, HDF5_SUFFIXES, TRAJECTORY_FORMAT, TRAJECTORY_VERSION, VERSION, load, load_snapshot, save
 from .trajectories import Trajectory, read_trajectory, result_to_trajectory, write_trajectory
 from .vtk import export_vtk, vtk_mesh
@@ -25,6 +25,7 @@ __all__ = [
     "atomic_write",
     "checkpoints",
     "export_vtk",
+    "folder_lock",
     "json_default",
     "load",
     "load_snapshot",

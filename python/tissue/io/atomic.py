@@ -6,31 +6,51 @@ killed mid-write leaves either the old file or the new one, never a mix (docs/ro
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from ..errors import InvalidParameterError, StorageError, TissueError
 
 _UMASK = os.umask(0)  # read once (os.umask can only be read by setting it)
 os.umask(_UMASK)
 
 
 def atomic_write(path: str | os.PathLike, write: Any, suffix: str = "") -> Path:
-    """Call ``write(tmp_path)`` then rename the temporary file onto ``path``."""
+    """Call ``write(tmp_path)`` then rename the temporary file onto ``path``. A failure of the
+    file system (a full disk, no permission) is one :class:`StorageError` naming the file; the
+    previous file, if any, is kept and the temporary file removed."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix or path.suffix)
-    os.close(fd)
-    os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the usual permissions
+    tmp: str | None = None
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix or path.suffix)
+        os.close(fd)
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the usual permissions
         write(tmp)
         os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+    except BaseException as exc:
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError) and not isinstance(exc, TissueError):
+            kept = " (the previous file is kept)" if path.exists() else ""
+            raise StorageError(exc.errno, f"could not write {path}: {exc.strerror or exc}{kept}") from None
         raise
     return path
+
+
+def write_bytes(path: str | os.PathLike, data: bytes | bytearray | memoryview) -> None:
+    """Write ``data`` to ``path`` and fsync it (plain Python I/O: an error is an OSError)."""
+    with open(path, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
 
 
 def remove_stale_temporaries(path: str | os.PathLike) -> None:
@@ -56,3 +76,33 @@ def json_default(o: Any) -> Any:
         return float(o)
     except (TypeError, ValueError):
         raise TypeError(f"Object of type {type(o).__name__} is not JSON serializable") from None
+
+
+#: The lock file a command holds in its output folder for as long as it runs.
+LOCK_NAME = ".tissue.lock"
+
+
+@contextlib.contextmanager
+def folder_lock(folder: str | os.PathLike) -> Iterator[Path]:
+    """Hold an exclusive lock on ``folder`` (``fcntl.flock`` of ``folder/.tissue.lock``, which
+    holds the owner's pid) for the ``with`` block: a second run into the same folder gets an
+    InvalidParameterError naming the pid that holds it, instead of the two runs deleting each
+    other's temporary files. The lock dies with the process (kill -9 included); the file stays."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / LOCK_NAME
+    fh = open(path, "a+")
+    try:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.seek(0)
+            owner = fh.read().strip() or "?"
+            raise InvalidParameterError(f"{folder} is in use by another run (pid {owner}): wait for it or choose another --out") from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"{os.getpid()}\n")
+        fh.flush()
+        yield path
+    finally:
+        fh.close()  # closing releases the lock

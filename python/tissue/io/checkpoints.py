@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 import os
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -58,17 +57,23 @@ def read(path: str | os.PathLike, kind: str) -> tuple[dict[str, Any], dict[str, 
     """(meta, arrays, blobs) of the checkpoint at ``path``; CheckpointError if it is not an
     intact checkpoint of ``kind`` in this format version."""
     path = Path(path)
+    if path.is_dir():
+        raise CheckpointError(f"{path} is a folder, not a checkpoint")
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {path}")
     try:
         with open(path, "rb") as f, np.load(f, allow_pickle=False) as z:  # our handle: closed on errors too
             data = {name: z[name] for name in z.files}
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise CheckpointError(f"{path} is not a readable checkpoint ({exc})") from None
+    except Exception as exc:  # a damaged archive fails in many ways (zlib, tokenize, NotImplementedError, ...)
+        raise CheckpointError(f"{path} is not a readable checkpoint ({type(exc).__name__}: {exc})") from None
     if str(data.get("format", "")) != FORMAT:
         raise CheckpointError(f"{path} is not a tissue checkpoint")
-    if int(data.get("version", -1)) != VERSION:
-        raise CheckpointError(f"{path} is checkpoint version {int(data.get('version', -1))}; this tissue reads {VERSION}")
+    try:
+        version = int(data.get("version", -1))
+    except (TypeError, ValueError):
+        raise CheckpointError(f"{path}: its version is not an integer") from None
+    if version != VERSION:
+        raise CheckpointError(f"{path} is checkpoint version {version}; this tissue reads {VERSION}")
     if str(data.get("kind", "")) != kind:
         raise CheckpointError(f"{path} is a checkpoint of a {str(data.get('kind'))!r} run, not of a {kind!r} run")
     try:

@@ -30,6 +30,9 @@ the problem for anything else.
 
 from __future__ import annotations
 
+import hashlib
+import io
+import itertools
 import json
 import os
 from collections.abc import Mapping
@@ -41,8 +44,8 @@ import numpy as np
 
 from .._tissue import Tissue
 from ..builders import from_periodic_polygons
-from ..errors import InvalidParameterError, InvalidTissueError
-from .atomic import atomic_write, json_default
+from ..errors import InvalidParameterError, InvalidTissueError, TissueFileNotFoundError
+from .atomic import atomic_write, json_default, write_bytes
 
 FORMAT = "tissue-snapshot"
 TRAJECTORY_FORMAT = "tissue-trajectory"
@@ -52,6 +55,13 @@ HDF5_SUFFIXES = (".h5", ".hdf5", ".he5")
 
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 _ZIP_SIGNATURES = (b"PK\x03\x04", b"PK\x05\x06")  # a member first, or an empty archive
+#: The HDF5 files this package writes start with a 512-byte user block holding this magic and
+#: the SHA-256 of every byte after the block. It is checked before the HDF5 library parses
+#: anything: a damaged HDF5 file can hang the library (docs/formats.md, docs/robustness.md).
+_SEAL_MAGIC = b"tissue-hdf5-sha256 "
+_SEAL_LEN = len(_SEAL_MAGIC) + 64 + 1  # magic, hex digest, newline; the digest covers every byte after
+_USERBLOCK = 512
+_image_names = itertools.count()
 _REQUIRED = ("vertices", "cell_offsets", "cell_vertices")
 _PER_CELL = ("cell_stress", "rearranged")
 _PERIODIC = ("periodic_box", "corner_images")
@@ -139,9 +149,42 @@ def _h5_write_header(f: Any, fmt: str, version: int, meta_text: str | None) -> N
 
 def _h5_write_fields(group: Any, fields: Mapping[str, np.ndarray]) -> None:
     for name, a in fields.items():
-        # Lossless gzip only where it pays; tiny datasets stay contiguous.
+        # Lossless gzip only where it pays; every dataset checksummed (fletcher32, chunked).
         kw = {"compression": "gzip", "compression_opts": 4, "shuffle": True} if a.size >= 4096 else {}
-        group.create_dataset(name, data=a, **kw)
+        group.create_dataset(name, data=a, fletcher32=a.size > 0, **kw)
+
+
+def write_h5(path: str | os.PathLike, fill: Any) -> Path:
+    """Write an HDF5 tissue file atomically: ``fill(f)`` writes the content into an in-memory
+    HDF5 file, whose image is sealed with the SHA-256 of its bytes in the user block and
+    written with plain Python I/O (so a full disk is one StorageError, and the HDF5 library
+    never does I/O on a failing disk)."""
+    name = f"tissue-image-{os.getpid()}-{next(_image_names)}.h5"
+    with h5py.File(name, "w", driver="core", backing_store=False, userblock_size=_USERBLOCK) as f:
+        fill(f)
+        f.flush()
+        # The image starts at the superblock; the user block it reserves goes in front.
+        image = bytearray(_USERBLOCK) + f.id.get_file_image()
+    seal = _SEAL_MAGIC + hashlib.sha256(memoryview(image)[_SEAL_LEN:]).hexdigest().encode() + b"\n"
+    image[:_SEAL_LEN] = seal
+    return atomic_write(path, lambda tmp: write_bytes(tmp, image))
+
+
+def _h5_image(path: Path) -> bytes | None:
+    """The bytes of a sealed HDF5 file, checked against its SHA-256 (InvalidTissueError if
+    any byte differs), or None for an HDF5 file with no user block (older versions of this
+    package, other programs: read unchecked). A user block without an intact seal is refused:
+    it is a sealed file whose seal was damaged."""
+    with open(path, "rb") as fh:
+        data = fh.read()
+    if data[:8] == _HDF5_SIGNATURE:
+        return None
+    stored = data[len(_SEAL_MAGIC) : len(_SEAL_MAGIC) + 64]
+    if not data.startswith(_SEAL_MAGIC) or len(data) <= _USERBLOCK or \
+            hashlib.sha256(memoryview(data)[_SEAL_LEN:]).hexdigest().encode() != stored:
+        raise InvalidTissueError(f"{path} is damaged: its content does not match the SHA-256 checksum written with it "
+                                 "(truncated or corrupt file)")
+    return data
 
 
 def _h5_write_events(group: Any, events: Mapping[str, np.ndarray]) -> None:
@@ -176,14 +219,13 @@ def save(
 
     if path.suffix.lower() in HDF5_SUFFIXES:
 
-        def write(tmp: str) -> None:
-            with h5py.File(tmp, "w") as f:
-                _h5_write_header(f, FORMAT, VERSION, meta_text)
-                _h5_write_fields(f, fields)
-                if ev is not None:
-                    _h5_write_events(f, ev)
+        def fill(f: Any) -> None:
+            _h5_write_header(f, FORMAT, VERSION, meta_text)
+            _h5_write_fields(f, fields)
+            if ev is not None:
+                _h5_write_events(f, ev)
 
-        return atomic_write(path, write)
+        return write_h5(path, fill)
 
     arrays: dict[str, Any] = {"format": np.array(FORMAT), "version": np.array(VERSION), **fields}
     if meta_text is not None:
@@ -203,12 +245,15 @@ def save(
 
 def _sniff(path: Path) -> str:
     """``"hdf5"`` or ``"npz"`` from the file's first bytes (not its suffix)."""
+    if path.is_dir():
+        raise InvalidParameterError(f"{path} is a folder, not a tissue file")
     if not path.is_file():
-        raise FileNotFoundError(f"no such tissue file: {path}")
+        raise TissueFileNotFoundError(f"no such tissue file: {path}")
     with open(path, "rb") as fh:
-        head = fh.read(8)
-    if head == _HDF5_SIGNATURE:
+        head = fh.read(len(_SEAL_MAGIC))
+    if head[:8] == _HDF5_SIGNATURE or head == _SEAL_MAGIC:
         return "hdf5"
+    head = head[:8]
     if head[:4] in _ZIP_SIGNATURES:
         return "npz"
     if h5py.is_hdf5(path):  # an HDF5 file with a user block before the signature
@@ -390,8 +435,9 @@ def _h5_events(f: Any) -> dict[str, np.ndarray] | None:
 
 def _read_h5_raw(path: Path) -> dict[str, Any]:
     """Everything in a tissue HDF5 file as plain Python/numpy objects (no validation yet)."""
+    image = _h5_image(path)
     try:
-        with h5py.File(path, "r") as f:
+        with h5py.File(path if image is None else io.BytesIO(image), "r") as f:
             raw: dict[str, Any] = {"attrs": _h5_attrs(f), "events": _h5_events(f)}
             if "frames" in f:
                 frames = f["frames"]
@@ -482,15 +528,22 @@ def load_snapshot(path: str | os.PathLike, frame: int = -1) -> tuple[Tissue, dic
     dict), ``events`` (a dict of arrays), each only if stored. For a trajectory, the frame
     ``frame`` (default the last) with its ``stretch`` and ``step`` and the run's meta/events."""
     path = Path(path)
+
+    def single(what: str) -> None:  # a snapshot is one frame: index 0 or -1
+        if isinstance(frame, bool) or not isinstance(frame, (int, np.integer)) or frame not in (0, -1):
+            raise InvalidParameterError(f"frame must be 0 or -1 for {path}, {what} of one tissue; got {frame!r}")
+
     if _sniff(path) == "npz":
         raw = _read_npz_raw(path)
         if _text(raw["attrs"].get("format")) != TRAJECTORY_FORMAT:
+            single("a snapshot")
             return _npz_snapshot(path, raw["fields"])
     else:
         raw = _read_h5_raw(path)
     kind = _h5_kind(path, raw)
     meta, events = _run_info(path, raw)
     if kind == FORMAT:
+        single("a snapshot")
         tissue, extra = _build(str(path), raw["fields"])
     else:
         n = len(raw["frames"])

@@ -16,7 +16,6 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-import h5py
 import numpy as np
 
 from ..errors import InvalidParameterError
@@ -33,6 +32,7 @@ from .snapshots import (
     _h5_write_fields,
     _meta_json,
     _read_h5_raw,
+    write_h5,
     _read_npz_raw,
     _run_info,
     _sniff,
@@ -92,22 +92,21 @@ def write_trajectory(
     if path.suffix.lower() not in HDF5_SUFFIXES:
         return _write_npz_trajectory(path, frames, ev, meta_text)
 
-    def write(tmp: str) -> None:
-        with h5py.File(tmp, "w") as f:
-            _h5_write_header(f, TRAJECTORY_FORMAT, TRAJECTORY_VERSION, meta_text)
-            group = f.create_group("frames")
-            n = 0
-            for name, stretch, step, fields in _frame_records(frames):
-                g = group.create_group(name)
-                g.attrs["stretch"] = stretch
-                g.attrs["step"] = step
-                _h5_write_fields(g, fields)
-                n += 1
-            f.attrs["n_frames"] = n
-            if ev is not None:
-                _h5_write_events(f, ev)
+    def fill(f: Any) -> None:
+        _h5_write_header(f, TRAJECTORY_FORMAT, TRAJECTORY_VERSION, meta_text)
+        group = f.create_group("frames")
+        n = 0
+        for name, stretch, step, fields in _frame_records(frames):
+            g = group.create_group(name)
+            g.attrs["stretch"] = stretch
+            g.attrs["step"] = step
+            _h5_write_fields(g, fields)
+            n += 1
+        f.attrs["n_frames"] = n
+        if ev is not None:
+            _h5_write_events(f, ev)
 
-    return atomic_write(path, write)
+    return write_h5(path, fill)
 
 
 def _write_npz_trajectory(path: Path, frames: Iterable[Mapping[str, Any]], ev: dict | None, meta_text: str | None) -> Path:

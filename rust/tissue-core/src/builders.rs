@@ -7,6 +7,43 @@ use crate::error::{bad_param, Result};
 use crate::geometry::Vec2;
 use crate::graph::{Shift, Tissue};
 
+/// Memory a built and relaxed tissue needs per cell, bytes: the graph, the flat mesh and the
+/// solver's and force kernel's scratch (875 B per cell measured at 1e6 cells,
+/// docs/performance.md), rounded up. Builders refuse a request whose estimate cannot be
+/// allocated rather than let an allocation failure abort the process.
+pub const BYTES_PER_CELL: u64 = 900;
+
+/// The largest lattice the builders make: vertex and half-edge numbers must fit in u32 (about
+/// 2 vertices and 6 half-edges per cell), and 5e7 cells already need ~45 GB.
+pub const MAX_CELLS: u64 = 50_000_000;
+
+/// `cols * rows` cells, or an error when the product overflows or exceeds [`MAX_CELLS`], or
+/// when the memory the tissue would need ([`BYTES_PER_CELL`] per cell) cannot be reserved:
+/// `try_reserve` of the whole estimate (given back at once; nothing is touched) fails where a
+/// later allocation would abort.
+pub fn check_lattice_size(what: &str, cols: usize, rows: usize) -> Result<usize> {
+    let cells = (cols as u64).checked_mul(rows as u64);
+    let bytes = cells.and_then(|c| c.checked_mul(BYTES_PER_CELL));
+    match (cells, bytes) {
+        (Some(c), Some(b)) if c <= MAX_CELLS => {
+            let mut probe: Vec<u8> = Vec::new();
+            if probe.try_reserve_exact(b as usize).is_err() {
+                return bad_param(format!(
+                    "a {cols} x {rows} {what} ({c} cells) would need about {:.1} GB, which \
+                     cannot be allocated here",
+                    b as f64 / 1e9
+                ));
+            }
+            Ok(c as usize)
+        }
+        _ => bad_param(format!(
+            "a {cols} x {rows} {what} is too large: at most {MAX_CELLS} cells (about {} GB) are \
+             supported",
+            MAX_CELLS * BYTES_PER_CELL / 1_000_000_000
+        )),
+    }
+}
+
 /// Edge length of the regular hexagon of unit area: (3 sqrt 3 / 2) d^2 = 1.
 pub fn unit_hexagon_edge() -> f64 {
     (2.0 / (3.0 * 3f64.sqrt())).sqrt()
@@ -21,6 +58,7 @@ pub fn hexagonal_patch(cols: usize, rows: usize) -> Result<Tissue> {
             "a hexagonal patch needs cols, rows >= 1, got {cols} x {rows}"
         ));
     }
+    let n_cells = check_lattice_size("hexagonal patch", cols, rows)?;
     let d = unit_hexagon_edge();
     // Integer lattice: x in units of sqrt(3) d / 2, y in units of d / 2.
     let (ux, uy) = (3f64.sqrt() * d / 2.0, d / 2.0);
@@ -29,8 +67,8 @@ pub fn hexagonal_patch(cols: usize, rows: usize) -> Result<Tissue> {
     // grid is a quarter of the memory of a hash map and as fast.
     let (w, h) = (2 * cols + 2, 3 * rows + 2);
     let mut index = vec![u32::MAX; w * h];
-    let mut verts: Vec<Vec2> = Vec::with_capacity(2 * (cols * rows + cols + rows));
-    let mut cells: Vec<[usize; 6]> = Vec::with_capacity(cols * rows);
+    let mut verts: Vec<Vec2> = Vec::with_capacity(2 * (n_cells + cols + rows));
+    let mut cells: Vec<[usize; 6]> = Vec::with_capacity(n_cells);
     for j in 0..rows as i64 {
         for i in 0..cols as i64 {
             let (cx, cy) = (2 * i + (j & 1), 3 * j);
@@ -65,11 +103,10 @@ pub fn strip_shape(length: f64, width: f64) -> Result<(usize, usize)> {
         }
     }
     let d = unit_hexagon_edge();
-    let cols = (length / (3f64.sqrt() * d)).round().max(1.0) as usize;
-    let rows = (width / (1.5 * d)).round().max(1.0) as usize;
-    if cols * rows > 50_000_000 {
-        return bad_param(format!("a {cols} x {rows} strip is too large"));
-    }
+    // Counts beyond MAX_CELLS are refused by size, before a cast could saturate.
+    let count = |x: f64| x.round().clamp(1.0, (MAX_CELLS + 1) as f64) as usize;
+    let (cols, rows) = (count(length / (3f64.sqrt() * d)), count(width / (1.5 * d)));
+    check_lattice_size("strip", cols, rows)?;
     Ok((cols, rows))
 }
 
@@ -105,17 +142,15 @@ fn periodic_lattice(cols: usize, rows: usize, rotated: bool) -> Result<Tissue> {
              {c_name} = {cols}, {r_name} = {rows}"
         ));
     }
-    if cols * rows > 50_000_000 {
-        return bad_param(format!("a {cols} x {rows} lattice is too large"));
-    }
+    let n_cells = check_lattice_size(&format!("{what} lattice"), cols, rows)?;
     let d = unit_hexagon_edge();
     let (ux, uy) = (3f64.sqrt() * d / 2.0, d / 2.0);
     let (px, py) = (2 * cols as i64, 3 * rows as i64); // periods on the integer grid
     const CORNERS: [(i64, i64); 6] = [(1, 1), (0, 2), (-1, 1), (-1, -1), (0, -2), (1, -1)];
     let mut index: HashMap<(i64, i64), usize> = HashMap::new();
     let mut verts: Vec<Vec2> = Vec::new();
-    let mut cells: Vec<Vec<i64>> = Vec::with_capacity(cols * rows);
-    let mut images: Vec<Vec<Shift>> = Vec::with_capacity(cols * rows);
+    let mut cells: Vec<Vec<i64>> = Vec::with_capacity(n_cells);
+    let mut images: Vec<Vec<Shift>> = Vec::with_capacity(n_cells);
     for j in 0..rows as i64 {
         for i in 0..cols as i64 {
             let (cx, cy) = (2 * i + (j & 1), 3 * j);
@@ -153,4 +188,25 @@ fn periodic_lattice(cols: usize, rows: usize, rotated: bool) -> Result<Tissue> {
         box_len = Vec2::new(box_len.y, box_len.x);
     }
     Tissue::from_periodic_polygons(&verts, &cells, &images, box_len)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_that_overflow_or_exceed_the_cap_are_errors() {
+        for (c, r) in [
+            (usize::MAX, 2),
+            (1 << 32, 1 << 32),
+            (100_000, 100_000),
+            (MAX_CELLS as usize + 1, 1),
+        ] {
+            assert!(hexagonal_patch(c, r).is_err(), "{c} x {r}");
+        }
+        assert!(hexagonal_periodic(1 << 32, 1 << 32).is_err());
+        assert!(strip_shape(1e300, 1e300).is_err());
+        assert!(strip_shape(f64::MAX, 1.0).is_err());
+        assert_eq!(check_lattice_size("patch", 3, 4).unwrap(), 12);
+    }
 }

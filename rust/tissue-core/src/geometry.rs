@@ -101,30 +101,49 @@ pub fn perp(v: Vec2) -> Vec2 {
 }
 
 /// A uniform grid over a point set for the planar checks: items (edges, cell boxes) are
-/// bucketed by counting sort into every bin their bounding box touches, so a check only
-/// compares items that share a bin.
+/// bucketed into every bin their bounding box touches, so a check only compares items that
+/// share a bin. The grid is sparse (only occupied bins exist), with bins of ~2 `scale` counted
+/// from the bounding box's corner: pieces far apart do not share one coarse grid, and bin
+/// numbers never saturate.
 pub(crate) struct Grid {
     origin: Vec2,
     h: f64,
-    nx: usize,
-    ny: usize,
 }
 
-/// Items per bin as CSR (bin `b` holds `items[offsets[b]..offsets[b + 1]]`, ascending ids).
+/// Items per occupied bin as CSR over the bins in (row, column) order: bin `keys[k]` holds
+/// `items[offsets[k]..offsets[k + 1]]`, ascending ids.
 pub(crate) struct Buckets {
+    keys: Vec<(u64, u64)>,
     offsets: Vec<u32>,
     items: Vec<u32>,
 }
 
 impl Buckets {
-    pub(crate) fn items(&self, b: usize) -> &[u32] {
-        &self.items[self.offsets[b] as usize..self.offsets[b + 1] as usize]
+    /// The items of every occupied bin, bin by bin.
+    pub(crate) fn groups(&self) -> impl Iterator<Item = &[u32]> + '_ {
+        self.offsets
+            .windows(2)
+            .map(|w| &self.items[w[0] as usize..w[1] as usize])
+    }
+
+    /// The items in the bin of `p` (none if that bin is empty).
+    pub(crate) fn at(&self, grid: &Grid, p: Vec2) -> &[u32] {
+        match self.keys.binary_search(&grid.cell(p)) {
+            Ok(k) => &self.items[self.offsets[k] as usize..self.offsets[k + 1] as usize],
+            Err(_) => &[],
+        }
     }
 }
 
 impl Grid {
-    /// Bins of side ~2 `scale` over the bounding box of `pos` (at most ~4 bins per point).
-    pub(crate) fn around(pos: &[Vec2], scale: f64) -> Grid {
+    /// Bins of side ~2 `scale` over the bounding box of `pos`, coarsened (doubled) until the
+    /// boxes `fit` touch at most ~4 bins each on average, so the buckets stay O(items). Bin
+    /// numbers stay below 2^41 per axis (the side is at least 2^-40 of the extent).
+    pub(crate) fn around(
+        pos: &[Vec2],
+        scale: f64,
+        fit: impl Iterator<Item = (Vec2, Vec2)> + Clone,
+    ) -> Grid {
         let (lo, hi) = pos.iter().fold(
             (Vec2::repeat(f64::INFINITY), Vec2::repeat(f64::NEG_INFINITY)),
             |(lo, hi), p| (lo.inf(p), hi.sup(p)),
@@ -135,56 +154,95 @@ impl Grid {
             (lo, hi)
         };
         let extent = (hi - lo).max();
-        let cap = (4 * pos.len()).max(1) as f64; // bins per axis bounded so the grid stays O(V)
-        let h = (2.0 * scale).max(extent / cap.sqrt()).max(1e-9);
-        let n = |d: f64| ((d / h).floor() as usize + 1).max(1);
-        Grid {
-            origin: lo,
-            h,
-            nx: n(hi.x - lo.x),
-            ny: n(hi.y - lo.y),
+        let h = (2.0 * scale).max(extent * (-40f64).exp2()).max(1e-9);
+        let mut grid = Grid { origin: lo, h };
+        let n = fit.clone().count() as f64;
+        while grid.touched(fit.clone()) > 4.0 * n + 64.0 && grid.h < extent {
+            grid.h *= 2.0;
         }
+        grid
     }
 
-    pub(crate) fn len(&self) -> usize {
-        self.nx * self.ny
+    /// How many (bin, item) pairs bucketing `boxes` would make.
+    fn touched(&self, boxes: impl Iterator<Item = (Vec2, Vec2)>) -> f64 {
+        boxes
+            .map(|(lo, hi)| {
+                let ((j0, i0), (j1, i1)) = (self.cell(lo), self.cell(hi));
+                (i1 - i0 + 1) as f64 * (j1 - j0 + 1) as f64
+            })
+            .sum()
     }
 
-    fn cell(&self, p: Vec2) -> (usize, usize) {
-        let c = |x: f64, n: usize| (((x / self.h).floor().max(0.0)) as usize).min(n - 1);
-        (
-            c(p.x - self.origin.x, self.nx),
-            c(p.y - self.origin.y, self.ny),
-        )
+    /// (row, column) of the bin holding `p`.
+    fn cell(&self, p: Vec2) -> (u64, u64) {
+        let c = |x: f64| (x / self.h).floor().max(0.0) as u64;
+        (c(p.y - self.origin.y), c(p.x - self.origin.x))
     }
 
-    pub(crate) fn bin(&self, p: Vec2) -> usize {
-        let (i, j) = self.cell(p);
-        j * self.nx + i
-    }
-
-    pub(crate) fn bucket(&self, boxes: impl Iterator<Item = (Vec2, Vec2)> + Clone) -> Buckets {
-        let mut offsets = vec![0u32; self.len() + 1];
-        let each = |f: &mut dyn FnMut(usize, u32)| {
-            for (id, (lo, hi)) in boxes.clone().enumerate() {
-                let ((i0, j0), (i1, j1)) = (self.cell(lo), self.cell(hi));
-                for j in j0..=j1 {
-                    for i in i0..=i1 {
-                        f(j * self.nx + i, id as u32);
-                    }
+    pub(crate) fn bucket(&self, boxes: impl Iterator<Item = (Vec2, Vec2)>) -> Buckets {
+        let mut pairs: Vec<((u64, u64), u32)> = Vec::new();
+        for (id, (lo, hi)) in boxes.enumerate() {
+            let ((j0, i0), (j1, i1)) = (self.cell(lo), self.cell(hi));
+            for j in j0..=j1 {
+                for i in i0..=i1 {
+                    pairs.push(((j, i), id as u32));
                 }
             }
-        };
-        each(&mut |b, _| offsets[b + 1] += 1);
-        for b in 0..self.len() {
-            offsets[b + 1] += offsets[b];
         }
-        let mut fill = offsets.clone();
-        let mut items = vec![0u32; offsets[self.len()] as usize];
-        each(&mut |b, id| {
-            items[fill[b] as usize] = id;
-            fill[b] += 1;
-        });
-        Buckets { offsets, items }
+        pairs.sort_unstable();
+        let (mut keys, mut offsets) = (Vec::new(), vec![0u32]);
+        let items = pairs
+            .iter()
+            .enumerate()
+            .map(|(k, &(key, id))| {
+                if keys.last() != Some(&key) {
+                    if k > 0 {
+                        offsets.push(k as u32);
+                    }
+                    keys.push(key);
+                }
+                id
+            })
+            .collect::<Vec<u32>>();
+        if !items.is_empty() {
+            offsets.push(items.len() as u32);
+        }
+        Buckets {
+            keys,
+            offsets,
+            items,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two 100 x 100 point clouds 1e11 apart: bins stay of the clouds' spacing (no shared
+    /// coarse grid, no saturated bin numbers), so no bin holds more than a few points.
+    #[test]
+    fn far_apart_clusters_get_fine_bins() {
+        let cloud = |o: f64| {
+            (0..10_000).map(move |i| Vec2::new(o + (i % 100) as f64, o + (i / 100) as f64))
+        };
+        let pos: Vec<Vec2> = cloud(0.0).chain(cloud(1e11)).collect();
+        let boxes = pos.iter().map(|&p| (p, p));
+        let grid = Grid::around(&pos, 1.0, boxes.clone());
+        let b = grid.bucket(boxes);
+        let largest = b.groups().map(<[u32]>::len).max().unwrap();
+        assert!(largest <= 4, "a bin holds {largest} points");
+        assert_eq!(b.at(&grid, pos[12_345]).len(), 1);
+        assert!(b.at(&grid, Vec2::new(5e10, 5e10)).is_empty());
+    }
+
+    /// A few items spanning the whole extent coarsen the grid instead of filling ~1e22 bins.
+    #[test]
+    fn huge_items_coarsen_the_grid() {
+        let pos = vec![Vec2::new(0.0, 0.0), Vec2::new(1e11, 1e11), Vec2::new(1.0, 1.0)];
+        let boxes = [(pos[0], pos[1]), (pos[2], pos[2])].into_iter();
+        let grid = Grid::around(&pos, 0.5, boxes.clone());
+        let b = grid.bucket(boxes);
+        assert!(b.groups().map(<[u32]>::len).sum::<usize>() <= 4 * 2 + 64);
     }
 }

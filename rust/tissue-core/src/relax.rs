@@ -221,15 +221,19 @@ impl EdgeWatch {
 /// Consecutive Newton iterations without an energy-lowering step before the run is given up.
 const NEWTON_MAX_STALLS: usize = 8;
 
-/// How often (in iterations) the caller's interrupt hook is polled.
-const POLL_EVERY: usize = 1024;
+/// How often the caller's interrupt hook is polled: by wall time, so that a large tissue
+/// (13 ms per FIRE iteration at 3e5 cells) reacts to Ctrl-C within a fraction of a second and
+/// a small one does not pay a poll per iteration. Reading the clock costs ~25 ns.
+const POLL_INTERVAL: std::time::Duration = std::time::Duration::from_millis(50);
 
 /// Relax `tissue` to equilibrium under `model` with `constraints` held.
 ///
 /// Errors: [`CoreError::Convergence`] with the residual and iteration count when `max_iter`
 /// is reached; [`CoreError::NonFinite`] / [`CoreError::InvertedCell`] naming the vertex or cell
 /// as soon as a NaN or an inverted cell appears; [`CoreError::Interrupted`] when
-/// `interrupt()` returns true.
+/// `interrupt()` returns true; [`CoreError::Folded`] when the equilibrium reached is not a
+/// planar tissue (the energy does not see overlaps: [`Tissue::check_planar`], as
+/// `Scene::solve` does). The positions reached are kept in every case.
 pub fn relax(
     tissue: &mut Tissue,
     model: &VertexModel,
@@ -249,7 +253,11 @@ pub fn relax(
         interrupt,
     );
     tissue.set_positions(&pos);
-    result
+    let report = result?;
+    tissue
+        .check_planar()
+        .map_err(|e| CoreError::Folded(e.to_string()))?;
+    Ok(report)
 }
 
 /// The solver loop on dense positions (the graph is untouched until the end), stopping early
@@ -279,6 +287,7 @@ pub fn relax_positions(
     let mut it = 0usize;
     // Watch bookkeeping: gap to the threshold at the last scan, displacement since.
     let (mut gap, mut moved) = (f64::NEG_INFINITY, 0.0);
+    let mut last_poll = std::time::Instant::now();
     loop {
         if let Some(w) = watch.filter(|w| !w.edges.is_empty()) {
             if 2.0 * moved >= gap {
@@ -295,7 +304,7 @@ pub fn relax_positions(
         }
         model.forces(mesh, pos, &mut geo, &mut f);
         let residual = masked_residual(&mut f, &mask);
-        check_state(&geo, &f, residual, it)?;
+        check_state(&geo, &f, residual, it, &opts.solver)?;
         if residual < opts.tol {
             return Ok(RelaxReport {
                 iterations: it,
@@ -311,11 +320,11 @@ pub fn relax_positions(
                 hint: String::new(),
             });
         }
-        // A Newton iteration costs a factorization: poll at every one.
-        let poll =
-            matches!(opts.solver, Solver::Newton { .. }) || it % POLL_EVERY == POLL_EVERY - 1;
-        if poll && interrupt() {
-            return Err(CoreError::Interrupted);
+        if last_poll.elapsed() >= POLL_INTERVAL {
+            last_poll = std::time::Instant::now();
+            if interrupt() {
+                return Err(CoreError::Interrupted);
+            }
         }
         match opts.solver {
             Solver::Euler { .. } => {
@@ -586,7 +595,21 @@ fn fire_sums(vel: &[Vec2], f: &[Vec2]) -> [f64; 3] {
     partial.into_iter().fold([0.0; 3], add)
 }
 
-fn check_state(geo: &CellGeometry, f: &[Vec2], residual: f64, it: usize) -> Result<()> {
+fn check_state(
+    geo: &CellGeometry,
+    f: &[Vec2],
+    residual: f64,
+    it: usize,
+    solver: &Solver,
+) -> Result<()> {
+    // What to try, for the solver in use (no "use FIRE" to a FIRE run).
+    let remedy = match solver {
+        Solver::Euler { .. } => "the step may be too large for stability (lower dt or use FIRE)",
+        Solver::Fire(_) => "the step may be too large for stability (lower dt)",
+        Solver::Lbfgs { .. } | Solver::Newton { .. } => {
+            "the state may be unstable at these parameters (try FIRE with a small dt)"
+        }
+    };
     if let Some((c, &a)) = geo
         .area
         .iter()
@@ -597,7 +620,7 @@ fn check_state(geo: &CellGeometry, f: &[Vec2], residual: f64, it: usize) -> Resu
             cell: c,
             area: a,
             iterations: it,
-            hint: "; the step may be too large (lower dt) or the load too abrupt".into(),
+            hint: format!("; {remedy}, or the load too abrupt"),
         });
     }
     if !residual.is_finite() {
@@ -608,8 +631,44 @@ fn check_state(geo: &CellGeometry, f: &[Vec2], residual: f64, it: usize) -> Resu
         return Err(CoreError::NonFinite {
             vertex: v,
             iterations: it,
-            hint: "; the step may be too large for stability (lower dt or use FIRE)".into(),
+            hint: format!("; {remedy}"),
         });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::builders::hexagonal_patch;
+
+    /// The hook is polled by wall time, not every 1024 iterations: a run that would take a
+    /// million iterations stops once the hook says so.
+    #[test]
+    fn interrupt_is_polled_and_obeyed() {
+        let mut t = hexagonal_patch(4, 4).unwrap();
+        let model = VertexModel::new(0.16, 3.7).unwrap();
+        let opts = RelaxOptions {
+            tol: 1e-300,
+            ..RelaxOptions::default()
+        };
+        let mut polls = 0;
+        let r = relax(&mut t, &model, &Constraints::new(), &opts, &mut || {
+            polls += 1;
+            polls >= 2
+        });
+        assert_eq!(r, Err(CoreError::Interrupted));
+        assert_eq!(polls, 2);
+    }
+
+    #[test]
+    fn hints_fit_the_solver() {
+        let geo = CellGeometry::default();
+        let f = vec![Vec2::new(f64::NAN, 0.0)];
+        let msg = |s: Solver| check_state(&geo, &f, f64::NAN, 3, &s).unwrap_err().to_string();
+        assert!(msg(Solver::Euler { dt: 1.0 }).contains("use FIRE"));
+        assert!(!msg(Solver::Fire(FireParams::default())).contains("use FIRE"));
+        assert!(msg(Solver::Fire(FireParams::default())).contains("lower dt"));
+        assert!(!msg(Solver::lbfgs()).contains("lower dt"));
+    }
 }

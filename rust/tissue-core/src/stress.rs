@@ -29,7 +29,10 @@ pub fn shape_tensor(pts: &[Vec2]) -> (Matrix2<f64>, f64, f64) {
         let l = d.norm();
         per += l;
         twice += a.x * b.y - a.y * b.x;
-        sum += d * d.transpose() / l;
+        // d d^T / l -> 0 as l -> 0: a zero-length edge adds nothing (not 0 / 0).
+        if l > 0.0 {
+            sum += d * d.transpose() / l;
+        }
     }
     (sum / per, 0.5 * twice, per)
 }
@@ -51,7 +54,9 @@ impl VertexModel {
         for i in 0..n {
             let (rp, r, rn) = (pts[(i + n - 1) % n], pts[i], pts[(i + 1) % n]);
             let da = 0.5 * Vec2::new(rn.y - rp.y, rp.x - rn.x);
-            let dp = (r - rp).normalize() + (r - rn).normalize();
+            // Unit vectors, zero for a zero-length edge (as in the forces).
+            let unit = |d: Vec2| d / d.norm().max(f64::MIN_POSITIVE);
+            let dp = unit(r - rp) + unit(r - rn);
             let f = pa * da + te * dp;
             s += (r - o) * f.transpose();
         }

@@ -3,7 +3,7 @@
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray2};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyTuple};
+use pyo3::types::{PyBool, PyDict, PyTuple};
 use pyo3::IntoPyObjectExt;
 
 use tissue_core::scene::Event;
@@ -78,6 +78,22 @@ pub fn repr<'py>(
         .map(|(k, v)| Ok(format!("{k}={}", v.repr()?)))
         .collect::<PyResult<Vec<_>>>()?;
     Ok(format!("{name}({})", parts.join(", ")))
+}
+
+/// A count argument (an iteration limit, a number of transitions) to `usize`: a Python
+/// integer >= 0; a bool, a float or an integer beyond 64 bits is refused with the parameter's
+/// name rather than taken as 1, truncated or left to a bare OverflowError.
+pub fn count_arg(name: &str, v: &Bound<'_, PyAny>) -> Result<usize, CoreError> {
+    let shown = v
+        .repr()
+        .map(|r| r.to_string())
+        .unwrap_or_else(|_| "?".into());
+    let bad = || CoreError::InvalidParameter(format!("{name} must be a non-negative integer, got {shown}"));
+    if v.is_instance_of::<PyBool>() {
+        return Err(bad());
+    }
+    let n: i64 = v.extract().map_err(|_| bad())?;
+    count(name, n)
 }
 
 /// A Python integer count to `usize`, refusing negatives with the parameter's name.

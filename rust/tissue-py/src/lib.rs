@@ -15,6 +15,12 @@ mod tissue;
 
 use pyo3::prelude::*;
 
+/// (cols, rows) of the hexagonal strip of `length` x `width` (tissue_core::builders).
+#[pyfunction]
+fn strip_shape(length: f64, width: f64) -> PyResult<(usize, usize)> {
+    errors::guard(|| tissue_core::builders::strip_shape(length, width))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<tissue::PyTissue>()?;
@@ -27,5 +33,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     // The solver names the core takes, so Python writes the list nowhere else.
     m.add("SOLVER_NAMES", tissue_core::options::SOLVER_NAMES.to_vec())?;
+    // The builders' memory estimate and size cap, for the check against available memory.
+    m.add("BYTES_PER_CELL", tissue_core::builders::BYTES_PER_CELL)?;
+    m.add("MAX_CELLS", tissue_core::builders::MAX_CELLS)?;
+    m.add("MAX_COORDINATE", tissue_core::graph::MAX_COORDINATE)?;
+    m.add_function(wrap_pyfunction!(strip_shape, m)?)?;
     Ok(())
 }

@@ -6,7 +6,7 @@
 use pyo3::prelude::*;
 use pyo3::types::PyType;
 
-use crate::convert::{count, repr};
+use crate::convert::{count_arg, repr};
 use crate::errors::guard;
 use tissue_core::periodic_uniaxial::BoxOptions;
 use tissue_core::scene::{T1Mode, T1Options};
@@ -62,11 +62,13 @@ impl PyRelaxOptions {
     fn new(
         solver: Option<&str>,
         tol: Option<f64>,
-        max_iter: Option<i64>,
+        max_iter: Option<Bound<'_, PyAny>>,
         dt: Option<f64>,
     ) -> PyResult<Self> {
         guard(|| {
-            let max_iter = max_iter.map(|n| count("max_iter", n)).transpose()?;
+            let max_iter = max_iter
+                .map(|n| count_arg("max_iter", &n))
+                .transpose()?;
             RelaxOptions::from_parts(solver, tol, max_iter, dt)
         })
         .map(|inner| Self { inner })
@@ -128,7 +130,7 @@ impl PyT1Options {
         d_t: Option<f64>,
         new_length_factor: Option<f64>,
         mode: Option<&str>,
-        max_per_solve: Option<i64>,
+        max_per_solve: Option<Bound<'_, PyAny>>,
         collapse_fraction: Option<f64>,
     ) -> PyResult<Self> {
         guard(|| {
@@ -138,7 +140,7 @@ impl PyT1Options {
                 new_length_factor: new_length_factor.unwrap_or(d.new_length_factor),
                 mode: mode.map(T1Mode::from_name).transpose()?.unwrap_or(d.mode),
                 max_per_solve: max_per_solve
-                    .map(|n| count("max_per_solve", n))
+                    .map(|n| count_arg("max_per_solve", &n))
                     .transpose()?
                     .unwrap_or(d.max_per_solve),
                 collapse_fraction: collapse_fraction.unwrap_or(d.collapse_fraction),
@@ -211,7 +213,7 @@ impl PyBoxOptions {
     #[pyo3(signature = (stress_tol=None, max_iter=None, max_rel_step=None, one_t1_per_box=None))]
     fn new(
         stress_tol: Option<f64>,
-        max_iter: Option<i64>,
+        max_iter: Option<Bound<'_, PyAny>>,
         max_rel_step: Option<f64>,
         one_t1_per_box: Option<bool>,
     ) -> PyResult<Self> {
@@ -220,7 +222,7 @@ impl PyBoxOptions {
             let o = BoxOptions {
                 stress_tol: stress_tol.unwrap_or(d.stress_tol),
                 max_iter: max_iter
-                    .map(|n| count("max_iter", n))
+                    .map(|n| count_arg("max_iter", &n))
                     .transpose()?
                     .unwrap_or(d.max_iter),
                 max_rel_step: max_rel_step.unwrap_or(d.max_rel_step),

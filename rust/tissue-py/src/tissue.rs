@@ -30,14 +30,24 @@ fn edge_key(t: &Tissue, edge: usize) -> Result<HalfEdgeKey, CoreError> {
     })
 }
 
-fn held_set(t: &Tissue, fixed: Option<&[usize]>) -> HashSet<VertexKey> {
+fn held_set(t: &Tissue, fixed: Option<&[usize]>) -> Result<HashSet<VertexKey>, CoreError> {
     let keys = &t.mesh().vertex_keys;
     fixed
         .unwrap_or(&[])
         .iter()
-        .filter_map(|&v| keys.get(v).copied())
+        .map(|&v| {
+            keys.get(v).copied().ok_or_else(|| {
+                CoreError::InvalidParameter(format!(
+                    "fixed vertex {v} out of range ({} vertices)",
+                    keys.len()
+                ))
+            })
+        })
         .collect()
 }
+
+/// Smallest new T1 edge: shorter, its two ends would count as coincident vertices.
+const MIN_NEW_LENGTH: f64 = tissue_core::graph::COINCIDENT_TOL;
 
 /// A vertex-model tissue (the core graph). Use `tissue.Tissue`, which wraps this.
 #[pyclass(name = "Tissue", module = "tissue._core")]
@@ -49,8 +59,14 @@ pub struct PyTissue {
 #[pymethods]
 impl PyTissue {
     #[staticmethod]
-    fn from_polygons(vertices: PyReadonlyArray2<'_, f64>, cells: Vec<Vec<i64>>) -> PyResult<Self> {
-        guard(|| Tissue::from_polygons(&to_vec2("vertices", &vertices)?, &cells))
+    fn from_polygons(
+        py: Python<'_>,
+        vertices: PyReadonlyArray2<'_, f64>,
+        cells: Vec<Vec<i64>>,
+    ) -> PyResult<Self> {
+        let v = guard(|| to_vec2("vertices", &vertices))?;
+        // Validating a large input takes seconds: without the GIL, and Ctrl-C stops it.
+        interruptible(py, |poll| Tissue::from_polygons_interruptible(&v, &cells, poll))
             .map(|inner| Self { inner })
     }
 
@@ -350,7 +366,7 @@ impl PyTissue {
     fn classify_edge(&self, edge: usize, fixed: Option<Vec<usize>>) -> PyResult<String> {
         guard(|| {
             let h = edge_key(&self.inner, edge)?;
-            let held = held_set(&self.inner, fixed.as_deref());
+            let held = held_set(&self.inner, fixed.as_deref())?;
             Ok(match self.inner.classify_edge(h, &|v| held.contains(&v)) {
                 Ok(k) => k.name().to_string(),
                 Err(r) => format!("refused: {r}"),
@@ -369,16 +385,32 @@ impl PyTissue {
         fixed: Option<Vec<usize>>,
     ) -> PyResult<(String, Vec<i64>)> {
         guard(|| {
-            if !(new_length.is_finite() && new_length > 0.0) {
+            if !(new_length.is_finite() && new_length >= MIN_NEW_LENGTH) {
                 return Err(CoreError::InvalidParameter(format!(
-                    "new_length must be finite and > 0, got {new_length}"
+                    "new_length must be finite and >= {MIN_NEW_LENGTH:e} (shorter, the new \
+                     edge's ends coincide), got {new_length}"
                 )));
             }
             let h = edge_key(&self.inner, edge)?;
-            let held = held_set(&self.inner, fixed.as_deref());
+            let held = held_set(&self.inner, fixed.as_deref())?;
+            // A new edge too long for its cells inverts or overlaps them: refuse the T1 and
+            // give the tissue back as it was (only if it was planar before, so a tissue the
+            // user deformed can still be transformed).
+            let was_planar = self.inner.check_planar().is_ok();
+            let before = self.inner.clone();
             let tr = self
                 .inner
                 .transition(h, new_length, &|v| held.contains(&v))?;
+            if was_planar {
+                if let Err(e) = self.inner.check_planar() {
+                    self.inner = before;
+                    return Err(CoreError::Topology(format!(
+                        "a transition of edge {edge} with new_length {new_length} would leave \
+                         the tissue folded ({e}); the tissue is unchanged (use a shorter \
+                         new_length)"
+                    )));
+                }
+            }
             let m = self.inner.mesh();
             let cells = tr
                 .cells

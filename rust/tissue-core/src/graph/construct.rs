@@ -6,7 +6,7 @@ use slotmap::SlotMap;
 
 use super::{shift_neg, Cell, HalfEdge, HalfEdgeKey, Shift, Tissue, Vertex, VertexKey};
 use crate::error::{invalid, Result};
-use crate::geometry::{signed_area, Vec2};
+use crate::geometry::{perimeter, signed_area, Vec2};
 
 /// A directed edge (origin, dest, image shift) and the number of its half-edge in cell order.
 type DirectedEdge = ((u32, u32, Shift), u32);
@@ -24,6 +24,14 @@ fn cell_of_corner<C: AsRef<[usize]>>(cells: &[C], corner: usize) -> usize {
         .unwrap_or(cells.len())
 }
 
+/// Largest cell area (A0) or perimeter (sqrt(A0)) accepted: squares of 1e100 summed over
+/// billions of cells stay finite.
+pub const MAX_CELL_SIZE: f64 = 1e100;
+
+/// Largest coordinate magnitude accepted (sqrt(A0)): differences of coordinates, and so the
+/// extent of the tissue, stay finite.
+pub const MAX_COORDINATE: f64 = 1e150;
+
 /// Distance below which two vertices count as coincident in validation (lengths in sqrt(A0)).
 pub const COINCIDENT_TOL: f64 = 1e-9;
 
@@ -32,14 +40,44 @@ impl Tissue {
     /// indices), refusing anything that is not a valid planar tissue. Vertex and cell order are
     /// kept: dense index `i` of [`Tissue::mesh`] is input row `i`.
     pub fn from_polygons(vertices: &[Vec2], cells: &[Vec<i64>]) -> Result<Tissue> {
+        Self::from_polygons_interruptible(vertices, cells, &mut || false)
+    }
+
+    /// [`Tissue::from_polygons`], polling `interrupt` during the planarity checks (seconds on
+    /// a large input): [`CoreError::Interrupted`](crate::CoreError::Interrupted) when it
+    /// returns true.
+    pub fn from_polygons_interruptible(
+        vertices: &[Vec2],
+        cells: &[Vec<i64>],
+        interrupt: &mut dyn FnMut() -> bool,
+    ) -> Result<Tissue> {
         validate_polygons(vertices, cells)?;
         let cells: Vec<Vec<usize>> = cells
             .iter()
             .map(|c| c.iter().map(|&i| i as usize).collect())
             .collect();
         let t = Self::build(vertices, &cells)?;
-        t.validate_geometry()?;
+        t.check_cell_sizes()?;
+        t.validate_geometry(interrupt)?;
         Ok(t)
+    }
+
+    /// Refuse cells whose area or perimeter exceeds [`MAX_CELL_SIZE`]: the energy squares
+    /// them, and beyond that a sum over cells can overflow to inf.
+    fn check_cell_sizes(&self) -> Result<()> {
+        let mesh = self.mesh();
+        let pos = self.positions();
+        for c in 0..mesh.n_cells() {
+            let pts = mesh.cell_polygon(c, &pos);
+            let (a, p) = (signed_area(&pts).abs(), perimeter(&pts));
+            if !(a <= MAX_CELL_SIZE && p <= MAX_CELL_SIZE) {
+                return invalid(format!(
+                    "cell {c} is too large (area {a:.3e}, perimeter {p:.3e}; at most \
+                     {MAX_CELL_SIZE:.0e}): its energy would overflow"
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Build a periodic tissue on the box `box_len` = (Lx, Ly): corner `j` of cell `c` is vertex
@@ -82,6 +120,7 @@ impl Tissue {
             .map(|c| c.iter().map(|&i| i as usize).collect())
             .collect();
         let t = Self::build_impl(vertices, &cells, Some((images, box_len)))?;
+        t.check_cell_sizes()?;
         t.validate_periodic_geometry()?;
         Ok(t)
     }
@@ -347,6 +386,13 @@ fn validate_polygons(vertices: &[Vec2], cells: &[Vec<i64>]) -> Result<()> {
                 v.x, v.y
             ));
         }
+        if v.x.abs().max(v.y.abs()) > MAX_COORDINATE {
+            return invalid(format!(
+                "vertex {i} is at ({:e}, {:e}), beyond {MAX_COORDINATE:e}: the tissue's \
+                 geometry would overflow",
+                v.x, v.y
+            ));
+        }
     }
     let nv = vertices.len() as i64;
     for (c, cell) in cells.iter().enumerate() {
@@ -372,11 +418,21 @@ fn validate_polygons(vertices: &[Vec2], cells: &[Vec<i64>]) -> Result<()> {
             return invalid(format!("cell {c} lists vertex {} more than once", w[0]));
         }
     }
-    // Coincident vertices, by a grid hash with the tolerance as bin size.
-    let h = COINCIDENT_TOL * 4.0;
+    // Coincident vertices, by a grid hash with bins of a few tolerances, counted from the
+    // bounding box's corner. Far from the origin the bins grow with the extent (2^-40 of it,
+    // still thousands of ulps), so the bin numbers stay far inside i64: a saturating cast
+    // would put every vertex in one bin and make the check quadratic.
+    let (lo, hi) = vertices.iter().fold(
+        (Vec2::repeat(f64::INFINITY), Vec2::repeat(f64::NEG_INFINITY)),
+        |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+    );
+    let h = (COINCIDENT_TOL * 4.0).max((hi - lo).max() * (-40f64).exp2());
     let mut grid: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
     for (i, v) in vertices.iter().enumerate() {
-        let key = ((v.x / h).floor() as i64, (v.y / h).floor() as i64);
+        let key = (
+            ((v.x - lo.x) / h).floor() as i64,
+            ((v.y - lo.y) / h).floor() as i64,
+        );
         for dx in -1..=1 {
             for dy in -1..=1 {
                 if let Some(list) = grid.get(&(key.0 + dx, key.1 + dy)) {

@@ -34,7 +34,7 @@ use slotmap::{new_key_type, SlotMap};
 use crate::geometry::Vec2;
 use crate::mesh::Mesh;
 
-pub use construct::COINCIDENT_TOL;
+pub use construct::{COINCIDENT_TOL, MAX_CELL_SIZE, MAX_COORDINATE};
 pub use invariants::TopologySummary;
 
 new_key_type! {

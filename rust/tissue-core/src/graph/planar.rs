@@ -2,8 +2,11 @@
 //! folded cells), as `from_polygons` requires of its input and `Scene::solve` of an equilibrium.
 
 use super::Tissue;
-use crate::error::{invalid, Result};
+use crate::error::{invalid, CoreError, Result};
 use crate::geometry::{point_in_polygon, segments_intersect, signed_area, Grid, Vec2};
+
+/// Work units (pairs or point-in-cell tests) between two polls of the interrupt hook.
+const POLL_ITEMS: usize = 1 << 18;
 
 impl Tissue {
     /// Whether the tissue is embedded in the plane: positive areas, simple cells, no overlaps
@@ -15,10 +18,23 @@ impl Tissue {
         if self.periodic_box.is_some() {
             return Ok(());
         }
-        self.validate_geometry()
+        self.validate_geometry(&mut || false)
     }
 
-    pub(super) fn validate_geometry(&self) -> Result<()> {
+    /// [`Tissue::check_planar`]'s checks, polling `interrupt` every [`POLL_ITEMS`] items
+    /// (a large input takes seconds): [`CoreError::Interrupted`] when it returns true.
+    pub(super) fn validate_geometry(&self, interrupt: &mut dyn FnMut() -> bool) -> Result<()> {
+        let mut polled = 0usize;
+        let mut tick = |n: usize| -> Result<()> {
+            polled += n;
+            if polled >= POLL_ITEMS {
+                polled = 0;
+                if interrupt() {
+                    return Err(CoreError::Interrupted);
+                }
+            }
+            Ok(())
+        };
         let mesh = self.mesh();
         let pos = self.positions();
         let n_cells = mesh.n_cells();
@@ -31,13 +47,14 @@ impl Tissue {
             .map(|e| (pos[e[1] as usize] - pos[e[0] as usize]).norm())
             .sum::<f64>()
             / edges.len().max(1) as f64;
-        let grid = Grid::around(&pos, mean_len);
-        let edge_bins = grid.bucket(edges.iter().map(|e| {
+        let edge_boxes = edges.iter().map(|e| {
             let (p, q) = (pos[e[0] as usize], pos[e[1] as usize]);
             (p.inf(&q), p.sup(&q))
-        }));
-        for b in 0..grid.len() {
-            let group = edge_bins.items(b);
+        });
+        let grid = Grid::around(&pos, mean_len, edge_boxes.clone());
+        let edge_bins = grid.bucket(edge_boxes);
+        for group in edge_bins.groups() {
+            tick(group.len() * group.len())?;
             for (i, &ei) in group.iter().enumerate() {
                 for &fi in &group[i + 1..] {
                     let (e, f) = (edges[ei as usize], edges[fi as usize]);
@@ -107,7 +124,9 @@ impl Tissue {
                 .fold((pts[0], pts[0]), |(lo, hi), p| (lo.inf(p), hi.sup(p)))
         }));
         for (v, &p) in pos.iter().enumerate() {
-            for &c in cell_bins.items(grid.bin(p)) {
+            let candidates = cell_bins.at(&grid, p);
+            tick(candidates.len() + 1)?;
+            for &c in candidates {
                 if mesh.cell(c as usize).contains(&(v as u32)) {
                     continue;
                 }

@@ -129,12 +129,16 @@ def test_every_single_byte_mutation_of_an_h5_snapshot_is_refused(sealed_h5, tmp_
     rng = np.random.default_rng(14)
     positions = sorted({*rng.integers(0, len(data), 150).tolist(), *range(0, snap_io._SEAL_LEN, 7)})
     bad = tmp_path / "m.h5"
+    original = tissue.load(sealed_h5)
     for i in positions:
-        if snap_io._SEAL_LEN <= i < snap_io._USERBLOCK:
-            continue  # zero padding of the user block: not part of the file's content
         m = bytearray(data)
         m[i] ^= 0x5A
         bad.write_bytes(bytes(m))
+        if i < len(snap_io._SEAL_MAGIC):
+            # A damaged magic makes it a file with a foreign user block: read unchecked, and
+            # its content (every byte after the seal) is intact.
+            assert np.array_equal(tissue.load(bad).vertices, original.vertices)
+            continue
         with pytest.raises(InvalidTissueError):
             tissue.load(bad)
 

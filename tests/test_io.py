@@ -187,7 +187,7 @@ def _bad_h5_attr(tmp, strip, **attrs):
     with h5py.File(p, "a") as f:
         for k, v in attrs.items():
             f.attrs[k] = v
-    return p
+    return io.reseal_h5(p)  # an intact file with bad content: past the checksum, to the checks
 
 
 def _bad_h5_offsets(tmp, strip):
@@ -196,7 +196,7 @@ def _bad_h5_offsets(tmp, strip):
         off = f["cell_offsets"][()]
         off[3] = off[4] + 1
         f["cell_offsets"][...] = off
-    return p
+    return io.reseal_h5(p)
 
 
 def _bad_h5_attr_traj(tmp, t, **attrs):
@@ -204,7 +204,7 @@ def _bad_h5_attr_traj(tmp, t, **attrs):
     with h5py.File(p, "a") as f:
         for k, v in attrs.items():
             f.attrs[k] = v
-    return p
+    return io.reseal_h5(p)
 
 
 def _write(path: Path, data: bytes) -> Path:
@@ -222,9 +222,9 @@ def _clockwise_cell(tmp, strip):
 BAD_FILES = {
     "truncated npz": (lambda tmp, t: _truncate(io.save(tmp / "s.npz", t)), r"not a readable tissue (file|snapshot) \(\.npz; truncated or corrupt\?\)"),
     "truncated h5": (lambda tmp, t: _truncate(io.save(tmp / "s.h5", t, cell_stress=t.cell_stress(KAPPA, CHI))),
-                     r"not a readable HDF5 file \(truncated or corrupt\?\)"),
+                     r"does not match the SHA-256 checksum written with it \(truncated or corrupt file\)"),
     "truncated trajectory": (lambda tmp, t: _truncate(io.write_trajectory(tmp / "t.h5", [{"stretch": 1.0, "step": 0, "tissue": t}] * 3), 0.8),
-                             r"not a readable HDF5 file \(truncated or corrupt\?\)"),
+                             r"does not match the SHA-256 checksum written with it \(truncated or corrupt file\)"),
     "random bytes": (lambda tmp, t: _write(tmp / "r.npz", np.random.default_rng(0).bytes(4096)),
                      r"neither \.npz \(zip\) nor HDF5 \(a binary file starting with b'"),
     "text file": (lambda tmp, t: _write(tmp / "t.h5", b"vertices,cells\n0,1\n"), r"neither \.npz \(zip\) nor HDF5 \(a text file starting with b'vertices"),

@@ -11,7 +11,17 @@ ParaView, and checkpoints of long runs; every file written atomically (docs/form
 
 from . import checkpoints
 from .atomic import atomic_write, folder_lock, json_default, remove_stale_temporaries
-from .snapshots import FORMAT, HDF5_SUFFIXES, TRAJECTORY_FORMAT, TRAJECTORY_VERSION, VERSION, load, load_snapshot, save
+from .snapshots import (
+    FORMAT,
+    HDF5_SUFFIXES,
+    TRAJECTORY_FORMAT,
+    TRAJECTORY_VERSION,
+    VERSION,
+    load,
+    load_snapshot,
+    reseal_h5,
+    save,
+)
 from .trajectories import Trajectory, read_trajectory, result_to_trajectory, write_trajectory
 from .vtk import export_vtk, vtk_mesh
 
@@ -31,6 +41,7 @@ __all__ = [
     "load_snapshot",
     "read_trajectory",
     "remove_stale_temporaries",
+    "reseal_h5",
     "result_to_trajectory",
     "save",
     "vtk_mesh",

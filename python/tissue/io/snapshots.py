@@ -170,18 +170,28 @@ def write_h5(path: str | os.PathLike, fill: Any) -> Path:
     return atomic_write(path, lambda tmp: write_bytes(tmp, image))
 
 
+def reseal_h5(path: str | os.PathLike) -> Path:
+    """Seal again an HDF5 tissue file that was edited in place with another HDF5 tool (its
+    content then no longer matches the checksum, and the readers refuse it as damaged):
+    recompute the SHA-256 in its user block, atomically. Only for edits you made on purpose."""
+    path = Path(path)
+    data = bytearray(path.read_bytes())
+    if not data.startswith(_SEAL_MAGIC):
+        raise InvalidParameterError(f"{path} is not a sealed tissue HDF5 file")
+    data[:_SEAL_LEN] = _SEAL_MAGIC + hashlib.sha256(memoryview(data)[_SEAL_LEN:]).hexdigest().encode() + b"\n"
+    return atomic_write(path, lambda tmp: write_bytes(tmp, data))
+
+
 def _h5_image(path: Path) -> bytes | None:
     """The bytes of a sealed HDF5 file, checked against its SHA-256 (InvalidTissueError if
-    any byte differs), or None for an HDF5 file with no user block (older versions of this
-    package, other programs: read unchecked). A user block without an intact seal is refused:
-    it is a sealed file whose seal was damaged."""
+    any byte differs), or None for an HDF5 file without the seal (older versions of this
+    package, other programs, a user block of their own: read unchecked)."""
     with open(path, "rb") as fh:
         data = fh.read()
-    if data[:8] == _HDF5_SIGNATURE:
+    if not data.startswith(_SEAL_MAGIC):
         return None
     stored = data[len(_SEAL_MAGIC) : len(_SEAL_MAGIC) + 64]
-    if not data.startswith(_SEAL_MAGIC) or len(data) <= _USERBLOCK or \
-            hashlib.sha256(memoryview(data)[_SEAL_LEN:]).hexdigest().encode() != stored:
+    if len(data) <= _USERBLOCK or hashlib.sha256(memoryview(data)[_SEAL_LEN:]).hexdigest().encode() != stored:
         raise InvalidTissueError(f"{path} is damaged: its content does not match the SHA-256 checksum written with it "
                                  "(truncated or corrupt file)")
     return data

@@ -101,7 +101,8 @@ def _cli(out: Path, *extra: str) -> list[str]:
 
 
 def _outputs(out: Path) -> dict[str, bytes]:
-    files = {p.relative_to(out).as_posix(): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
+    files = {p.relative_to(out).as_posix(): p.read_bytes() for p in sorted(out.rglob("*"))
+             if p.is_file() and p.name != tissue.io.atomic.LOCK_NAME}  # the lock holds the pid: not a result
     summary = json.loads(files.pop("summary.json"))
     for k in NOT_RESULTS:
         summary.pop(k, None)

@@ -151,7 +151,13 @@ def apply_checked(t: tissue.Tissue, e: int, new_length: float = NEW_LENGTH, fixe
             t.t1(e, new_length, fixed=fixed)
         assert_unchanged(t, snap)
         return kind
-    r = t.t1(e, new_length, fixed=fixed)
+    try:
+        r = t.t1(e, new_length, fixed=fixed)
+    except tissue.TopologyError as exc:
+        # A new edge too long for its cells would fold the (planar) tissue: refused, undone.
+        assert "would leave the tissue folded" in str(exc) and "unchanged" in str(exc)
+        assert_unchanged(t, snap)
+        return "refused: folded"
     assert r["kind"] == kind
     t.check(geometry=False)
     assert len(edge_owners(t)) == t.n_edges, "two edges join the same pair of vertices"

@@ -239,7 +239,11 @@ mod tests {
     /// A few items spanning the whole extent coarsen the grid instead of filling ~1e22 bins.
     #[test]
     fn huge_items_coarsen_the_grid() {
-        let pos = vec![Vec2::new(0.0, 0.0), Vec2::new(1e11, 1e11), Vec2::new(1.0, 1.0)];
+        let pos = vec![
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1e11, 1e11),
+            Vec2::new(1.0, 1.0),
+        ];
         let boxes = [(pos[0], pos[1]), (pos[2], pos[2])].into_iter();
         let grid = Grid::around(&pos, 0.5, boxes.clone());
         let b = grid.bucket(boxes);

@@ -665,7 +665,11 @@ mod tests {
     fn hints_fit_the_solver() {
         let geo = CellGeometry::default();
         let f = vec![Vec2::new(f64::NAN, 0.0)];
-        let msg = |s: Solver| check_state(&geo, &f, f64::NAN, 3, &s).unwrap_err().to_string();
+        let msg = |s: Solver| {
+            check_state(&geo, &f, f64::NAN, 3, &s)
+                .unwrap_err()
+                .to_string()
+        };
         assert!(msg(Solver::Euler { dt: 1.0 }).contains("use FIRE"));
         assert!(!msg(Solver::Fire(FireParams::default())).contains("use FIRE"));
         assert!(msg(Solver::Fire(FireParams::default())).contains("lower dt"));

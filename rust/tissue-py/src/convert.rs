@@ -88,7 +88,11 @@ pub fn count_arg(name: &str, v: &Bound<'_, PyAny>) -> Result<usize, CoreError> {
         .repr()
         .map(|r| r.to_string())
         .unwrap_or_else(|_| "?".into());
-    let bad = || CoreError::InvalidParameter(format!("{name} must be a non-negative integer, got {shown}"));
+    let bad = || {
+        CoreError::InvalidParameter(format!(
+            "{name} must be a non-negative integer, got {shown}"
+        ))
+    };
     if v.is_instance_of::<PyBool>() {
         return Err(bad());
     }

@@ -66,9 +66,7 @@ impl PyRelaxOptions {
         dt: Option<f64>,
     ) -> PyResult<Self> {
         guard(|| {
-            let max_iter = max_iter
-                .map(|n| count_arg("max_iter", &n))
-                .transpose()?;
+            let max_iter = max_iter.map(|n| count_arg("max_iter", &n)).transpose()?;
             RelaxOptions::from_parts(solver, tol, max_iter, dt)
         })
         .map(|inner| Self { inner })

@@ -66,8 +66,10 @@ impl PyTissue {
     ) -> PyResult<Self> {
         let v = guard(|| to_vec2("vertices", &vertices))?;
         // Validating a large input takes seconds: without the GIL, and Ctrl-C stops it.
-        interruptible(py, |poll| Tissue::from_polygons_interruptible(&v, &cells, poll))
-            .map(|inner| Self { inner })
+        interruptible(py, |poll| {
+            Tissue::from_polygons_interruptible(&v, &cells, poll)
+        })
+        .map(|inner| Self { inner })
     }
 
     #[staticmethod]

@@ -232,7 +232,8 @@ mod tests {
         let b = grid.bucket(boxes);
         let largest = b.groups().map(<[u32]>::len).max().unwrap();
         assert!(largest <= 4, "a bin holds {largest} points");
-        assert_eq!(b.at(&grid, pos[12_345]).len(), 1);
+        let here = b.at(&grid, pos[12_345]);
+        assert!(here.contains(&12_345) && here.len() <= 4);
         assert!(b.at(&grid, Vec2::new(5e10, 5e10)).is_empty());
     }
 

@@ -34,8 +34,11 @@ from .errors import (
     NonFiniteError,
     NumericalError,
     TheoryError,
+    StorageError,
+    TissueBusyError,
     ThreadPoolError,
     TissueError,
+    TissueFileNotFoundError,
     TopologyError,
 )
 
@@ -79,7 +82,10 @@ __all__ = [
     "hexagonal_periodic",
     "hexagonal_periodic_rotated",
     "periodic_uniaxial",
+    "StorageError",
+    "TissueBusyError",
     "TissueError",
+    "TissueFileNotFoundError",
     "InvalidTissueError",
     "InvalidParameterError",
     "TopologyError",

@@ -44,7 +44,7 @@ def _build(cls: type, what: str, settings: dict[str, Any]) -> Any:
     check_keywords(what, settings, settings_of(cls))
     try:
         return cls(**settings)
-    except TypeError as exc:  # an unknown keyword or a value of the wrong type
+    except (TypeError, OverflowError) as exc:  # an unknown keyword, a value of the wrong type or size
         raise InvalidParameterError(f"{what}: {exc}") from None
 
 

@@ -39,7 +39,7 @@ from ._progress import Progress
 from ._tissue import Tissue
 from ._validate import check_keywords
 from .builders import hexagonal_strip
-from .errors import CheckpointError, ConvergenceError, InvalidParameterError, InvalidTissueError, TheoryError, TissueError
+from .errors import CheckpointError, ConvergenceError, InvalidParameterError, InvalidTissueError, RunInterrupted, TheoryError, TissueError
 from .io import checkpoints
 from .measure import cell_length, centroids, local_stretch, width_profile
 from .params import D_T, DEFAULT_RELAX, DEFAULT_T1, PAPER_CHI, PAPER_KAPPA, SOLVERS, T1_MODES, RelaxOptions, T1Options, VertexModel
@@ -424,8 +424,10 @@ def uniaxial_stretch(
 
     ``progress=True`` shows a progress bar (tqdm.auto: a widget in a notebook, a bar on a
     terminal) or, when stderr is not a terminal (a batch job's log), one line every 5 % of the
-    steps; a callable is called with each step's record instead. Ctrl-C stops the run early and returns what was computed so far
-    (``summary["interrupted"]`` is True); so does a solver or topology error during loading
+    steps; a callable is called with each step's record instead. Ctrl-C stops the run early
+    with :class:`tissue.errors.RunInterrupted` (a KeyboardInterrupt, so a loop over runs stops
+    too) whose ``result`` is what was computed so far (``summary["interrupted"]`` is True). A
+    solver or topology error during loading stops the run and returns what was computed
     (``summary["stopped"]`` says which, at what step).
 
     ``checkpoint`` names a file (``.npz``) that receives the run's exact state at least every
@@ -444,8 +446,8 @@ def uniaxial_stretch(
     check_keywords("uniaxial_stretch()", overrides, [f.name for f in dataclasses.fields(StretchConfig)]
                    + ["config", "tissue", "progress", "checkpoint", "checkpoint_every", "resume"])
     cfg = dataclasses.replace(config or StretchConfig(), **overrides).validate()
-    if tissue is not None and not isinstance(tissue, Tissue):
-        raise InvalidParameterError(f"tissue must be a tissue.Tissue, got {type(tissue).__name__}")
+    if tissue is not None:
+        _check_strip(tissue)
     if not (isinstance(checkpoint_every, (int, float)) and math.isfinite(checkpoint_every) and checkpoint_every >= 0):
         raise InvalidParameterError(f"checkpoint_every must be a number of seconds >= 0, got {checkpoint_every!r}")
     frame_steps = _frame_steps(frame_every, cfg.step) if frames is not None else 0
@@ -458,7 +460,23 @@ def uniaxial_stretch(
     else:
         run = _Run.start(cfg, tissue)
     writer = None if frames is None else _FrameWriter(Path(frames), frame_steps, cfg, fresh=not resume)
-    return run.go(progress, None if checkpoint is None else Path(checkpoint), float(checkpoint_every), writer)
+    result = run.go(progress, None if checkpoint is None else Path(checkpoint), float(checkpoint_every), writer)
+    if result.summary["interrupted"]:
+        raise RunInterrupted(f"tensile test interrupted at stretch {result.curve['stretch'][-1]:.4f}", result)
+    return result
+
+
+def _check_strip(tissue: Any) -> None:
+    """Refuse a tissue the tensile test cannot grip: not a Tissue, periodic (no ends), or in
+    several pieces (the grips would not be joined, and no rupture could ever be seen)."""
+    if not isinstance(tissue, Tissue):
+        raise InvalidParameterError(f"tissue must be a tissue.Tissue, got {type(tissue).__name__}")
+    if tissue.periodic_box() is not None:
+        raise InvalidParameterError("tissue is periodic: the strip test needs free ends to grip "
+                                    "(use tissue.periodic_uniaxial for a periodic box)")
+    pieces, _ = tissue.topology()
+    if pieces != 1:
+        raise InvalidParameterError(f"tissue is in {pieces} pieces: the tensile test needs one piece joining its grips")
 
 
 def _frame_steps(frame_every: Any, step: float) -> int:

@@ -30,8 +30,10 @@ SNAPSHOT_SUFFIXES = (".npz", ".h5", ".hdf5")
 
 @pytest.fixture(scope="module")
 def run() -> tissue.StretchResult:
-    # About 0.1 s: 28 cells, three snapshots, a few T1s after stretch 1.36.
-    return tissue.uniaxial_stretch(length=8, width=4, step=0.01, max_stretch=1.6, snapshot_stretches=(1.0, 1.2, 1.4))
+    # About 0.1 s: 28 cells, three snapshots, a few T1s after stretch 1.36 (clamped grips:
+    # in the default sliding ones this strip has none before 1.4).
+    return tissue.uniaxial_stretch(length=8, width=4, step=0.01, max_stretch=1.6, grip="clamp",
+                                   snapshot_stretches=(1.0, 1.2, 1.4))
 
 
 def sample_events(n: int = 3) -> dict[str, np.ndarray]:

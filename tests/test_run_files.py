@@ -109,8 +109,9 @@ def test_frames_survive_an_interruption_and_a_resume_rewrites_them_identically(t
 
     parts = tmp_path / "parts"
     ckpt = tmp_path / "ckpt.npz"
-    part = uniaxial_stretch(**kw, frames=parts, frame_every=0.04, progress=stop_at_step_30, checkpoint=ckpt)
-    assert part.summary["interrupted"]
+    with pytest.raises(tissue.errors.RunInterrupted) as stopped:
+        uniaxial_stretch(**kw, frames=parts, frame_every=0.04, progress=stop_at_step_30, checkpoint=ckpt)
+    assert stopped.value.result.summary["interrupted"]
     kept = sorted(p.name for p in parts.glob("*.npz"))
     assert kept == [f"step_{s:06d}.npz" for s in range(0, 30, 4)], "the frames computed before Ctrl-C stay on disk"
     uniaxial_stretch(**kw, frames=parts, frame_every=0.04, checkpoint=ckpt, resume=True)

@@ -21,7 +21,8 @@ from tissue.errors import InvalidParameterError
 
 TIMING = ("seconds", "wall_seconds")
 # Tiny strips: 18 cells, ~50 ms a test. max_stretch 1.5 goes through T1s to rupture (at 1.42).
-STRETCH_GRID = sweep.grid(chi=[3.6, 3.7], max_stretch=[1.3, 1.5], length=6, width=3, step=0.02)
+# Clamped: this 6 x 3 strip ruptures by 1.5 in them (not in the default sliding grips).
+STRETCH_GRID = sweep.grid(chi=[3.6, 3.7], max_stretch=[1.3, 1.5], length=6, width=3, step=0.02, grip="clamp")
 
 
 def cheap(p: dict) -> dict:

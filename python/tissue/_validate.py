@@ -56,19 +56,6 @@ def as_cells(cells: Any) -> list[list[int]]:
     return out
 
 
-def check_parameter(name: str, value: Any, *, positive: bool = False, allow_zero: bool = True) -> float:
-    """A finite float parameter, or InvalidParameterError naming it."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InvalidParameterError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise InvalidParameterError(f"{name} must be finite, got {v}")
-    if (positive and v <= 0 and not (allow_zero and v == 0)) or v < 0:
-        raise InvalidParameterError(f"{name} must be {'>= 0' if allow_zero else '> 0'}, got {v}")
-    return v
-
-
 def finite(name: str, value: Any) -> float:
     """A finite float of any sign (a displacement), or InvalidParameterError naming it."""
     try:
@@ -77,6 +64,14 @@ def finite(name: str, value: Any) -> float:
         raise InvalidParameterError(f"{name} must be a number, got {value!r}") from None
     if not math.isfinite(v):
         raise InvalidParameterError(f"{name} must be finite, got {v}")
+    return v
+
+
+def check_parameter(name: str, value: Any, *, positive: bool = False, allow_zero: bool = True) -> float:
+    """A finite float parameter, or InvalidParameterError naming it."""
+    v = finite(name, value)
+    if (positive and v <= 0 and not (allow_zero and v == 0)) or v < 0:
+        raise InvalidParameterError(f"{name} must be {'>= 0' if allow_zero else '> 0'}, got {v}")
     return v
 
 

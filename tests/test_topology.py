@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings, strategies as st
+from hypothesis import HealthCheck, assume, given, reject, settings, strategies as st
 
 import tissue
 from conftest import CHI, KAPPA, hex_patches, perturbed, random_tissues
@@ -242,6 +242,18 @@ def test_rupture_opens_a_hole_to_the_outside():
     assert t.topology() == (2, 0)
 
 
+def t1_unless_folding(t: tissue.Tissue, e: int, new_length: float = 0.15) -> dict:
+    """t.t1(e, new_length); a T1 whose new edge would fold the (planar) tissue is refused and
+    undone (checked), and the example is rejected: the inverse property is about the others."""
+    snap = snapshot(t)
+    try:
+        return t.t1(e, new_length)
+    except tissue.TopologyError as exc:
+        assert "would leave the tissue folded" in str(exc) and "unchanged" in str(exc)
+        assert_unchanged(t, snap)
+        reject()
+
+
 @settings(suppress_health_check=[HealthCheck.too_slow])
 @given(random_tissues(), st.data())
 def test_t1_on_the_new_edge_restores_the_topology(t, data):
@@ -258,11 +270,11 @@ def test_t1_on_the_new_edge_restores_the_topology(t, data):
     a, b = (int(i) for i in t.edges()[e])
     adjacency, sides, V = cell_adjacency(t), t.side_counts(), t.n_vertices
     kind = t.classify_edge(e)
-    r1 = t.t1(e, data.draw(st.floats(0.05, 0.5), label="new_length"))
+    r1 = t1_unless_folding(t, e, data.draw(st.floats(0.05, 0.5), label="new_length"))
     assert t.n_vertices == V
     new = edge_between(t, a, b)
     assert t.classify_edge(new) == INVERSE[kind]
-    r2 = t.t1(new)
+    r2 = t1_unless_folding(t, new)
     t.check(geometry=False)
     assert cell_adjacency(t) == adjacency
     np.testing.assert_array_equal(t.side_counts(), sides)

@@ -22,6 +22,7 @@ __all__ = [
     "centroids",
     "local_stretch",
     "width_profile",
+    "median3",
     "strip_outline",
     "neck_mode",
     "localization_symmetry",
@@ -62,15 +63,31 @@ def local_stretch(x0: np.ndarray, x: np.ndarray, neighbours: int = 12) -> np.nda
 def width_profile(t: Tissue, x_left: float, x_right: float, bins: int) -> tuple[np.ndarray, np.ndarray]:
     """(bin centres, widths): the tissue's width (y-extent of its vertices) in ``bins`` equal
     slices between ``x_left`` and ``x_right``."""
-    v = t.vertices
     edges = np.linspace(x_left, x_right, bins + 1)
-    b = np.clip(np.searchsorted(edges, v[:, 0]) - 1, 0, bins - 1)
-    hi = np.full(bins, -np.inf)
-    lo = np.full(bins, np.inf)
-    np.maximum.at(hi, b, v[:, 1])
-    np.minimum.at(lo, b, v[:, 1])
-    w = np.where(np.isfinite(hi), hi - lo, 0.0)
+    top, bottom = _slice_extremes(t.vertices, edges)
+    w = np.where(np.isfinite(top), top - bottom, 0.0)
     return 0.5 * (edges[1:] + edges[:-1]), w
+
+
+def _slice_extremes(v: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(largest y, smallest y) of the vertices ``v`` in each slice between consecutive
+    ``edges`` along x (-inf, inf in an empty slice); vertices outside go to the end slices."""
+    bins = len(edges) - 1
+    b = np.clip(np.searchsorted(edges, v[:, 0]) - 1, 0, bins - 1)
+    top, bottom = np.full(bins, -np.inf), np.full(bins, np.inf)
+    np.maximum.at(top, b, v[:, 1])
+    np.minimum.at(bottom, b, v[:, 1])
+    return top, bottom
+
+
+def median3(a: np.ndarray) -> np.ndarray:
+    """Running median over three neighbouring values, the two end values kept (a profile's
+    smoothing against the half-cell zigzag of a free edge)."""
+    a = np.asarray(a, float)
+    out = a.copy()
+    if len(a) >= 3:
+        out[1:-1] = np.median(np.stack([a[:-2], a[1:-1], a[2:]]), axis=0)
+    return out
 
 
 def strip_outline(t: Tissue, margin: float = 2.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -81,22 +98,10 @@ def strip_outline(t: Tissue, margin: float = 2.0) -> tuple[np.ndarray, np.ndarra
     v = t.vertices
     ell = cell_length(t)
     lo, hi = v[:, 0].min() + margin * ell, v[:, 0].max() - margin * ell
-    bins = max(int((hi - lo) / ell), 3)
-    edges = np.linspace(lo, hi, bins + 1)
-    inside = (v[:, 0] >= lo) & (v[:, 0] <= hi)
-    b = np.clip(np.searchsorted(edges, v[inside, 0]) - 1, 0, bins - 1)
-    top, bottom = np.full(bins, -np.inf), np.full(bins, np.inf)
-    np.maximum.at(top, b, v[inside, 1])
-    np.minimum.at(bottom, b, v[inside, 1])
+    edges = np.linspace(lo, hi, max(int((hi - lo) / ell), 3) + 1)
+    top, bottom = _slice_extremes(v[(v[:, 0] >= lo) & (v[:, 0] <= hi)], edges)
     keep = np.isfinite(top)
     x, top, bottom = 0.5 * (edges[1:] + edges[:-1])[keep], top[keep], bottom[keep]
-
-    def median3(a: np.ndarray) -> np.ndarray:
-        if len(a) < 3:
-            return a
-        padded = np.concatenate([a[:1], a, a[-1:]])
-        return np.median(np.stack([padded[:-2], padded[1:-1], padded[2:]]), axis=0)
-
     return x, median3(top), median3(bottom)
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import inspect
 import json
 import math
 import os
@@ -443,8 +444,8 @@ def uniaxial_stretch(
     interrupted. Frames are named by step (``step_000040.npz``), so a resumed run rewrites the
     same files with the same bytes. They do not change what the run computes.
     """
-    check_keywords("uniaxial_stretch()", overrides, [f.name for f in dataclasses.fields(StretchConfig)]
-                   + ["config", "tissue", "progress", "checkpoint", "checkpoint_every", "resume"])
+    named = [name for name in inspect.signature(uniaxial_stretch).parameters if name != "overrides"]
+    check_keywords("uniaxial_stretch()", overrides, [f.name for f in dataclasses.fields(StretchConfig)] + named)
     cfg = dataclasses.replace(config or StretchConfig(), **overrides).validate()
     if tissue is not None:
         _check_strip(tissue)

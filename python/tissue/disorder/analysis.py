@@ -13,8 +13,7 @@ from typing import Any
 import numpy as np
 
 from .._tissue import Tissue
-from ..measure import cell_length, cell_width, centroids, defect_statistics
-from ..measure import width_profile as _width_profile
+from ..measure import cell_length, cell_width, centroids, defect_statistics, median3, width_profile as _width_profile
 from ..tensile import T1_KINDS, grip_coverage
 
 #: Bifurcation: the load maximum that is followed by a drop of at least this fraction of it
@@ -117,8 +116,7 @@ def necked_regions(xc: np.ndarray, w: np.ndarray, fraction: float = NECK_WIDTH_F
     w = np.asarray(w, float)
     if len(w) < 3:
         return []
-    ws = w.copy()
-    ws[1:-1] = np.median(np.stack([w[:-2], w[1:-1], w[2:]]), axis=0)
+    ws = median3(w)
     core = ws[2:-2] if len(ws) > 6 else ws
     ref = float(np.percentile(core, 90))
     narrow = ws < fraction * ref

@@ -524,3 +524,23 @@ def test_ctrl_c_stops_a_loop_of_tensile_tests():
 
 def test_run_interrupted_is_a_keyboard_interrupt():
     assert issubclass(RunInterrupted, KeyboardInterrupt)
+
+
+def test_a_scene_state_is_refused_for_another_tissue_with_the_same_keys():
+    """Two builds of one strip have the same vertex keys, so a key check alone accepted the
+    state of either for the other; the state now carries the tissue's fingerprint."""
+    a, b = tissue.hexagonal_strip(6.0, 3.0), tissue.hexagonal_strip(6.0, 3.0)
+    b.vertices = b.vertices * 1.01
+    scene = tissue.Scene(a, tissue.params.vertex_model(0.16, 3.7))
+    state = scene.to_state()
+    tissue.Scene.from_state(state, a)
+    with pytest.raises(tissue.InvalidTissueError, match="saved with another tissue"):
+        tissue.Scene.from_state(state, b)
+
+
+def test_save_with_its_arguments_swapped_says_so(tmp_path):
+    t = tissue.hexagonal_patch(2, 2)
+    with pytest.raises(tissue.InvalidParameterError, match="the path comes first"):
+        tissue.save(t, tmp_path / "t.npz")
+    with pytest.raises(tissue.InvalidParameterError, match="a path and a tissue.Tissue"):
+        tissue.save(tmp_path / "t.npz", t.vertices)

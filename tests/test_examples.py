@@ -3,6 +3,7 @@ reproduction behind the `slow` marker (`bash scripts/test.sh -m slow`)."""
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import sys
@@ -77,6 +78,14 @@ def test_defect_and_disorder_figures_quick(tmp_path, script):
 def test_fig11_ensemble_quick(tmp_path):
     run("fig11_ensemble.py", "--quick", "--samples", "3", "--chi-samples", "1", "--data", str(tmp_path / "d"), "--out", str(tmp_path / "f"))
     assert any(p.suffix == ".png" for p in (tmp_path / "f").rglob("*"))
+
+
+def test_ensemble_shapes_quick_stops_no_sample(tmp_path):
+    """Issue #14's ensemble in small: one strip per size and shape (N / 4), none stopped."""
+    p = run("ensemble_shapes.py", "--quick", "--data", str(tmp_path / "d"), "--out", str(tmp_path / "f"))
+    assert "0 of 16 samples stopped early" in p.stdout
+    summary = json.loads((tmp_path / "f" / "ensemble_shapes_summary.json").read_text())
+    assert summary["samples"] == 16 and summary["stopped"] == 0 and len(summary["conditions"]) == 16
 
 
 def test_ensemble_cli_resumes(tmp_path):

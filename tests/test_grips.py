@@ -11,6 +11,7 @@ import pytest
 import tissue
 from tissue.io import checkpoints
 from tissue.errors import RunInterrupted
+from tissue.disorder import voronoi_strip
 from tissue.tensile import StretchConfig, _Run, uniaxial_stretch
 
 from test_checkpoint import assert_same_result
@@ -38,7 +39,7 @@ def check_grips(run: _Run, lines: dict[str, np.ndarray], n_gripped: int) -> None
         assert np.array_equal(members, on_line), f"step {run.step}: the {name} grip is not the vertices on its lines"
         np.testing.assert_allclose(run.scene.reaction(name), -forces[members].sum(axis=0), rtol=1e-12, atol=1e-14)
     counts = run.scene.event_counts()
-    released = sum(counts.get(k, 0) for k in GRIP_KINDS)
+    released = sum(counts.get(k, 0) for k in GRIP_KINDS) - counts.get("grip_join", 0)
     assert sum(len(run.scene.group(n)) for n in lines) == n_gripped - released, f"step {run.step}: a vertex left a grip unlogged"
 
 
@@ -118,3 +119,26 @@ def test_a_checkpoint_of_another_width_definition_is_refused(tmp_path):
     checkpoints.write(ck, "stretch", meta, arrays, blobs)
     with pytest.raises(tissue.CheckpointError, match="written before W0"):
         uniaxial_stretch(**cfg, checkpoint=ck, resume=True)
+
+
+def test_a_disordered_strip_is_gripped_by_its_end_faces_and_runs_past_its_old_stall():
+    """Grips hold the boundary vertices near each end only (an interior vertex held in x pinned
+    an edge that could not be transformed: N = 150, L/W = 1, seed 8 stalled at stretch 1.718 with
+    that edge at zero length); an edge from the face inwards that shortens joins the face
+    (grip_join) with its free end put on the line and gripped. The grips stay exactly the
+    vertices on their lines at every step."""
+    t = voronoi_strip(150, 1.0, 8, kappa=0.16, chi=3.5)
+    left, right = tissue.tensile.grip_vertices(t)
+    face = t.boundary_vertices()
+    assert face[left].all() and face[right].all()
+    run = _Run.start(StretchConfig(kappa=0.16, chi=3.5, step=0.001, max_stretch=1.76).validate(), t)
+    x = run.t.vertices[:, 0]
+    lines = {name: x[run.scene.group(name)] for name in ("left", "right")}
+    n_gripped = sum(len(run.scene.group(n)) for n in lines)
+    while not run.finished:
+        run._advance()
+        if run.step % 20 == 0 or run.finished:
+            check_grips(run, lines, n_gripped)
+    assert run.step == run.n_steps and not run.ruptured
+    run.t.check()
+    run.t.check_planar()

@@ -231,16 +231,17 @@ def _free_relaxed_cut_strip(n: int, aspect: float, seed: int) -> tissue.Tissue:
 
 def test_a_run_that_folds_the_tissue_stops_and_says_where():
     """Disordered seed 27 (N = 300, L/W = 3, chi = 3.5, ends relaxed free): two boundary edges
-    cross at stretch 1.104. The energy does not see overlaps, so only the planarity check at the
-    end of each solve catches it; before that check the run carried on to a runaway T1 cascade
-    at 1.178. Clamped grips, as when it was found (in the default sliding grips it does not fold)."""
+    cross at stretch 1.075 (1.104 while the grips also held interior vertices near the ends).
+    The energy does not see overlaps, so only the planarity check at the end of each solve
+    catches it; before that check the run carried on to a runaway T1 cascade at 1.178. Clamped
+    grips, as when it was found (in the default sliding grips it does not fold)."""
     t = _free_relaxed_cut_strip(300, 3.0, 27)
     r = tissue.uniaxial_stretch(tissue=t, kappa=0.16, chi=3.5, step=0.001, max_stretch=1.15, grip="clamp",
                                 snapshot_stretches=())
     stopped = r.summary["stopped"]
-    assert stopped.startswith("NumericalError at step 104") and "folded over itself" in stopped and "intersect" in stopped
+    assert stopped.startswith("NumericalError at step 75") and "folded over itself" in stopped and "intersect" in stopped
     r.final.check_planar()  # rolled back to the last planar equilibrium
-    assert r.summary["steps"] == 103
+    assert r.summary["steps"] == 74
 
 
 def test_check_planar_names_the_crossing():

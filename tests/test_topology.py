@@ -468,14 +468,46 @@ def test_t1_touching_a_clamped_vertex_is_refused():
     t.check()
 
 
-def test_fourfold_vertex_never_enters_a_tissue():
-    """The T1 surgery is defined for ends of degree 3 (degree 2: a merge); a 4-fold vertex (the
-    centre of a 2 x 2 grid of squares) is refused when the tissue is built, so no transition
-    ever meets one."""
+def test_a_fourfold_vertex_is_a_tissue_and_a_square_cross_resolves_along_a_diagonal():
+    """A vertex of degree 4 (the centre of a 2 x 2 grid of squares) is a valid tissue, as the
+    four-fold vertex a flip-flop leaves (docs/topology.md). It is not stable (Plateau): split into
+    two adjacent edges per side, each side is pulled by its two edges' tensions, sqrt(2) Lambda
+    along their bisector, against the new edge's Lambda, so the first solve resolves it, along a
+    diagonal, and by the mirror symmetry the new edge stays on it. Degree 5 is refused."""
     grid = np.array([[x, y] for y in range(3) for x in range(3)], float)
-    with pytest.raises(tissue.InvalidTissueError, match="degree 2 or 3"):
-        tissue.Tissue.from_polygons(grid, [[3 * y + x, 3 * y + x + 1, 3 * y + x + 4, 3 * y + x + 3]
-                                           for y in range(2) for x in range(2)])
+    squares = [[3 * y + x, 3 * y + x + 1, 3 * y + x + 4, 3 * y + x + 3] for y in range(2) for x in range(2)]
+    t = tissue.Tissue.from_polygons(grid, squares)
+    t.check()
+    assert np.bincount(t.edges().ravel())[4] == 4
+    s = tissue.Scene(t, tissue.params.vertex_model(0.16, 3.5), tol=1e-9)
+    s.solve()
+    assert s.event_counts() == {"resolve": 1}
+    degree = np.bincount(t.edges().ravel(), minlength=t.n_vertices)
+    assert degree.max() == 3
+    ev = s.events()
+    d = np.diff(t.vertices[[ev["vertex_a"][0], ev["vertex_b"][0]]], axis=0)[0]
+    assert abs(abs(d[0]) - abs(d[1])) < 1e-6 * np.linalg.norm(d), d
+    t.check()
+    ang = 2 * np.pi * np.arange(5) / 5
+    pts = np.vstack([[0.0, 0.0], np.c_[np.cos(ang), np.sin(ang)]])
+    with pytest.raises(tissue.InvalidTissueError, match="joins 5 edges"):
+        tissue.Tissue.from_polygons(pts, [[0, 1 + k, 1 + (k + 1) % 5] for k in range(5)])
+
+
+@pytest.mark.parametrize("n_cells, aspect, seed, where", [(600, 2.0, 7, "bulk"), (600, 1.0, 4, "grip line")])
+def test_a_flip_flop_becomes_a_fourfold_vertex(n_cells, aspect, seed, where):
+    """Disordered strips whose relaxation in grips ran away in a T1 flip-flop (more than 20,000
+    transitions: cells 447 / 138 and 154 / 128 swapping in the bulk; a grip T1 and a grip join
+    undoing each other on the left grip line): both topologies shrink the edge, so on its third
+    T1 in one solve it shrinks to a four-fold vertex instead, and the strip relaxes."""
+    from tissue.disorder import voronoi_strip
+
+    t = voronoi_strip(n_cells, aspect, seed, kappa=0.16, chi=3.5)
+    t.check()
+    t.check_planar()
+    degree = np.bincount(t.edges().ravel(), minlength=t.n_vertices)
+    assert degree.max() <= 4
+
 
 
 @pytest.mark.parametrize("mode", ["sequential", "simultaneous"])

@@ -70,11 +70,12 @@ def test_bad_tissue_is_refused_with_a_clear_message(case):
     assert isinstance(err.value, ValueError)
 
 
-def test_fourfold_vertex_is_refused():
-    # Four squares meeting at the centre vertex 4.
-    v = np.array([[x, y] for y in range(3) for x in range(3)], dtype=float)
-    cells = [[0, 1, 4, 3], [1, 2, 5, 4], [3, 4, 7, 6], [4, 5, 8, 7]]
-    with pytest.raises(InvalidTissueError, match="vertex 4 joins 4 edges"):
+def test_a_fivefold_vertex_is_refused():
+    # Five triangles meeting at the centre vertex 0 (a four-fold vertex is a valid tissue).
+    ang = 2 * np.pi * np.arange(5) / 5
+    v = np.vstack([[0.0, 0.0], np.c_[np.cos(ang), np.sin(ang)]])
+    cells = [[0, 1 + k, 1 + (k + 1) % 5] for k in range(5)]
+    with pytest.raises(InvalidTissueError, match="vertex 0 joins 5 edges"):
         tissue.Tissue.from_polygons(v, cells)
 
 

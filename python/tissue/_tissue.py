@@ -249,7 +249,7 @@ class Tissue:
 
     def check(self, geometry: bool = True) -> None:
         """Raise :class:`TopologyError` naming the first broken invariant: adjacency, closed cell
-        loops of >= 3 distinct vertices, degree 2 or 3, no pinch points, V - E + F = pieces -
+        loops of >= 3 distinct vertices, degree 2 or 3 (4 at a four-fold vertex), no pinch points, V - E + F = pieces -
         holes, and (``geometry=True``) positive cell areas."""
         self._core.check(bool(geometry))
 

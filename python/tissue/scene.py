@@ -106,13 +106,14 @@ class Scene:
 
     def to_state(self) -> bytes:
         """The exact scene state (constraints, groups, event log, solver and T1 settings) for
-        checkpoints; save it together with ``self.tissue.to_state()``."""
-        return self._core.to_state()
+        checkpoints; save it together with ``self.tissue.to_state()``. It carries a fingerprint
+        of the tissue in its present state, and :meth:`from_state` refuses any other."""
+        return self._core.to_state(self.tissue._core)
 
     @classmethod
     def from_state(cls, state: bytes, tissue: Tissue) -> Scene:
-        """The scene saved by :meth:`to_state`, acting on ``tissue`` (restored from the same
-        checkpoint; its vertex keys are checked)."""
+        """The scene saved by :meth:`to_state`, acting on ``tissue``: the tissue state saved with
+        it (a different tissue, or this one moved since, is refused: InvalidTissueError)."""
         if not isinstance(tissue, Tissue):
             raise InvalidParameterError(f"tissue must be a tissue.Tissue, got {type(tissue).__name__}")
         if not isinstance(state, (bytes, bytearray, memoryview)):

@@ -7,8 +7,8 @@ transitions (:meth:`tissue.Scene.solve`). The nominal stress is s = F / W0, with
 the right grip exerts on the tissue and W0 the relaxed tissue's area-equivalent width between
 the grip faces (docs/tensile.md, "Nominal stress").
 
-Grips (docs/tensile.md, :func:`grip_vertices`): the vertices within 0.75 cell lengths of each
-end, i.e. the outer vertical edge of the end cell of every row of a hexagonal strip.
+Grips (docs/tensile.md, :func:`grip_vertices`): the boundary vertices within 0.75 cell lengths
+of each end, i.e. the outer vertical edge of the end cell of every row of a hexagonal strip.
 ``grip="slide"`` (the default) holds x only, letting the ends contract laterally (the grip-face
 edges that shorten are merged or flipped on the grip line, docs/topology.md); ``grip="clamp"``
 holds them in x and y. Sliding grips are the default because their results do not depend on
@@ -512,12 +512,15 @@ class _FrameWriter:
 
 
 def grip_vertices(t: Tissue) -> tuple[np.ndarray, np.ndarray]:
-    """(left, right): the vertices the grips of :func:`uniaxial_stretch` hold, those within
-    :data:`GRIP_DEPTH` cell lengths (:func:`tissue.measure.cell_length`) of each end. On a
-    hexagonal strip, the outer vertical edge of the end cell of every row."""
+    """(left, right): the vertices the grips of :func:`uniaxial_stretch` hold, the boundary
+    vertices within :data:`GRIP_DEPTH` cell lengths (:func:`tissue.measure.cell_length`) of each
+    end. On a hexagonal strip, the outer vertical edge of the end cell of every row. A grip
+    holds the end face: an interior vertex near the end, held, would pin an edge that cannot
+    be transformed when it shortens (docs/tensile.md, "Grips for any end")."""
     x = t.vertices[:, 0]
     depth = GRIP_DEPTH * cell_length(t)
-    return np.flatnonzero(x < x.min() + depth), np.flatnonzero(x > x.max() - depth)
+    face = t.boundary_vertices()
+    return np.flatnonzero(face & (x < x.min() + depth)), np.flatnonzero(face & (x > x.max() - depth))
 
 
 #: Secant steps :func:`relax_in_grips` may take to unload the right grip.

@@ -7,7 +7,7 @@
 //! relax again, until no edge that can be transformed is short and forces are converged.
 
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeMap, HashSet};
+use std::collections::{BTreeMap, HashMap, HashSet};
 
 use crate::energy::{CellGeometry, VertexModel};
 use crate::error::{bad_param, CoreError, Result};
@@ -103,6 +103,11 @@ enum Plan {
     Plain,
     /// [`Tissue::grip_transition`]: both ends slide on one grip line, `axis` held.
     Grip { axis: usize },
+    /// [`Tissue::grip_join`]: `gripped` slides on a grip line (`axis` held), the other end is free.
+    GripJoin { axis: usize, gripped: VertexKey },
+    /// The edge ends at the four-fold vertex `v`, which is split first (the better of its two
+    /// splits, [`Scene::fourfold_pull`]), so the edge becomes one between two three-fold ends.
+    Resolve { v: VertexKey },
 }
 
 /// One logged transition, in the dense indices of the moment it happened.
@@ -163,6 +168,30 @@ pub struct Scene {
     pub events: Vec<Event>,
     groups: BTreeMap<String, Vec<VertexKey>>,
     monitor: EdgeMonitor,
+    /// This solve's bookkeeping for four-fold vertices (docs/topology.md): the vertex pairs
+    /// already given a T1, and the vertices already resolved; both emptied at each solve.
+    #[serde(skip)]
+    flipped: HashMap<(VertexKey, VertexKey), u32>,
+    #[serde(skip)]
+    resolved: HashSet<VertexKey>,
+}
+
+/// A four-fold vertex resolves when its pull exceeds the new edge's line tension by more than
+/// this (K_A A0^(3/2)): well above round-off, far below any force that moves a vertex.
+const RESOLVE_MARGIN: f64 = 1e-9;
+
+/// The T1 of a vertex pair that had this many already in one solve shrinks its edge to a
+/// four-fold vertex instead: a pair flipped A -> B -> A and shrinking again is a flip-flop
+/// (both topologies collapse the edge); fewer repeats are ordinary cascades (docs/topology.md).
+const FLIPS_BEFORE_FOURFOLD: u32 = 2;
+
+/// The unordered pair of vertex keys.
+fn pair(a: VertexKey, b: VertexKey) -> (VertexKey, VertexKey) {
+    if a < b {
+        (a, b)
+    } else {
+        (b, a)
+    }
 }
 
 impl Scene {
@@ -181,6 +210,8 @@ impl Scene {
             events: Vec::new(),
             groups: BTreeMap::new(),
             monitor: EdgeMonitor::default(),
+            flipped: HashMap::new(),
+            resolved: HashSet::new(),
         })
     }
 
@@ -319,6 +350,8 @@ impl Scene {
     ) -> Result<SolveReport> {
         let mut rep = SolveReport::default();
         self.relax.validate()?;
+        self.flipped.clear();
+        self.resolved.clear();
         loop {
             let watch = self
                 .t1
@@ -342,8 +375,12 @@ impl Scene {
             if r.collapsed_edge.is_some() {
                 self.monitor = EdgeMonitor::default();
             }
-            let (done, refused) = self.transform_short_edges(tissue, &opts, step, load)?;
+            let (mut done, refused) = self.transform_short_edges(tissue, &opts, step, load)?;
             rep.refused = refused;
+            if done == 0 && r.collapsed_edge.is_none() {
+                // At equilibrium: split the four-fold vertices that are pulled apart.
+                done = self.resolve_fourfold(tissue, &opts, step, load)?;
+            }
             if done == 0 {
                 if r.collapsed_edge.is_some() {
                     return Err(CoreError::Topology(
@@ -379,9 +416,20 @@ impl Scene {
         if let Some(axis) = self.grip_line(a, b) {
             return tissue.classify_grip_edge(h).map(|_| Plan::Grip { axis });
         }
+        if let Some((axis, gripped)) = self.grip_end(a, b) {
+            return tissue
+                .classify_grip_join(h, gripped)
+                .map(|_| Plan::GripJoin { axis, gripped });
+        }
         let cons = &self.constraints;
         let held = |v: VertexKey| cons.get(v) != [false, false];
-        tissue.classify_edge(h, &held).map(|_| Plan::Plain)
+        match tissue.classify_edge(h, &held) {
+            Ok(_) => Ok(Plan::Plain),
+            Err(Refusal::Degree(v, 4)) if tissue.periodic_box.is_none() && !held(a) && !held(b) => {
+                Ok(Plan::Resolve { v })
+            }
+            Err(r) => Err(r),
+        }
     }
 
     /// The held axis if `a` and `b` both slide on one grip line: held in the same single
@@ -399,6 +447,35 @@ impl Scene {
         (self.constraints.get(b) == self.constraints.get(a) && same_groups).then_some(axis)
     }
 
+    /// (held axis, gripped end) if one end slides on a grip line (held in one coordinate only,
+    /// a member of some group) and the other is free: an edge from the grip face inwards.
+    fn grip_end(&self, a: VertexKey, b: VertexKey) -> Option<(usize, VertexKey)> {
+        let sliding = |v: VertexKey| match self.constraints.get(v) {
+            [true, false] => Some(0),
+            [false, true] => Some(1),
+            _ => None,
+        };
+        let free = |v: VertexKey| self.constraints.get(v) == [false, false];
+        let grouped = |v: VertexKey| self.groups.values().any(|g| g.contains(&v));
+        [(a, b), (b, a)].into_iter().find_map(|(g, o)| {
+            sliding(g)
+                .filter(|_| free(o) && grouped(g))
+                .map(|axis| (axis, g))
+        })
+    }
+
+    /// A vertex that joins the grip of `gripped` (the free end of a grip join): held as it is
+    /// and a member of its groups, so a grip is always exactly the vertices on its line.
+    fn join(&mut self, v: VertexKey, gripped: VertexKey) {
+        let [x, y] = self.constraints.get(gripped);
+        self.constraints.fix(v, x, y);
+        for g in self.groups.values_mut() {
+            if g.contains(&gripped) && !g.contains(&v) {
+                g.push(v);
+            }
+        }
+    }
+
     /// A vertex that left its grip (removed by a merge, or released inside the tissue by a
     /// grip T1): no constraint holds it and no group counts it, so a grip is always exactly
     /// the vertices on its line.
@@ -407,6 +484,159 @@ impl Scene {
         for g in self.groups.values_mut() {
             g.retain(|&k| k != v);
         }
+    }
+
+    /// Whether the grip transition of the edge of `h` (a grip T1 or a grip join) would be the
+    /// [`FLIPS_BEFORE_FOURFOLD`]-th of its vertex pair in this solve, between two three-fold
+    /// ends (a merge of a degree-2 corner never flip-flops).
+    fn grip_flip_flop(&self, tissue: &Tissue, h: HalfEdgeKey) -> bool {
+        let (a, b) = (tissue.halfedge(h).origin, tissue.dest(h));
+        tissue.degree(a) == 3
+            && tissue.degree(b) == 3
+            && self
+                .flipped
+                .get(&pair(a, b))
+                .is_some_and(|&n| n >= FLIPS_BEFORE_FOURFOLD)
+    }
+
+    /// Shrink a grip edge (a face edge, or one from the face inwards) to a four-fold vertex
+    /// kept on the grip line: the gripped end is kept (for a face edge either is), at the
+    /// old midpoint with its held coordinate on the line; the other end leaves the scene.
+    fn collapse_on_grip(
+        &mut self,
+        tissue: &mut Tissue,
+        h: HalfEdgeKey,
+        axis: usize,
+    ) -> Result<Transition> {
+        let t = tissue.halfedge(h).twin;
+        let a = tissue.halfedge(h).origin;
+        let h = if self.constraints.get(a) == [false, false] {
+            t
+        } else {
+            h
+        };
+        let keep = tissue.halfedge(h).origin;
+        let line = tissue.vertex(keep).pos[axis];
+        let tr = tissue.collapse_edge(h)?;
+        let mut p = tissue.vertex(keep).pos;
+        p[axis] = line;
+        tissue.set_position(keep, p);
+        self.release(tr.vertices[1]);
+        Ok(tr)
+    }
+
+    /// Whether the edge of `h` would be a bulk T1 of a vertex pair that had
+    /// [`FLIPS_BEFORE_FOURFOLD`] already in this solve, on a tissue with a free boundary (a
+    /// periodic tissue keeps the plain rule). Only in the bulk: at a four-fold boundary vertex
+    /// nothing in the energy keeps the outside's angle open, and the two boundary cells beside
+    /// it swing into each other (measured: docs/topology.md).
+    fn undone_before(&self, tissue: &Tissue, h: HalfEdgeKey) -> bool {
+        let (a, b) = (tissue.halfedge(h).origin, tissue.dest(h));
+        tissue.periodic_box.is_none()
+            && self
+                .flipped
+                .get(&pair(a, b))
+                .is_some_and(|&n| n >= FLIPS_BEFORE_FOURFOLD)
+            && tissue.classify_edge(h, &|_| false) == Ok(TransitionKind::Bulk)
+    }
+
+    /// How the four-fold vertex `v` would resolve: for each of its two splits, the pull
+    /// q = (F_a - F_b) / 2 on the two new vertices placed together at `v` (the new edge, of
+    /// zero length, adds no force) against the new edge's line tension Lambda = T_C3 + T_C4
+    /// (T = kappa (p - chi), the outside 0). To first order in the split s, the energy changes by
+    /// Lambda |s| - q.s, so the split lowers it iff |q| > Lambda, fastest along q.
+    /// Returns (split index, unit direction, |q| - Lambda) of the better split.
+    fn fourfold_pull(&self, tissue: &Tissue, v: VertexKey) -> Option<(usize, Vec2, f64)> {
+        let p = tissue.vertex(v).pos;
+        let mut best: Option<(usize, Vec2, f64)> = None;
+        for i in 0..2 {
+            let mut trial = tissue.clone();
+            let (tr, b) = trial.split_fourfold(v, i, p, p).ok()?;
+            let mesh = trial.mesh();
+            let mut geo = CellGeometry::default();
+            let mut f = vec![Vec2::zeros(); mesh.n_vertices()];
+            self.model
+                .forces(mesh, &trial.positions(), &mut geo, &mut f);
+            let q = 0.5 * (f[mesh.vertex_index[v] as usize] - f[mesh.vertex_index[b] as usize]);
+            let lambda: f64 = [tr.cells[2], tr.cells[3]]
+                .into_iter()
+                .flatten()
+                .map(|c| {
+                    self.model.kappa * (geo.perimeter[mesh.cell_index[c] as usize] - self.model.chi)
+                })
+                .sum();
+            let margin = q.norm() - lambda;
+            if best.is_none_or(|(_, _, m)| margin > m) {
+                best = Some((
+                    i,
+                    q.try_normalize(0.0).unwrap_or_else(|| Vec2::new(1.0, 0.0)),
+                    margin,
+                ));
+            }
+        }
+        best
+    }
+
+    /// Split every four-fold vertex whose pull beats its line tension ([`Scene::fourfold_pull`])
+    /// along the pull, into an edge of the T1's new length; each vertex at most once per
+    /// solve (a split that collapses again stays four-fold until the next solve). Returns
+    /// the number of splits.
+    fn resolve_fourfold(
+        &mut self,
+        tissue: &mut Tissue,
+        opts: &T1Options,
+        step: i64,
+        load: f64,
+    ) -> Result<usize> {
+        if tissue.periodic_box.is_some() {
+            return Ok(0);
+        }
+        let fourfold: Vec<VertexKey> = tissue
+            .mesh()
+            .vertex_keys
+            .iter()
+            .copied()
+            .filter(|&v| {
+                !self.resolved.contains(&v)
+                    && self.constraints.get(v) == [false, false]
+                    && tissue.degree(v) == 4
+            })
+            .collect();
+        let mut done = 0;
+        for v in fourfold {
+            let Some((i, u, margin)) = self.fourfold_pull(tissue, v) else {
+                continue;
+            };
+            if margin <= RESOLVE_MARGIN {
+                continue;
+            }
+            let (tr, b) = self.split(tissue, v, i, u, opts)?;
+            let mesh = tissue.mesh();
+            let vertices = [mesh.vertex_index[v], mesh.vertex_index[b]];
+            self.events.push(event(mesh, vertices, &tr, step, load));
+            done += 1;
+        }
+        Ok(done)
+    }
+
+    /// Split the four-fold vertex `v` by its split `i` along `u` into an edge of the T1's new
+    /// length about its position; returns the transition and the new vertex.
+    fn split(
+        &mut self,
+        tissue: &mut Tissue,
+        v: VertexKey,
+        i: usize,
+        u: Vec2,
+        opts: &T1Options,
+    ) -> Result<(Transition, VertexKey)> {
+        let p = tissue.vertex(v).pos;
+        let half = 0.5 * opts.new_length_factor * opts.d_t * u;
+        let (tr, b) = tissue.split_fourfold(v, i, p + half, p - half)?;
+        self.resolved.extend([v, b]);
+        // Collapsing again in this solve, the new edge becomes four-fold at once.
+        self.flipped.insert(pair(v, b), FLIPS_BEFORE_FOURFOLD);
+        self.monitor = EdgeMonitor::default();
+        Ok((tr, b))
     }
 
     /// Short edges (< d_T) as (length, edge index), shortest first; ties by index.
@@ -477,14 +707,57 @@ impl Scene {
             };
             let new_length = opts.new_length_factor * opts.d_t;
             let tr = match plan {
+                Plan::Plain if self.undone_before(tissue, h) => {
+                    // Its T1 was undone once already in this solve: both topologies shrink
+                    // the edge, so their common limit, a four-fold vertex, is the equilibrium.
+                    let tr = tissue.collapse_edge(h)?;
+                    self.release(tr.vertices[1]);
+                    tr
+                }
                 Plan::Plain => {
+                    let (a, b) = (tissue.halfedge(h).origin, tissue.dest(h));
+                    *self.flipped.entry(pair(a, b)).or_default() += 1;
                     let cons = &self.constraints;
                     let held = |v: VertexKey| cons.get(v) != [false, false];
                     tissue.transition(h, new_length, &held)?
                 }
+                Plan::Grip { axis } | Plan::GripJoin { axis, .. }
+                    if self.grip_flip_flop(tissue, h) =>
+                {
+                    // A grip T1 and a grip join undoing each other: both topologies shrink the
+                    // edge, so it becomes one four-fold vertex, held on the grip line.
+                    self.collapse_on_grip(tissue, h, axis)?
+                }
                 Plan::Grip { axis } => {
+                    let (a, b) = (tissue.halfedge(h).origin, tissue.dest(h));
                     let (tr, released) = tissue.grip_transition(h, axis, new_length)?;
+                    if tr.kind == TransitionKind::GripT1 {
+                        *self.flipped.entry(pair(a, b)).or_default() += 1;
+                    }
                     self.release(released);
+                    tr
+                }
+                Plan::Resolve { v } => {
+                    let Some((i, u, _)) = self.fourfold_pull(tissue, v) else {
+                        refused += 1;
+                        continue;
+                    };
+                    let (tr, b) = self.split(tissue, v, i, u, opts)?;
+                    let mesh = tissue.mesh();
+                    let vertices = [mesh.vertex_index[v], mesh.vertex_index[b]];
+                    self.events.push(event(mesh, vertices, &tr, step, load));
+                    touched.extend(faces.into_iter().flatten());
+                    done += 1;
+                    if opts.mode == T1Mode::Sequential {
+                        break;
+                    }
+                    continue;
+                }
+                Plan::GripJoin { axis, gripped } => {
+                    let (a, b) = (tissue.halfedge(h).origin, tissue.dest(h));
+                    *self.flipped.entry(pair(a, b)).or_default() += 1;
+                    let (tr, joining) = tissue.grip_join(h, gripped, axis, new_length)?;
+                    self.join(joining, gripped);
                     tr
                 }
             };
@@ -500,8 +773,6 @@ impl Scene {
     }
 }
 
-/// The log entry of `tr`; cells keep their dense index for life, vertices are given as they
-/// were numbered before the transition.
 /// The log entry of transition `tr` of the edge `vertices`, in the dense indices of `mesh` (the
 /// mesh after the transition).
 pub(crate) fn event(
@@ -525,5 +796,65 @@ pub(crate) fn event(
         ],
         position: tr.position,
         length: tr.length,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 2 x 2 grid of unequal quadrilaterals: a four-fold vertex (index 4) with no symmetry.
+    fn cross() -> Tissue {
+        let jitter = [0.0, 0.07, -0.04, 0.05, 0.0, -0.06, 0.03, -0.02, 0.08];
+        let pts: Vec<Vec2> = (0..9)
+            .map(|i| {
+                let (x, y) = ((i % 3) as f64, (i / 3) as f64);
+                Vec2::new(x * 1.1 + jitter[i], y * 0.95 - 0.6 * jitter[(i + 4) % 9])
+            })
+            .collect();
+        let cells: Vec<Vec<i64>> = (0..2)
+            .flat_map(|y| (0..2).map(move |x| 3 * y + x))
+            .map(|c| vec![c, c + 1, c + 4, c + 3])
+            .collect();
+        Tissue::from_polygons(&pts, &cells).unwrap()
+    }
+
+    #[test]
+    fn the_fourfold_pull_is_the_energy_slope_of_its_split() {
+        // Splitting by eps along the chosen direction changes the energy by -margin eps to
+        // first order (Lambda |s| - q.s with s = eps u, u along q): a central difference of
+        // the energy against the analytic pull and line tension.
+        let t = cross();
+        let v = t.mesh().vertex_keys[4];
+        assert_eq!(t.degree(v), 4);
+        let scene = Scene::new(
+            VertexModel::new(0.16, 3.5).unwrap(),
+            RelaxOptions::default(),
+            None,
+        )
+        .unwrap();
+        let (i, u, margin) = scene.fourfold_pull(&t, v).unwrap();
+        let e0 = scene.energy(&t);
+        let p = t.vertex(v).pos;
+        let slope = |eps: f64| {
+            let mut s = t.clone();
+            s.split_fourfold(v, i, p + 0.5 * eps * u, p - 0.5 * eps * u)
+                .unwrap();
+            (scene.energy(&s) - e0) / eps
+        };
+        // One-sided: the |s| term has a kink at 0. Richardson on the O(eps) remainder.
+        let (d1, d2) = (slope(1e-5), slope(2e-5));
+        let d0 = 2.0 * d1 - d2;
+        assert!(
+            (d0 + margin).abs() < 1e-6 * (1.0 + margin.abs()),
+            "slope {d0} vs -margin {}",
+            -margin
+        );
+        // The other direction along the same split costs energy at rate margin + 2 |q|... at
+        // least it does not lower it faster.
+        let mut s = t.clone();
+        s.split_fourfold(v, i, p - 0.5e-5 * u, p + 0.5e-5 * u)
+            .unwrap();
+        assert!((scene.energy(&s) - e0) / 1e-5 > d0);
     }
 }

@@ -20,7 +20,7 @@ use crate::scene::Scene;
 
 const MAGIC: &[u8; 8] = b"TISSUEst";
 /// Bump when a saved struct changes shape; older files are then refused by name.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2; // 2: a scene state carries its tissue's fingerprint
 const HEADER: usize = MAGIC.len() + 4 + 1;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -98,16 +98,36 @@ impl Tissue {
     }
 }
 
+/// FNV-1a (64 bit) of the tissue's exact state: its graph slot for slot and its positions.
+fn fingerprint(tissue: &Tissue) -> u64 {
+    tissue
+        .to_state()
+        .iter()
+        .fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+            (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+        })
+}
+
 impl Scene {
-    /// Model, constraints, solver and T1 settings, groups, event log and edge monitor.
-    pub fn to_state(&self) -> Vec<u8> {
-        encode(Kind::Scene, self)
+    /// Model, constraints, solver and T1 settings, groups, event log and edge monitor, with the
+    /// fingerprint of `tissue`, the tissue the scene acts on in the state it is saved in.
+    pub fn to_state(&self, tissue: &Tissue) -> Vec<u8> {
+        encode(Kind::Scene, &(fingerprint(tissue), self))
     }
 
-    /// The scene saved by [`Scene::to_state`]. It refers to its tissue's vertex keys: pass that
-    /// tissue (restored from the same checkpoint) so the keys are checked.
+    /// The scene saved by [`Scene::to_state`], for the tissue it was saved with (restored from
+    /// the same checkpoint). Another tissue, or the same one moved or changed since, is
+    /// refused: the scene refers to its vertex keys, and its edge monitor to its positions, so
+    /// a tissue whose keys merely match would be driven silently wrong.
     pub fn from_state(bytes: &[u8], tissue: &Tissue) -> Result<Scene> {
-        let s: Scene = decode(Kind::Scene, bytes)?;
+        let (saved_with, s): (u64, Scene) = decode(Kind::Scene, bytes)?;
+        if saved_with != fingerprint(tissue) {
+            return Err(CoreError::InvalidTissue(
+                "this scene state was saved with another tissue (or this one in another state): \
+                 restore it with the tissue state saved together with it"
+                    .into(),
+            ));
+        }
         s.relax.validate()?;
         if let Some(t1) = &s.t1 {
             t1.validate()?;

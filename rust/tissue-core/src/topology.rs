@@ -33,7 +33,11 @@
 //!   midpoint, which is on the line (`GripMerge`);
 //! - both ends of degree 3 (a boundary edge: C1 or C2 outside): the T1 of a boundary edge,
 //!   with the new edge along the grip's axis: its outer end on the line where the old edge's
-//!   midpoint was (still gripped), its inner end inside the tissue, released (`GripT1`).
+//!   midpoint was (still gripped), its inner end inside the tissue, released (`GripT1`);
+//! - an edge from a vertex of the grip face into the tissue (its gripped end has the outside
+//!   as third face, its other end is free): the boundary-end T1, with the new edge laid on
+//!   the grip line, both ends gripped; the cell beyond the free end joins the grip face
+//!   (`GripJoin`, the reverse of `GripT1`).
 
 use crate::error::{CoreError, Result};
 use crate::geometry::{perp, Vec2};
@@ -57,6 +61,15 @@ pub enum TransitionKind {
     /// A grip-face edge between two degree-3 vertices on one grip line: a boundary-edge T1
     /// whose outer vertex stays on the line and whose inner vertex leaves the grip.
     GripT1,
+    /// An edge from a grip-face vertex into the tissue: a boundary-end T1 whose new edge lies
+    /// on the grip line, both ends gripped; the cell beyond the free end joins the grip face.
+    GripJoin,
+    /// A short edge whose T1 was already undone once in the same solve (both topologies
+    /// collapse it) shrunk to one four-fold vertex at its midpoint (docs/topology.md).
+    FourFold,
+    /// A four-fold vertex split into two three-fold ones along the direction that lowers the
+    /// energy, when its pull exceeds the new edge's line tension.
+    Resolve,
 }
 
 impl TransitionKind {
@@ -69,6 +82,9 @@ impl TransitionKind {
             Self::Merge => "merge",
             Self::GripMerge => "grip_merge",
             Self::GripT1 => "grip_t1",
+            Self::GripJoin => "grip_join",
+            Self::FourFold => "four_fold",
+            Self::Resolve => "resolve",
         }
     }
 }
@@ -370,6 +386,208 @@ impl Tissue {
         self.vertices[inner].pos = p_inner;
         tr.kind = kind;
         Ok((tr, inner))
+    }
+
+    /// Whether the edge of `h`, whose end `gripped` slides on a grip line and whose other end
+    /// is free, can join the grip face ([`TransitionKind::GripJoin`]): both ends of degree 3,
+    /// the outside the third face at the gripped end, three distinct cells around the edge,
+    /// and neither cell of the edge left with fewer than 3 sides.
+    pub fn classify_grip_join(
+        &self,
+        h: HalfEdgeKey,
+        gripped: VertexKey,
+    ) -> std::result::Result<TransitionKind, Refusal> {
+        let t = self.halfedges[h].twin;
+        let (a, b) = (self.halfedges[h].origin, self.halfedges[t].origin);
+        for v in [a, b] {
+            let d = self.degree(v);
+            if d != 3 {
+                return Err(Refusal::Degree(v, d));
+            }
+        }
+        for k in [h, t] {
+            if self.loop_len(k) <= 3 {
+                return Err(Refusal::Triangle(self.halfedges[k].cell));
+            }
+        }
+        let free = if gripped == a { b } else { a };
+        let [c1, c2, c3, c4] = self.t1_faces(h);
+        // C3 is the third face at a, C4 at b: the outside must be at the gripped end only.
+        let (at_gripped, at_free) = if gripped == a { (c3, c4) } else { (c4, c3) };
+        match (c1, c2, at_gripped, at_free) {
+            (Some(x), Some(y), None, Some(z)) if x != y && y != z && x != z => {
+                Ok(TransitionKind::GripJoin)
+            }
+            _ => Err(Refusal::Constrained(free)),
+        }
+    }
+
+    /// Apply [`Tissue::classify_grip_join`] to the edge of `h`: the T1 of a boundary end, then
+    /// both ends of the new edge put on the grip line (coordinate `axis` equal to the gripped
+    /// end's), `new_length` apart along it about the old edge's midpoint, in the order the T1
+    /// gave them. Returns the transition and the vertex that joins the grip (the free end).
+    pub fn grip_join(
+        &mut self,
+        h: HalfEdgeKey,
+        gripped: VertexKey,
+        axis: usize,
+        new_length: f64,
+    ) -> Result<(Transition, VertexKey)> {
+        if !self.halfedges.contains_key(h) || axis > 1 || self.periodic_box.is_some() {
+            return Err(CoreError::Topology(
+                "a grip join needs an edge of a tissue with a free boundary and a held axis 0 or 1"
+                    .into(),
+            ));
+        }
+        let kind = self
+            .classify_grip_join(h, gripped)
+            .map_err(|r| CoreError::Topology(format!("no grip join possible on this edge: {r}")))?;
+        let t = self.halfedges[h].twin;
+        let (a, b) = (self.halfedges[h].origin, self.halfedges[t].origin);
+        let joining = if gripped == a { b } else { a };
+        let line = self.vertices[gripped].pos[axis];
+        let mut tr = self.transition(h, new_length, &|_| false)?;
+        let along = 1 - axis;
+        let sign = (self.vertices[a].pos[along] - self.vertices[b].pos[along]).signum();
+        let sign = if sign == 0.0 { 1.0 } else { sign };
+        let mut pa = tr.position;
+        pa[axis] = line;
+        let mut pb = pa;
+        pa[along] += 0.5 * new_length * sign;
+        pb[along] -= 0.5 * new_length * sign;
+        self.vertices[a].pos = pa;
+        self.vertices[b].pos = pb;
+        tr.kind = kind;
+        Ok((tr, joining))
+    }
+
+    /// Shrink the edge of `h` (both ends of degree 3, a free boundary) to one vertex of
+    /// degree 4 at its midpoint: its origin is kept, its other end removed. Both faces of the
+    /// edge lose a side (each must keep at least 3). Returns the transition, with [C1, C2] the
+    /// edge's faces (they lose contact) and [C3, C4] the third faces at its ends (they now
+    /// meet at the vertex).
+    pub fn collapse_edge(&mut self, h: HalfEdgeKey) -> Result<Transition> {
+        if !self.halfedges.contains_key(h) || self.periodic_box.is_some() {
+            return Err(CoreError::Topology(
+                "a four-fold vertex needs an edge of a tissue with a free boundary".into(),
+            ));
+        }
+        let t = self.halfedges[h].twin;
+        let (a, b) = (self.halfedges[h].origin, self.halfedges[t].origin);
+        if self.degree(a) != 3
+            || self.degree(b) != 3
+            || self.loop_len(h) <= 3
+            || self.loop_len(t) <= 3
+        {
+            return Err(CoreError::Topology(
+                "an edge shrinks to a four-fold vertex only between two three-fold vertices, \
+                 with faces of more than 3 sides"
+                    .into(),
+            ));
+        }
+        let cells = self.t1_faces(h);
+        let (ra, rb) = (self.vertices[a].pos, self.vertices[b].pos);
+        let (position, length) = (0.5 * (ra + rb), (rb - ra).norm());
+        let (hp, hn) = (self.halfedges[h].prev, self.halfedges[h].next); // x->a, b->y
+        let (tp, tn) = (self.halfedges[t].prev, self.halfedges[t].next); // y'->b, a->x'
+        let leaving: Vec<HalfEdgeKey> = self.outgoing(b).filter(|&k| k != t).collect();
+        for k in leaving {
+            self.halfedges[k].origin = a;
+        }
+        self.link(hp, hn);
+        self.link(tp, tn);
+        for (face, keep) in [(self.halfedges[h].cell, hn), (self.halfedges[t].cell, tn)] {
+            if let Some(c) = face {
+                self.cells[c].halfedge = keep;
+            }
+        }
+        self.vertices[a].halfedge = hn;
+        self.vertices[a].pos = position;
+        self.halfedges.remove(h);
+        self.halfedges.remove(t);
+        self.vertices.remove(b);
+        self.topology_changed();
+        Ok(Transition {
+            kind: TransitionKind::FourFold,
+            halfedge: hn,
+            vertices: [a, b],
+            cells,
+            position,
+            length,
+        })
+    }
+
+    /// The half-edges leaving the four-fold vertex `v` in the order of [`Tissue::outgoing`]
+    /// (None unless `v` has degree 4).
+    pub fn fourfold_fan(&self, v: VertexKey) -> Option<[HalfEdgeKey; 4]> {
+        let out: Vec<HalfEdgeKey> = self.outgoing(v).collect();
+        <[HalfEdgeKey; 4]>::try_from(out).ok()
+    }
+
+    /// Split the four-fold vertex `v` into itself, at `pa`, keeping its edges `fan[i + 2]` and
+    /// `fan[i + 3]`, and a new vertex at `pb` taking `fan[i]` and `fan[i + 1]` (`fan` from
+    /// [`Tissue::fourfold_fan`], indices mod 4), joined by a new edge. Returns the transition
+    /// (C1, C2: the faces that touched only one side of the split; C3, C4: the faces the new
+    /// edge lies between) and the new vertex.
+    pub fn split_fourfold(
+        &mut self,
+        v: VertexKey,
+        i: usize,
+        pa: Vec2,
+        pb: Vec2,
+    ) -> Result<(Transition, VertexKey)> {
+        let Some(fan) = self.fourfold_fan(v).filter(|_| self.periodic_box.is_none()) else {
+            return Err(CoreError::Topology(
+                "only a four-fold vertex of a tissue with a free boundary can be split".into(),
+            ));
+        };
+        let o = |k: usize| fan[(i + k) % 4];
+        // face[k] lies between o(k) and o(k + 1).
+        let face: [Option<CellKey>; 4] =
+            std::array::from_fn(|k| self.halfedges[self.halfedges[o(k)].twin].cell);
+        let cells = [face[0], face[2], face[1], face[3]];
+        let position = self.vertices[v].pos;
+        let b = self.vertices.insert(crate::graph::Vertex {
+            pos: pb,
+            halfedge: o(0),
+        });
+        let hab = self.halfedges.insert(crate::graph::HalfEdge {
+            origin: v,
+            twin: HalfEdgeKey::default(),
+            next: o(0),
+            prev: o(0),
+            cell: face[3],
+            shift: Default::default(),
+        });
+        let hba = self.halfedges.insert(crate::graph::HalfEdge {
+            origin: b,
+            twin: hab,
+            next: o(2),
+            prev: o(2),
+            cell: face[1],
+            shift: Default::default(),
+        });
+        self.halfedges[hab].twin = hba;
+        let (in1, in3) = (self.halfedges[o(1)].twin, self.halfedges[o(3)].twin);
+        self.halfedges[o(0)].origin = b;
+        self.halfedges[o(1)].origin = b;
+        // Face between o(1) and o(2): ... -> b, b -> v, then o(2). Between o(3) and o(0): ... -> v, v -> b, o(0).
+        self.link(in1, hba);
+        self.link(hba, o(2));
+        self.link(in3, hab);
+        self.link(hab, o(0));
+        self.vertices[v].halfedge = o(2);
+        self.vertices[v].pos = pa;
+        self.topology_changed();
+        let tr = Transition {
+            kind: TransitionKind::Resolve,
+            halfedge: hab,
+            vertices: [v, b],
+            cells,
+            position,
+            length: 0.0,
+        };
+        Ok((tr, b))
     }
 
     /// The T1 rewiring (see the module docs for the labels).

@@ -61,7 +61,7 @@ fn restored_run_continues_bit_for_bit() {
         "the strip should have rearranged by stretch 1.48"
     );
     let n_saved = s.events.len();
-    let saved = (t.to_state(), s.to_state());
+    let saved = (t.to_state(), s.to_state(&t));
     let mut t2 = Tissue::from_state(&saved.0).unwrap();
     let mut s2 = Scene::from_state(&saved.1, &t2).unwrap();
     assert!(same_bits(&t.positions(), &t2.positions()));
@@ -82,7 +82,7 @@ fn restored_run_continues_bit_for_bit() {
 fn damaged_state_is_refused_without_panic() {
     let (mut t, mut s, l0) = gripped_strip();
     stretch(&mut t, &mut s, l0, 1, 70);
-    let (tb, sb) = (t.to_state(), s.to_state());
+    let (tb, sb) = (t.to_state(), s.to_state(&t));
     // Wrong kind, truncation at many lengths, foreign bytes.
     assert!(Tissue::from_state(&sb).is_err());
     assert!(Scene::from_state(&tb, &t).is_err());
@@ -115,4 +115,19 @@ fn damaged_state_is_refused_without_panic() {
     // A scene against a tissue it does not belong to.
     let other = hexagonal_strip(6.0, 3.0).unwrap();
     assert!(Scene::from_state(&sb, &other).is_err());
+}
+
+#[test]
+fn a_scene_state_is_refused_for_any_tissue_but_its_own() {
+    // The same strip built twice has the same vertex keys, so the key check alone would accept
+    // either; moved by one loading step, the strip is another state of the same tissue.
+    let (mut t, mut s, l0) = gripped_strip();
+    let (other, _, _) = gripped_strip();
+    stretch(&mut t, &mut s, l0, 1, 5);
+    let sb = s.to_state(&t);
+    assert!(Scene::from_state(&sb, &t).is_ok());
+    let err = Scene::from_state(&sb, &other).unwrap_err().to_string();
+    assert!(err.contains("saved with another tissue"), "{err}");
+    stretch(&mut t, &mut s, l0, 5, 6);
+    assert!(Scene::from_state(&sb, &t).is_err());
 }

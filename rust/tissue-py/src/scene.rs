@@ -28,9 +28,10 @@ impl PyScene {
             .map(|inner| Self { inner })
     }
 
-    /// The exact scene state as bytes (checkpoints; tissue_core::state).
-    fn to_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        PyBytes::new(py, &self.inner.to_state())
+    /// The exact scene state as bytes, with the fingerprint of `tissue`, the tissue it acts on
+    /// (checkpoints; tissue_core::state).
+    fn to_state<'py>(&self, py: Python<'py>, tissue: PyRef<'_, PyTissue>) -> Bound<'py, PyBytes> {
+        PyBytes::new(py, &self.inner.to_state(&tissue.inner))
     }
 
     /// A scene saved by `to_state`, checked against the tissue restored with it.

@@ -305,10 +305,10 @@ impl Tissue {
         }
         // Every vertex's half-edges must form one fan (a manifold neighbourhood).
         for (vi, (&vk, &total)) in vkeys.iter().zip(&degree).enumerate() {
-            if total > 3 {
+            if total > 4 {
                 return invalid(format!(
-                    "vertex {vi} joins {total} edges; vertex-model junctions have degree 2 or 3 \
-                     (split it into tricellular vertices)"
+                    "vertex {vi} joins {total} edges; vertex-model junctions have degree 2 or 3, \
+                     or 4 for a four-fold vertex (split it into tricellular vertices)"
                 ));
             }
             if t.outgoing(vk).count() != total as usize {

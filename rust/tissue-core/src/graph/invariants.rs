@@ -49,7 +49,7 @@ impl Tissue {
     }
 
     /// The combinatorial invariants: consistent adjacency, closed cell loops of >= 3 distinct
-    /// vertices, vertex degree 2 or 3 with a single fan, no pinch points, and the Euler
+    /// vertices, vertex degree 2 or 3 (4 for a four-fold vertex, docs/topology.md) with a single fan, no pinch points, and the Euler
     /// characteristic V - E + F = pieces - holes. Image shifts: twins opposite, zero on a
     /// non-periodic tissue, summing to zero around every cell; a periodic tissue has no outside
     /// and V - E + F = 0 (a torus). Cheap enough to run after every topology change in tests
@@ -165,8 +165,8 @@ impl Tissue {
             if deg < 2 {
                 return bad(format!("vertex {vi} has degree {deg} (< 2)"));
             }
-            if deg > 3 {
-                return bad(format!("vertex {vi} has degree {deg} (> 3)"));
+            if deg > 4 {
+                return bad(format!("vertex {vi} has degree {deg} (> 4)"));
             }
             let outside = self
                 .outgoing(v)

@@ -46,10 +46,12 @@ from .measure import cell_length, centroids, local_stretch, width_profile
 from .params import D_T, DEFAULT_RELAX, DEFAULT_T1, PAPER_CHI, PAPER_KAPPA, SOLVERS, T1_MODES, RelaxOptions, T1Options, VertexModel
 from .scene import Scene
 
+#: The transitions counted in t1_count and `rearranged`: grip transitions and four-fold
+#: vertices (four_fold, resolve; docs/topology.md) are logged but not counted.
 T1_KINDS = ("bulk", "boundary_edge", "boundary_end", "rupture")
 GRIPS = ("clamp", "slide")
 PREDICTORS = ("secant", "affine", "none")
-#: The grips hold the vertices within this many cell lengths of each end (docs/tensile.md).
+#: The grips hold the boundary vertices within this many cell lengths of each end (docs/tensile.md).
 GRIP_DEPTH = 0.75
 #: What W0 is (docs/tensile.md, "Nominal stress"); a checkpoint records it, so that a run is
 #: never resumed on another width.

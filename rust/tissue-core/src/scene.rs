@@ -857,4 +857,40 @@ mod tests {
             .unwrap();
         assert!((scene.energy(&s) - e0) / 1e-5 > d0);
     }
+
+    #[test]
+    fn a_split_and_its_collapse_are_inverse() {
+        // Either split of the four-fold vertex leaves a valid tissue of three-fold vertices;
+        // collapsing its new edge gives back one four-fold vertex with the same cell loops.
+        let t = cross();
+        let v = t.mesh().vertex_keys[4];
+        // Each cell's loop from its lowest vertex (the loop may start elsewhere after the surgery).
+        let loops = |t: &Tissue| -> Vec<Vec<u32>> {
+            let m = t.mesh();
+            (0..m.n_cells())
+                .map(|c| {
+                    let mut l = m.cell_vertices
+                        [m.cell_offsets[c] as usize..m.cell_offsets[c + 1] as usize]
+                        .to_vec();
+                    let k = (0..l.len()).min_by_key(|&k| l[k]).unwrap();
+                    l.rotate_left(k);
+                    l
+                })
+                .collect()
+        };
+        let before = loops(&t);
+        for i in 0..2 {
+            let mut s = t.clone();
+            let p = s.vertex(v).pos;
+            let (tr, b) = s
+                .split_fourfold(v, i, p + Vec2::new(0.05, 0.0), p - Vec2::new(0.05, 0.0))
+                .unwrap();
+            s.check_topology().unwrap();
+            assert_eq!((s.degree(v), s.degree(b)), (3, 3));
+            s.collapse_edge(tr.halfedge).unwrap();
+            s.check_topology().unwrap();
+            assert_eq!(s.degree(v), 4);
+            assert_eq!(loops(&s), before);
+        }
+    }
 }

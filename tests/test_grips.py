@@ -142,3 +142,15 @@ def test_a_disordered_strip_is_gripped_by_its_end_faces_and_runs_past_its_old_st
     assert run.step == run.n_steps and not run.ruptured
     run.t.check()
     run.t.check_planar()
+
+
+def test_a_given_tissue_is_relaxed_in_its_grips_with_transitions():
+    """N = 1000, L/W = 1, seed 1: held by the tensile grips (which differ from the builder's),
+    a boundary edge of this strip shrinks to zero; relaxed without transitions the start never
+    converged (ConvergenceError after 2e6 iterations). With the run's T1s it starts, valid and
+    planar, its grips exactly the scene's groups."""
+    t = voronoi_strip(1000, 1.0, 1, kappa=0.16, chi=3.5)
+    run = _Run.start(StretchConfig(kappa=0.16, chi=3.5, max_stretch=1.01).validate(), t)
+    run.t.check()
+    run.t.check_planar()
+    assert len(run.scene.group("left")) > 0 and len(run.scene.group("right")) > 0

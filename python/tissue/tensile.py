@@ -521,8 +521,9 @@ def grip_vertices(t: Tissue) -> tuple[np.ndarray, np.ndarray]:
     be transformed when it shortens (docs/tensile.md, "Grips for any end")."""
     x = t.vertices[:, 0]
     depth = GRIP_DEPTH * cell_length(t)
-    face = t.boundary_vertices()
-    return np.flatnonzero(face & (x < x.min() + depth)), np.flatnonzero(face & (x > x.max() - depth))
+    boundary = t.boundary_vertices()
+    return (np.flatnonzero(boundary & (x < x.min() + depth)),
+            np.flatnonzero(boundary & (x > x.max() - depth)))
 
 
 #: Secant steps :func:`relax_in_grips` may take to unload the right grip.
@@ -635,8 +636,12 @@ class _Run:
         else:
             # Any other tissue is gripped as it is given and relaxed in its grips: relaxed free,
             # an irregular end would round off and a grip hold only part of it (docs/tensile.md).
+            # With the run's transitions: holding a given tissue's end vertices can shorten an
+            # edge to zero (N = 1000, L/W = 1, seed 1), and a relaxation without T1s never
+            # converges then. Grip transitions change who is gripped: the groups come back.
             left, right = grip_vertices(t)
-            relax_in_grips(t, cfg.model, left, right, relax)
+            held = relax_in_grips(t, cfg.model, left, right, relax, t1=cfg.t1_options)
+            left, right = held.group("left"), held.group("right")
         self.t, self.initial = t, t.copy()
         x = t.vertices
         x_min, x_max = float(x[:, 0].min()), float(x[:, 0].max())

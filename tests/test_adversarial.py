@@ -542,5 +542,5 @@ def test_save_with_its_arguments_swapped_says_so(tmp_path):
     t = tissue.hexagonal_patch(2, 2)
     with pytest.raises(tissue.InvalidParameterError, match="the path comes first"):
         tissue.save(t, tmp_path / "t.npz")
-    with pytest.raises(tissue.InvalidParameterError, match="a path and a tissue.Tissue"):
-        tissue.save(tmp_path / "t.npz", t.vertices)
+    with pytest.raises(tissue.InvalidParameterError, match="path must be a str or os.PathLike"):
+        tissue.save(3, t)

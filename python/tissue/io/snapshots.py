@@ -222,10 +222,10 @@ def save(
     ``events`` a dict of equal-length 1-D arrays (numbers, bools or strings), e.g.
     :meth:`Scene.events`. Raises InvalidParameterError for fields that do not fit the tissue.
     """
-    if not isinstance(path, (str, os.PathLike)) or not isinstance(tissue, Tissue):
-        order = " (the path comes first: save(path, tissue))" if isinstance(path, Tissue) else ""
-        raise InvalidParameterError(f"save needs a path and a tissue.Tissue, got {type(path).__name__} "
-                                    f"and {type(tissue).__name__}{order}")
+    if isinstance(path, Tissue):
+        raise InvalidParameterError("save(path, tissue): the path comes first, got a tissue.Tissue as the path")
+    if not isinstance(path, (str, os.PathLike)):
+        raise InvalidParameterError(f"path must be a str or os.PathLike, got {type(path).__name__}")
     path = Path(path)
     fields = _snapshot_fields(tissue, cell_stress, rearranged)
     meta_text = _meta_json(meta)

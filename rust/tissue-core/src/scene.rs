@@ -425,7 +425,14 @@ impl Scene {
         let held = |v: VertexKey| cons.get(v) != [false, false];
         match tissue.classify_edge(h, &held) {
             Ok(_) => Ok(Plan::Plain),
-            Err(Refusal::Degree(v, 4)) if tissue.periodic_box.is_none() && !held(a) && !held(b) => {
+            // Resolved once in this solve, it stays four-fold (its edges refused) until the next:
+            // a split that collapses again would otherwise cycle to the transition cap.
+            Err(Refusal::Degree(v, 4))
+                if tissue.periodic_box.is_none()
+                    && !held(a)
+                    && !held(b)
+                    && !self.resolved.contains(&v) =>
+            {
                 Ok(Plan::Resolve { v })
             }
             Err(r) => Err(r),
@@ -719,7 +726,14 @@ impl Scene {
                     *self.flipped.entry(pair(a, b)).or_default() += 1;
                     let cons = &self.constraints;
                     let held = |v: VertexKey| cons.get(v) != [false, false];
-                    tissue.transition(h, new_length, &held)?
+                    let tr = tissue.transition(h, new_length, &held)?;
+                    // A merge removes a vertex: no group may keep it.
+                    for v in tr.vertices {
+                        if !tissue.vertices.contains_key(v) {
+                            self.release(v);
+                        }
+                    }
+                    tr
                 }
                 Plan::Grip { axis } | Plan::GripJoin { axis, .. }
                     if self.grip_flip_flop(tissue, h) =>
@@ -746,7 +760,7 @@ impl Scene {
                     let mesh = tissue.mesh();
                     let vertices = [mesh.vertex_index[v], mesh.vertex_index[b]];
                     self.events.push(event(mesh, vertices, &tr, step, load));
-                    touched.extend(faces.into_iter().flatten());
+                    touched.extend(tr.cells.into_iter().flatten()); // all four faces around v
                     done += 1;
                     if opts.mode == T1Mode::Sequential {
                         break;

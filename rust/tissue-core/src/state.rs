@@ -83,8 +83,9 @@ impl Tissue {
 
     /// The tissue saved by [`Tissue::to_state`], after checking its invariants.
     pub fn from_state(bytes: &[u8]) -> Result<Tissue> {
-        let t: Tissue = decode(Kind::Tissue, bytes)?;
+        let mut t: Tissue = decode(Kind::Tissue, bytes)?;
         t.check_topology()?;
+        t.restore_reuse_order();
         if let Some((v, _)) = t
             .vertices
             .iter()
@@ -98,14 +99,22 @@ impl Tissue {
     }
 }
 
-/// FNV-1a (64 bit) of the tissue's exact state: its graph slot for slot and its positions.
+/// FNV-1a (64 bit) of the tissue's live state: every vertex, half-edge and cell with its key,
+/// positions bit for bit, and the box. Vacant slots are left out: a restore refills and frees
+/// them (`restore_reuse_order`), which changes their versions and nothing else.
 fn fingerprint(tissue: &Tissue) -> u64 {
-    tissue
-        .to_state()
-        .iter()
-        .fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-            (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-        })
+    let live = (
+        tissue.vertices.iter().collect::<Vec<_>>(),
+        tissue.halfedges.iter().collect::<Vec<_>>(),
+        tissue.cells.iter().collect::<Vec<_>>(),
+        tissue.periodic_box,
+    );
+    let bytes = codec(u64::MAX)
+        .serialize(&live)
+        .expect("in-memory serialization of plain data cannot fail");
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
 }
 
 impl Scene {

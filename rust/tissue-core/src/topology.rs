@@ -503,9 +503,9 @@ impl Tissue {
         }
         self.vertices[a].halfedge = hn;
         self.vertices[a].pos = position;
-        self.halfedges.remove(h);
-        self.halfedges.remove(t);
-        self.vertices.remove(b);
+        self.remove_halfedge(h);
+        self.remove_halfedge(t);
+        self.remove_vertex(b);
         self.topology_changed();
         Ok(Transition {
             kind: TransitionKind::FourFold,
@@ -547,11 +547,11 @@ impl Tissue {
             std::array::from_fn(|k| self.halfedges[self.halfedges[o(k)].twin].cell);
         let cells = [face[0], face[2], face[1], face[3]];
         let position = self.vertices[v].pos;
-        let b = self.vertices.insert(crate::graph::Vertex {
+        let b = self.insert_vertex(crate::graph::Vertex {
             pos: pb,
             halfedge: o(0),
         });
-        let hab = self.halfedges.insert(crate::graph::HalfEdge {
+        let hab = self.insert_halfedge(crate::graph::HalfEdge {
             origin: v,
             twin: HalfEdgeKey::default(),
             next: o(0),
@@ -559,7 +559,7 @@ impl Tissue {
             cell: face[3],
             shift: Default::default(),
         });
-        let hba = self.halfedges.insert(crate::graph::HalfEdge {
+        let hba = self.insert_halfedge(crate::graph::HalfEdge {
             origin: b,
             twin: hab,
             next: o(2),
@@ -642,8 +642,8 @@ impl Tissue {
         self.link(tp, hn);
         self.vertices[a].halfedge = tn;
         self.vertices[b].halfedge = hn;
-        self.halfedges.remove(h);
-        self.halfedges.remove(t);
+        self.remove_halfedge(h);
+        self.remove_halfedge(t);
     }
 
     /// Remove the degree-2 end of the edge of `h` (a boundary corner of a single cell), joining
@@ -688,9 +688,9 @@ impl Tissue {
             tn
         };
         self.vertices[keep].pos = mid;
-        self.halfedges.remove(h);
-        self.halfedges.remove(t);
-        self.vertices.remove(gone);
+        self.remove_halfedge(h);
+        self.remove_halfedge(t);
+        self.remove_vertex(gone);
     }
 
     #[inline]

@@ -131,3 +131,46 @@ fn a_scene_state_is_refused_for_any_tissue_but_its_own() {
     stretch(&mut t, &mut s, l0, 5, 6);
     assert!(Scene::from_state(&sb, &t).is_err());
 }
+
+#[test]
+fn a_restored_tissue_reuses_vacated_slots_in_the_live_order() {
+    // A 3 x 3 grid of squares: four four-fold vertices. Split them all (new slots), collapse
+    // the new edges of the first and third (a live slot lies between theirs), in either order (a live slotmap reuses the slot freed last; a
+    // freshly loaded one rebuilds its free list by slot index, so one of the orders differs).
+    // Then save, restore and split again: both must put the new vertex in the same slot.
+    for order in [[0usize, 2], [2, 0]] {
+        let pts: Vec<Vec2> = (0..16)
+            .map(|i| Vec2::new((i % 4) as f64 + 0.01 * (i as f64).sin(), (i / 4) as f64))
+            .collect();
+        let cells: Vec<Vec<i64>> = (0..3)
+            .flat_map(|y| (0..3).map(move |x| 4 * y + x))
+            .map(|c| vec![c, c + 1, c + 5, c + 4])
+            .collect();
+        let mut t = Tissue::from_polygons(&pts, &cells).unwrap();
+        let centres: Vec<_> = [5usize, 6, 9, 10]
+            .iter()
+            .map(|&i| t.mesh().vertex_keys[i])
+            .collect();
+        let mut new_edges = Vec::new();
+        for &v in &centres {
+            let p = t.vertex(v).pos;
+            let (tr, _) = t
+                .split_fourfold(v, 0, p + Vec2::new(0.02, 0.03), p - Vec2::new(0.02, 0.03))
+                .unwrap();
+            new_edges.push(tr.halfedge);
+        }
+        t.collapse_edge(new_edges[order[0]]).unwrap();
+        t.collapse_edge(new_edges[order[1]]).unwrap();
+        let mut restored = Tissue::from_state(&t.to_state()).unwrap();
+        for s in [&mut t, &mut restored] {
+            let v = centres[0];
+            let p = s.vertex(v).pos;
+            s.split_fourfold(v, 1, p + Vec2::new(0.03, 0.0), p - Vec2::new(0.03, 0.0))
+                .unwrap();
+            s.check_topology().unwrap();
+        }
+        assert!(same_bits(&t.positions(), &restored.positions()));
+        assert_eq!(t.mesh().cell_vertices, restored.mesh().cell_vertices);
+        assert_eq!(t.mesh().edges, restored.mesh().edges);
+    }
+}

@@ -88,12 +88,114 @@ pub struct Cell {
 }
 
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub(crate) struct Vacated {
+    pub(crate) vertices: Vec<VertexKey>,
+    pub(crate) halfedges: Vec<HalfEdgeKey>,
+}
+
+/// The slot index of a key (its version aside).
+fn slot<K: slotmap::Key>(k: K) -> u32 {
+    k.data().as_ffi() as u32
+}
+
+/// Make `map` reuse its vacant slots in the order of `stack` (most recent last), as the live
+/// map that vacated them would: fill every vacant slot, then free them again in that order.
+/// Left as it is if `stack` does not name exactly the vacant slots.
+fn reuse_in_order<K: slotmap::Key, V: Clone>(map: &mut SlotMap<K, V>, stack: &mut [K], filler: V) {
+    let fillers: Vec<K> = (0..stack.len())
+        .map(|_| map.insert(filler.clone()))
+        .collect();
+    let by_slot: std::collections::HashMap<u32, K> =
+        fillers.iter().map(|&k| (slot(k), k)).collect();
+    if stack.iter().all(|&k| by_slot.contains_key(&slot(k))) {
+        for k in stack.iter_mut() {
+            let f = by_slot[&slot(*k)];
+            map.remove(f);
+            *k = f;
+        }
+    } else {
+        for f in fillers {
+            map.remove(f);
+        }
+    }
+}
+
+impl Tissue {
+    pub(crate) fn remove_vertex(&mut self, v: VertexKey) {
+        if self.vertices.remove(v).is_some() {
+            self.vacated.vertices.push(v);
+        }
+    }
+
+    pub(crate) fn remove_halfedge(&mut self, h: HalfEdgeKey) {
+        if self.halfedges.remove(h).is_some() {
+            self.vacated.halfedges.push(h);
+        }
+    }
+
+    pub(crate) fn insert_vertex(&mut self, v: Vertex) -> VertexKey {
+        let k = self.vertices.insert(v);
+        if let Some(i) = self
+            .vacated
+            .vertices
+            .iter()
+            .rposition(|&x| slot(x) == slot(k))
+        {
+            self.vacated.vertices.remove(i);
+        }
+        k
+    }
+
+    pub(crate) fn insert_halfedge(&mut self, h: HalfEdge) -> HalfEdgeKey {
+        let k = self.halfedges.insert(h);
+        if let Some(i) = self
+            .vacated
+            .halfedges
+            .iter()
+            .rposition(|&x| slot(x) == slot(k))
+        {
+            self.vacated.halfedges.remove(i);
+        }
+        k
+    }
+
+    /// After loading: the vacant slots reused in the live order ([`Tissue::vacated`]).
+    pub(crate) fn restore_reuse_order(&mut self) {
+        let mut v = std::mem::take(&mut self.vacated.vertices);
+        let mut h = std::mem::take(&mut self.vacated.halfedges);
+        let vertex = Vertex {
+            pos: Vec2::zeros(),
+            halfedge: HalfEdgeKey::default(),
+        };
+        let halfedge = HalfEdge {
+            origin: VertexKey::default(),
+            twin: HalfEdgeKey::default(),
+            next: HalfEdgeKey::default(),
+            prev: HalfEdgeKey::default(),
+            cell: None,
+            shift: [0, 0],
+        };
+        reuse_in_order(&mut self.vertices, &mut v, vertex);
+        reuse_in_order(&mut self.halfedges, &mut h, halfedge);
+        self.vacated = Vacated {
+            vertices: v,
+            halfedges: h,
+        };
+    }
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Tissue {
     pub(crate) vertices: SlotMap<VertexKey, Vertex>,
     pub(crate) halfedges: SlotMap<HalfEdgeKey, HalfEdge>,
     pub(crate) cells: SlotMap<CellKey, Cell>,
     /// The periodic box (Lx, Ly); `None` for an ordinary tissue with free boundaries.
     pub(crate) periodic_box: Option<Vec2>,
+    /// The slots vacated by removals, most recent last: the order in which the slotmaps will
+    /// reuse them. Saved, so that a restored tissue reuses them in the same order as the live
+    /// one (the slotmaps' own serialization keeps which slots are free, not that order).
+    #[serde(default)]
+    pub(crate) vacated: Vacated,
     /// Flat snapshot for the hot loops; cleared by every topology change. Not saved: it is
     /// compiled again from the slotmaps, deterministically.
     #[serde(skip)]

@@ -120,43 +120,37 @@ fn reuse_in_order<K: slotmap::Key, V: Clone>(map: &mut SlotMap<K, V>, stack: &mu
     }
 }
 
+/// Remove `k` from `map`, pushing its slot on `stack` (the slots vacated, most recent last).
+fn vacate<K: slotmap::Key, V>(map: &mut SlotMap<K, V>, stack: &mut Vec<K>, k: K) {
+    if map.remove(k).is_some() {
+        stack.push(k);
+    }
+}
+
+/// Insert `v` into `map`; the slot it takes leaves `stack`.
+fn occupy<K: slotmap::Key, V>(map: &mut SlotMap<K, V>, stack: &mut Vec<K>, v: V) -> K {
+    let k = map.insert(v);
+    if let Some(i) = stack.iter().rposition(|&x| slot(x) == slot(k)) {
+        stack.remove(i);
+    }
+    k
+}
+
 impl Tissue {
     pub(crate) fn remove_vertex(&mut self, v: VertexKey) {
-        if self.vertices.remove(v).is_some() {
-            self.vacated.vertices.push(v);
-        }
+        vacate(&mut self.vertices, &mut self.vacated.vertices, v);
     }
 
     pub(crate) fn remove_halfedge(&mut self, h: HalfEdgeKey) {
-        if self.halfedges.remove(h).is_some() {
-            self.vacated.halfedges.push(h);
-        }
+        vacate(&mut self.halfedges, &mut self.vacated.halfedges, h);
     }
 
     pub(crate) fn insert_vertex(&mut self, v: Vertex) -> VertexKey {
-        let k = self.vertices.insert(v);
-        if let Some(i) = self
-            .vacated
-            .vertices
-            .iter()
-            .rposition(|&x| slot(x) == slot(k))
-        {
-            self.vacated.vertices.remove(i);
-        }
-        k
+        occupy(&mut self.vertices, &mut self.vacated.vertices, v)
     }
 
     pub(crate) fn insert_halfedge(&mut self, h: HalfEdge) -> HalfEdgeKey {
-        let k = self.halfedges.insert(h);
-        if let Some(i) = self
-            .vacated
-            .halfedges
-            .iter()
-            .rposition(|&x| slot(x) == slot(k))
-        {
-            self.vacated.halfedges.remove(i);
-        }
-        k
+        occupy(&mut self.halfedges, &mut self.vacated.halfedges, h)
     }
 
     /// After loading: the vacant slots reused in the live order ([`Tissue::vacated`]).

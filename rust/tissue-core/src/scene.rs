@@ -498,12 +498,22 @@ impl Scene {
     /// ends (a merge of a degree-2 corner never flip-flops).
     fn grip_flip_flop(&self, tissue: &Tissue, h: HalfEdgeKey) -> bool {
         let (a, b) = (tissue.halfedge(h).origin, tissue.dest(h));
-        tissue.degree(a) == 3
-            && tissue.degree(b) == 3
-            && self
-                .flipped
-                .get(&pair(a, b))
-                .is_some_and(|&n| n >= FLIPS_BEFORE_FOURFOLD)
+        tissue.degree(a) == 3 && tissue.degree(b) == 3 && self.repeated(tissue, h)
+    }
+
+    /// Whether the vertex pair of the edge of `h` had [`FLIPS_BEFORE_FOURFOLD`] transitions
+    /// already in this solve.
+    fn repeated(&self, tissue: &Tissue, h: HalfEdgeKey) -> bool {
+        let (a, b) = (tissue.halfedge(h).origin, tissue.dest(h));
+        self.flipped
+            .get(&pair(a, b))
+            .is_some_and(|&n| n >= FLIPS_BEFORE_FOURFOLD)
+    }
+
+    /// Count a transition of the vertex pair of the edge of `h` (before it is made).
+    fn count_flip(&mut self, tissue: &Tissue, h: HalfEdgeKey) {
+        let (a, b) = (tissue.halfedge(h).origin, tissue.dest(h));
+        *self.flipped.entry(pair(a, b)).or_default() += 1;
     }
 
     /// Shrink a grip edge (a face edge, or one from the face inwards) to a four-fold vertex
@@ -538,12 +548,8 @@ impl Scene {
     /// nothing in the energy keeps the outside's angle open, and the two boundary cells beside
     /// it swing into each other (measured: docs/topology.md).
     fn undone_before(&self, tissue: &Tissue, h: HalfEdgeKey) -> bool {
-        let (a, b) = (tissue.halfedge(h).origin, tissue.dest(h));
         tissue.periodic_box.is_none()
-            && self
-                .flipped
-                .get(&pair(a, b))
-                .is_some_and(|&n| n >= FLIPS_BEFORE_FOURFOLD)
+            && self.repeated(tissue, h)
             && tissue.classify_edge(h, &|_| false) == Ok(TransitionKind::Bulk)
     }
 
@@ -598,16 +604,11 @@ impl Scene {
         if tissue.periodic_box.is_some() {
             return Ok(0);
         }
-        let fourfold: Vec<VertexKey> = tissue
-            .mesh()
-            .vertex_keys
-            .iter()
-            .copied()
-            .filter(|&v| {
-                !self.resolved.contains(&v)
-                    && self.constraints.get(v) == [false, false]
-                    && tissue.degree(v) == 4
-            })
+        let mesh = tissue.mesh();
+        let fourfold: Vec<VertexKey> = (0..mesh.n_vertices())
+            .filter(|&i| mesh.vertex_edge_list(i).len() == 4)
+            .map(|i| mesh.vertex_keys[i])
+            .filter(|&v| !self.resolved.contains(&v) && self.constraints.get(v) == [false, false])
             .collect();
         let mut done = 0;
         for v in fourfold {
@@ -617,25 +618,23 @@ impl Scene {
             if margin <= RESOLVE_MARGIN {
                 continue;
             }
-            let (tr, b) = self.split(tissue, v, i, u, opts)?;
-            let mesh = tissue.mesh();
-            let vertices = [mesh.vertex_index[v], mesh.vertex_index[b]];
-            self.events.push(event(mesh, vertices, &tr, step, load));
+            self.split(tissue, v, (i, u), opts, (step, load))?;
             done += 1;
         }
         Ok(done)
     }
 
-    /// Split the four-fold vertex `v` by its split `i` along `u` into an edge of the T1's new
-    /// length about its position; returns the transition and the new vertex.
+    /// Split the four-fold vertex `v` by its split `i` along `u` (from [`Scene::fourfold_pull`])
+    /// into an edge of the T1's new length about its position, and log it with the caller's
+    /// (step, load); returns the transition.
     fn split(
         &mut self,
         tissue: &mut Tissue,
         v: VertexKey,
-        i: usize,
-        u: Vec2,
+        (i, u): (usize, Vec2),
         opts: &T1Options,
-    ) -> Result<(Transition, VertexKey)> {
+        (step, load): (i64, f64),
+    ) -> Result<Transition> {
         let p = tissue.vertex(v).pos;
         let half = 0.5 * opts.new_length_factor * opts.d_t * u;
         let (tr, b) = tissue.split_fourfold(v, i, p + half, p - half)?;
@@ -643,7 +642,10 @@ impl Scene {
         // Collapsing again in this solve, the new edge becomes four-fold at once.
         self.flipped.insert(pair(v, b), FLIPS_BEFORE_FOURFOLD);
         self.monitor = EdgeMonitor::default();
-        Ok((tr, b))
+        let mesh = tissue.mesh();
+        let vertices = [mesh.vertex_index[v], mesh.vertex_index[b]];
+        self.events.push(event(mesh, vertices, &tr, step, load));
+        Ok(tr)
     }
 
     /// Short edges (< d_T) as (length, edge index), shortest first; ties by index.
@@ -722,8 +724,7 @@ impl Scene {
                     tr
                 }
                 Plan::Plain => {
-                    let (a, b) = (tissue.halfedge(h).origin, tissue.dest(h));
-                    *self.flipped.entry(pair(a, b)).or_default() += 1;
+                    self.count_flip(tissue, h);
                     let cons = &self.constraints;
                     let held = |v: VertexKey| cons.get(v) != [false, false];
                     let tr = tissue.transition(h, new_length, &held)?;
@@ -743,11 +744,10 @@ impl Scene {
                     self.collapse_on_grip(tissue, h, axis)?
                 }
                 Plan::Grip { axis } => {
-                    let (a, b) = (tissue.halfedge(h).origin, tissue.dest(h));
-                    let (tr, released) = tissue.grip_transition(h, axis, new_length)?;
-                    if tr.kind == TransitionKind::GripT1 {
-                        *self.flipped.entry(pair(a, b)).or_default() += 1;
+                    if tissue.classify_grip_edge(h) == Ok(TransitionKind::GripT1) {
+                        self.count_flip(tissue, h);
                     }
+                    let (tr, released) = tissue.grip_transition(h, axis, new_length)?;
                     self.release(released);
                     tr
                 }
@@ -756,10 +756,7 @@ impl Scene {
                         refused += 1;
                         continue;
                     };
-                    let (tr, b) = self.split(tissue, v, i, u, opts)?;
-                    let mesh = tissue.mesh();
-                    let vertices = [mesh.vertex_index[v], mesh.vertex_index[b]];
-                    self.events.push(event(mesh, vertices, &tr, step, load));
+                    let tr = self.split(tissue, v, (i, u), opts, (step, load))?;
                     touched.extend(tr.cells.into_iter().flatten()); // all four faces around v
                     done += 1;
                     if opts.mode == T1Mode::Sequential {
@@ -768,8 +765,7 @@ impl Scene {
                     continue;
                 }
                 Plan::GripJoin { axis, gripped } => {
-                    let (a, b) = (tissue.halfedge(h).origin, tissue.dest(h));
-                    *self.flipped.entry(pair(a, b)).or_default() += 1;
+                    self.count_flip(tissue, h);
                     let (tr, joining) = tissue.grip_join(h, gripped, axis, new_length)?;
                     self.join(joining, gripped);
                     tr

@@ -32,7 +32,13 @@ class VertexModel:
 @final
 class RelaxOptions:
     def __new__(
-        cls, solver: str | None = None, tol: float | None = None, max_iter: int | None = None, dt: float | None = None
+        cls,
+        solver: str | None = None,
+        tol: float | None = None,
+        max_iter: int | None = None,
+        dt: float | None = None,
+        path_tol: float | None = None,
+        duration: float | None = None,
     ) -> RelaxOptions: ...
     @property
     def solver(self) -> str: ...
@@ -42,7 +48,13 @@ class RelaxOptions:
     def max_iter(self) -> int: ...
     @property
     def dt(self) -> float | None: ...
-    def __reduce__(self) -> tuple[type[RelaxOptions], tuple[str, float, int, float | None]]: ...
+    @property
+    def path_tol(self) -> float | None: ...
+    @property
+    def duration(self) -> float | None: ...
+    def __reduce__(
+        self,
+    ) -> tuple[type[RelaxOptions], tuple[str, float, int, float | None, float | None, float | None]]: ...
     def __eq__(self, value: object, /) -> bool: ...
     __hash__: ClassVar[None]  # type: ignore[assignment]
 

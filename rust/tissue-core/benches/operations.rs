@@ -20,8 +20,9 @@ use std::time::{Duration, Instant};
 
 use criterion::{BenchmarkId, Criterion, Throughput};
 use tissue_core::builders::{hexagonal_patch, unit_hexagon_edge};
-use tissue_core::relax::{relax_positions, Constraints, FireParams, RelaxOptions, Solver};
 use tissue_core::scene::Scene;
+use tissue_core::solvers::{relax_positions, FireParams, RelaxOptions, Solver};
+use tissue_core::Constraints;
 use tissue_core::{Mesh, Tissue, Vec2, VertexModel};
 
 const SIDES: [usize; 5] = [10, 32, 100, 316, 1000];

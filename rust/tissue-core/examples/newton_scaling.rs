@@ -17,8 +17,8 @@
 use std::time::Instant;
 
 use tissue_core::builders::hexagonal_strip;
-use tissue_core::relax::{relax, Constraints, RelaxOptions};
 use tissue_core::scene::{Scene, T1Options};
+use tissue_core::{relax, Constraints, RelaxOptions};
 use tissue_core::{Solver, Tissue, Vec2, VertexModel};
 
 struct Strip {

@@ -21,10 +21,10 @@
 
 use rayon::prelude::*;
 
+use crate::constraints::Constraints;
 use crate::energy::{CellGeometry, VertexModel, PAR_MIN_LEN};
 use crate::geometry::Vec2;
 use crate::mesh::Mesh;
-use crate::relax::Constraints;
 
 /// A sparse matrix in compressed sparse row form: the columns of row `r` are
 /// `indices[indptr[r]..indptr[r + 1]]` (sorted, no duplicates), its values the same range of

@@ -13,29 +13,29 @@
 //!
 //! Parameters are plain structs with the paper's defaults in their `Default` impls
 //! ([`VertexModel`], [`RelaxOptions`], [`scene::T1Options`], [`periodic_uniaxial::BoxOptions`]);
-//! [`options`] builds solvers from their names.
+//! [`solvers`] builds solvers from their names.
 
 pub mod builders;
+pub mod constraints;
 pub mod energy;
 pub mod error;
 pub mod geometry;
 pub mod graph;
 pub mod hessian;
 pub mod mesh;
-pub mod newton;
-pub mod options;
 pub mod periodic_uniaxial;
-pub mod relax;
 pub mod scene;
+pub mod solvers;
 pub mod state;
 pub mod stress;
 pub mod threads;
 pub mod topology;
 
+pub use constraints::Constraints;
 pub use energy::{CellGeometry, VertexModel};
 pub use error::{CoreError, Result};
 pub use geometry::Vec2;
 pub use graph::{CellKey, HalfEdgeKey, Shift, Tissue, VertexKey};
 pub use mesh::Mesh;
 pub use nalgebra::Matrix2;
-pub use relax::{relax, Constraints, FireParams, RelaxOptions, RelaxReport, Solver};
+pub use solvers::{relax, FireParams, RelaxOptions, RelaxReport, Solver};

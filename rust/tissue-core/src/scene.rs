@@ -9,11 +9,12 @@
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap, HashSet};
 
+use crate::constraints::Constraints;
 use crate::energy::{CellGeometry, VertexModel};
 use crate::error::{bad_param, CoreError, Result};
 use crate::geometry::Vec2;
 use crate::graph::{HalfEdgeKey, Tissue, VertexKey};
-use crate::relax::{relax_positions, Constraints, EdgeWatch, RelaxOptions};
+use crate::solvers::{relax_positions, EdgeWatch, RelaxOptions};
 use crate::topology::{Refusal, Transition, TransitionKind};
 
 /// How the short edges found after one relaxation are transformed.

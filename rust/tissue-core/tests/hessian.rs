@@ -10,7 +10,7 @@ mod common;
 use common::{forces, perturb, perturbed_patch, Rng};
 use tissue_core::builders::{hexagonal_patch, hexagonal_periodic, unit_hexagon_edge};
 use tissue_core::hessian::{hessian_csr, reduced_hessian_csr, Csr, HessianPattern};
-use tissue_core::relax::Constraints;
+use tissue_core::Constraints;
 use tissue_core::{Tissue, Vec2, VertexModel};
 
 const MODELS: [(f64, f64); 3] = [(0.16, 3.7), (0.05, 3.5), (1.0, 4.2)];

@@ -8,8 +8,9 @@ use common::{perturb, perturbed_patch, Rng};
 use nalgebra::{DMatrix, SymmetricEigen};
 use tissue_core::builders::{hexagonal_patch, hexagonal_periodic};
 use tissue_core::hessian::reduced_hessian_csr;
-use tissue_core::relax::{masked_residual, relax, Constraints, RelaxOptions};
 use tissue_core::scene::{Scene, T1Options};
+use tissue_core::solvers::masked_residual;
+use tissue_core::{relax, Constraints, RelaxOptions};
 use tissue_core::{CoreError, Solver, Tissue, Vec2, VertexModel};
 
 fn model() -> VertexModel {
@@ -462,7 +463,7 @@ fn cached_structure_does_not_change_results() {
     };
     let cold = std::thread::scope(|s| s.spawn(run).join().unwrap());
     let (first, warm) = (run(), run());
-    tissue_core::newton::release_cached_structure();
+    tissue_core::solvers::release_cached_structure();
     let bits = |p: &[Vec2]| {
         p.iter()
             .flat_map(|v| [v.x.to_bits(), v.y.to_bits()])

@@ -7,8 +7,8 @@ mod common;
 use common::{fd_error, forces, perturb, Rng};
 use tissue_core::builders::{hexagonal_periodic, hexagonal_periodic_rotated, unit_hexagon_edge};
 use tissue_core::periodic_uniaxial::{BoxOptions, PeriodicUniaxial};
-use tissue_core::relax::RelaxOptions;
 use tissue_core::scene::{Scene, T1Options};
+use tissue_core::RelaxOptions;
 use tissue_core::{CellGeometry, Tissue, Vec2, VertexModel};
 
 const CHI_STAR: f64 = 3.722_419_436_408_179; // 2 sqrt(6 tan(pi/6))

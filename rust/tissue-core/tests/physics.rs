@@ -4,9 +4,9 @@
 mod common;
 
 use common::{fd_error, forces, perturbed_patch, Rng};
-use tissue_core::relax::{relax, Constraints, RelaxOptions};
 use tissue_core::stress::external_virial;
 use tissue_core::{builders, CellGeometry, Vec2, VertexModel};
+use tissue_core::{relax, Constraints, RelaxOptions};
 
 #[test]
 fn forces_match_finite_differences_on_random_meshes() {

@@ -2,8 +2,8 @@
 //! bit as the uninterrupted run; damaged bytes are refused with an error, never a panic.
 
 use tissue_core::builders::hexagonal_strip;
-use tissue_core::relax::RelaxOptions;
 use tissue_core::scene::{Scene, T1Options};
+use tissue_core::RelaxOptions;
 use tissue_core::{Tissue, Vec2, VertexModel};
 
 /// A 12 x 4 strip (first T1s at stretch 1.44, rupture at 1.55 with 1 % steps) gripped at both ends, ready to stretch.

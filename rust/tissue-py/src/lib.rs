@@ -39,7 +39,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     // The solver names the core takes, so Python writes the list nowhere else.
-    m.add("SOLVER_NAMES", tissue_core::options::SOLVER_NAMES.to_vec())?;
+    m.add("SOLVER_NAMES", tissue_core::solvers::SOLVER_NAMES.to_vec())?;
     // The builders' memory estimate and size cap, for the check against available memory.
     m.add("BYTES_PER_CELL", tissue_core::builders::BYTES_PER_CELL)?;
     m.add("MAX_CELLS", tissue_core::builders::MAX_CELLS)?;

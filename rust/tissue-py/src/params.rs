@@ -46,9 +46,12 @@ impl PyVertexModel {
     }
 }
 
-/// Relaxation: solver "fire" (Bitzek et al. 2006), "euler" (forward Euler on Eq 3) or "lbfgs";
-/// converged when max |F| over free degrees of freedom < tol (K_A A0^(3/2)); dt is the time
-/// step (Euler) or initial step (FIRE, dt_max = 10 dt), in gamma / (K_A A0).
+/// Relaxation: solver "fire" (Bitzek et al. 2006), "euler" (forward Euler on Eq 3), "lbfgs",
+/// "newton" (modified Newton on the analytic Hessian) or "flow" (the overdamped flow of Eq 3,
+/// implicit with local-error control: the reference path); converged when max |F| over free
+/// degrees of freedom < tol (K_A A0^(3/2)); dt is the time step (Euler) or initial step (FIRE,
+/// dt_max = 10 dt), in gamma / (K_A A0); path_tol is the flow's local error per step
+/// (sqrt(A0)) and duration how long it runs (None: to equilibrium).
 #[pyclass(name = "RelaxOptions", module = "tissue._core", frozen, eq)]
 #[derive(Clone, PartialEq)]
 pub struct PyRelaxOptions {
@@ -58,16 +61,18 @@ pub struct PyRelaxOptions {
 #[pymethods]
 impl PyRelaxOptions {
     #[new]
-    #[pyo3(signature = (solver=None, tol=None, max_iter=None, dt=None))]
+    #[pyo3(signature = (solver=None, tol=None, max_iter=None, dt=None, path_tol=None, duration=None))]
     fn new(
         solver: Option<&str>,
         tol: Option<f64>,
         max_iter: Option<Bound<'_, PyAny>>,
         dt: Option<f64>,
+        path_tol: Option<f64>,
+        duration: Option<f64>,
     ) -> PyResult<Self> {
         guard(|| {
             let max_iter = max_iter.map(|n| count_arg("max_iter", &n)).transpose()?;
-            RelaxOptions::from_parts(solver, tol, max_iter, dt)
+            RelaxOptions::from_parts(solver, tol, max_iter, dt, path_tol, duration)
         })
         .map(|inner| Self { inner })
     }
@@ -93,19 +98,38 @@ impl PyRelaxOptions {
         self.inner.solver.dt()
     }
 
+    /// The flow's local error per step (sqrt(A0)); None for the other solvers.
+    #[getter]
+    fn path_tol(&self) -> Option<f64> {
+        self.inner.solver.path_tol()
+    }
+
+    /// How long the flow runs (gamma / K_A A0); None to equilibrium and for the other solvers.
+    #[getter]
+    fn duration(&self) -> Option<f64> {
+        self.inner.solver.duration().filter(|t| t.is_finite())
+    }
+
     /// Pickling: the class and its constructor arguments.
-    fn __reduce__<'py>(
-        slf: &Bound<'py, Self>,
-    ) -> (Bound<'py, PyType>, (&'static str, f64, usize, Option<f64>)) {
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> (Bound<'py, PyType>, RelaxArgs) {
         (slf.get_type(), slf.get().args())
     }
 
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let (solver, tol, max_iter, dt, path_tol, duration) = self.args();
+        if path_tol.is_none() {
+            return repr(
+                py,
+                "RelaxOptions",
+                &["solver", "tol", "max_iter", "dt"],
+                (solver, tol, max_iter, dt),
+            );
+        }
         repr(
             py,
             "RelaxOptions",
-            &["solver", "tol", "max_iter", "dt"],
-            self.args(),
+            &["solver", "tol", "max_iter", "path_tol", "duration"],
+            (solver, tol, max_iter, path_tol, duration),
         )
     }
 }
@@ -273,14 +297,26 @@ impl PyVertexModel {
     }
 }
 
+/// RelaxOptions' constructor arguments: solver, tol, max_iter, dt, path_tol, duration.
+type RelaxArgs = (
+    &'static str,
+    f64,
+    usize,
+    Option<f64>,
+    Option<f64>,
+    Option<f64>,
+);
+
 impl PyRelaxOptions {
     /// The constructor arguments that rebuild this value.
-    fn args(&self) -> (&'static str, f64, usize, Option<f64>) {
+    fn args(&self) -> RelaxArgs {
         (
             self.inner.solver.name(),
             self.inner.tol,
             self.inner.max_iter,
             self.inner.solver.dt(),
+            self.path_tol(),
+            self.duration(),
         )
     }
 }

@@ -12,8 +12,8 @@ use crate::convert::{from_vec2, matrices, matrix2, to_vec2};
 use crate::errors::{guard, interruptible};
 use crate::params::{PyRelaxOptions, PyVertexModel};
 use tissue_core::hessian::hessian_csr;
-use tissue_core::relax::{relax, Constraints};
 use tissue_core::{builders, CellGeometry, CoreError, HalfEdgeKey, Shift, Tissue, Vec2, VertexKey};
+use tissue_core::{relax, Constraints};
 
 fn check_rows(name: &str, n: usize, expected: usize) -> Result<(), CoreError> {
     if n != expected {

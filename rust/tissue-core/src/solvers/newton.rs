@@ -23,7 +23,8 @@
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky, SymmetricOrdering,
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
+    SymmetricOrdering,
 };
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
@@ -37,6 +38,8 @@ use crate::geometry::Vec2;
 use crate::hessian::{FreeDofs, HessianPattern, ReducedPattern};
 use crate::mesh::Mesh;
 
+use super::vectors::dot;
+
 /// The shift never goes below this fraction of the mean diagonal entry.
 const SHIFT_FLOOR: f64 = 1e-10;
 /// Factorization attempts per iteration before the step falls back to steepest descent (the
@@ -46,6 +49,8 @@ const MAX_FACTORIZATIONS: usize = 30;
 const MAX_BACKTRACKS: usize = 40;
 /// Armijo constant.
 const ARMIJO: f64 = 1e-4;
+/// Consecutive iterations without an energy-lowering step before the run is given up.
+const MAX_STALLS: usize = 8;
 
 thread_local! {
     /// The structure of the last Newton relaxation on this thread.
@@ -68,7 +73,7 @@ struct Structure {
 
 /// Newton state between iterations (also kept between relaxations on the same topology).
 #[derive(Default)]
-pub(crate) struct Newton {
+pub(super) struct Newton {
     structure: Option<Structure>,
     full: Vec<f64>,
     values: Vec<f64>,
@@ -82,23 +87,13 @@ pub(crate) struct Newton {
     tau: f64,
     /// After a stalled step: start the next shift sequence above the floor.
     skip_floor: bool,
-    /// Counters for diagnostics: factorizations, shifted factorizations, fallback steps.
-    pub stats: NewtonStats,
-}
-
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct NewtonStats {
-    pub iterations: usize,
-    pub factorizations: usize,
-    pub shifted: usize,
-    pub symbolic: usize,
-    pub fallbacks: usize,
-    pub stalled: usize,
+    /// Consecutive steps that found no energy-lowering move.
+    stalls: usize,
 }
 
 impl Newton {
     /// Make sure the symbolic structure fits `mesh` and `free`.
-    fn prepare(&mut self, mesh: &Mesh, free: &FreeDofs) {
+    pub(super) fn prepare(&mut self, mesh: &Mesh, free: &FreeDofs) {
         if self.structure.is_none() {
             self.structure = CACHED.with(|c| c.borrow_mut().take());
         }
@@ -136,7 +131,6 @@ impl Newton {
             .or(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq));
         let mem = MemBuffer::new(req);
         self.factor.resize(symbolic.len_val(), 0.0);
-        self.stats.symbolic += 1;
         self.tau = 0.0;
         self.structure = Some(Structure {
             pattern,
@@ -147,8 +141,35 @@ impl Newton {
     }
 
     /// One iteration from `pos` with masked forces `f` and energy `e0`; returns the largest
-    /// vertex displacement.
-    pub(crate) fn step(
+    /// vertex displacement, or the reason to give up: no direction lowered the energy
+    /// [`MAX_STALLS`] times in a row, so the residual is at its round-off floor for this tol
+    /// (said now rather than after `max_iter` factorizations).
+    pub(super) fn step(
+        &mut self,
+        mesh: &Mesh,
+        pos: &mut [Vec2],
+        f: &[Vec2],
+        mask: &[Vec2],
+        e0: f64,
+        model: &VertexModel,
+        max_step: f64,
+        min_shift: f64,
+    ) -> std::result::Result<f64, String> {
+        let moved = self.iterate(mesh, pos, f, mask, e0, model, max_step, min_shift);
+        self.stalls = if moved == 0.0 { self.stalls + 1 } else { 0 };
+        if self.stalls >= MAX_STALLS {
+            return Err(format!(
+                "; Newton found no step that lowers the energy {MAX_STALLS} times in a row: \
+                 the residual is at round-off for this tissue (raise tol)"
+            ));
+        }
+        Ok(moved)
+    }
+
+    /// One iteration: the shifted Newton direction and its line search, else steepest
+    /// descent, else a stall (positions kept, the next shift raised); returns the largest
+    /// vertex displacement (0 on a stall).
+    fn iterate(
         &mut self,
         mesh: &Mesh,
         pos: &mut [Vec2],
@@ -159,7 +180,6 @@ impl Newton {
         max_step: f64,
         min_shift: f64,
     ) -> f64 {
-        self.stats.iterations += 1;
         let free = FreeDofs::from_mask(mask);
         self.prepare(mesh, &free);
         self.dir.resize(pos.len(), Vec2::zeros());
@@ -172,7 +192,6 @@ impl Newton {
             }
         }
         // Fallback: steepest descent, the same search.
-        self.stats.fallbacks += 1;
         self.dir.copy_from_slice(f);
         let slope = -dot(f, f);
         if slope < 0.0 {
@@ -182,7 +201,6 @@ impl Newton {
         }
         // Nothing lowers the energy (round-off floor, or a broken state the caller's checks
         // will report): keep the positions and damp the next direction harder.
-        self.stats.stalled += 1;
         self.tau = (16.0 * self.tau).max(min_shift);
         self.skip_floor = true;
         0.0
@@ -230,7 +248,7 @@ impl Newton {
         let stack = MemStack::new(&mut s.mem);
         let a_col_ptr = &s.reduced.indptr;
         let a_row_idx = &s.reduced.indices;
-        for attempt in 0..MAX_FACTORIZATIONS {
+        for _ in 0..MAX_FACTORIZATIONS {
             self.shifted.clone_from(&self.values);
             for &k in &s.reduced.diagonal {
                 self.shifted[k as usize] += tau * diag_mean;
@@ -239,7 +257,6 @@ impl Newton {
                 SymbolicSparseColMatRef::new_checked(n, n, a_col_ptr, None, a_row_idx),
                 &self.shifted,
             );
-            self.stats.factorizations += 1;
             let llt = s.symbolic.factorize_numeric_llt::<f64>(
                 &mut self.factor,
                 a,
@@ -251,9 +268,6 @@ impl Newton {
             );
             match llt {
                 Ok(llt) => {
-                    if attempt > 0 || tau > SHIFT_FLOOR {
-                        self.stats.shifted += 1;
-                    }
                     self.tau = tau;
                     self.rhs.clear();
                     self.rhs.extend(
@@ -326,14 +340,78 @@ impl Newton {
     }
 }
 
+/// The factorization as a linear solver for others (the implicit flow): H + shift I over the
+/// free DOFs at `pos`, factorized once and solved against many right-hand sides.
+impl Newton {
+    /// Assemble H at `pos` and factorize H + `shift` I (an absolute shift); false if that is not
+    /// positive definite or not finite. [`Newton::prepare`] first.
+    pub(super) fn factorize_shifted(
+        &mut self,
+        model: &VertexModel,
+        mesh: &Mesh,
+        pos: &[Vec2],
+        shift: f64,
+    ) -> bool {
+        let s = self.structure.as_mut().expect("prepared");
+        self.full.resize(s.pattern.nnz(), 0.0);
+        s.pattern.assemble(model, mesh, pos, &mut self.full);
+        s.reduced.gather(&self.full, &mut self.shifted);
+        let n = s.reduced.free.len();
+        if n == 0 || !self.shifted.iter().all(|x| x.is_finite()) {
+            return false;
+        }
+        for &k in &s.reduced.diagonal {
+            self.shifted[k as usize] += shift;
+        }
+        let a = SparseColMatRef::new(
+            SymbolicSparseColMatRef::new_checked(n, n, &s.reduced.indptr, None, &s.reduced.indices),
+            &self.shifted,
+        );
+        s.symbolic
+            .factorize_numeric_llt::<f64>(
+                &mut self.factor,
+                a,
+                Side::Lower,
+                LltRegularization::default(),
+                Par::Seq,
+                MemStack::new(&mut s.mem),
+                Default::default(),
+            )
+            .is_ok()
+    }
+
+    /// Solve with the last factorization: `out` = (H + shift I)^-1 `rhs` on the free DOFs, 0
+    /// on the held ones; false if the solution is not finite.
+    pub(super) fn solve_factored(&mut self, rhs: &[Vec2], out: &mut [Vec2]) -> bool {
+        let s = self.structure.as_mut().expect("prepared");
+        let n = s.reduced.free.len();
+        self.rhs.clear();
+        self.rhs.extend(
+            s.reduced
+                .free
+                .dofs
+                .iter()
+                .map(|&d| rhs[d as usize / 2][d as usize % 2]),
+        );
+        let llt = LltRef::<u32, f64>::new(&s.symbolic, &self.factor);
+        llt.solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(&mut self.rhs, n, 1),
+            Par::Seq,
+            MemStack::new(&mut s.mem),
+        );
+        out.iter_mut().for_each(|d| *d = Vec2::zeros());
+        for (&d, &x) in s.reduced.free.dofs.iter().zip(&self.rhs) {
+            out[d as usize / 2][d as usize % 2] = x;
+        }
+        self.rhs.iter().all(|x| x.is_finite())
+    }
+}
+
 impl Drop for Newton {
     fn drop(&mut self) {
         if let Some(s) = self.structure.take() {
             CACHED.with(|c| *c.borrow_mut() = Some(s));
         }
     }
-}
-
-fn dot(a: &[Vec2], b: &[Vec2]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x.dot(y)).sum()
 }

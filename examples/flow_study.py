@@ -1,0 +1,164 @@
+"""Which path does a tensile test follow after its first T1 cascade? (docs/flow.md)
+
+Runs tensile tests of the default strip and of disordered Voronoi strips with the overdamped
+flow (``solver="flow"``) at falling ``path_tol`` and halved loading steps, and with FIRE,
+Newton, L-BFGS and forward Euler beside it, and reports for each run the failure stretch, the
+failure mode, s_T, lambda_T, s_*, lambda_N and the first 100 transitions (kind, cells). Runs
+are journalled one JSON line each in ``--out`` (default results/flow_study.jsonl): re-running
+the same command skips what is done.
+
+    python examples/flow_study.py                       # the study (hours on 2 cores)
+    python examples/flow_study.py --quick               # two small strips, a few settings
+    python examples/flow_study.py --report              # the tables from the journal
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import tissue
+from tissue.disorder import voronoi_strip
+from tissue.disorder.analysis import analyse_curve
+
+#: The transitions compared between runs.
+N_EVENTS = 100
+
+#: Samples: the paper's default strip and disordered strips (N, L/W, seed at chi 3.5) on seeds
+#: no other study uses.
+DEFAULT = {"name": "default"}
+DISORDERED = [{"name": f"N{n}_a{a:g}_s{s}", "n_cells": n, "aspect": a, "seed": s}
+              for n, a in ((150, 3.0), (150, 1.0), (300, 2.0), (300, 4.0))
+              for s in range(9000, 9005)]
+
+#: Settings: (label, uniaxial_stretch keywords).
+FLOW_TOLS = (1e-2, 1e-3, 1e-4)
+SETTINGS: list[tuple[str, dict[str, Any]]] = (
+    [(f"flow {p:g}", {"solver": "flow", "path_tol": p}) for p in FLOW_TOLS]
+    + [("flow 1e-3 half step", {"solver": "flow", "path_tol": 1e-3, "half_step": True})]
+    + [("fire", {"solver": "fire", "tol": 1e-7}), ("newton", {"solver": "newton", "tol": 1e-7}),
+       ("lbfgs", {"solver": "lbfgs", "tol": 1e-7})]
+)
+
+
+def build(sample: dict[str, Any]) -> tuple[tissue.Tissue | None, dict[str, Any]]:
+    """The sample's tissue (None: the default strip) and its stretch parameters."""
+    if sample["name"] == "default":
+        return None, {}
+    t = voronoi_strip(sample["n_cells"], sample["aspect"], sample["seed"], 0, kappa=0.16, chi=3.5)
+    return t, {"chi": 3.5, "max_stretch": 3.0}
+
+
+def run_one(sample: dict[str, Any], setting: dict[str, Any]) -> dict[str, Any]:
+    """One tensile test of ``sample`` with ``setting``; the numbers the study compares."""
+    t, params = build(sample)
+    kw = dict(setting)
+    step = 0.001 / 2 if kw.pop("half_step", False) else 0.001
+    t0 = time.perf_counter()
+    r = tissue.uniaxial_stretch(tissue=t, step=step, **params, **kw)
+    wall = time.perf_counter() - t0
+    s, a = r.summary, analyse_curve(r)
+    ev = r.events
+    n = min(N_EVENTS, len(ev["kind"]))
+    cells = np.stack([ev[f"C{i}"][:n] for i in range(1, 5)], axis=1) if n else np.zeros((0, 4), int)
+    events = [[str(ev["kind"][i]), *sorted(int(c) for c in cells[i])] for i in range(n)]
+    return {
+        "failure_stretch": float(s.get("failure_stretch", math.nan)) if s.get("ruptured") else math.nan,
+        "mode": a["mode"], "lambda_T": float(s["lambda_T"]), "s_T": float(s["s_T"]),
+        "s_star": float(s["s_star"]), "lambda_N": float(s["lambda_N"]),
+        "lambda_end": a["lambda_end"], "stopped": s.get("stopped"), "events": events,
+        "n_events": int(len(ev["kind"])), "wall_seconds": wall, "steps": int(s["steps"]),
+    }
+
+
+def journal(path: Path) -> dict[tuple[str, str], dict[str, Any]]:
+    done: dict[tuple[str, str], dict[str, Any]] = {}
+    if path.exists():
+        for line in path.read_text().splitlines():
+            row = json.loads(line)
+            done[(row["sample"], row["setting"])] = row
+    return done
+
+
+def study(samples: Iterable[dict[str, Any]], settings: list[tuple[str, dict[str, Any]]], out: Path) -> None:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    done = journal(out)
+    for sample in samples:
+        for label, setting in settings:
+            if (sample["name"], label) in done:
+                continue
+            try:
+                row = run_one(sample, setting)
+            except tissue.TissueError as e:  # a build or run that cannot finish is a finding too
+                row = {"error": f"{type(e).__name__}: {e}"}
+            row.update(sample=sample["name"], setting=label)
+            with out.open("a") as f:
+                f.write(json.dumps(row) + "\n")
+            print(f"{sample['name']:>16} {label:>20}: failure {row.get('failure_stretch', math.nan):.3f} "
+                  f"{row.get('mode', '-'):>12} s_T {row.get('s_T', math.nan):.4f} "
+                  f"({row.get('wall_seconds', math.nan):.0f} s)", flush=True)
+
+
+def same_events(a: list, b: list) -> int:
+    """How many of the first transitions two runs share, in order."""
+    k = 0
+    for x, y in zip(a, b, strict=False):
+        if x != y:
+            break
+        k += 1
+    return k
+
+
+def report(path: Path, reference: str = f"flow {FLOW_TOLS[-1]:g}") -> str:
+    """Markdown tables: each run against the finest flow of its sample."""
+    rows = journal(path)
+    samples = sorted({s for s, _ in rows}, key=lambda s: (s != "default", s))
+    labels = [label for label, _ in SETTINGS if any(k[1] == label for k in rows)]
+    lines = ["| sample | setting | failure | mode | s_T | s_* | lambda_N | same events | wall s |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for s in samples:
+        ref = rows.get((s, reference))
+        for label in labels:
+            r = rows.get((s, label))
+            if r is None:
+                continue
+            if "error" in r:
+                lines.append(f"| {s} | {label} | {r['error'][:60]} | | | | | | |")
+                continue
+            same = same_events(r["events"], ref["events"]) if ref and "events" in ref else -1
+            lines.append(f"| {s} | {label} | {r['failure_stretch']:.3f} | {r['mode']} | {r['s_T']:.4f} | "
+                         f"{r['s_star']:.4f} | {r['lambda_N']:.3f} | {same}/{min(N_EVENTS, r['n_events'])} | "
+                         f"{r['wall_seconds']:.0f} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", type=Path, default=Path("results/flow_study.jsonl"))
+    ap.add_argument("--quick", action="store_true", help="two small strips, flow at two tolerances and FIRE")
+    ap.add_argument("--report", action="store_true", help="print the tables from the journal and stop")
+    ap.add_argument("--samples", default="all", help="'default', 'disordered' or 'all'")
+    args = ap.parse_args()
+    if args.report:
+        print(report(args.out))
+        return
+    if args.quick:
+        samples = [{"name": "N60_a2_s9000", "n_cells": 60, "aspect": 2.0, "seed": 9000}]
+        settings = [s for s in SETTINGS if s[0] in ("flow 0.01", "flow 0.001", "fire")]
+        study(samples, settings, args.out)
+        print(report(args.out, reference="flow 0.001"))
+        return
+    samples = {"default": [DEFAULT], "disordered": DISORDERED, "all": [DEFAULT, *DISORDERED]}[args.samples]
+    study(samples, SETTINGS, args.out)
+    print(report(args.out))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,171 @@
+//! The overdamped flow (`Solver::Flow`, solvers/flow.rs): its trajectory converges to the
+//! exact flow of Eq (3) as path_tol shrinks (against forward Euler at a tiny dt over the same
+//! time), the energy never rises along it, it ends at the equilibrium the other solvers find
+//! for a unique minimum, and its options are checked.
+
+mod common;
+
+use common::perturbed_patch;
+use tissue_core::{relax, Constraints, CoreError, RelaxOptions, Solver, Tissue, Vec2, VertexModel};
+
+fn model() -> VertexModel {
+    VertexModel::new(0.16, 3.7).unwrap()
+}
+
+fn flow_for(path_tol: f64, duration: f64) -> RelaxOptions {
+    RelaxOptions {
+        solver: Solver::Flow {
+            path_tol,
+            max_dt: 1e4,
+            duration,
+        },
+        tol: 1e-12,
+        max_iter: 1_000_000,
+    }
+}
+
+fn max_diff(a: &[Vec2], b: &[Vec2]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| (p - q).norm())
+        .fold(0.0, f64::max)
+}
+
+/// A strongly perturbed free patch: the flow from it is far from equilibrium for a while.
+fn start() -> Tissue {
+    perturbed_patch(4, 4, 0.08, 7)
+}
+
+/// Forward Euler with `steps` steps of `dt`: the flow at time steps * dt to O(dt).
+fn euler_for(t: &mut Tissue, dt: f64, steps: usize) {
+    let opts = RelaxOptions {
+        solver: Solver::Euler { dt },
+        tol: 1e-300,
+        max_iter: steps,
+    };
+    let r = relax(t, &model(), &Constraints::new(), &opts, &mut || false);
+    assert!(matches!(r, Err(CoreError::Convergence { iterations, .. }) if iterations == steps));
+}
+
+#[test]
+fn the_trajectory_converges_to_the_exact_flow() {
+    let time = 3.0;
+    // Euler's error is O(dt): 1e-4 and 5e-5 bracket the exact flow well below the flow's.
+    let mut fine = start();
+    euler_for(&mut fine, 5e-5, 60_000);
+    let mut coarse = start();
+    euler_for(&mut coarse, 1e-4, 30_000);
+    let reference = fine.positions();
+    let euler_err = max_diff(&coarse.positions(), &reference);
+    assert!(euler_err < 1e-4, "Euler reference error {euler_err:e}");
+
+    let mut errors = Vec::new();
+    for path_tol in [1e-2, 1e-3, 1e-4, 1e-5] {
+        let mut t = start();
+        let r = relax(
+            &mut t,
+            &model(),
+            &Constraints::new(),
+            &flow_for(path_tol, time),
+            &mut || false,
+        )
+        .unwrap();
+        assert_eq!(r.time, time, "a timed flow ends exactly at its duration");
+        errors.push(max_diff(&t.positions(), &reference));
+    }
+    // Each tenfold cut of path_tol cuts the error: backward Euler with the local error per
+    // step held to path_tol takes steps ~ sqrt(path_tol), so the global error goes as
+    // ~ path_tol^(1/2) (measured 2.4-2.8x per decade); down to 1e-4 of a cell length.
+    for w in errors.windows(2) {
+        assert!(w[1] < w[0] / 2.0, "errors {errors:?}");
+    }
+    assert!(errors[3] < 1.5e-4, "errors {errors:?}");
+}
+
+#[test]
+fn the_energy_never_rises_along_the_flow() {
+    let m = model();
+    let mut t = start();
+    let mut e = m.energy(t.mesh(), &t.positions());
+    for _ in 0..60 {
+        relax(
+            &mut t,
+            &m,
+            &Constraints::new(),
+            &flow_for(1e-3, 0.25),
+            &mut || false,
+        )
+        .unwrap();
+        let e1 = m.energy(t.mesh(), &t.positions());
+        assert!(e1 <= e + 1e-12 * e.abs(), "energy rose from {e} to {e1}");
+        e = e1;
+    }
+}
+
+#[test]
+fn to_equilibrium_it_ends_where_newton_does_for_a_unique_minimum() {
+    let m = model();
+    let mut clamped = Constraints::new();
+    let mut a = start();
+    // Hold the leftmost vertex so the minimum is isolated up to rotation about it; then hold a
+    // second along y to remove the rotation.
+    let pos = a.positions();
+    let keys: Vec<_> = a.mesh().vertex_keys.clone();
+    let left = (0..pos.len())
+        .min_by(|&i, &j| pos[i].x.total_cmp(&pos[j].x))
+        .unwrap();
+    let right = (0..pos.len())
+        .max_by(|&i, &j| pos[i].x.total_cmp(&pos[j].x))
+        .unwrap();
+    clamped.fix(keys[left], true, true);
+    clamped.fix(keys[right], false, true);
+    let mut b = a.clone();
+    let flow = RelaxOptions {
+        solver: Solver::flow(1e-3),
+        tol: 1e-10,
+        max_iter: 100_000,
+    };
+    let r = relax(&mut a, &m, &clamped, &flow, &mut || false).unwrap();
+    assert!(r.residual < 1e-10 && r.time > 0.0);
+    let newton = RelaxOptions {
+        solver: Solver::newton(),
+        tol: 1e-10,
+        max_iter: 1000,
+    };
+    relax(&mut b, &m, &clamped, &newton, &mut || false).unwrap();
+    // The free patch is soft (a residual of 1e-10 leaves ~4e-6 of play in its softest mode),
+    // so the two equilibria agree to that play in position and to ~1e-11 in energy.
+    let d = max_diff(&a.positions(), &b.positions());
+    assert!(d < 2e-5, "flow and Newton equilibria differ by {d:e}");
+    let (ea, eb) = (
+        m.energy(a.mesh(), &a.positions()),
+        m.energy(b.mesh(), &b.positions()),
+    );
+    assert!((ea - eb).abs() < 1e-10 * eb.abs(), "energies {ea} and {eb}");
+}
+
+#[test]
+fn options_are_checked() {
+    for (p, h, t) in [
+        (0.0, 1.0, 1.0),
+        (f64::NAN, 1.0, 1.0),
+        (1e-3, 0.0, 1.0),
+        (1e-3, 1.0, 0.0),
+    ] {
+        let o = RelaxOptions {
+            solver: Solver::Flow {
+                path_tol: p,
+                max_dt: h,
+                duration: t,
+            },
+            ..RelaxOptions::default()
+        };
+        assert!(o
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("the flow needs"));
+    }
+    assert_eq!(Solver::from_name("flow", None).unwrap().name(), "flow");
+    assert!(Solver::from_name("flow", Some(0.1)).is_err());
+}

@@ -12,7 +12,7 @@ use std::collections::{BTreeMap, HashMap, HashSet};
 use crate::energy::{CellGeometry, VertexModel};
 use crate::error::{bad_param, CoreError, Result};
 use crate::geometry::Vec2;
-use crate::graph::{HalfEdgeKey, Tissue, VertexKey};
+use crate::graph::{CellKey, HalfEdgeKey, Tissue, VertexKey};
 use crate::relax::{relax_positions, Constraints, EdgeWatch, RelaxOptions};
 use crate::topology::{Refusal, Transition, TransitionKind};
 
@@ -96,18 +96,118 @@ impl T1Options {
     }
 }
 
-/// How the scene transforms an edge ([`Scene::plan`]).
+/// Which transition an edge admits ([`Scene::plan`]), before the scene's flip-flop rule.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Plan {
     /// [`Tissue::transition`], with the constraints' vertices held.
     Plain,
-    /// [`Tissue::grip_transition`]: both ends slide on one grip line, `axis` held.
-    Grip { axis: usize },
+    /// [`Tissue::grip_transition`] of `kind` (a grip merge or grip T1): both ends slide on one
+    /// grip line, `axis` held.
+    Grip { axis: usize, kind: TransitionKind },
     /// [`Tissue::grip_join`]: `gripped` slides on a grip line (`axis` held), the other end is free.
     GripJoin { axis: usize, gripped: VertexKey },
     /// The edge ends at the four-fold vertex `v`, which is split first (the better of its two
     /// splits, [`Scene::fourfold_pull`]), so the edge becomes one between two three-fold ends.
     Resolve { v: VertexKey },
+}
+
+/// What the scene does to one short edge: its [`Plan`] under the flip-flop rule
+/// ([`Scene::decide`]), done by [`Scene::apply`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Action {
+    /// The plan's transition ([`Tissue::transition`]), the constraints' vertices held.
+    Transition,
+    /// A bulk T1 already undone once in this solve: both topologies shrink the edge, so their
+    /// common limit, a four-fold vertex, is the equilibrium ([`Tissue::collapse_edge`]).
+    FourFold,
+    /// [`Tissue::grip_transition`] with `axis` held; `flip`: a grip T1 (a grip merge is none).
+    Grip { axis: usize, flip: bool },
+    /// [`Tissue::grip_join`]: the free end joins the grip of `gripped`.
+    GripJoin { axis: usize, gripped: VertexKey },
+    /// A grip T1 and a grip join undoing each other: both topologies shrink the edge, so it
+    /// becomes one four-fold vertex, held on the grip line ([`Scene::collapse_on_grip`]).
+    FourFoldOnGrip { axis: usize },
+    /// The edge ends at a four-fold vertex: split that first.
+    Split(Split),
+}
+
+impl Action {
+    /// Whether this is a T1 that a later one of the same vertex pair could undo: counted
+    /// towards [`FLIPS_BEFORE_FOURFOLD`].
+    fn is_flip(self) -> bool {
+        matches!(
+            self,
+            Action::Transition | Action::Grip { flip: true, .. } | Action::GripJoin { .. }
+        )
+    }
+}
+
+/// A split of the four-fold vertex `v`: its split `index` along the unit `direction`
+/// ([`Scene::fourfold_pull`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Split {
+    v: VertexKey,
+    index: usize,
+    direction: Vec2,
+}
+
+/// What one solve keeps while it runs: the labels of the events it logs and its bookkeeping
+/// for four-fold vertices (docs/topology.md). Each solve starts a fresh one.
+#[derive(Debug, Clone, Default)]
+struct SolveMemory {
+    /// The caller's labels of the loading step: its number and the load (e.g. the stretch).
+    step: i64,
+    load: f64,
+    /// Transitions so far of each vertex pair ([`Action::is_flip`]).
+    flipped: HashMap<(VertexKey, VertexKey), u32>,
+    /// The four-fold vertices already resolved (and their partners).
+    resolved: HashSet<VertexKey>,
+}
+
+impl SolveMemory {
+    fn labelled(step: i64, load: f64) -> Self {
+        Self {
+            step,
+            load,
+            ..Self::default()
+        }
+    }
+}
+
+/// The transitions of one batch ([`T1Mode`]): sequential stops after the first; simultaneous
+/// skips an edge that shares a cell with one already transformed.
+struct Batch {
+    mode: T1Mode,
+    touched: HashSet<CellKey>,
+    done: usize,
+    refused: usize,
+}
+
+impl Batch {
+    fn new(mode: T1Mode) -> Self {
+        Self {
+            mode,
+            touched: HashSet::new(),
+            done: 0,
+            refused: 0,
+        }
+    }
+
+    /// Whether an edge with `faces` around it waits for the next batch.
+    fn waits(&self, faces: &[Option<CellKey>; 4]) -> bool {
+        self.mode == T1Mode::Simultaneous
+            && faces.iter().flatten().any(|c| self.touched.contains(c))
+    }
+
+    /// One transition done, which changed `cells`.
+    fn record(&mut self, cells: [Option<CellKey>; 4]) {
+        self.touched.extend(cells.into_iter().flatten());
+        self.done += 1;
+    }
+
+    fn is_full(&self) -> bool {
+        self.mode == T1Mode::Sequential && self.done > 0
+    }
 }
 
 /// One logged transition, in the dense indices of the moment it happened.
@@ -168,12 +268,9 @@ pub struct Scene {
     pub events: Vec<Event>,
     groups: BTreeMap<String, Vec<VertexKey>>,
     monitor: EdgeMonitor,
-    /// This solve's bookkeeping for four-fold vertices (docs/topology.md): the vertex pairs
-    /// already given a T1, and the vertices already resolved; both emptied at each solve.
+    /// Set by each solve, not saved (a solve starts afresh).
     #[serde(skip)]
-    flipped: HashMap<(VertexKey, VertexKey), u32>,
-    #[serde(skip)]
-    resolved: HashSet<VertexKey>,
+    this_solve: SolveMemory,
 }
 
 /// A four-fold vertex resolves when its pull exceeds the new edge's line tension by more than
@@ -210,8 +307,7 @@ impl Scene {
             events: Vec::new(),
             groups: BTreeMap::new(),
             monitor: EdgeMonitor::default(),
-            flipped: HashMap::new(),
-            resolved: HashSet::new(),
+            this_solve: SolveMemory::default(),
         })
     }
 
@@ -334,7 +430,8 @@ impl Scene {
         interrupt: &mut dyn FnMut() -> bool,
     ) -> Result<SolveReport> {
         self.check_keys(tissue)?;
-        let rep = self.relax_with_transitions(tissue, step, load, interrupt)?;
+        self.this_solve = SolveMemory::labelled(step, load);
+        let rep = self.relax_with_transitions(tissue, interrupt)?;
         tissue
             .check_planar()
             .map_err(|e| CoreError::Folded(e.to_string()))?;
@@ -344,14 +441,10 @@ impl Scene {
     fn relax_with_transitions(
         &mut self,
         tissue: &mut Tissue,
-        step: i64,
-        load: f64,
         interrupt: &mut dyn FnMut() -> bool,
     ) -> Result<SolveReport> {
         let mut rep = SolveReport::default();
         self.relax.validate()?;
-        self.flipped.clear();
-        self.resolved.clear();
         loop {
             let watch = self
                 .t1
@@ -375,11 +468,11 @@ impl Scene {
             if r.collapsed_edge.is_some() {
                 self.monitor = EdgeMonitor::default();
             }
-            let (mut done, refused) = self.transform_short_edges(tissue, &opts, step, load)?;
+            let (mut done, refused) = self.transform_short_edges(tissue)?;
             rep.refused = refused;
             if done == 0 && r.collapsed_edge.is_none() {
                 // At equilibrium: split the four-fold vertices that are pulled apart.
-                done = self.resolve_fourfold(tissue, &opts, step, load)?;
+                done = self.resolve_fourfold(tissue)?;
             }
             if done == 0 {
                 if r.collapsed_edge.is_some() {
@@ -392,9 +485,9 @@ impl Scene {
             rep.transitions += done;
             if rep.transitions > opts.max_per_solve {
                 return Err(CoreError::Topology(format!(
-                    "more than {} transitions in one loading step (step {step}): a runaway \
+                    "more than {} transitions in one loading step (step {}): a runaway \
                      cascade or T1 flip-flop; lower the load step or raise new_length_factor",
-                    opts.max_per_solve
+                    opts.max_per_solve, self.this_solve.step
                 )));
             }
         }
@@ -414,7 +507,9 @@ impl Scene {
     fn plan(&self, tissue: &Tissue, h: HalfEdgeKey) -> std::result::Result<Plan, Refusal> {
         let (a, b) = (tissue.halfedge(h).origin, tissue.dest(h));
         if let Some(axis) = self.grip_line(a, b) {
-            return tissue.classify_grip_edge(h).map(|_| Plan::Grip { axis });
+            return tissue
+                .classify_grip_edge(h)
+                .map(|kind| Plan::Grip { axis, kind });
         }
         if let Some((axis, gripped)) = self.grip_end(a, b) {
             return tissue
@@ -431,7 +526,7 @@ impl Scene {
                 if tissue.periodic_box.is_none()
                     && !held(a)
                     && !held(b)
-                    && !self.resolved.contains(&v) =>
+                    && !self.this_solve.resolved.contains(&v) =>
             {
                 Ok(Plan::Resolve { v })
             }
@@ -505,7 +600,8 @@ impl Scene {
     /// already in this solve.
     fn repeated(&self, tissue: &Tissue, h: HalfEdgeKey) -> bool {
         let (a, b) = (tissue.halfedge(h).origin, tissue.dest(h));
-        self.flipped
+        self.this_solve
+            .flipped
             .get(&pair(a, b))
             .is_some_and(|&n| n >= FLIPS_BEFORE_FOURFOLD)
     }
@@ -513,7 +609,7 @@ impl Scene {
     /// Count a transition of the vertex pair of the edge of `h` (before it is made).
     fn count_flip(&mut self, tissue: &Tissue, h: HalfEdgeKey) {
         let (a, b) = (tissue.halfedge(h).origin, tissue.dest(h));
-        *self.flipped.entry(pair(a, b)).or_default() += 1;
+        *self.this_solve.flipped.entry(pair(a, b)).or_default() += 1;
     }
 
     /// Shrink a grip edge (a face edge, or one from the face inwards) to a four-fold vertex
@@ -594,13 +690,7 @@ impl Scene {
     /// along the pull, into an edge of the T1's new length; each vertex at most once per
     /// solve (a split that collapses again stays four-fold until the next solve). Returns
     /// the number of splits.
-    fn resolve_fourfold(
-        &mut self,
-        tissue: &mut Tissue,
-        opts: &T1Options,
-        step: i64,
-        load: f64,
-    ) -> Result<usize> {
+    fn resolve_fourfold(&mut self, tissue: &mut Tissue) -> Result<usize> {
         if tissue.periodic_box.is_some() {
             return Ok(0);
         }
@@ -608,44 +698,34 @@ impl Scene {
         let fourfold: Vec<VertexKey> = (0..mesh.n_vertices())
             .filter(|&i| mesh.vertex_edge_list(i).len() == 4)
             .map(|i| mesh.vertex_keys[i])
-            .filter(|&v| !self.resolved.contains(&v) && self.constraints.get(v) == [false, false])
+            .filter(|&v| {
+                !self.this_solve.resolved.contains(&v) && self.constraints.get(v) == [false, false]
+            })
             .collect();
         let mut done = 0;
         for v in fourfold {
-            let Some((i, u, margin)) = self.fourfold_pull(tissue, v) else {
+            let Some(split) = self.resolving_split(tissue, v) else {
                 continue;
             };
-            if margin <= RESOLVE_MARGIN {
-                continue;
-            }
-            self.split(tissue, v, (i, u), opts, (step, load))?;
+            let tr = self.split(tissue, split)?;
+            self.log(tissue, &tr, None);
             done += 1;
         }
         Ok(done)
     }
 
-    /// Split the four-fold vertex `v` by its split `i` along `u` (from [`Scene::fourfold_pull`])
-    /// into an edge of the T1's new length about its position, and log it with the caller's
-    /// (step, load); returns the transition.
-    fn split(
-        &mut self,
-        tissue: &mut Tissue,
-        v: VertexKey,
-        (i, u): (usize, Vec2),
-        opts: &T1Options,
-        (step, load): (i64, f64),
-    ) -> Result<Transition> {
-        let p = tissue.vertex(v).pos;
-        let half = 0.5 * opts.new_length_factor * opts.d_t * u;
-        let (tr, b) = tissue.split_fourfold(v, i, p + half, p - half)?;
-        self.resolved.extend([v, b]);
-        // Collapsing again in this solve, the new edge becomes four-fold at once.
-        self.flipped.insert(pair(v, b), FLIPS_BEFORE_FOURFOLD);
-        self.monitor = EdgeMonitor::default();
-        let mesh = tissue.mesh();
-        let vertices = [mesh.vertex_index[v], mesh.vertex_index[b]];
-        self.events.push(event(mesh, vertices, &tr, step, load));
-        Ok(tr)
+    /// The better split of the four-fold vertex `v` ([`Scene::fourfold_pull`]), if it lowers
+    /// the energy by more than round-off ([`RESOLVE_MARGIN`]).
+    fn resolving_split(&self, tissue: &Tissue, v: VertexKey) -> Option<Split> {
+        let (index, direction, margin) = self.fourfold_pull(tissue, v)?;
+        if margin <= RESOLVE_MARGIN {
+            return None;
+        }
+        Some(Split {
+            v,
+            index,
+            direction,
+        })
     }
 
     /// Short edges (< d_T) as (length, edge index), shortest first; ties by index.
@@ -662,125 +742,181 @@ impl Scene {
         out
     }
 
-    /// One batch of transitions; returns (done, refused).
-    fn transform_short_edges(
-        &mut self,
-        tissue: &mut Tissue,
-        opts: &T1Options,
-        step: i64,
-        load: f64,
-    ) -> Result<(usize, usize)> {
+    /// The short edges to transform, shortest first ([`Scene::short_edges`]); none, without a
+    /// scan, while no edge can have crossed d_T since a scan found none ([`EdgeMonitor`]).
+    fn edges_to_transform(&mut self, tissue: &Tissue, d_t: f64) -> Vec<HalfEdgeKey> {
         let pos = tissue.positions();
         if self.monitor.can_skip(&pos) {
-            return Ok((0, 0));
+            return Vec::new();
         }
-        let short = Self::short_edges(tissue, opts.d_t);
+        let short = Self::short_edges(tissue, d_t);
+        let mesh = tissue.mesh();
         if short.is_empty() {
-            let mesh = tissue.mesh();
             let min_len = (0..mesh.edges.len())
                 .map(|e| mesh.edge_vector(e, &pos).norm())
                 .fold(f64::INFINITY, f64::min);
             self.monitor = EdgeMonitor {
                 anchor: pos,
-                slack: min_len - opts.d_t,
+                slack: min_len - d_t,
             };
-            return Ok((0, 0));
+            return Vec::new();
         }
         self.monitor = EdgeMonitor::default();
-        let hkeys: Vec<_> = short
-            .iter()
-            .map(|&(_, e)| tissue.mesh().edge_halfedges[e])
-            .collect();
-        let (mut done, mut refused) = (0, 0);
-        let mut touched = HashSet::new();
-        for h in hkeys {
+        short.iter().map(|&(_, e)| mesh.edge_halfedges[e]).collect()
+    }
+
+    /// One batch of transitions of the short edges: for each, plan, decide, apply, log.
+    /// Returns (done, refused).
+    fn transform_short_edges(&mut self, tissue: &mut Tissue) -> Result<(usize, usize)> {
+        let opts = self.t1_options()?;
+        let mut batch = Batch::new(opts.mode);
+        for h in self.edges_to_transform(tissue, opts.d_t) {
             if !tissue.halfedges.contains_key(h) {
                 continue; // removed by an earlier transition of this batch
             }
             let Ok(plan) = self.plan(tissue, h) else {
-                refused += 1;
+                batch.refused += 1;
                 continue;
             };
             let faces = tissue.faces_around_edge(h);
-            if opts.mode == T1Mode::Simultaneous
-                && faces.iter().flatten().any(|c| touched.contains(c))
-            {
+            if batch.waits(&faces) {
                 continue;
             }
-            let vertices = {
-                let (mesh, he) = (tissue.mesh(), tissue.halfedge(h));
-                [
-                    mesh.vertex_index[he.origin],
-                    mesh.vertex_index[tissue.dest(h)],
-                ]
+            let Some(action) = self.decide(tissue, h, plan) else {
+                batch.refused += 1;
+                continue;
             };
-            let new_length = opts.new_length_factor * opts.d_t;
-            let tr = match plan {
-                Plan::Plain if self.undone_before(tissue, h) => {
-                    // Its T1 was undone once already in this solve: both topologies shrink
-                    // the edge, so their common limit, a four-fold vertex, is the equilibrium.
-                    let tr = tissue.collapse_edge(h)?;
-                    self.release(tr.vertices[1]);
-                    tr
-                }
-                Plan::Plain => {
-                    self.count_flip(tissue, h);
-                    let cons = &self.constraints;
-                    let held = |v: VertexKey| cons.get(v) != [false, false];
-                    let tr = tissue.transition(h, new_length, &held)?;
-                    // A merge removes a vertex: no group may keep it.
-                    for v in tr.vertices {
-                        if !tissue.vertices.contains_key(v) {
-                            self.release(v);
-                        }
-                    }
-                    tr
-                }
-                Plan::Grip { axis } | Plan::GripJoin { axis, .. }
-                    if self.grip_flip_flop(tissue, h) =>
-                {
-                    // A grip T1 and a grip join undoing each other: both topologies shrink the
-                    // edge, so it becomes one four-fold vertex, held on the grip line.
-                    self.collapse_on_grip(tissue, h, axis)?
-                }
-                Plan::Grip { axis } => {
-                    if tissue.classify_grip_edge(h) == Ok(TransitionKind::GripT1) {
-                        self.count_flip(tissue, h);
-                    }
-                    let (tr, released) = tissue.grip_transition(h, axis, new_length)?;
-                    self.release(released);
-                    tr
-                }
-                Plan::Resolve { v } => {
-                    let Some((i, u, _)) = self.fourfold_pull(tissue, v) else {
-                        refused += 1;
-                        continue;
-                    };
-                    let tr = self.split(tissue, v, (i, u), opts, (step, load))?;
-                    touched.extend(tr.cells.into_iter().flatten()); // all four faces around v
-                    done += 1;
-                    if opts.mode == T1Mode::Sequential {
-                        break;
-                    }
-                    continue;
-                }
-                Plan::GripJoin { axis, gripped } => {
-                    self.count_flip(tissue, h);
-                    let (tr, joining) = tissue.grip_join(h, gripped, axis, new_length)?;
-                    self.join(joining, gripped);
-                    tr
-                }
+            let ends = match action {
+                Action::Split(_) => None, // its event names the new edge's ends
+                _ => Some(dense_ends(tissue, h)),
             };
-            self.events
-                .push(event(tissue.mesh(), vertices, &tr, step, load));
-            touched.extend(faces.into_iter().flatten());
-            done += 1;
-            if opts.mode == T1Mode::Sequential {
+            let tr = self.apply(tissue, h, action)?;
+            self.log(tissue, &tr, ends);
+            batch.record(match action {
+                Action::Split(_) => tr.cells, // all four faces around the vertex
+                _ => faces,
+            });
+            if batch.is_full() {
                 break;
             }
         }
-        Ok((done, refused))
+        Ok((batch.done, batch.refused))
     }
+
+    /// What to do with the edge of `h`, which admits `plan`: the flip-flop rule (a pair whose
+    /// transition was undone already in this solve shrinks to a four-fold vertex instead) and,
+    /// at a four-fold end, the split that resolves it (`None` if it has none). Changes nothing.
+    fn decide(&self, tissue: &Tissue, h: HalfEdgeKey, plan: Plan) -> Option<Action> {
+        Some(match plan {
+            Plan::Plain if self.undone_before(tissue, h) => Action::FourFold,
+            Plan::Plain => Action::Transition,
+            Plan::Grip { axis, .. } | Plan::GripJoin { axis, .. }
+                if self.grip_flip_flop(tissue, h) =>
+            {
+                Action::FourFoldOnGrip { axis }
+            }
+            Plan::Grip { axis, kind } => Action::Grip {
+                axis,
+                flip: kind == TransitionKind::GripT1,
+            },
+            Plan::GripJoin { axis, gripped } => Action::GripJoin { axis, gripped },
+            Plan::Resolve { v } => {
+                let (index, direction, _) = self.fourfold_pull(tissue, v)?;
+                Action::Split(Split {
+                    v,
+                    index,
+                    direction,
+                })
+            }
+        })
+    }
+
+    /// Do `action` to the edge of `h`, keeping the scene's grips and flip counts with the
+    /// tissue; returns the transition.
+    fn apply(&mut self, tissue: &mut Tissue, h: HalfEdgeKey, action: Action) -> Result<Transition> {
+        let opts = self.t1_options()?;
+        let new_length = opts.new_length_factor * opts.d_t;
+        if action.is_flip() {
+            self.count_flip(tissue, h); // the pair as it is before the transition
+        }
+        Ok(match action {
+            Action::Transition => {
+                let cons = &self.constraints;
+                let held = |v: VertexKey| cons.get(v) != [false, false];
+                let tr = tissue.transition(h, new_length, &held)?;
+                // A merge removes a vertex: no group may keep it.
+                for v in tr.vertices {
+                    if !tissue.vertices.contains_key(v) {
+                        self.release(v);
+                    }
+                }
+                tr
+            }
+            Action::FourFold => {
+                let tr = tissue.collapse_edge(h)?;
+                self.release(tr.vertices[1]);
+                tr
+            }
+            Action::Grip { axis, .. } => {
+                let (tr, released) = tissue.grip_transition(h, axis, new_length)?;
+                self.release(released);
+                tr
+            }
+            Action::GripJoin { axis, gripped } => {
+                let (tr, joining) = tissue.grip_join(h, gripped, axis, new_length)?;
+                self.join(joining, gripped);
+                tr
+            }
+            Action::FourFoldOnGrip { axis } => self.collapse_on_grip(tissue, h, axis)?,
+            Action::Split(split) => self.split(tissue, split)?,
+        })
+    }
+
+    /// Split a four-fold vertex into an edge of the T1's new length about its position; returns
+    /// the transition (its vertices: the split vertex and the new one).
+    fn split(&mut self, tissue: &mut Tissue, split: Split) -> Result<Transition> {
+        let opts = self.t1_options()?;
+        let Split {
+            v,
+            index,
+            direction: u,
+        } = split;
+        let p = tissue.vertex(v).pos;
+        let half = 0.5 * opts.new_length_factor * opts.d_t * u;
+        let (tr, b) = tissue.split_fourfold(v, index, p + half, p - half)?;
+        self.this_solve.resolved.extend([v, b]);
+        // Collapsing again in this solve, the new edge becomes four-fold at once.
+        self.this_solve
+            .flipped
+            .insert(pair(v, b), FLIPS_BEFORE_FOURFOLD);
+        self.monitor = EdgeMonitor::default();
+        Ok(tr)
+    }
+
+    /// Log `tr` with this solve's labels. `ends`: the dense indices of the transformed edge's
+    /// ends before the transition; `None` for a split, whose event names its new edge's ends.
+    fn log(&mut self, tissue: &Tissue, tr: &Transition, ends: Option<[u32; 2]>) {
+        let mesh = tissue.mesh();
+        let vertices = ends.unwrap_or_else(|| tr.vertices.map(|k| mesh.vertex_index[k]));
+        let (step, load) = (self.this_solve.step, self.this_solve.load);
+        self.events.push(event(mesh, vertices, tr, step, load));
+    }
+
+    /// The scene's T1 options (the transition steps run only in a scene with transitions).
+    fn t1_options(&self) -> Result<T1Options> {
+        self.t1.ok_or_else(|| {
+            CoreError::Topology("internal: a transition in a scene without T1 options".into())
+        })
+    }
+}
+
+/// The dense indices of the ends of the edge of `h` (origin first).
+fn dense_ends(tissue: &Tissue, h: HalfEdgeKey) -> [u32; 2] {
+    let mesh = tissue.mesh();
+    [
+        mesh.vertex_index[tissue.halfedge(h).origin],
+        mesh.vertex_index[tissue.dest(h)],
+    ]
 }
 
 /// The log entry of transition `tr` of the edge `vertices`, in the dense indices of `mesh` (the
@@ -902,5 +1038,230 @@ mod tests {
             assert_eq!(s.degree(v), 4);
             assert_eq!(loops(&s), before);
         }
+    }
+
+    // The flip-flop / four-fold rule (docs/topology.md), one batch at a time: each test shrinks
+    // an edge by hand, as a relaxation would, and lets the scene transform it.
+
+    fn scene_with_t1(model: VertexModel) -> Scene {
+        Scene::new(model, RelaxOptions::default(), Some(T1Options::default())).unwrap()
+    }
+
+    /// Move the ends of the edge of `h` to `length` apart about its midpoint, along it.
+    fn shrink(t: &mut Tissue, h: HalfEdgeKey, length: f64) {
+        let (a, b) = (t.halfedge(h).origin, t.dest(h));
+        let (pa, pb) = (t.vertex(a).pos, t.vertex(b).pos);
+        let (mid, u) = (0.5 * (pa + pb), (pb - pa).normalize());
+        t.set_position(a, mid - 0.5 * length * u);
+        t.set_position(b, mid + 0.5 * length * u);
+    }
+
+    /// Move `moving` to `length` from `keep`, along the edge between them.
+    fn shrink_towards(t: &mut Tissue, keep: VertexKey, moving: VertexKey, length: f64) {
+        let (pk, pm) = (t.vertex(keep).pos, t.vertex(moving).pos);
+        t.set_position(moving, pk + length * (pm - pk).normalize());
+    }
+
+    fn first_edge(t: &Tissue, pred: impl Fn(HalfEdgeKey) -> bool) -> HalfEdgeKey {
+        (0..t.n_edges())
+            .map(|e| t.edge_halfedge(e).unwrap())
+            .find(|&h| pred(h))
+            .expect("an edge of the kind the test needs")
+    }
+
+    fn kinds(s: &Scene) -> Vec<TransitionKind> {
+        s.events.iter().map(|e| e.kind).collect()
+    }
+
+    /// Shrink the edge of `h` to 0.05 and run one batch: exactly one transition.
+    fn shrink_and_transform(s: &mut Scene, t: &mut Tissue, h: HalfEdgeKey) {
+        shrink(t, h, 0.05);
+        assert_eq!(s.transform_short_edges(t).unwrap(), (1, 0));
+        t.check_topology().unwrap();
+    }
+
+    #[test]
+    fn a_bulk_pair_flipped_twice_in_one_solve_shrinks_to_a_fourfold_vertex() {
+        let mut t = crate::builders::hexagonal_patch(4, 4).unwrap();
+        let mut s = scene_with_t1(VertexModel::new(0.16, 3.5).unwrap());
+        s.this_solve = SolveMemory::labelled(7, 1.25);
+        let h = first_edge(&t, |h| {
+            t.classify_edge(h, &|_| false) == Ok(TransitionKind::Bulk)
+        });
+        let (a, b) = (t.halfedge(h).origin, t.dest(h));
+        // A -> B, B -> A: ordinary T1s of the pair (the edge, a to b, survives each).
+        for _ in 0..2 {
+            shrink_and_transform(&mut s, &mut t, h);
+            assert_eq!((t.halfedge(h).origin, t.dest(h)), (a, b));
+        }
+        // The third: both topologies shrink the edge, so it becomes one four-fold vertex.
+        shrink_and_transform(&mut s, &mut t, h);
+        use TransitionKind::*;
+        assert_eq!(kinds(&s), [Bulk, Bulk, FourFold]);
+        assert_eq!(t.degree(a), 4);
+        assert!(!t.vertices.contains_key(b));
+        t.check().unwrap();
+        assert!(s.events.iter().all(|e| (e.step, e.load) == (7, 1.25)));
+        // A new solve forgets the flips: the same pair's T1 would be an ordinary one again.
+        s.this_solve = SolveMemory::labelled(8, 1.5);
+        assert!(s.this_solve.flipped.is_empty());
+    }
+
+    #[test]
+    fn a_boundary_pair_and_a_periodic_pair_keep_flipping() {
+        // At a four-fold boundary vertex nothing holds the outside's angle open, and a periodic
+        // tissue keeps the plain rule: their third T1 is an ordinary one.
+        use TransitionKind::*;
+        let mut t = crate::builders::hexagonal_patch(4, 4).unwrap();
+        let mut s = scene_with_t1(VertexModel::new(0.16, 3.5).unwrap());
+        s.this_solve = SolveMemory::labelled(0, 0.0);
+        let h = first_edge(&t, |h| t.classify_edge(h, &|_| false) == Ok(BoundaryEdge));
+        for _ in 0..3 {
+            shrink_and_transform(&mut s, &mut t, h);
+        }
+        assert_eq!(kinds(&s), [BoundaryEdge, BoundaryEnd, BoundaryEdge]);
+
+        let mut t = crate::builders::hexagonal_periodic(4, 4).unwrap();
+        let mut s = scene_with_t1(VertexModel::new(0.16, 3.5).unwrap());
+        s.this_solve = SolveMemory::labelled(0, 0.0);
+        // An edge inside the box, so that moving its ends keeps their frames.
+        let h = first_edge(&t, |h| {
+            let (pa, pb) = (t.vertex(t.halfedge(h).origin).pos, t.vertex(t.dest(h)).pos);
+            (t.edge_vector(h) - (pb - pa)).norm() < 1e-12
+        });
+        for _ in 0..3 {
+            shrink_and_transform(&mut s, &mut t, h);
+        }
+        assert_eq!(kinds(&s), [Bulk, Bulk, Bulk]);
+    }
+
+    #[test]
+    fn a_grip_t1_and_a_grip_join_undoing_each_other_leave_a_fourfold_vertex_on_the_grip_line() {
+        use TransitionKind::*;
+        let mut t = crate::builders::hexagonal_patch(4, 5).unwrap();
+        let x_min = t
+            .vertex_keys()
+            .map(|v| t.vertex(v).pos.x)
+            .fold(f64::INFINITY, f64::min);
+        // A face edge of the left end between two three-fold vertices, on a grip line x = const.
+        let h = first_edge(&t, |h| {
+            let (a, b) = (t.vertex(t.halfedge(h).origin).pos, t.vertex(t.dest(h)).pos);
+            a.x == b.x && a.x < x_min + 0.6 && t.classify_grip_edge(h) == Ok(GripT1)
+        });
+        let line = t.vertex(t.halfedge(h).origin).pos.x;
+        let (a, b) = (t.halfedge(h).origin, t.dest(h));
+        let mut s = scene_with_t1(VertexModel::new(0.16, 3.5).unwrap());
+        let dense = |t: &Tissue, v: VertexKey| t.mesh().vertex_index[v] as usize;
+        s.set_group(&t, "left", &[dense(&t, a), dense(&t, b)])
+            .unwrap();
+        s.fix_group("left", true, false).unwrap();
+        s.this_solve = SolveMemory::labelled(0, 0.0);
+        let gripped = |s: &Scene, v: VertexKey| {
+            s.constraints.get(v) == [true, false] && s.groups["left"].contains(&v)
+        };
+
+        // A grip T1: the outer end stays on the line, the inner one leaves the grip.
+        shrink_and_transform(&mut s, &mut t, h);
+        let (outer, inner) = if gripped(&s, a) { (a, b) } else { (b, a) };
+        assert!(gripped(&s, outer) && !gripped(&s, inner));
+        assert_eq!(s.constraints.get(inner), [false, false]);
+        // The edge from the face inwards shrinks: a grip join puts the inner end back on it.
+        shrink_towards(&mut t, outer, inner, 0.05);
+        assert_eq!(s.transform_short_edges(&mut t).unwrap(), (1, 0));
+        assert!(gripped(&s, a) && gripped(&s, b));
+        // The face edge shrinks again: the third transition of the pair is a four-fold vertex
+        // held on the grip line, in the grip; the other end leaves the scene.
+        shrink_and_transform(&mut s, &mut t, h);
+        assert_eq!(kinds(&s), [GripT1, GripJoin, FourFold]);
+        let (kept, gone) = if t.vertices.contains_key(a) {
+            (a, b)
+        } else {
+            (b, a)
+        };
+        assert!(!t.vertices.contains_key(gone));
+        assert_eq!(t.degree(kept), 4);
+        assert_eq!(t.vertex(kept).pos.x, line);
+        assert!(gripped(&s, kept) && !s.groups["left"].contains(&gone));
+        s.check_keys(&t).unwrap();
+        t.check().unwrap();
+        // Held, it is not split at equilibrium.
+        assert_eq!(s.resolve_fourfold(&mut t).unwrap(), 0);
+    }
+
+    /// A 2 x 2 grid of unit squares: a four-fold vertex (index 4), cells of area 1, perimeter 4.
+    fn square_cross() -> Tissue {
+        let pts: Vec<Vec2> = (0..9)
+            .map(|i| Vec2::new((i % 3) as f64, (i / 3) as f64))
+            .collect();
+        let cells: Vec<Vec<i64>> = (0..2)
+            .flat_map(|y| (0..2).map(move |x| 3 * y + x))
+            .map(|c| vec![c, c + 1, c + 4, c + 3])
+            .collect();
+        Tissue::from_polygons(&pts, &cells).unwrap()
+    }
+
+    #[test]
+    fn a_fourfold_vertex_splits_when_its_pull_beats_the_line_tension() {
+        let opts = T1Options::default();
+        let new_length = opts.new_length_factor * opts.d_t;
+        let mut t = cross();
+        let v = t.mesh().vertex_keys[4];
+        let mut s = scene_with_t1(VertexModel::new(0.16, 3.5).unwrap());
+        s.this_solve = SolveMemory::labelled(3, 0.5);
+        let (_, u, margin) = s.fourfold_pull(&t, v).unwrap();
+        assert!(margin > RESOLVE_MARGIN, "|q| - Lambda = {margin}");
+        // Held, it stays.
+        s.constraints.fix(v, true, true);
+        assert_eq!(s.resolve_fourfold(&mut t).unwrap(), 0);
+        s.constraints.fix(v, false, false);
+        assert_eq!(s.resolve_fourfold(&mut t).unwrap(), 1);
+        t.check().unwrap();
+        assert!(t.vertex_keys().all(|k| t.degree(k) <= 3));
+        let e = s.events[0];
+        assert_eq!((e.kind, e.step, e.load), (TransitionKind::Resolve, 3, 0.5));
+        // The new edge, of the T1's new length, along the pull.
+        let idx = |k: VertexKey| t.mesh().vertex_index[k];
+        let b = t.vertex_keys().find(|&k| idx(k) == e.vertices[1]).unwrap();
+        assert_eq!(idx(v), e.vertices[0]);
+        let d = t.vertex(v).pos - t.vertex(b).pos;
+        assert!((d.norm() - new_length).abs() < 1e-12);
+        assert!((d / d.norm() - u).norm() < 1e-12);
+        // Collapsing again in this solve, the new edge would become four-fold at once.
+        let h = first_edge(&t, |h| pair(t.halfedge(h).origin, t.dest(h)) == pair(v, b));
+        assert_eq!(s.decide(&t, h, Plan::Plain), Some(Action::FourFold));
+    }
+
+    #[test]
+    fn a_fourfold_vertex_nothing_pulls_apart_stays() {
+        // Unit squares at chi = 4: no pressure, no tension, so no pull (|q| = Lambda = 0).
+        let mut t = square_cross();
+        let mut s = scene_with_t1(VertexModel::new(0.16, 4.0).unwrap());
+        s.this_solve = SolveMemory::labelled(0, 0.0);
+        let v = t.mesh().vertex_keys[4];
+        assert_eq!(s.fourfold_pull(&t, v).unwrap().2, 0.0);
+        assert_eq!(s.resolve_fourfold(&mut t).unwrap(), 0);
+        assert_eq!(t.degree(v), 4);
+    }
+
+    #[test]
+    fn a_square_cross_resolves_along_a_diagonal_in_one_solve() {
+        // Split into two adjacent edges per side, each side is pulled by sqrt(2) Lambda along
+        // their bisector against the new edge's Lambda; by the mirror symmetry the new edge
+        // stays on a diagonal.
+        let mut t = square_cross();
+        let relax = RelaxOptions {
+            tol: 1e-9,
+            ..RelaxOptions::default()
+        };
+        let model = VertexModel::new(0.16, 3.5).unwrap();
+        let mut s = Scene::new(model, relax, Some(T1Options::default())).unwrap();
+        s.solve(&mut t, 0, 0.0, &mut || false).unwrap();
+        assert_eq!(kinds(&s), [TransitionKind::Resolve]);
+        assert!(t.vertex_keys().all(|k| t.degree(k) <= 3));
+        let m = t.mesh();
+        let [a, b] = s.events[0].vertices.map(|i| m.vertex_keys[i as usize]);
+        let d = t.vertex(a).pos - t.vertex(b).pos;
+        assert!((d.x.abs() - d.y.abs()).abs() < 1e-6 * d.norm(), "{d:?}");
+        t.check().unwrap();
     }
 }

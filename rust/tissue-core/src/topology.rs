@@ -89,6 +89,9 @@ impl TransitionKind {
     }
 }
 
+/// Smallest length of a T1's new edge: shorter, its two ends would count as coincident vertices.
+pub const MIN_NEW_LENGTH: f64 = crate::graph::COINCIDENT_TOL;
+
 /// What a transition did, with the faces involved (keys are stable across transitions).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Transition {
@@ -291,6 +294,49 @@ impl Tissue {
             position,
             length,
         })
+    }
+
+    /// [`Tissue::transition`] for one T1 made by hand, outside a scene, with the two rules a
+    /// scene's relaxation otherwise keeps: `new_length` finite and at least [`MIN_NEW_LENGTH`],
+    /// and a new edge too long for its cells (it inverts or overlaps them) refused, the tissue
+    /// given back as it was. The fold check applies only to a tissue planar before, so that one
+    /// the user deformed can still be transformed.
+    pub fn transition_checked(
+        &mut self,
+        h: HalfEdgeKey,
+        new_length: f64,
+        held: &dyn Fn(VertexKey) -> bool,
+    ) -> Result<Transition> {
+        if !(new_length.is_finite() && new_length >= MIN_NEW_LENGTH) {
+            return Err(CoreError::InvalidParameter(format!(
+                "new_length must be finite and >= {MIN_NEW_LENGTH:e} (shorter, the new \
+                 edge's ends coincide), got {new_length}"
+            )));
+        }
+        let before = self.check_planar().is_ok().then(|| self.clone());
+        let tr = self.transition(h, new_length, held)?;
+        if let Some(before) = before {
+            if let Err(e) = self.check_planar() {
+                *self = before;
+                let edge = self.dense_edge(h);
+                return Err(CoreError::Topology(format!(
+                    "a transition of edge {edge} with new_length {new_length} would leave \
+                     the tissue folded ({e}); the tissue is unchanged (use a shorter \
+                     new_length)"
+                )));
+            }
+        }
+        Ok(tr)
+    }
+
+    /// The dense index of the edge of `h` in the current mesh (a linear search: for messages).
+    fn dense_edge(&self, h: HalfEdgeKey) -> usize {
+        let t = self.halfedges[h].twin;
+        let edges = &self.mesh().edge_halfedges;
+        edges
+            .iter()
+            .position(|&k| k == h || k == t)
+            .unwrap_or(edges.len())
     }
 
     /// The transition of an edge whose two ends both slide on one grip line (the caller, which

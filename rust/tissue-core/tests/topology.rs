@@ -4,11 +4,11 @@
 
 mod common;
 
-use common::perturbed_patch;
+use common::{perturbed_patch, polygons};
 use proptest::prelude::*;
 use tissue_core::builders::hexagonal_patch;
 use tissue_core::topology::{Refusal, TransitionKind};
-use tissue_core::{CellGeometry, CellKey, HalfEdgeKey, Tissue, Vec2, VertexKey};
+use tissue_core::{CellGeometry, CellKey, CoreError, HalfEdgeKey, Tissue, Vec2, VertexKey};
 
 fn free(_: VertexKey) -> bool {
     false
@@ -399,4 +399,54 @@ fn grip_transitions_refuse_edges_that_cross_the_tissue() {
         err.contains("no grip transition possible") && err.contains("held"),
         "{err}"
     );
+}
+
+#[test]
+fn a_t1_by_hand_checks_its_new_length_and_gives_back_one_that_folds() {
+    let mut t = hexagonal_patch(4, 4).unwrap();
+    let h = edge_of_kind(&t, TransitionKind::Bulk);
+    let edge = (0..t.n_edges())
+        .find(|&e| t.edge_halfedge(e) == Some(h))
+        .unwrap();
+    let before = polygons(&t);
+    for bad in [1e-12, 0.0, -0.15, f64::NAN, f64::INFINITY] {
+        let err = t.transition_checked(h, bad, &free).unwrap_err();
+        assert!(
+            matches!(err, CoreError::InvalidParameter(_))
+                && err
+                    .to_string()
+                    .contains("new_length must be finite and >= 1e-9"),
+            "{err}"
+        );
+    }
+    // A new edge far longer than its cells folds the tissue: refused, the tissue as it was.
+    let err = t.transition_checked(h, 10.0, &free).unwrap_err();
+    let msg = err.to_string();
+    assert!(matches!(err, CoreError::Topology(_)), "{msg}");
+    assert!(
+        msg.contains(&format!(
+            "a transition of edge {edge} with new_length 10 would leave"
+        )) && msg.contains("folded")
+            && msg.contains("the tissue is unchanged"),
+        "{msg}"
+    );
+    assert_eq!(polygons(&t), before);
+    t.check_planar().unwrap();
+    // A refusal of the transition itself is the plain one, the tissue untouched.
+    let a = t.halfedge(h).origin;
+    let err = t.transition_checked(h, 0.15, &|v| v == a).unwrap_err();
+    assert!(err.to_string().contains("held by a constraint"), "{err}");
+    assert_eq!(polygons(&t), before);
+    // A tissue its user already folded is transformed all the same.
+    let mut folded = t.clone();
+    let far = t.vertex_keys().find(|&v| v != a && v != t.dest(h)).unwrap();
+    folded.set_position(far, t.vertex(a).pos + Vec2::new(0.01, 0.01));
+    assert!(folded.check_planar().is_err());
+    assert!(folded.transition_checked(h, 10.0, &free).is_ok());
+    // A new edge of a sensible length is the ordinary T1.
+    assert_eq!(
+        t.transition_checked(h, 0.15, &free).unwrap().kind,
+        TransitionKind::Bulk
+    );
+    t.check_planar().unwrap();
 }

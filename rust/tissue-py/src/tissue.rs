@@ -46,9 +46,6 @@ fn held_set(t: &Tissue, fixed: Option<&[usize]>) -> Result<HashSet<VertexKey>, C
         .collect()
 }
 
-/// Smallest new T1 edge: shorter, its two ends would count as coincident vertices.
-const MIN_NEW_LENGTH: f64 = tissue_core::graph::COINCIDENT_TOL;
-
 /// A vertex-model tissue (the core graph). Use `tissue.Tissue`, which wraps this.
 #[pyclass(name = "Tissue", module = "tissue._core")]
 #[derive(Clone)]
@@ -387,32 +384,11 @@ impl PyTissue {
         fixed: Option<Vec<usize>>,
     ) -> PyResult<(String, Vec<i64>)> {
         guard(|| {
-            if !(new_length.is_finite() && new_length >= MIN_NEW_LENGTH) {
-                return Err(CoreError::InvalidParameter(format!(
-                    "new_length must be finite and >= {MIN_NEW_LENGTH:e} (shorter, the new \
-                     edge's ends coincide), got {new_length}"
-                )));
-            }
             let h = edge_key(&self.inner, edge)?;
             let held = held_set(&self.inner, fixed.as_deref())?;
-            // A new edge too long for its cells inverts or overlaps them: refuse the T1 and
-            // give the tissue back as it was (only if it was planar before, so a tissue the
-            // user deformed can still be transformed).
-            let was_planar = self.inner.check_planar().is_ok();
-            let before = self.inner.clone();
             let tr = self
                 .inner
-                .transition(h, new_length, &|v| held.contains(&v))?;
-            if was_planar {
-                if let Err(e) = self.inner.check_planar() {
-                    self.inner = before;
-                    return Err(CoreError::Topology(format!(
-                        "a transition of edge {edge} with new_length {new_length} would leave \
-                         the tissue folded ({e}); the tissue is unchanged (use a shorter \
-                         new_length)"
-                    )));
-                }
-            }
+                .transition_checked(h, new_length, &|v| held.contains(&v))?;
             let m = self.inner.mesh();
             let cells = tr
                 .cells

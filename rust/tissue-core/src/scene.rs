@@ -234,6 +234,8 @@ pub struct SolveReport {
     pub transitions: usize,
     /// Short edges left alone (triangles, clamped ends), at the end of the solve.
     pub refused: usize,
+    /// Physical time integrated by a flow (gamma / K_A A0); 0 for the minimisers.
+    pub time: f64,
 }
 
 /// Skips the edge scan when no edge can have crossed d_T since the last one: an edge shrinks
@@ -446,7 +448,15 @@ impl Scene {
     ) -> Result<SolveReport> {
         let mut rep = SolveReport::default();
         self.relax.validate()?;
+        // A timed flow (a finite loading rate) spends its duration once per solve, across the
+        // relaxations between transitions; what is short when it has run out is transformed
+        // and relaxes in the next solve (the next loading step).
+        let budget = self.relax.solver.duration().filter(|t| t.is_finite());
+        let mut relax = self.relax;
         loop {
+            if let Some(total) = budget {
+                relax.solver = relax.solver.with_duration(total - rep.time);
+            }
             let watch = self
                 .t1
                 .map(|o| self.watch_list(tissue, o.collapse_fraction * o.d_t));
@@ -456,7 +466,7 @@ impl Scene {
                 &mut pos,
                 &self.model,
                 &self.constraints,
-                &self.relax,
+                &relax,
                 watch.as_ref(),
                 interrupt,
             );
@@ -465,6 +475,9 @@ impl Scene {
             rep.iterations += r.iterations;
             rep.relaxations += 1;
             rep.residual = r.residual;
+            rep.time += r.time;
+            // (to round-off: the windows' times add up to the budget, not always bitwise)
+            let out_of_time = budget.is_some_and(|total| rep.time >= total * (1.0 - 1e-12));
             let Some(opts) = self.t1 else { return Ok(rep) };
             if r.collapsed_edge.is_some() {
                 self.monitor = EdgeMonitor::default();
@@ -484,6 +497,9 @@ impl Scene {
                 return Ok(rep);
             }
             rep.transitions += done;
+            if out_of_time {
+                return Ok(rep);
+            }
             if rep.transitions > opts.max_per_solve {
                 return Err(CoreError::Topology(format!(
                     "more than {} transitions in one loading step (step {}): a runaway \

@@ -75,11 +75,13 @@ fn the_trajectory_converges_to_the_exact_flow() {
     }
     // Each tenfold cut of path_tol cuts the error: backward Euler with the local error per
     // step held to path_tol takes steps ~ sqrt(path_tol), so the global error goes as
-    // ~ path_tol^(1/2) (measured 2.4-2.8x per decade); down to 1e-4 of a cell length.
+    // ~ path_tol^(1/2) once the steps are error-limited (measured 1.8x, 2.4x, 3.0x per
+    // decade from 1e-2 to 1e-5); 13x over the three decades, down to 5e-5 of a cell length.
     for w in errors.windows(2) {
-        assert!(w[1] < w[0] / 2.0, "errors {errors:?}");
+        assert!(w[1] < w[0] / 1.5, "errors {errors:?}");
     }
-    assert!(errors[3] < 1.5e-4, "errors {errors:?}");
+    assert!(errors[3] < errors[0] / 8.0, "errors {errors:?}");
+    assert!(errors[3] < 1e-4, "errors {errors:?}");
 }
 
 #[test]
@@ -168,4 +170,65 @@ fn options_are_checked() {
     }
     assert_eq!(Solver::from_name("flow", None).unwrap().name(), "flow");
     assert!(Solver::from_name("flow", Some(0.1)).is_err());
+}
+
+/// A finite loading rate: a scene whose flow runs for a duration spends it once per solve,
+/// across the relaxations between its transitions, and the strip is then not at equilibrium.
+#[test]
+fn a_timed_solve_spends_its_duration_once_across_its_transitions() {
+    use tissue_core::builders::hexagonal_strip;
+    use tissue_core::scene::{Scene, T1Options};
+    let m = model();
+    let mut t = hexagonal_strip(8.0, 4.0).unwrap();
+    relax(
+        &mut t,
+        &m,
+        &Constraints::new(),
+        &RelaxOptions::default(),
+        &mut || false,
+    )
+    .unwrap();
+    let pos = t.positions();
+    let (xmin, xmax) = pos
+        .iter()
+        .fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.x), a.1.max(p.x)));
+    let duration = 0.5;
+    let opts = RelaxOptions {
+        solver: Solver::Flow {
+            path_tol: 1e-3,
+            max_dt: 1e4,
+            duration,
+        },
+        tol: 1e-9,
+        max_iter: 100_000,
+    };
+    let mut scene = Scene::new(m, opts, Some(T1Options::default())).unwrap();
+    let left: Vec<usize> = (0..pos.len()).filter(|&i| pos[i].x < xmin + 0.6).collect();
+    let right: Vec<usize> = (0..pos.len()).filter(|&i| pos[i].x > xmax - 0.6).collect();
+    scene.set_group(&t, "left", &left).unwrap();
+    scene.set_group(&t, "right", &right).unwrap();
+    scene.fix_group("left", true, true).unwrap();
+    scene.fix_group("right", true, true).unwrap();
+    let mut transitions = 0;
+    for step in 1..=40 {
+        // A fast pull: 5 % of the length per window, far faster than the strip relaxes.
+        scene
+            .move_group(&mut t, "right", Vec2::new(0.05 * (xmax - xmin), 0.0))
+            .unwrap();
+        let rep = scene.solve(&mut t, step, 0.0, &mut || false).unwrap();
+        assert!(
+            rep.time <= duration * (1.0 + 1e-12),
+            "step {step}: spent {}",
+            rep.time
+        );
+        if rep.residual >= 1e-9 {
+            assert!(
+                (rep.time - duration).abs() < 1e-12,
+                "step {step}: stopped at {} short of its window, off equilibrium",
+                rep.time
+            );
+        }
+        transitions += rep.transitions;
+    }
+    assert!(transitions > 0, "the pull made no transition");
 }

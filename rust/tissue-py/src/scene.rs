@@ -86,8 +86,8 @@ impl PyScene {
         guard(|| Ok(self.inner.energy(&tissue.inner)))
     }
 
-    /// Quasi-static solve; `step` and `load` label the events logged. Returns a dict with iterations, relaxations, residual,
-    /// transitions and refused.
+    /// Quasi-static solve (or a timed flow); `step` and `load` label the events logged. Returns a
+    /// dict with iterations, relaxations, time, residual, transitions and refused.
     fn solve<'py>(
         &mut self,
         py: Python<'py>,
@@ -101,6 +101,7 @@ impl PyScene {
         let d = PyDict::new(py);
         d.set_item("iterations", rep.iterations)?;
         d.set_item("relaxations", rep.relaxations)?;
+        d.set_item("time", rep.time)?;
         d.set_item("residual", rep.residual)?;
         d.set_item("transitions", rep.transitions)?;
         d.set_item("refused", rep.refused)?;

@@ -10,12 +10,13 @@
 //! whenever h < 1 / |lambda_min(H)|: a factorization that fails means the step outruns the
 //! flow's own rate of leaving a saddle, and the step is retried smaller.
 //!
-//! Local error: backward Euler's leading term h^2/2 x'' ~ (h/2) (F(x) - F(x_n)), filtered
-//! through (I + h H)^-1 as in Shampine's stiff estimators (a stiff mode that the step damps
-//! out is not an error); the max over vertices must be below `path_tol` (lengths in
-//! sqrt(A0)) for the step to be accepted, and the next step is h (0.9 sqrt(path_tol/err)),
-//! between 0.2 h and 5 h, at most `max_dt`. Close to equilibrium the error vanishes, h grows,
-//! and the last approach is Newton's.
+//! Local error by step doubling: one step of h against two of h/2, whose difference estimates
+//! the error of the single step (and is small for a stiff mode that both damp out, where the
+//! explicit estimate (h/2)|F(x) - F(x_n)| would be pessimistic by h lambda / 2); the two halves'
+//! result is kept. A step is accepted when the estimate (max over vertices, sqrt(A0)) is below
+//! `path_tol`, and the next step is h 0.9 sqrt(path_tol/err), between 0.2 h and 5 h, at most
+//! `max_dt`. Close to equilibrium the error vanishes, h grows, and the last approach is
+//! Newton's.
 
 use crate::energy::{CellGeometry, VertexModel};
 use crate::geometry::Vec2;
@@ -61,6 +62,8 @@ pub(super) struct Flow {
     steps: usize,
     /// The factorization of H + I/h (its symbolic part shared with Newton's cache).
     lin: Newton,
+    /// The shift 1/h of the factorization `lin` holds, if any.
+    shift: Option<f64>,
     x: Vec<Vec2>,
     trial: Vec<Vec2>,
     f_x: Vec<Vec2>,
@@ -80,6 +83,7 @@ impl Flow {
             time: 0.0,
             steps: 0,
             lin: Newton::default(),
+            shift: None,
             x: Vec::new(),
             trial: Vec::new(),
             f_x: Vec::new(),
@@ -112,7 +116,7 @@ impl Flow {
         self.lin.prepare(pb.mesh, &FreeDofs::from_mask(pb.mask));
         for _ in 0..MAX_TRIES {
             let h = self.h.min(self.duration - self.time);
-            match self.implicit_step(pb, pos, f, e0, h) {
+            match self.doubled_step(pb, pos, f, e0, h) {
                 Some(err) if err <= self.path_tol => {
                     let moved = pos
                         .iter()
@@ -152,9 +156,31 @@ impl Flow {
         ))
     }
 
-    /// Backward Euler from `x0` (forces `f0`, energy `e0`) with step `h` into `self.x`;
-    /// returns the filtered local error, or `None` if Newton did not converge (the caller
-    /// retries with a smaller h).
+    /// Step doubling: one backward-Euler step of `h` from `pos` and two of h/2; the two
+    /// halves' result in `self.x`, and the local error estimate |x_(h/2,h/2) - x_h| (max over
+    /// vertices), or `None` if a step did not converge.
+    fn doubled_step(
+        &mut self,
+        pb: &Problem,
+        pos: &[Vec2],
+        f: &[Vec2],
+        e0: f64,
+        h: f64,
+    ) -> Option<f64> {
+        self.implicit_step(pb, pos, f, e0, h)?;
+        let full = self.x.clone();
+        self.implicit_step(pb, pos, f, e0, 0.5 * h)?;
+        let mid = self.x.clone();
+        let mut f_mid = vec![Vec2::zeros(); mid.len()];
+        pb.model.forces(pb.mesh, &mid, &mut self.geo, &mut f_mid);
+        masked_residual(&mut f_mid, pb.mask);
+        let e_mid = pb.model.energy_of(&self.geo);
+        self.implicit_step(pb, &mid, &f_mid, e_mid, 0.5 * h)?;
+        Some(max_diff(&self.x, &full))
+    }
+
+    /// Backward Euler from `x0` (forces `f0`, energy `e0`) with step `h` into `self.x`, or
+    /// `None` if Newton did not converge (the caller retries with a smaller h).
     fn implicit_step(
         &mut self,
         pb: &Problem,
@@ -162,7 +188,7 @@ impl Flow {
         f0: &[Vec2],
         e0: f64,
         h: f64,
-    ) -> Option<f64> {
+    ) -> Option<()> {
         let n = x0.len();
         self.x.clear();
         self.x.extend_from_slice(x0);
@@ -171,11 +197,11 @@ impl Flow {
         self.g.resize(n, Vec2::zeros());
         self.d.resize(n, Vec2::zeros());
         let mut phi = e0;
-        let mut factored = false;
         // Solved to the accuracy the step needs, and below the equilibrium tolerance, so a
         // state within h |F| < path_tol of equilibrium still moves towards it.
         let solve_tol = (SOLVE_FRACTION * self.path_tol / h).min(0.5 * self.tol);
-        let mut solved = false;
+        // A factorization of the same shift from the last step is kept as the chord.
+        let mut factored = self.shift == Some(1.0 / h);
         let mut last = f64::INFINITY;
         for _ in 0..MAX_NEWTON {
             // -grad Phi = F(x) - (x - x0) / h (held components: F is masked, x = x0 there).
@@ -187,18 +213,19 @@ impl Flow {
                 return None;
             }
             if gmax <= solve_tol {
-                solved = true;
-                break;
+                return Some(());
             }
             // Chord iterations: the factorization is kept while it still contracts the
             // residual fast (the Hessian changes little within a step).
             if !factored || gmax > CHORD_CONTRACTION * last {
+                self.shift = None;
                 if !self
                     .lin
                     .factorize_shifted(pb.model, pb.mesh, &self.x, 1.0 / h)
                 {
                     return None;
                 }
+                self.shift = Some(1.0 / h);
                 factored = true;
             }
             last = gmax;
@@ -210,21 +237,7 @@ impl Flow {
                 .forces(pb.mesh, &self.x, &mut self.geo, &mut self.f_x);
             masked_residual(&mut self.f_x, pb.mask);
         }
-        if !solved {
-            return None;
-        }
-        if !factored {
-            return Some(0.0); // x = x0: h |F| is below the solve tolerance
-        }
-        // Filtered error (I + hH)^-1 (h/2) (F(x) - F0) = (H + I/h)^-1 (F(x) - F0) / 2, with the
-        // last factorization.
-        for ((g, a), b) in self.g.iter_mut().zip(&self.f_x).zip(f0) {
-            *g = 0.5 * (a - b);
-        }
-        if !self.lin.solve_factored(&self.g, &mut self.d) {
-            return None;
-        }
-        Some(self.d.iter().map(|v| v.norm()).fold(0.0, f64::max))
+        None
     }
 
     /// Backtracking Armijo search on Phi along `self.d` from `self.x` (Phi = `phi`); moves
@@ -271,4 +284,11 @@ impl Flow {
         }
         None
     }
+}
+
+fn max_diff(a: &[Vec2], b: &[Vec2]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| (p - q).norm())
+        .fold(0.0, f64::max)
 }

@@ -180,6 +180,21 @@ impl Solver {
         }
     }
 
+    /// This solver run for `duration` (the flow; the minimisers, which have no time, as they
+    /// are).
+    pub fn with_duration(self, duration: f64) -> Self {
+        match self {
+            Solver::Flow {
+                path_tol, max_dt, ..
+            } => Solver::Flow {
+                path_tol,
+                max_dt,
+                duration,
+            },
+            other => other,
+        }
+    }
+
     /// The time step in effect: Euler's dt, FIRE's initial dt_start; `None` for L-BFGS and
     /// Newton.
     pub fn dt(&self) -> Option<f64> {

@@ -27,7 +27,8 @@ use super::newton::Newton;
 use super::run::Problem;
 use super::vectors::{dot, masked_residual};
 
-/// First step of a relaxation (the controller grows it by up to 5x per step).
+/// First step of a relaxation where the forces do not give one (the controller grows it by
+/// up to 5x per step).
 const H_START: f64 = 1e-2;
 /// Newton iterations per implicit step before the step is retried smaller.
 const MAX_NEWTON: usize = 20;
@@ -38,7 +39,7 @@ const SAFETY: f64 = 0.9;
 const SHRINK_MIN: f64 = 0.2;
 const GROW_MAX: f64 = 5.0;
 /// An implicit step is solved when its residual |x - x_n - h F(x)| is below this fraction of
-/// `path_tol` and |grad Phi| below half the equilibrium tolerance.
+/// `path_tol`.
 const SOLVE_FRACTION: f64 = 0.01;
 /// A kept factorization must cut the residual at least this much per iteration.
 const CHORD_CONTRACTION: f64 = 0.25;
@@ -114,6 +115,15 @@ impl Flow {
     ) -> std::result::Result<f64, String> {
         let e0 = pb.model.energy_of(geo);
         self.lin.prepare(pb.mesh, &FreeDofs::from_mask(pb.mask));
+        if self.steps == 0 && self.h == H_START {
+            // The first step moves the fastest vertex by about path_tol (a quasi-static step
+            // starts close to equilibrium: a fixed first step would take ~log5(h / H_START)
+            // steps to grow); the error control corrects it either way.
+            let fmax = f.iter().map(|v| v.norm()).fold(0.0, f64::max);
+            if fmax > 0.0 {
+                self.h = (self.path_tol / fmax).clamp(1e-6, self.max_dt);
+            }
+        }
         for _ in 0..MAX_TRIES {
             let h = self.h.min(self.duration - self.time);
             match self.doubled_step(pb, pos, f, e0, h) {
@@ -197,13 +207,14 @@ impl Flow {
         self.g.resize(n, Vec2::zeros());
         self.d.resize(n, Vec2::zeros());
         let mut phi = e0;
-        // Solved to the accuracy the step needs, and below the equilibrium tolerance, so a
-        // state within h |F| < path_tol of equilibrium still moves towards it.
-        let solve_tol = (SOLVE_FRACTION * self.path_tol / h).min(0.5 * self.tol);
+        // Solved to the accuracy the step needs, after at least one Newton iteration, so a
+        // state within h |F| < path_tol of equilibrium still moves towards it (and the forces
+        // fall as (I + hH)^-1 F per step until the loop's tol is met).
+        let solve_tol = SOLVE_FRACTION * self.path_tol / h;
         // A factorization of the same shift from the last step is kept as the chord.
         let mut factored = self.shift == Some(1.0 / h);
         let mut last = f64::INFINITY;
-        for _ in 0..MAX_NEWTON {
+        for k in 0..MAX_NEWTON {
             // -grad Phi = F(x) - (x - x0) / h (held components: F is masked, x = x0 there).
             for ((g, (x, a)), fx) in self.g.iter_mut().zip(self.x.iter().zip(x0)).zip(&self.f_x) {
                 *g = fx - (x - a) / h;
@@ -212,7 +223,7 @@ impl Flow {
             if !gmax.is_finite() {
                 return None;
             }
-            if gmax <= solve_tol {
+            if gmax == 0.0 || (k > 0 && gmax <= solve_tol) {
                 return Some(());
             }
             // Chord iterations: the factorization is kept while it still contracts the

@@ -87,12 +87,19 @@ def build_meshes(args) -> list[dict]:
 
 def _mesh(name: str, t: tissue.Tissue) -> dict:
     offsets, flat = t._core.cells_csr()
-    return {"name": name, "tissue": t, "vertices": t.vertices, "offsets": np.asarray(offsets, np.int64),
-            "flat": np.asarray(flat, np.int64), "cells": t.n_cells, "n_vertices": t.n_vertices}
+    return {
+        "name": name,
+        "tissue": t,
+        "vertices": t.vertices,
+        "offsets": np.asarray(offsets, np.int64),
+        "flat": np.asarray(flat, np.int64),
+        "cells": t.n_cells,
+        "n_vertices": t.n_vertices,
+    }
 
 
 def tissue_from_arrays(vertices, offsets, flat) -> tissue.Tissue:
-    cells = [flat[offsets[c]:offsets[c + 1]] for c in range(len(offsets) - 1)]
+    cells = [flat[offsets[c] : offsets[c + 1]] for c in range(len(offsets) - 1)]
     return tissue.Tissue.from_polygons(vertices, cells)
 
 
@@ -137,8 +144,7 @@ def import_tyssue():
             from tyssue.dynamics import effectors, model_factory
     except Exception as exc:  # not installed, or a missing import-time dependency
         return None, f"{type(exc).__name__}: {exc}"
-    model = model_factory([effectors.FaceAreaElasticity, effectors.PerimeterElasticity],
-                          effectors.FaceAreaElasticity)
+    model = model_factory([effectors.FaceAreaElasticity, effectors.PerimeterElasticity], effectors.FaceAreaElasticity)
     try:
         from importlib.metadata import version
 
@@ -161,11 +167,19 @@ def tyssue_sheet(ty: dict, mesh: dict, kappa: float, chi: float):
     face = pd.DataFrame({"x": np.zeros(len(n)), "y": np.zeros(len(n))})
     sheet = ty["Sheet"]("bench", {"vert": vert, "edge": edge, "face": face}, coords=["x", "y"])
     sheet.update_specs(ty["model"].specs, reset=False)
-    sheet.update_specs({
-        "face": {"is_alive": 1, "area_elasticity": 1.0, "prefered_area": 1.0,
-                 "perimeter_elasticity": kappa, "prefered_perimeter": chi},
-        "settings": {"nrj_norm_factor": 1.0},
-    }, reset=True)
+    sheet.update_specs(
+        {
+            "face": {
+                "is_alive": 1,
+                "area_elasticity": 1.0,
+                "prefered_area": 1.0,
+                "perimeter_elasticity": kappa,
+                "prefered_perimeter": chi,
+            },
+            "settings": {"nrj_norm_factor": 1.0},
+        },
+        reset=True,
+    )
     # tyssue 1.1.0's update_all sets the unit edge vectors (ux, uy) from the *previous* edge
     # lengths (update_ucoords runs before update_length): the first call after building (or
     # after moving vertices) gives a wrong perimeter gradient. A second call at fixed positions
@@ -205,8 +219,18 @@ def run_workers(meshes, args) -> dict[int, list[dict]]:
         np.savez(path, **arrays)
         for nt in THREADS:
             env = {**os.environ, "RAYON_NUM_THREADS": str(nt)}
-            cmd = [sys.executable, __file__, "--worker", str(path), "--kappa", repr(args.kappa),
-                   "--chi", repr(args.chi), "--target", repr(args.target)]
+            cmd = [
+                sys.executable,
+                __file__,
+                "--worker",
+                str(path),
+                "--kappa",
+                repr(args.kappa),
+                "--chi",
+                repr(args.chi),
+                "--target",
+                repr(args.target),
+            ]
             print(f"tissue, RAYON_NUM_THREADS={nt} (subprocess) ...", flush=True)
             p = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
             if p.returncode != 0:
@@ -253,8 +277,14 @@ def timing_table(rows: list[dict], have_tyssue: bool) -> str:
         head += ["tyssue / tissue 1T", "tyssue / tissue 2T"]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] + ["---:"] * (len(head) - 1)) + "|"]
     for r in rows:
-        cols = [r["name"], f"{r['cells']:,}", f"{r['n_vertices']:,}", fmt_ns(r["ns"]["tissue1"]),
-                fmt_ns(r["ns"]["tissue2"]), fmt_ns(r["ns"]["numpy"])]
+        cols = [
+            r["name"],
+            f"{r['cells']:,}",
+            f"{r['n_vertices']:,}",
+            fmt_ns(r["ns"]["tissue1"]),
+            fmt_ns(r["ns"]["tissue2"]),
+            fmt_ns(r["ns"]["numpy"]),
+        ]
         if have_tyssue:
             cols.append(fmt_ns(r["ns"].get("tyssue")))
         cols += [fmt_ratio(r["ns"]["numpy"] / r["ns"]["tissue1"]), fmt_ratio(r["ns"]["numpy"] / r["ns"]["tissue2"])]
@@ -268,15 +298,25 @@ def timing_table(rows: list[dict], have_tyssue: bool) -> str:
 def check_table(rows: list[dict], have_tyssue: bool) -> str:
     head = ["mesh", "max abs F", "max abs(F_numpy - F_tissue)", "relative"]
     if have_tyssue:
-        head += ["E tissue", "E tyssue", "relative", "max abs(F_tyssue - F_tissue) / max abs F",
-                 "same, first update_all after building"]
+        head += [
+            "E tissue",
+            "E tyssue",
+            "relative",
+            "max abs(F_tyssue - F_tissue) / max abs F",
+            "same, first update_all after building",
+        ]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] + ["---:"] * (len(head) - 1)) + "|"]
     for r in rows:
         c = r["check"]
         cols = [r["name"], f"{c['fmax']:.4g}", f"{c['np_diff']:.2e}", f"{c['np_rel']:.2e}"]
         if have_tyssue:
-            cols += [f"{c['E']:.12g}", f"{c['E_ty']:.12g}", f"{c['E_rel']:.1e}", f"{c['ty_rel']:.1e}",
-                     f"{c['ty_first']:.1e}"]
+            cols += [
+                f"{c['E']:.12g}",
+                f"{c['E_ty']:.12g}",
+                f"{c['E_rel']:.1e}",
+                f"{c['ty_rel']:.1e}",
+                f"{c['ty_first']:.1e}",
+            ]
         lines.append("| " + " | ".join(cols) + " |")
     return "\n".join(lines)
 
@@ -303,8 +343,10 @@ def target_line(rows: list[dict]) -> str:
     r = hits[0]
     r1, r2 = r["ns"]["numpy"] / r["ns"]["tissue1"], r["ns"]["numpy"] / r["ns"]["tissue2"]
     ok = "met" if min(r1, r2) >= TARGET_RATIO else ("met with 2 threads only" if r2 >= TARGET_RATIO else "NOT met")
-    return (f"Target (tissue at least {TARGET_RATIO:g}x faster than the numpy implementation at 1e4 cells, "
-            f"{r['name']}): numpy / tissue = {r1:.1f} with 1 thread, {r2:.1f} with 2 threads: **{ok}**.")
+    return (
+        f"Target (tissue at least {TARGET_RATIO:g}x faster than the numpy implementation at 1e4 cells, "
+        f"{r['name']}): numpy / tissue = {r1:.1f} with 1 thread, {r2:.1f} with 2 threads: **{ok}**."
+    )
 
 
 # -- main --------------------------------------------------------------------------------------
@@ -319,8 +361,11 @@ def main() -> None:
     ap.add_argument("--chi", type=float, default=3.7)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--target", type=float, default=None, help="seconds per timed case (default 0.75, --quick 0.25)")
-    ap.add_argument("--out", default=None,
-                    help=f"markdown report to write (default {DOC.relative_to(ROOT)}; none with --quick unless given; '-' for none)")
+    ap.add_argument(
+        "--out",
+        default=None,
+        help=f"markdown report to write (default {DOC.relative_to(ROOT)}; none with --quick unless given; '-' for none)",
+    )
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.target is None:
@@ -356,10 +401,15 @@ def main() -> None:
         fn = ref.forces(x, kappa, chi)
         np_diff = float(np.abs(fn - f).max())
         check = {"fmax": fmax, "np_diff": np_diff, "np_rel": np_diff / fmax, "E": t.energy(kappa, chi)}
-        print(f"{m['name']:>12}: {m['cells']} cells, {m['n_vertices']} vertices; max|F| = {fmax:.4g}, "
-              f"max|F_numpy - F_tissue| = {np_diff:.3e} ({np_diff / fmax:.2e} of max|F|)", flush=True)
+        print(
+            f"{m['name']:>12}: {m['cells']} cells, {m['n_vertices']} vertices; max|F| = {fmax:.4g}, "
+            f"max|F_numpy - F_tissue| = {np_diff:.3e} ({np_diff / fmax:.2e} of max|F|)",
+            flush=True,
+        )
         if not np_diff <= CHECK_RTOL * fmax:
-            sys.exit(f"numpy and tissue forces disagree on {m['name']}: {np_diff / fmax:.3e} > {CHECK_RTOL:g} of max|F|")
+            sys.exit(
+                f"numpy and tissue forces disagree on {m['name']}: {np_diff / fmax:.3e} > {CHECK_RTOL:g} of max|F|"
+            )
         row = {k: m[k] for k in ("name", "cells", "n_vertices")}
         row.update(check=check, best={}, sampling={}, forces=f)
         best, s, n = best_time(lambda: ref.forces(x, kappa, chi), args.target)
@@ -368,12 +418,18 @@ def main() -> None:
             sheet, f_first = tyssue_sheet(ty, m, kappa, chi)
             e_ty = float(ty["model"].compute_energy(sheet))
             f_ty = tyssue_forces(ty, sheet, m["n_vertices"])
-            check.update(E_ty=e_ty, E_rel=abs(e_ty - check["E"]) / abs(check["E"]),
-                         ty_rel=float(np.abs(f_ty - f).max()) / fmax,
-                         ty_first=float(np.abs(f_first - f).max()) / fmax)
-            print(f"{'':>12}  tyssue: E = {e_ty:.12g} vs ours {check['E']:.12g} (relative {check['E_rel']:.1e}); "
-                  f"max|F_tyssue - F_tissue| = {check['ty_rel']:.1e} of max|F| "
-                  f"({check['ty_first']:.1e} after the first update_all)", flush=True)
+            check.update(
+                E_ty=e_ty,
+                E_rel=abs(e_ty - check["E"]) / abs(check["E"]),
+                ty_rel=float(np.abs(f_ty - f).max()) / fmax,
+                ty_first=float(np.abs(f_first - f).max()) / fmax,
+            )
+            print(
+                f"{'':>12}  tyssue: E = {e_ty:.12g} vs ours {check['E']:.12g} (relative {check['E_rel']:.1e}); "
+                f"max|F_tyssue - F_tissue| = {check['ty_rel']:.1e} of max|F| "
+                f"({check['ty_first']:.1e} after the first update_all)",
+                flush=True,
+            )
             if check["E_rel"] > 1e-9 or check["ty_rel"] > 1e-9:
                 print(f"{'':>12}  NOTE: tyssue does not reproduce our energy/forces here; timed anyway", flush=True)
 
@@ -424,8 +480,10 @@ def write_doc(path: Path, args, rows, have_ty, ty_version, table, load_before, l
 
     argv = " ".join(sys.argv[1:])
     cmd = ".venv/bin/python benchmarks/forces_vs_numpy.py" + (f" {argv}" if argv else "")
-    versions = (f"Python {platform.python_version()}, numpy {np.__version__}, pandas {pandas.__version__}, "
-                f"tissue {tissue.__version__}, tyssue {ty_version if have_ty else 'not timed (' + ty_version + ')'}")
+    versions = (
+        f"Python {platform.python_version()}, numpy {np.__version__}, pandas {pandas.__version__}, "
+        f"tissue {tissue.__version__}, tyssue {ty_version if have_ty else 'not timed (' + ty_version + ')'}"
+    )
     lines = [
         "# Force pass from Python: tissue against numpy and tyssue",
         "",

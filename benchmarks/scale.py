@@ -46,10 +46,14 @@ def main() -> None:
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB -> MiB on Linux
     used = peak - base
     k = tissue.theory.k(0.16, 3.7)
-    print(f"| cells | vertices | build (s) | relax to max|F| < {a.tol:g} (s, iterations) | stress (s) | one force pass (s) | peak memory (MiB) | bytes per cell | max |a - k^2| |")
+    print(
+        f"| cells | vertices | build (s) | relax to max|F| < {a.tol:g} (s, iterations) | stress (s) | one force pass (s) | peak memory (MiB) | bytes per cell | max |a - k^2| |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
-    print(f"| {n} | {t.n_vertices} | {t_build:.2f} | {t_relax:.1f} ({it}) | {t_stress:.2f} | {t_force:.3f} | {used:.0f} | "
-          f"{used * 2**20 / n:.0f} | {np.abs(t.areas() - k * k).max():.1e} |")
+    print(
+        f"| {n} | {t.n_vertices} | {t_build:.2f} | {t_relax:.1f} ({it}) | {t_stress:.2f} | {t_force:.3f} | {used:.0f} | "
+        f"{used * 2**20 / n:.0f} | {np.abs(t.areas() - k * k).max():.1e} |"
+    )
     assert np.isfinite(sigma).all()
 
 

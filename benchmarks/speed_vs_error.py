@@ -57,23 +57,37 @@ def measure(label: str, base: dict, over: dict) -> dict:
         wall = time.perf_counter() - t0
         print(f"{label:34s} {wall:8.2f} s  failed: {exc}", flush=True)
         nan = float("nan")
-        return {"label": label, "wall": wall, "iterations": 0, "stopped": f"{type(exc).__name__}: {exc}",
-                "lambda_T": nan, "s_T": nan, "s_star": nan, "lambda_N": nan, "failure_stretch": nan,
-                "curve": ([1.0], [0.0])}
+        return {
+            "label": label,
+            "wall": wall,
+            "iterations": 0,
+            "stopped": f"{type(exc).__name__}: {exc}",
+            "lambda_T": nan,
+            "s_T": nan,
+            "s_star": nan,
+            "lambda_N": nan,
+            "failure_stretch": nan,
+            "curve": ([1.0], [0.0]),
+        }
     wall = time.perf_counter() - t0
     sm = r.summary
     out = {"label": label, "wall": wall, "iterations": int(r.curve["iterations"].sum()), "stopped": sm["stopped"]}
     for k in ("lambda_T", "s_T", "s_star", "lambda_N", "failure_stretch"):
         out[k] = sm.get(k, float("nan"))
     out["curve"] = (r.curve["stretch"].tolist(), r.curve["stress"].tolist())
-    print(f"{label:34s} {wall:8.2f} s  s_T={out['s_T']:.6f} s*={out['s_star']:.6f} lamN={out['lambda_N']:.4f} "
-          f"fail={out['failure_stretch']}  {sm['stopped'] or ''}", flush=True)
+    print(
+        f"{label:34s} {wall:8.2f} s  s_T={out['s_T']:.6f} s*={out['s_star']:.6f} lamN={out['lambda_N']:.4f} "
+        f"fail={out['failure_stretch']}  {sm['stopped'] or ''}",
+        flush=True,
+    )
     return out
 
 
 def errors(run: dict, ref: dict) -> dict:
-    rel = {k: abs(run[k] / ref[k] - 1) if np.isfinite(run[k]) and np.isfinite(ref[k]) else float("nan")
-           for k in ("s_T", "s_star", "lambda_N")}
+    rel = {
+        k: abs(run[k] / ref[k] - 1) if np.isfinite(run[k]) and np.isfinite(ref[k]) else float("nan")
+        for k in ("s_T", "s_star", "lambda_N")
+    }
     lam_r, s_r = map(np.asarray, ref["curve"])
     lam, s = map(np.asarray, run["curve"])
     top = min(lam_r[-1], lam[-1])
@@ -109,9 +123,12 @@ def main() -> None:
     for r in rows:
         r["errors"] = errors(r, ref_fine if r["ref"] == "reference at step/2" else ref)
     a.out.mkdir(parents=True, exist_ok=True)
-    data = {"quick": a.quick, "reference": {k: v for k, v in ref.items() if k != "curve"},
-            "reference_fine": {k: v for k, v in ref_fine.items() if k != "curve"},
-            "runs": [{k: v for k, v in r.items() if k != "curve"} for r in rows]}
+    data = {
+        "quick": a.quick,
+        "reference": {k: v for k, v in ref.items() if k != "curve"},
+        "reference_fine": {k: v for k, v in ref_fine.items() if k != "curve"},
+        "runs": [{k: v for k, v in r.items() if k != "curve"} for r in rows],
+    }
     name = "speed_vs_error_quick" if a.quick else "speed_vs_error"
     (a.out / f"{name}.json").write_text(json.dumps(data, indent=1, default=float))
     pareto(rows, ref, a.out / f"{name}.png")
@@ -119,15 +136,20 @@ def main() -> None:
 
 
 def table(rows: list, ref: dict) -> str:
-    lines = [f"reference (FIRE tol 1e-10): {ref['wall']:.1f} s, s_T = {ref['s_T']:.6f}, s_* = {ref['s_star']:.6f}, "
-             f"lambda_N = {ref['lambda_N']:.4f}", "",
-             "| run | wall (s) | iterations | err s_T | err s_* | err lambda_N | err curve | compared with |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"reference (FIRE tol 1e-10): {ref['wall']:.1f} s, s_T = {ref['s_T']:.6f}, s_* = {ref['s_star']:.6f}, "
+        f"lambda_N = {ref['lambda_N']:.4f}",
+        "",
+        "| run | wall (s) | iterations | err s_T | err s_* | err lambda_N | err curve | compared with |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
         e = r["errors"]
         note = f" (stopped: {r['stopped'].split(':')[0]})" if r["stopped"] else ""
-        lines.append(f"| {r['label']}{note} | {r['wall']:.1f} | {r['iterations']} | {e['s_T']:.1e} | {e['s_star']:.1e} | "
-                     f"{e['lambda_N']:.1e} | {e['curve']:.1e} | {r['ref']} |")
+        lines.append(
+            f"| {r['label']}{note} | {r['wall']:.1f} | {r['iterations']} | {e['s_T']:.1e} | {e['s_star']:.1e} | "
+            f"{e['lambda_N']:.1e} | {e['curve']:.1e} | {r['ref']} |"
+        )
     return "\n".join(lines)
 
 

@@ -26,8 +26,11 @@ SIZES = ("15x5", "20x10", "30x10", "60x5", "60x10", "60x20")
 def widths(t, rows: int, w_i: float) -> dict[str, float]:
     """The candidate widths of the relaxed strip ``t``."""
     x = t.vertices
-    return {"y-extent": float(np.ptp(x[:, 1])), "area / L0": float(t.areas().sum() / np.ptp(x[:, 0])),
-            "rows x w_I": rows * w_i}
+    return {
+        "y-extent": float(np.ptp(x[:, 1])),
+        "area / L0": float(t.areas().sum() / np.ptp(x[:, 0])),
+        "rows x w_I": rows * w_i,
+    }
 
 
 def elastic_stage(length: float, width: float) -> dict:
@@ -36,8 +39,17 @@ def elastic_stage(length: float, width: float) -> dict:
     lam_t = theory.lambda_T(KAPPA, CHI, D_T)
     lam_max = 1 + 0.95 * (lam_t - 1)
     snaps = tuple(np.round(1 + STEP * np.arange(1, int((lam_max - 1) / STEP) + 1), 6))
-    r = uniaxial_stretch(length=length, width=width, kappa=KAPPA, chi=CHI, d_t=D_T, grip="slide", step=STEP,
-                         max_stretch=lam_max + STEP, snapshot_stretches=snaps)
+    r = uniaxial_stretch(
+        length=length,
+        width=width,
+        kappa=KAPPA,
+        chi=CHI,
+        d_t=D_T,
+        grip="slide",
+        step=STEP,
+        max_stretch=lam_max + STEP,
+        snapshot_stretches=snaps,
+    )
     geo = theory.stress_free_geometry(KAPPA, CHI)
     c0 = centroids(r.initial)
     ys = np.sort(c0[:, 1])
@@ -69,7 +81,9 @@ def main() -> None:
         length, width = map(float, size.split("x"))
         t0 = time.perf_counter()
         res = elastic_stage(length, width)
-        cols = ", ".join(f"{k} {v:+.2%}" if k not in ("cells", "strain ratio") else f"{k} {v:.4g}" for k, v in res.items())
+        cols = ", ".join(
+            f"{k} {v:+.2%}" if k not in ("cells", "strain ratio") else f"{k} {v:.4g}" for k, v in res.items()
+        )
         print(f"{size}: {cols} ({time.perf_counter() - t0:.0f} s)", flush=True)
 
 

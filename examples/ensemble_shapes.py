@@ -48,8 +48,10 @@ def stopped(row: dict) -> str | None:
 
 
 def table(rows: list[dict]) -> tuple[str, dict]:
-    lines = ["| N | L/W | samples | stopped | catastrophic | propagating | unresolved | median failure stretch | mean s_T | median wall (s) |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| N | L/W | samples | stopped | catastrophic | propagating | unresolved | median failure stretch | mean s_T | median wall (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     summary: dict = {"samples": len(rows), "stopped": sum(stopped(r) is not None for r in rows), "conditions": {}}
     keys = sorted({(r["n_cells"], r["aspect"]) for r in rows})
     for n, a in keys:
@@ -59,22 +61,35 @@ def table(rows: list[dict]) -> tuple[str, dict]:
         fail = [r["failure_stretch"] for r in ok if math.isfinite(r.get("failure_stretch", math.nan))]
         s_T = [r["s_T"] for r in ok if math.isfinite(r.get("s_T", math.nan))]
         wall = [r.get("wall_seconds") or r.get("seconds") or math.nan for r in group]
-        c = {"samples": len(group), "stopped": len(group) - len(ok), "catastrophic": modes.count("catastrophic"),
-             "propagating": modes.count("propagating"), "unresolved": modes.count("unresolved"),
-             "failure_stretch_median": float(np.median(fail)) if fail else math.nan,
-             "s_T_mean": float(np.mean(s_T)) if s_T else math.nan, "wall_median": float(np.nanmedian(wall))}
+        c = {
+            "samples": len(group),
+            "stopped": len(group) - len(ok),
+            "catastrophic": modes.count("catastrophic"),
+            "propagating": modes.count("propagating"),
+            "unresolved": modes.count("unresolved"),
+            "failure_stretch_median": float(np.median(fail)) if fail else math.nan,
+            "s_T_mean": float(np.mean(s_T)) if s_T else math.nan,
+            "wall_median": float(np.nanmedian(wall)),
+        }
         summary["conditions"][f"n{n}_a{a:g}"] = c
-        lines.append(f"| {n} | {a:g} | {c['samples']} | {c['stopped']} | {c['catastrophic']} | {c['propagating']} | "
-                     f"{c['unresolved']} | {c['failure_stretch_median']:.2f} ({len(fail)} ruptured) | {c['s_T_mean']:.4f} | "
-                     f"{c['wall_median']:.1f} |")
-    summary["stopped_samples"] = [{k: r.get(k) for k in ("n_cells", "aspect", "seed")} | {"why": stopped(r)}
-                                  for r in rows if stopped(r) is not None]
+        lines.append(
+            f"| {n} | {a:g} | {c['samples']} | {c['stopped']} | {c['catastrophic']} | {c['propagating']} | "
+            f"{c['unresolved']} | {c['failure_stretch_median']:.2f} ({len(fail)} ruptured) | {c['s_T_mean']:.4f} | "
+            f"{c['wall_median']:.1f} |"
+        )
+    summary["stopped_samples"] = [
+        {k: r.get(k) for k in ("n_cells", "aspect", "seed")} | {"why": stopped(r)}
+        for r in rows
+        if stopped(r) is not None
+    ]
     return "\n".join(lines) + "\n", summary
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="one sample per condition, N / 4, to stretch 1.6, 0.4 %% steps")
+    ap.add_argument(
+        "--quick", action="store_true", help="one sample per condition, N / 4, to stretch 1.6, 0.4 %% steps"
+    )
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--data", type=Path, default=None)
     ap.add_argument("--out", type=Path, default=Path("figures/ensemble_shapes"))
@@ -83,8 +98,14 @@ def main() -> None:
     data.mkdir(parents=True, exist_ok=True)
     args.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    result = sweep.run(sample_run, samples(args.quick), workers=args.workers, progress=True,
-                       out=data / f"ensemble_shapes{'_quick' if args.quick else ''}.csv", resume=True)
+    result = sweep.run(
+        sample_run,
+        samples(args.quick),
+        workers=args.workers,
+        progress=True,
+        out=data / f"ensemble_shapes{'_quick' if args.quick else ''}.csv",
+        resume=True,
+    )
     md, summary = table(list(result.rows))
     summary["wall_seconds"] = time.perf_counter() - t0
     (args.out / "ensemble_shapes.md").write_text(md)

@@ -43,16 +43,28 @@ def candidates(table: sweep.SweepTable, length: float = 30.0) -> tuple[list[int]
     propagating samples, longest neck lifetime first."""
 
     def life(r):
-        end = r["lambda_thread"] if r["lambda_thread"] is not None and math.isfinite(r["lambda_thread"]) else r["lambda_end"]
+        end = (
+            r["lambda_thread"]
+            if r["lambda_thread"] is not None and math.isfinite(r["lambda_thread"])
+            else r["lambda_end"]
+        )
         return end - r["lambda_T"]
 
     rows = [r for r in table.ok if not r.get("stopped")]
-    cat = [r for r in rows if r.get("mode") == "catastrophic" and r["x_min_width"] is not None
-           and 0.25 * length <= r["x_min_width"] <= 0.75 * length and r["failure_stretch"] is not None
-           and math.isfinite(r["failure_stretch"])]
+    cat = [
+        r
+        for r in rows
+        if r.get("mode") == "catastrophic"
+        and r["x_min_width"] is not None
+        and 0.25 * length <= r["x_min_width"] <= 0.75 * length
+        and r["failure_stretch"] is not None
+        and math.isfinite(r["failure_stretch"])
+    ]
     prop = sorted((r for r in rows if r.get("mode") == "propagating"), key=life, reverse=True)
     if not cat or not prop:
-        raise SystemExit(f"the table has {len(cat)} catastrophic and {len(prop)} propagating samples; need one of each (or --seeds)")
+        raise SystemExit(
+            f"the table has {len(cat)} catastrophic and {len(prop)} propagating samples; need one of each (or --seeds)"
+        )
     med = float(np.median([r["failure_stretch"] for r in cat]))
     cat.sort(key=lambda r: abs(r["failure_stretch"] - med))
     return [int(r["seed"]) for r in cat], [int(r["seed"]) for r in prop]
@@ -95,7 +107,9 @@ def panel(fig, gs_col, r, seed: int, title: str, letter: str, xlim: tuple[float,
         ax = fig.add_subplot(sub[i + 1])
         faces = np.where(s["rearranged"], "#f4a582", "#d1e5f0")
         draw(ax, s["tissue"], list(faces))
-        ax.text(0.0, 1.0, rf"$\lambda$ = {s['stretch']:.2f}", transform=ax.transAxes, ha="left", va="bottom", fontsize=6)
+        ax.text(
+            0.0, 1.0, rf"$\lambda$ = {s['stretch']:.2f}", transform=ax.transAxes, ha="left", va="bottom", fontsize=6
+        )
     ax = fig.add_subplot(sub[-1])
     c = r.curve
     ax.plot(c["stretch"], disorder.nominal_stress(r), color="C3", lw=1.0)
@@ -108,8 +122,15 @@ def panel(fig, gs_col, r, seed: int, title: str, letter: str, xlim: tuple[float,
     if math.isfinite(a["lambda_thread"]):
         ax.axvline(a["lambda_thread"], color="0.3", lw=0.6, ls=":")
         right = a["lambda_thread"] < 1.0 + 0.85 * (c["stretch"][-1] - 1.0)
-        ax.text(a["lambda_thread"], 0.12, " thread" if right else "thread ", transform=ax.get_xaxis_transform(), fontsize=7,
-                va="bottom", ha="left" if right else "right")
+        ax.text(
+            a["lambda_thread"],
+            0.12,
+            " thread" if right else "thread ",
+            transform=ax.get_xaxis_transform(),
+            fontsize=7,
+            va="bottom",
+            ha="left" if right else "right",
+        )
     ax2 = ax.twinx()
     ax2.plot(c["stretch"], c["t1_count"], color="C0", ls=":", lw=1.2)
     ax2.set_ylabel("cumulative T1 count", fontsize=8, color="C0")
@@ -135,8 +156,16 @@ def main() -> None:
         if not args.quick and args.table.is_file():
             table = sweep.read_csv(args.table)
         else:
-            table = disorder.ensemble(12, n_cells=cfg["n_cells"], aspect=cfg["aspect"], chi=cfg["chi"], kappa=cfg["kappa"],
-                                      step=cfg["step"], out=args.out / "fig10_candidates.csv", progress=False)
+            table = disorder.ensemble(
+                12,
+                n_cells=cfg["n_cells"],
+                aspect=cfg["aspect"],
+                chi=cfg["chi"],
+                kappa=cfg["kappa"],
+                step=cfg["step"],
+                out=args.out / "fig10_candidates.csv",
+                progress=False,
+            )
         lists = list(candidates(table, length))
     runs, seeds = [], []
     for options in lists:
@@ -149,16 +178,33 @@ def main() -> None:
     fig = plotting.figure(figsize=(7.2, 6.2))
     gs = fig.add_gridspec(1, 2, wspace=0.45)
     out = {}
-    xlim = (min(r.initial.vertices[:, 0].min() for r in runs) - 0.5,
-            max(s["tissue"].vertices[:, 0].max() for r in runs for s in r.snapshots) + 0.5)
-    for col, (r, seed, title, letter) in enumerate(zip(runs, seeds, ("catastrophic failure", "necking propagation"), "ab")):
+    xlim = (
+        min(r.initial.vertices[:, 0].min() for r in runs) - 0.5,
+        max(s["tissue"].vertices[:, 0].max() for r in runs for s in r.snapshots) + 0.5,
+    )
+    for col, (r, seed, title, letter) in enumerate(
+        zip(runs, seeds, ("catastrophic failure", "necking propagation"), "ab")
+    ):
         out[title] = panel(fig, gs[0, col], r, seed, title, letter, xlim)
     from matplotlib.patches import Patch
 
-    fig.legend(handles=[Patch(facecolor=c, edgecolor="k", lw=0.3, label=f"{n} sides") for n, c in SIDE_COLOURS.items() if 4 <= n <= 8],
-               loc="upper center", ncol=5, fontsize=6, frameon=False, bbox_to_anchor=(0.5, 0.955))
-    fig.suptitle(f"Fig 10: disordered tissues, N = {cfg['n_cells']}, L/W = {cfg['aspect']:g}, $\\chi$ = {cfg['chi']:g}, "
-                 f"$\\kappa$ = {cfg['kappa']:g}; cells that changed neighbours in orange", fontsize=8)
+    fig.legend(
+        handles=[
+            Patch(facecolor=c, edgecolor="k", lw=0.3, label=f"{n} sides")
+            for n, c in SIDE_COLOURS.items()
+            if 4 <= n <= 8
+        ],
+        loc="upper center",
+        ncol=5,
+        fontsize=6,
+        frameon=False,
+        bbox_to_anchor=(0.5, 0.955),
+    )
+    fig.suptitle(
+        f"Fig 10: disordered tissues, N = {cfg['n_cells']}, L/W = {cfg['aspect']:g}, $\\chi$ = {cfg['chi']:g}, "
+        f"$\\kappa$ = {cfg['kappa']:g}; cells that changed neighbours in orange",
+        fontsize=8,
+    )
     plotting.save(fig, args.out / "fig10_disordered.png")
     out["seeds"] = list(seeds)
     out["wall_seconds"] = time.perf_counter() - t0

@@ -56,15 +56,30 @@ def main() -> None:
     common = dict(workers=args.workers, progress=True)
 
     t0 = time.perf_counter()
-    ens = disorder.ensemble(n_samples, n_cells=cfg["n_cells"], aspect=cfg["aspect"], chi=cfg["chi"], kappa=cfg["kappa"],
-                            step=cfg["step"], out=data / f"ensemble_n{cfg['n_cells']}_a{cfg['aspect']:g}_chi{cfg['chi']:g}.csv",
-                            curves=data / "curves", **common)
+    ens = disorder.ensemble(
+        n_samples,
+        n_cells=cfg["n_cells"],
+        aspect=cfg["aspect"],
+        chi=cfg["chi"],
+        kappa=cfg["kappa"],
+        step=cfg["step"],
+        out=data / f"ensemble_n{cfg['n_cells']}_a{cfg['aspect']:g}_chi{cfg['chi']:g}.csv",
+        curves=data / "curves",
+        **common,
+    )
     t_ens = time.perf_counter() - t0
     geo = dict(length=cfg["length"], width=cfg["width"], kappa=cfg["kappa"], step=cfg["step"])
     ordered_params = sweep.grid(chi=list(CHIS), max_stretch=3.0, **geo)
     ordered = sweep.run(disorder.ordered_run, ordered_params, out=data / "ordered_chi.csv", **common)
-    chi_params = sweep.grid(seed=range(n_chi), chi=list(CHIS), n_cells=cfg["n_cells"], aspect=cfg["aspect"],
-                            kappa=cfg["kappa"], step=cfg["step"], max_stretch=2.5)
+    chi_params = sweep.grid(
+        seed=range(n_chi),
+        chi=list(CHIS),
+        n_cells=cfg["n_cells"],
+        aspect=cfg["aspect"],
+        kappa=cfg["kappa"],
+        step=cfg["step"],
+        max_stretch=2.5,
+    )
     chi_table = sweep.run(disorder.sample_run, chi_params, out=data / f"chi_sweep_n{cfg['n_cells']}.csv", **common)
 
     rows = [r for r in ens.ok if not r.get("stopped")]  # a solver or topology error ended loading early
@@ -83,14 +98,31 @@ def main() -> None:
     gs = fig.add_gridspec(3, 2, hspace=0.6, wspace=0.5)
     norm = Normalize(n_def.min(), n_def.max() if n_def.max() > n_def.min() else n_def.min() + 1)
     idx = np.arange(len(rows))
-    for k, (vals, name, ref_sim, ref_th, letter) in enumerate((
-            (s_T, "s_T", o35["s_T"], th35.s_T, "a"), (s_star, "s_*", o35["s_star"], th35.s_star, "b"))):
+    for k, (vals, name, ref_sim, ref_th, letter) in enumerate(
+        ((s_T, "s_T", o35["s_T"], th35.s_T, "a"), (s_star, "s_*", o35["s_star"], th35.s_star, "b"))
+    ):
         ax = fig.add_subplot(gs[0, k])
         cat = modes == "catastrophic"
-        sc = ax.scatter(idx[~cat], vals[~cat], c=n_def[~cat], cmap="viridis", norm=norm, s=16, edgecolors="k", linewidths=0.3,
-                        label="propagating")
-        ax.scatter(idx[cat], vals[cat], facecolors="none", edgecolors=matplotlib.colormaps["viridis"](norm(n_def[cat])), s=16,
-                   linewidths=1.0, label="catastrophic")
+        sc = ax.scatter(
+            idx[~cat],
+            vals[~cat],
+            c=n_def[~cat],
+            cmap="viridis",
+            norm=norm,
+            s=16,
+            edgecolors="k",
+            linewidths=0.3,
+            label="propagating",
+        )
+        ax.scatter(
+            idx[cat],
+            vals[cat],
+            facecolors="none",
+            edgecolors=matplotlib.colormaps["viridis"](norm(n_def[cat])),
+            s=16,
+            linewidths=1.0,
+            label="catastrophic",
+        )
         m = float(np.nanmean(vals))
         ax.axhline(m, color="C3", ls="--", lw=1.0, label=f"disordered mean {m:.4f}")
         ax.axhline(ref_sim, color="k", ls="-", lw=1.0, label=f"ordered simulation {ref_sim:.4f}")
@@ -101,8 +133,17 @@ def main() -> None:
         ax.set_ylim(0, 1.9 * max(np.nanmax(vals), ref_sim, ref_th))
         handles, labels = ax.get_legend_handles_labels()
         order = [2, 3, 4, 0, 1]  # lines first, then the two symbols
-        ax.legend([handles[i] for i in order], [labels[i] for i in order], fontsize=5.5, frameon=False, loc="upper left",
-                  ncol=2, columnspacing=0.8, handlelength=1.4, borderaxespad=0.2)
+        ax.legend(
+            [handles[i] for i in order],
+            [labels[i] for i in order],
+            fontsize=5.5,
+            frameon=False,
+            loc="upper left",
+            ncol=2,
+            columnspacing=0.8,
+            handlelength=1.4,
+            borderaxespad=0.2,
+        )
         ax.set_title(f"({letter}) {'bifurcation' if k == 0 else 'propagation'} stress", fontsize=8, loc="left")
         cb = fig.colorbar(sc, ax=ax, fraction=0.05, pad=0.03)
         cb.set_label("initial defects", fontsize=7)
@@ -123,8 +164,26 @@ def main() -> None:
         ax = fig.add_subplot(gs[1, k])
         mean = [np.nanmean([r[key] for r in chi_rows if r["chi"] == c]) for c in chis]
         std = [np.nanstd([r[key] for r in chi_rows if r["chi"] == c]) for c in chis]
-        ax.errorbar(chis, mean, yerr=std, fmt="o-", color="C3", ms=4, lw=1.0, capsize=2, label=f"disordered ({n_chi} per $\\chi$)")
-        ax.plot(chis, [o[c][key] if c in o else math.nan for c in chis], "s-", color="k", ms=4, lw=1.0, label="ordered (simulation)")
+        ax.errorbar(
+            chis,
+            mean,
+            yerr=std,
+            fmt="o-",
+            color="C3",
+            ms=4,
+            lw=1.0,
+            capsize=2,
+            label=f"disordered ({n_chi} per $\\chi$)",
+        )
+        ax.plot(
+            chis,
+            [o[c][key] if c in o else math.nan for c in chis],
+            "s-",
+            color="k",
+            ms=4,
+            lw=1.0,
+            label="ordered (simulation)",
+        )
         ax.plot(lam_grid, th_curve[:, k], ":", color="0.5", lw=1.0, label="ordered (theory)")
         ax.set_xlabel(r"shape index $\chi$", fontsize=8)
         ax.set_ylabel(label, fontsize=8)
@@ -134,8 +193,15 @@ def main() -> None:
 
     ax = fig.add_subplot(gs[2, 0])
     bins = np.arange(1.4, 3.05, 0.1)
-    ax.hist([finite(fail[modes == "catastrophic"]), finite(fail[modes == "propagating"])], bins=bins, stacked=True,
-            color=["C1", "C0"], label=["catastrophic", "propagating"], edgecolor="k", linewidth=0.3)
+    ax.hist(
+        [finite(fail[modes == "catastrophic"]), finite(fail[modes == "propagating"])],
+        bins=bins,
+        stacked=True,
+        color=["C1", "C0"],
+        label=["catastrophic", "propagating"],
+        edgecolor="k",
+        linewidth=0.3,
+    )
     unbroken = int((~np.isfinite(fail)).sum())
     ax.axvline(np.nanmedian(fail), color="k", ls="--", lw=0.8, label=f"median {np.nanmedian(fail):.2f}")
     ax.set_xlabel(r"stretch at complete failure $\lambda_f$", fontsize=8)
@@ -145,8 +211,12 @@ def main() -> None:
     ax.set_title(f"(e) failure stretch ({unbroken} unbroken at $\\lambda$ = 3)", fontsize=8, loc="left")
 
     ax = fig.add_subplot(gs[2, 1])
-    life = np.array([(r["lambda_thread"] if math.isfinite(r["lambda_thread"]) else r["lambda_end"]) - r["lambda_T"] for r in rows])
-    ax.scatter(n_def, life, c=["C1" if m == "catastrophic" else "C0" for m in modes], s=12, edgecolors="k", linewidths=0.3)
+    life = np.array(
+        [(r["lambda_thread"] if math.isfinite(r["lambda_thread"]) else r["lambda_end"]) - r["lambda_T"] for r in rows]
+    )
+    ax.scatter(
+        n_def, life, c=["C1" if m == "catastrophic" else "C0" for m in modes], s=12, edgecolors="k", linewidths=0.3
+    )
     ax.axhline(disorder.CATASTROPHIC_STRETCH, color="k", ls="--", lw=0.8, label="mode threshold")
     ax.scatter([], [], c="C0", s=12, edgecolors="k", linewidths=0.3, label="propagating")
     ax.scatter([], [], c="C1", s=12, edgecolors="k", linewidths=0.3, label="catastrophic")
@@ -156,31 +226,59 @@ def main() -> None:
     ax.legend(fontsize=6, frameon=False)
     ax.set_title("(f) failure mode rule", fontsize=8, loc="left")
 
-    fig.suptitle(f"Fig 11: {len(rows)} disordered samples, N = {cfg['n_cells']}, L/W = {cfg['aspect']:g}, "
-                 f"$\\kappa$ = {cfg['kappa']:g}, $\\chi$ = {cfg['chi']:g}", fontsize=8, y=0.96)
+    fig.suptitle(
+        f"Fig 11: {len(rows)} disordered samples, N = {cfg['n_cells']}, L/W = {cfg['aspect']:g}, "
+        f"$\\kappa$ = {cfg['kappa']:g}, $\\chi$ = {cfg['chi']:g}",
+        fontsize=8,
+        y=0.96,
+    )
     fig.subplots_adjust(top=0.92)
     plotting.save(fig, args.out / "fig11_ensemble.png")
 
     summary = {
-        "samples": len(rows), "failed": len(ens.failed), "stopped_early": stopped, "ensemble_wall_seconds_this_call": t_ens,
-        "ensemble_sample_seconds": {"sum": float(np.nansum([r["wall_seconds"] for r in rows])),
-                                    "median": float(np.nanmedian([r["wall_seconds"] for r in rows]))},
-        "s_T": {"mean": float(np.nanmean(s_T)), "std": float(np.nanstd(s_T)), "cv": float(np.nanstd(s_T) / np.nanmean(s_T))},
-        "s_star": {"mean": float(np.nanmean(s_star)), "std": float(np.nanstd(s_star)), "n": int(np.isfinite(s_star).sum())},
-        "s_star_propagating": float(np.nanmean(s_star[modes == "propagating"])) if (modes == "propagating").any() else math.nan,
+        "samples": len(rows),
+        "failed": len(ens.failed),
+        "stopped_early": stopped,
+        "ensemble_wall_seconds_this_call": t_ens,
+        "ensemble_sample_seconds": {
+            "sum": float(np.nansum([r["wall_seconds"] for r in rows])),
+            "median": float(np.nanmedian([r["wall_seconds"] for r in rows])),
+        },
+        "s_T": {
+            "mean": float(np.nanmean(s_T)),
+            "std": float(np.nanstd(s_T)),
+            "cv": float(np.nanstd(s_T) / np.nanmean(s_T)),
+        },
+        "s_star": {
+            "mean": float(np.nanmean(s_star)),
+            "std": float(np.nanstd(s_star)),
+            "n": int(np.isfinite(s_star).sum()),
+        },
+        "s_star_propagating": float(np.nanmean(s_star[modes == "propagating"]))
+        if (modes == "propagating").any()
+        else math.nan,
         "ordered": {k: o35[k] for k in ("lambda_T", "s_T", "s_star", "failure_stretch", "mode")},
         "theory": {"s_T": th35.s_T, "s_star": th35.s_star, "lambda_T": th35.lambda_T},
         "modes": {m: int((modes == m).sum()) for m in disorder.MODES},
-        "failure_stretch": {"median": float(np.nanmedian(fail)), "q25": float(np.nanpercentile(fail, 25)),
-                            "q75": float(np.nanpercentile(fail, 75)), "unbroken": unbroken,
-                            "within_0.3_of_2": int((np.abs(fail - 2.0) <= 0.3).sum())},
+        "failure_stretch": {
+            "median": float(np.nanmedian(fail)),
+            "q25": float(np.nanpercentile(fail, 25)),
+            "q75": float(np.nanpercentile(fail, 75)),
+            "unbroken": unbroken,
+            "within_0.3_of_2": int((np.abs(fail - 2.0) <= 0.3).sum()),
+        },
         "n_defects": {"mean": float(n_def.mean()), "min": int(n_def.min()), "max": int(n_def.max())},
         "corr_s_T_n_defects": float(np.corrcoef(n_def, s_T)[0, 1]) if len(rows) > 2 else math.nan,
         "n_necks": {int(k): int(v) for k, v in zip(*np.unique([r["n_necks"] for r in rows], return_counts=True))},
-        "chi_sweep": {str(c): {"disordered_s_T": float(np.nanmean([r["s_T"] for r in chi_rows if r["chi"] == c])),
-                               "disordered_lambda_T": float(np.nanmean([r["lambda_T"] for r in chi_rows if r["chi"] == c])),
-                               "ordered_s_T": o[c]["s_T"] if c in o else math.nan,
-                               "ordered_lambda_T": o[c]["lambda_T"] if c in o else math.nan} for c in CHIS},
+        "chi_sweep": {
+            str(c): {
+                "disordered_s_T": float(np.nanmean([r["s_T"] for r in chi_rows if r["chi"] == c])),
+                "disordered_lambda_T": float(np.nanmean([r["lambda_T"] for r in chi_rows if r["chi"] == c])),
+                "ordered_s_T": o[c]["s_T"] if c in o else math.nan,
+                "ordered_lambda_T": o[c]["lambda_T"] if c in o else math.nan,
+            }
+            for c in CHIS
+        },
     }
     (args.out / "fig11_summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     print(json.dumps(summary, indent=1, default=float))

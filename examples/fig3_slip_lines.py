@@ -15,7 +15,13 @@ if __name__ == "__main__":
     p.add_argument("--kappa", type=float, default=0.16)
     p.add_argument("--out", type=Path, default=Path("figures/fig3_slip_lines.png"))
     a = p.parse_args()
-    result = uniaxial_stretch(length=a.length, width=a.width, chi=a.chi, kappa=a.kappa, progress=True,
-                              snapshot_stretches=(1.6, 1.7, 1.8, 1.9, 2.0))
+    result = uniaxial_stretch(
+        length=a.length,
+        width=a.width,
+        chi=a.chi,
+        kappa=a.kappa,
+        progress=True,
+        snapshot_stretches=(1.6, 1.7, 1.8, 1.9, 2.0),
+    )
     plotting.fig3(result, a.out)
     print(a.out)

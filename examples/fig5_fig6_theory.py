@@ -20,8 +20,9 @@ def main() -> None:
     parser.add_argument("--kappa", type=float, default=0.16, help="rigidity ratio K_P/(K_A A0) (default 0.16)")
     parser.add_argument("--chi", type=float, default=3.7, help="shape index P0/sqrt(A0) (default 3.7)")
     parser.add_argument("--d-t", type=float, default=0.1, help="T1 threshold edge length (default 0.1)")
-    parser.add_argument("--branch", choices=theory.BRANCHES, default="derived",
-                        help="second branch of Eq 20 (default: derived)")
+    parser.add_argument(
+        "--branch", choices=theory.BRANCHES, default="derived", help="second branch of Eq 20 (default: derived)"
+    )
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("figures/fig6b_theory.png"))
     args = parser.parse_args()
 
@@ -33,8 +34,9 @@ def main() -> None:
         print(f"no necking prediction: {err}")
 
     fig = plotting.figure(figsize=(5.0, 3.8), layout="constrained")
-    plotting.constitutive(args.kappa, args.chi, args.d_t, ax=fig.subplots(), branch=args.branch,
-                          show_printed=args.branch == "derived")
+    plotting.constitutive(
+        args.kappa, args.chi, args.d_t, ax=fig.subplots(), branch=args.branch, show_printed=args.branch == "derived"
+    )
     plotting.save(fig, args.out)
     print(f"saved {args.out}")
 

@@ -56,12 +56,24 @@ def size_run(params: dict) -> dict:
     keep = np.isin(ev["kind"], ("bulk", "boundary_edge", "boundary_end"))
     x, y = ev["x"][keep][:FIRST_EVENTS], ev["y"][keep][:FIRST_EVENTS]
     corr = float(np.corrcoef(x, y)[0, 1]) if len(x) >= 5 and np.ptp(x) > 0 and np.ptp(y) > 0 else math.nan
-    return {"cells": r.initial.n_cells, "s_T": float(s["s_T"]), "lambda_T": float(s["lambda_T"]),
-            "s_star": float(s["s_star"]), "lambda_U": float(s["lambda_U"]), "lambda_N": float(s["lambda_N"]),
-            "mode": shape["mode"], "offset_ratio": float(shape["offset_ratio"]), "mode_at": float(shape["at"]),
-            "neck_x": float(shape["neck_x"]), "event_corr": corr, "ruptured": bool(s["ruptured"]),
-            "failure_stretch": float(s["failure_stretch"]), "last_stretch": float(r.curve["stretch"][-1]),
-            "steps": int(len(r.curve["stretch"])), "wall_seconds": float(s["wall_seconds"])}
+    return {
+        "cells": r.initial.n_cells,
+        "s_T": float(s["s_T"]),
+        "lambda_T": float(s["lambda_T"]),
+        "s_star": float(s["s_star"]),
+        "lambda_U": float(s["lambda_U"]),
+        "lambda_N": float(s["lambda_N"]),
+        "mode": shape["mode"],
+        "offset_ratio": float(shape["offset_ratio"]),
+        "mode_at": float(shape["at"]),
+        "neck_x": float(shape["neck_x"]),
+        "event_corr": corr,
+        "ruptured": bool(s["ruptured"]),
+        "failure_stretch": float(s["failure_stretch"]),
+        "last_stretch": float(r.curve["stretch"][-1]),
+        "steps": int(len(r.curve["stretch"])),
+        "wall_seconds": float(s["wall_seconds"]),
+    }
 
 
 def periodic_run(params: dict) -> dict:
@@ -72,13 +84,16 @@ def periodic_run(params: dict) -> dict:
 
     r = periodic_uniaxial(params["cols"], params["rows"], max_stretch=params["max_stretch"])
     i = int(np.flatnonzero(r.transitions > 0)[0]) - 1  # the last step without a T1
-    d, lam, s = r.shortest_edge[i - 1:i + 1], r.stretch[i - 1:i + 1], r.stress[i - 1:i + 1]
+    d, lam, s = r.shortest_edge[i - 1 : i + 1], r.stretch[i - 1 : i + 1], r.stress[i - 1 : i + 1]
     u = (D_T - d[0]) / (d[1] - d[0])
     plateau = (r.changed >= 0.2) & (r.changed <= 0.8)
-    return {"cells": params["cols"] * params["rows"], "lambda_T": float(lam[0] + u * (lam[1] - lam[0])),
-            "s_T": float(s[0] + u * (s[1] - s[0])),
-            "s_star": float(np.median(r.stress[plateau])) if plateau.any() else math.nan,
-            "changed_at_lambda_T": float(r.changed[i + 1])}
+    return {
+        "cells": params["cols"] * params["rows"],
+        "lambda_T": float(lam[0] + u * (lam[1] - lam[0])),
+        "s_T": float(s[0] + u * (s[1] - s[0])),
+        "s_star": float(np.median(r.stress[plateau])) if plateau.any() else math.nan,
+        "changed_at_lambda_T": float(r.changed[i + 1]),
+    }
 
 
 def main() -> None:
@@ -92,8 +107,12 @@ def main() -> None:
     ap.add_argument("--widths", nargs="+", type=float, default=WIDTHS)
     ap.add_argument("--big", type=int, default=2000, help="strips of more cells stop at --big-stretch")
     ap.add_argument("--big-stretch", type=float, default=1.9)
-    ap.add_argument("--modes-figure", type=Path, default=Path("figures/fig8a_modes.png"),
-                    help="Fig 8a: snapshots of L = 10 strips of every width, both grips")
+    ap.add_argument(
+        "--modes-figure",
+        type=Path,
+        default=Path("figures/fig8a_modes.png"),
+        help="Fig 8a: snapshots of L = 10 strips of every width, both grips",
+    )
     a = ap.parse_args()
     if a.quick:
         lengths, widths, boxes, step = [8.0, 12.0], [3.0, 6.0], [(4, 4)], 0.005
@@ -105,8 +124,12 @@ def main() -> None:
         top = a.big_stretch if 1.03 * L * W > a.big else 3.0
         params += [{"length": L, "width": W, "grip": g, "step": step, "max_stretch": top} for g in a.grips]
     table = sweep.run(size_run, params, workers=a.workers, out=a.out / "runs.csv")
-    box_table = sweep.run(periodic_run, [{"cols": c, "rows": r, "max_stretch": 2.4} for c, r in boxes],
-                          workers=a.workers, out=a.out / "periodic.csv")
+    box_table = sweep.run(
+        periodic_run,
+        [{"cols": c, "rows": r, "max_stretch": 2.4} for c, r in boxes],
+        workers=a.workers,
+        out=a.out / "periodic.csv",
+    )
     pred = theory.necking(PAPER_KAPPA, PAPER_CHI, D_T)
     print(report(table, box_table, pred))
     fig = figure(table, box_table, pred)
@@ -136,11 +159,20 @@ def mode_figure(length: float, widths: list[float], grips: list[str], stretches:
     grid = np.round(np.arange(1.0 + SNAPSHOT_EVERY, max(stretches) + 1e-9, SNAPSHOT_EVERY), 3)
     fig = plotting.figure(figsize=(2.2 * len(widths), 2.3 * len(grips) * len(stretches)), layout="constrained")
     axes = np.atleast_2d(fig.subplots(len(grips) * len(stretches), len(widths)))
-    lines = ["| grip | W | stretch | outline mode (offset/depth) | localization symmetry since lambda_T |", "|---|---|---|---|---|"]
+    lines = [
+        "| grip | W | stretch | outline mode (offset/depth) | localization symmetry since lambda_T |",
+        "|---|---|---|---|---|",
+    ]
     for j, width in enumerate(widths):
         for g, grip in enumerate(grips):
-            r = uniaxial_stretch(length=length, width=width, grip=grip, step=step, max_stretch=max(stretches) + 0.01,
-                                 snapshot_stretches=tuple(grid))
+            r = uniaxial_stretch(
+                length=length,
+                width=width,
+                grip=grip,
+                step=step,
+                max_stretch=max(stretches) + 0.01,
+                snapshot_stretches=tuple(grid),
+            )
             lam_t = r.summary["lambda_T"]
             before = [sn for sn in r.snapshots if sn["stretch"] <= lam_t]
             ref = before[-1]["tissue"] if before else r.initial
@@ -150,36 +182,54 @@ def mode_figure(length: float, widths: list[float], grips: list[str], stretches:
                 m = measure.neck_mode(t)
                 sym = measure.localization_symmetry(ref, t) if t.n_cells == ref.n_cells else math.nan
                 ax = axes[g * len(stretches) + k, j]
-                plotting.draw_tissue(ax, t, snap["rearranged"].astype(float), cmap="coolwarm", norm=Normalize(0, 1), linewidth=0.2)
+                plotting.draw_tissue(
+                    ax, t, snap["rearranged"].astype(float), cmap="coolwarm", norm=Normalize(0, 1), linewidth=0.2
+                )
                 ax.set_aspect("equal")
                 ax.autoscale_view()
                 ax.set_axis_off()
-                ax.set_title(f"W = {width:g}, {grip}, $\\lambda$ = {snap['stretch']:.2f}\n{m['mode']} ({m['offset_ratio']:.2f}), "
-                             f"sym {sym:+.2f}", fontsize=7)
-                lines.append(f"| {grip} | {width:g} | {snap['stretch']:.2f} | {m['mode']} ({m['offset_ratio']:.2f}) | {sym:+.2f} |")
+                ax.set_title(
+                    f"W = {width:g}, {grip}, $\\lambda$ = {snap['stretch']:.2f}\n{m['mode']} ({m['offset_ratio']:.2f}), "
+                    f"sym {sym:+.2f}",
+                    fontsize=7,
+                )
+                lines.append(
+                    f"| {grip} | {width:g} | {snap['stretch']:.2f} | {m['mode']} ({m['offset_ratio']:.2f}) | {sym:+.2f} |"
+                )
     fig.suptitle(f"Fig 8a: L = {length:g}; red: cells that changed neighbours", fontsize=9)
     return fig, lines
 
 
 def report(table, box_table, pred) -> str:
     """The study's tables in Markdown (docs/validation.md)."""
-    lines = [f"theory (Eq 18, 21): lambda_T = {pred.lambda_T:.3f}, s_T = {pred.s_T:.4f}, s_* = {pred.s_star:.4f}",
-             "", "| L x W | cells | grip | lambda_T | s_T | vs Eq 18 | s_* | lambda_U | lambda_N | mode (offset/depth at stretch) "
-             "| event corr | failure | wall |", "|" + "---|" * 13]
+    lines = [
+        f"theory (Eq 18, 21): lambda_T = {pred.lambda_T:.3f}, s_T = {pred.s_T:.4f}, s_* = {pred.s_star:.4f}",
+        "",
+        "| L x W | cells | grip | lambda_T | s_T | vs Eq 18 | s_* | lambda_U | lambda_N | mode (offset/depth at stretch) "
+        "| event corr | failure | wall |",
+        "|" + "---|" * 13,
+    ]
     rows = sorted(table.ok, key=lambda r: (r["grip"], r["length"], r["width"]))
     for r in rows:
         fail = f"{r['failure_stretch']:.3f}" if r["ruptured"] else f"(not by {r['last_stretch']:.2f})"
         mode = r["mode"] if r["mode"] == "none" else f"{r['mode']} ({r['offset_ratio']:.2f} at {r['mode_at']:.2f})"
-        lines.append(f"| {r['length']:g} x {r['width']:g} | {r['cells']} | {r['grip']} | {r['lambda_T']:.3f} | {r['s_T']:.4f} "
-                     f"| {100 * (r['s_T'] / pred.s_T - 1):+.0f} % | {r['s_star']:.4f} | {r['lambda_U']:.3f} | {r['lambda_N']:.2f} "
-                     f"| {mode} | {r['event_corr']:+.2f} | {fail} | {r['wall_seconds']:.0f} s |")
+        lines.append(
+            f"| {r['length']:g} x {r['width']:g} | {r['cells']} | {r['grip']} | {r['lambda_T']:.3f} | {r['s_T']:.4f} "
+            f"| {100 * (r['s_T'] / pred.s_T - 1):+.0f} % | {r['s_star']:.4f} | {r['lambda_U']:.3f} | {r['lambda_N']:.2f} "
+            f"| {mode} | {r['event_corr']:+.2f} | {fail} | {r['wall_seconds']:.0f} s |"
+        )
     for r in table.failed:
         lines.append(f"failed: L = {r['length']:g}, W = {r['width']:g}, {r['grip']}: {r['error']}")
-    lines += ["", "| periodic box | cells | lambda_T | s_T | vs Eq 18 | s_* (changed 20-80 %) | changed at lambda_T |",
-              "|---|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "| periodic box | cells | lambda_T | s_T | vs Eq 18 | s_* (changed 20-80 %) | changed at lambda_T |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for r in box_table.ok:
-        lines.append(f"| {r['cols']} x {r['rows']} | {r['cells']} | {r['lambda_T']:.3f} | {r['s_T']:.4f} | "
-                     f"{100 * (r['s_T'] / pred.s_T - 1):+.1f} % | {r['s_star']:.4f} | {100 * r['changed_at_lambda_T']:.0f} % |")
+        lines.append(
+            f"| {r['cols']} x {r['rows']} | {r['cells']} | {r['lambda_T']:.3f} | {r['s_T']:.4f} | "
+            f"{100 * (r['s_T'] / pred.s_T - 1):+.1f} % | {r['s_star']:.4f} | {100 * r['changed_at_lambda_T']:.0f} % |"
+        )
     return "\n".join(lines)
 
 
@@ -193,16 +243,23 @@ def figure(table, box_table, pred):
     box = max(box_table.ok, key=lambda r: r["cells"], default=None)
     marker = {"symmetric": "o", "antisymmetric": "x", "none": "."}
     for i, (key, th, name) in enumerate((("s_T", pred.s_T, "$s_T$"), ("s_star", pred.s_star, "$s_*$"))):
-        for j, (grip, across, along) in enumerate((g, a, b) for a, b in (("width", "length"), ("length", "width"))
-                                                  for g in grips):
+        for j, (grip, across, along) in enumerate(
+            (g, a, b) for a, b in (("width", "length"), ("length", "width")) for g in grips
+        ):
             ax = axes[i, j]
             groups = sorted({r[along] for r in rows})
             for k, value in enumerate(groups):
                 sub = sorted((r for r in rows if r["grip"] == grip and r[along] == value), key=lambda r: r[across])
                 if not sub:
                     continue
-                ax.plot([r[across] for r in sub], [r[key] for r in sub], "-", color=f"C{k}", lw=0.8,
-                        label=f"{along[0].upper()} = {value:g}")
+                ax.plot(
+                    [r[across] for r in sub],
+                    [r[key] for r in sub],
+                    "-",
+                    color=f"C{k}",
+                    lw=0.8,
+                    label=f"{along[0].upper()} = {value:g}",
+                )
                 for r in sub:
                     ax.plot(r[across], r[key], marker[r["mode"]], color=f"C{k}", ms=5, mfc="none")
             ax.axhline(th, color="k", ls="--", lw=0.8, label="theory (Eq 18)" if key == "s_T" else "theory (Eq 21)")

@@ -37,8 +37,15 @@ def main() -> None:
     cfg = QUICK if args.quick else PAPER
     args.out.mkdir(parents=True, exist_ok=True)
     lam_max = 1.5
-    ordered = uniaxial_stretch(length=cfg["length"], width=cfg["width"], kappa=cfg["kappa"], chi=cfg["chi"], step=cfg["step"],
-                               max_stretch=lam_max, snapshot_stretches=(1.0,))
+    ordered = uniaxial_stretch(
+        length=cfg["length"],
+        width=cfg["width"],
+        kappa=cfg["kappa"],
+        chi=cfg["chi"],
+        step=cfg["step"],
+        max_stretch=lam_max,
+        snapshot_stretches=(1.0,),
+    )
     lam_To = disorder.analyse_curve(ordered)["lambda_T"]
     key = f"n{cfg['n_cells']}_a{cfg['aspect']:g}_chi{cfg['chi']:g}_k{cfg['kappa']:g}_l0_s"
     files = sorted(args.curves.glob(key + "*.npz")) if not args.quick else []
@@ -53,8 +60,14 @@ def main() -> None:
     else:
         for seed in range(args.samples):
             t = disorder.voronoi_strip(cfg["n_cells"], cfg["aspect"], seed, kappa=cfg["kappa"], chi=cfg["chi"])
-            r = uniaxial_stretch(tissue=t, kappa=cfg["kappa"], chi=cfg["chi"], step=cfg["step"], max_stretch=lam_max,
-                                 snapshot_stretches=(1.0,))
+            r = uniaxial_stretch(
+                tissue=t,
+                kappa=cfg["kappa"],
+                chi=cfg["chi"],
+                step=cfg["step"],
+                max_stretch=lam_max,
+                snapshot_stretches=(1.0,),
+            )
             curves.append(({**r.curve, "stress": disorder.nominal_stress(r)}, t.n_cells))
 
     grid = np.round(np.arange(1.0, lam_To + 1e-9, cfg["step"]), 6)
@@ -74,13 +87,23 @@ def main() -> None:
     ax.set_ylabel(r"nominal stress $s = F / \bar W_0$ ($K_A A_0$)", fontsize=8)
     ax.legend(fontsize=7, frameon=False, loc="upper left")
     ax.tick_params(labelsize=7)
-    ax.set_title(f"Fig S1: elastic response, N = {cfg['n_cells']}, L/W = {cfg['aspect']:g}, $\\kappa$ = {cfg['kappa']:g}, "
-                 f"$\\chi$ = {cfg['chi']:g}", fontsize=8)
+    ax.set_title(
+        f"Fig S1: elastic response, N = {cfg['n_cells']}, L/W = {cfg['aspect']:g}, $\\kappa$ = {cfg['kappa']:g}, "
+        f"$\\chi$ = {cfg['chi']:g}",
+        fontsize=8,
+    )
     ax = axes[1]
     ratio = dis / np.where(s_o > 0, s_o, np.nan)
     ax.plot(grid, np.nanmean(ratio, axis=0), color="C3", lw=1.2, label=r"$s_{disordered} / s_{ordered}$ (mean)")
-    ax.fill_between(grid, np.nanpercentile(ratio, 10, axis=0), np.nanpercentile(ratio, 90, axis=0), color="C3", alpha=0.2, lw=0,
-                    label="10-90 % of samples")
+    ax.fill_between(
+        grid,
+        np.nanpercentile(ratio, 10, axis=0),
+        np.nanpercentile(ratio, 90, axis=0),
+        color="C3",
+        alpha=0.2,
+        lw=0,
+        label="10-90 % of samples",
+    )
     ax.axhline(1.0, color="k", lw=0.6)
     ax.set_ylim(0.0, 1.6)
     ax.set_ylabel("stress ratio", fontsize=8)
@@ -100,9 +123,14 @@ def main() -> None:
     for lam in (1.1, 1.2, 1.3, 1.4):
         i = int(np.argmin(np.abs(grid - lam)))
         if abs(grid[i] - lam) < 1e-6:
-            at[str(lam)] = {"ordered": float(s_o[i]), "theory": float(s_th[i]), "disordered_mean": float(np.nanmean(dis[:, i])),
-                            "disordered_std": float(np.nanstd(dis[:, i])), "ratio_mean": float(np.nanmean(ratio[:, i])),
-                            "t1_per_cell": float(np.nanmean(t1[:, i]))}
+            at[str(lam)] = {
+                "ordered": float(s_o[i]),
+                "theory": float(s_th[i]),
+                "disordered_mean": float(np.nanmean(dis[:, i])),
+                "disordered_std": float(np.nanstd(dis[:, i])),
+                "ratio_mean": float(np.nanmean(ratio[:, i])),
+                "t1_per_cell": float(np.nanmean(t1[:, i])),
+            }
     summary = {"samples": len(dis), "ordered_lambda_T": lam_To, "at": at}
     (args.out / "figS1_summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(json.dumps(summary, indent=1))

@@ -38,8 +38,16 @@ def condition(n: int, aspect: float, k: int, step: float, data: Path, workers, q
         rows = [r for r in sweep.read_csv(main).ok if r["seed"] < k]
         if len(rows) >= k - 2:
             return rows
-    table = disorder.ensemble(k, n_cells=n, aspect=aspect, step=step, out=data / f"S2_n{n}_a{aspect:g}.csv",
-                              curves=data / "curves", workers=workers, progress=True)
+    table = disorder.ensemble(
+        k,
+        n_cells=n,
+        aspect=aspect,
+        step=step,
+        out=data / f"S2_n{n}_a{aspect:g}.csv",
+        curves=data / "curves",
+        workers=workers,
+        progress=True,
+    )
     return table.ok
 
 
@@ -59,8 +67,10 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     conds = [("a", 150 // scale, a) for a in ASPECTS] + [("b", n // scale, 3.0) for n in SIZES]
-    results = {(g, n, a): [r for r in condition(n, a, k, step, data, args.workers, args.quick) if not r.get("stopped")]
-               for g, n, a in conds}
+    results = {
+        (g, n, a): [r for r in condition(n, a, k, step, data, args.workers, args.quick) if not r.get("stopped")]
+        for g, n, a in conds
+    }
 
     fig = plotting.figure(figsize=(7.2, 7.8))
     outer = fig.add_gridspec(2, 1, hspace=0.32)
@@ -76,7 +86,14 @@ def main() -> None:
             lives = np.array([life(r) for r in rows])
             modes = np.array([r["mode"] for r in rows])
             colours = ["C1" if m == "catastrophic" else "C0" if m == "propagating" else "0.6" for m in modes]
-            ax.scatter(np.random.default_rng(0).uniform(-0.25, 0.25, len(rows)), lives, c=colours, s=12, edgecolors="k", linewidths=0.3)
+            ax.scatter(
+                np.random.default_rng(0).uniform(-0.25, 0.25, len(rows)),
+                lives,
+                c=colours,
+                s=12,
+                edgecolors="k",
+                linewidths=0.3,
+            )
             ax.axhline(disorder.CATASTROPHIC_STRETCH, color="k", ls="--", lw=0.7)
             ax.set_xlim(-0.6, 0.6)
             ax.set_xticks([])
@@ -87,8 +104,14 @@ def main() -> None:
             if j == 0:
                 ax.set_ylabel(r"neck lifetime $\lambda_{thread} - \lambda_T$", fontsize=7)
             summary[name if group == "a" else f"N={n}"] = {
-                "n_cells": n, "aspect": a, "samples": len(rows), "catastrophic": n_c, "propagating": n_p,
-                "failure_stretch_median": float(np.nanmedian([r["failure_stretch"] for r in rows])) if rows else math.nan,
+                "n_cells": n,
+                "aspect": a,
+                "samples": len(rows),
+                "catastrophic": n_c,
+                "propagating": n_p,
+                "failure_stretch_median": float(np.nanmedian([r["failure_stretch"] for r in rows]))
+                if rows
+                else math.nan,
                 "s_T_mean": float(np.nanmean([r["s_T"] for r in rows])) if rows else math.nan,
             }
             inner = sub[1, j].subgridspec(2, 1, hspace=0.1)
@@ -97,22 +120,42 @@ def main() -> None:
                 axm.set_axis_off()
                 pick = [r for r in rows if r["mode"] == mode]
                 if not pick:
-                    axm.text(0.5, 0.5, f"no {mode} sample", ha="center", va="center", fontsize=6, transform=axm.transAxes)
+                    axm.text(
+                        0.5, 0.5, f"no {mode} sample", ha="center", va="center", fontsize=6, transform=axm.transAxes
+                    )
                     continue
                 r = sorted(pick, key=life)[len(pick) // 2]
                 f = data / "curves" / f"{disorder.sample_key(r)}.npz"
                 snaps = disorder.load_run(f)[2] if f.is_file() else []
                 if len(snaps) < 2:
-                    axm.text(0.5, 0.5, f"{mode}: seed {r['seed']} (no snapshot saved)", ha="center", va="center", fontsize=6,
-                             transform=axm.transAxes)
+                    axm.text(
+                        0.5,
+                        0.5,
+                        f"{mode}: seed {r['seed']} (no snapshot saved)",
+                        ha="center",
+                        va="center",
+                        fontsize=6,
+                        transform=axm.transAxes,
+                    )
                     continue
                 s = snaps[-1]
-                plotting.draw_tissue(axm, s["tissue"], np.where(s["rearranged"], 1.0, 0.0), cmap="coolwarm",
-                                     linewidth=0.1)
-                axm.text(0.0, 1.0, f"{mode[:4]}., seed {r['seed']}, $\\lambda$ = {s['stretch']:.2f}", transform=axm.transAxes,
-                         fontsize=5.5, va="bottom")
-    fig.suptitle("Fig S2: necking modes of disordered tissues ($\\chi$ = 3.5); orange: catastrophic, blue: propagating; "
-                 "thumbnails at the thread, red = cells that changed neighbours", fontsize=8, y=0.97)
+                plotting.draw_tissue(
+                    axm, s["tissue"], np.where(s["rearranged"], 1.0, 0.0), cmap="coolwarm", linewidth=0.1
+                )
+                axm.text(
+                    0.0,
+                    1.0,
+                    f"{mode[:4]}., seed {r['seed']}, $\\lambda$ = {s['stretch']:.2f}",
+                    transform=axm.transAxes,
+                    fontsize=5.5,
+                    va="bottom",
+                )
+    fig.suptitle(
+        "Fig S2: necking modes of disordered tissues ($\\chi$ = 3.5); orange: catastrophic, blue: propagating; "
+        "thumbnails at the thread, red = cells that changed neighbours",
+        fontsize=8,
+        y=0.97,
+    )
     plotting.save(fig, args.out / "figS2_modes.png")
     summary["wall_seconds"] = time.perf_counter() - t0
     (args.out / "figS2_summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")

@@ -34,51 +34,104 @@ def periodic_scan(chis: list[float], kappa: float, step: float, quick: bool = Fa
     out = {}
     for chi in chis:
         lam_t = theory.lambda_T(kappa, chi)
-        r = tissue.periodic_uniaxial(4 if quick else 8, 4 if quick else 8, kappa=kappa, chi=chi, step=step, max_stretch=lam_t, t1=False, stability=True)
+        r = tissue.periodic_uniaxial(
+            4 if quick else 8,
+            4 if quick else 8,
+            kappa=kappa,
+            chi=chi,
+            step=step,
+            max_stretch=lam_t,
+            t1=False,
+            stability=True,
+        )
         ev = r.lowest_eigenvalue
         neg = np.flatnonzero(ev < 0)
-        out[chi] = {"lambda_T_theory": lam_t, "stretch": r.stretch.tolist(), "lowest": ev.tolist(),
-                    "min_lowest": float(ev.min()), "crossing": float(r.stretch[neg[0]]) if len(neg) else math.nan}
-        print(f"periodic chi {chi:.3f}: lambda_T (Eq 18) {lam_t:.4f}; lowest eigenvalue {ev[0]:.3e} at lam 1 -> "
-              f"{ev[-1]:.3e} at lambda_T (min {ev.min():.3e}); crossing {out[chi]['crossing']}", flush=True)
+        out[chi] = {
+            "lambda_T_theory": lam_t,
+            "stretch": r.stretch.tolist(),
+            "lowest": ev.tolist(),
+            "min_lowest": float(ev.min()),
+            "crossing": float(r.stretch[neg[0]]) if len(neg) else math.nan,
+        }
+        print(
+            f"periodic chi {chi:.3f}: lambda_T (Eq 18) {lam_t:.4f}; lowest eigenvalue {ev[0]:.3e} at lam 1 -> "
+            f"{ev[-1]:.3e} at lambda_T (min {ev.min():.3e}); crossing {out[chi]['crossing']}",
+            flush=True,
+        )
     return out
 
 
 def strip(length: float, width: float, step: float, max_stretch: float) -> tissue.StretchResult:
-    r = tissue.uniaxial_stretch(length=length, width=width, step=step, max_stretch=max_stretch, solver="newton",
-                                stability=True, snapshot_stretches=(1.0,))
+    r = tissue.uniaxial_stretch(
+        length=length,
+        width=width,
+        step=step,
+        max_stretch=max_stretch,
+        solver="newton",
+        stability=True,
+        snapshot_stretches=(1.0,),
+    )
     st = r.summary["stability"]
     print(f"strip {length:g} x {width:g} clamped:", json.dumps(st), flush=True)
     c = r.curve
     for lam in (1.0, 1.3, st["first_t1_stretch"] - step, st["first_t1_stretch"]):
         if math.isfinite(lam):
             i = int(np.argmin(np.abs(c["stretch"] - lam)))
-            print(f"  stretch {c['stretch'][i]:.3f}: lowest {c['lowest_eigenvalue'][i]:.3e} (symmetry "
-                  f"{c['mode_symmetry'][i]:+.2f}), lowest neck-like {c['lowest_neck_eigenvalue'][i]:.3e}, "
-                  f"T1s {int(c['t1_count'][i])}", flush=True)
+            print(
+                f"  stretch {c['stretch'][i]:.3f}: lowest {c['lowest_eigenvalue'][i]:.3e} (symmetry "
+                f"{c['mode_symmetry'][i]:+.2f}), lowest neck-like {c['lowest_neck_eigenvalue'][i]:.3e}, "
+                f"T1s {int(c['t1_count'][i])}",
+                flush=True,
+            )
     return r
 
 
-SIZES = ((10, 5), (20, 5), (10, 10), (20, 10), (30, 10), (30, 20), (60, 20),
-         (10, 15), (10, 20), (10, 30), (20, 15), (20, 20), (20, 30))
+SIZES = (
+    (10, 5),
+    (20, 5),
+    (10, 10),
+    (20, 10),
+    (30, 10),
+    (30, 20),
+    (60, 20),
+    (10, 15),
+    (10, 20),
+    (10, 30),
+    (20, 15),
+    (20, 20),
+    (20, 30),
+)
 
 
 def size_table() -> str:
-    lines = ["| strip | cells | grip | first T1 at | lowest eigenvalue crosses 0? | neck mode crosses 0? | "
-             "lowest eigenvalue (at stretch) | its mode |", "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| strip | cells | grip | first T1 at | lowest eigenvalue crosses 0? | neck mode crosses 0? | "
+        "lowest eigenvalue (at stretch) | its mode |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for length, width in SIZES:
         for grip in ("clamp", "slide"):
-            r = tissue.uniaxial_stretch(length=length, width=width, grip=grip, solver="newton", step=0.002,
-                                        max_stretch=1.55, stability=True, snapshot_stretches=(1.0,))
+            r = tissue.uniaxial_stretch(
+                length=length,
+                width=width,
+                grip=grip,
+                solver="newton",
+                step=0.002,
+                max_stretch=1.55,
+                stability=True,
+                snapshot_stretches=(1.0,),
+            )
             st = r.summary["stability"]
 
             def when(x: float) -> str:
                 return "no" if not math.isfinite(x) else f"{x:.3f}"
 
-            lines.append(f"| {length} x {width} | {r.summary['n_cells']} | {grip} | {when(st['first_t1_stretch'])} | "
-                         f"{when(st['crossing_stretch'])} | {when(st['neck_crossing_stretch'])} | "
-                         f"{st['lowest_eigenvalue']:.2e} ({st['lowest_at_stretch']:.2f}) | {st['mode']} "
-                         f"({st['mode_symmetry']:+.2f}) |")
+            lines.append(
+                f"| {length} x {width} | {r.summary['n_cells']} | {grip} | {when(st['first_t1_stretch'])} | "
+                f"{when(st['crossing_stretch'])} | {when(st['neck_crossing_stretch'])} | "
+                f"{st['lowest_eigenvalue']:.2e} ({st['lowest_at_stretch']:.2f}) | {st['mode']} "
+                f"({st['mode_symmetry']:+.2f}) |"
+            )
             print(lines[-1], flush=True)
     return "\n".join(lines)
 

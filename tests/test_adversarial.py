@@ -40,8 +40,9 @@ ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 
 
 def _python(code: str, timeout: float = 120, **kw) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True,
-                          timeout=timeout, env=ENV, **kw)
+    return subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, timeout=timeout, env=ENV, **kw
+    )
 
 
 # -- 1. large requests: refused before allocating, never an abort --------------------------------
@@ -60,14 +61,17 @@ def test_huge_patch_is_refused_not_aborted():
     assert "refused:" in r.stdout and "100000 x 100000" in r.stdout
 
 
-@pytest.mark.parametrize("build", [
-    lambda: tissue.hexagonal_periodic(2**32, 2**32),
-    lambda: tissue.hexagonal_periodic_rotated(2**32, 2**32),
-    lambda: tissue.hexagonal_patch(2**70, 1),
-    lambda: tissue.hexagonal_patch(2**33, 2**33),
-    lambda: tissue.hexagonal_strip(2**32 * 1.87, 2**32 * 1.24),
-    lambda: tissue.hexagonal_strip(1e300, 1.0),
-])
+@pytest.mark.parametrize(
+    "build",
+    [
+        lambda: tissue.hexagonal_periodic(2**32, 2**32),
+        lambda: tissue.hexagonal_periodic_rotated(2**32, 2**32),
+        lambda: tissue.hexagonal_patch(2**70, 1),
+        lambda: tissue.hexagonal_patch(2**33, 2**33),
+        lambda: tissue.hexagonal_strip(2**32 * 1.87, 2**32 * 1.24),
+        lambda: tissue.hexagonal_strip(1e300, 1.0),
+    ],
+)
 def test_sizes_that_wrap_are_refused(build):
     with pytest.raises(InvalidParameterError, match="too large|would need"):
         build()
@@ -112,13 +116,16 @@ def test_the_hanging_mutation_is_refused(sealed_h5, tmp_path):
     data[at + 16 : at + 32] = bytes(16)
     bad = tmp_path / "bad.h5"
     bad.write_bytes(bytes(data))
-    r = _python(f"""
+    r = _python(
+        f"""
         import tissue
         try:
             tissue.load({str(bad)!r})
         except tissue.InvalidTissueError as exc:
             print("refused:", exc)
-    """, timeout=60)
+    """,
+        timeout=60,
+    )
     assert r.returncode == 0 and "refused:" in r.stdout and "checksum" in r.stdout, r.stderr
 
 
@@ -149,7 +156,11 @@ def test_unsealed_hdf5_of_older_versions_still_loads(tmp_path):
     offsets, flat = t._core.cells_csr()
     with h5py.File(path, "w") as f:  # the layout written before the seal
         f.attrs["format"], f.attrs["version"] = "tissue-snapshot", 1
-        f["vertices"], f["cell_offsets"], f["cell_vertices"] = t.vertices, offsets.astype(np.int64), flat.astype(np.int64)
+        f["vertices"], f["cell_offsets"], f["cell_vertices"] = (
+            t.vertices,
+            offsets.astype(np.int64),
+            flat.astype(np.int64),
+        )
     assert np.array_equal(tissue.load(path).vertices, t.vertices)
 
 
@@ -193,8 +204,13 @@ def test_full_disk_h5_save_exits_cleanly(tmp_path):
     tmpfs when we may mount one, else ENOSPC from the write."""
     mnt = tmp_path / "tiny"
     mnt.mkdir()
-    mounted = os.geteuid() == 0 and subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)],
-                                                   capture_output=True).returncode == 0
+    mounted = (
+        os.geteuid() == 0
+        and subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)], capture_output=True
+        ).returncode
+        == 0
+    )
     try:
         code = f"""
             import errno, tissue
@@ -219,14 +235,30 @@ def test_full_disk_h5_save_exits_cleanly(tmp_path):
 # -- 4. two runs, one --out -------------------------------------------------------------------------
 
 
-STRETCH = ["-m", "tissue", "stretch", "--length", "4", "--width", "2", "--step", "0.05", "--max-stretch", "1.2",
-           "--snapshots", "1.1", "--no-figures", "--quiet"]
+STRETCH = [
+    "-m",
+    "tissue",
+    "stretch",
+    "--length",
+    "4",
+    "--width",
+    "2",
+    "--step",
+    "0.05",
+    "--max-stretch",
+    "1.2",
+    "--snapshots",
+    "1.1",
+    "--no-figures",
+    "--quiet",
+]
 
 
 def test_a_second_run_into_a_folder_in_use_is_refused(tmp_path):
     with folder_lock(tmp_path):
-        r = subprocess.run([sys.executable, *STRETCH, "--out", str(tmp_path)], capture_output=True, text=True,
-                           timeout=120, env=ENV)
+        r = subprocess.run(
+            [sys.executable, *STRETCH, "--out", str(tmp_path)], capture_output=True, text=True, timeout=120, env=ENV
+        )
     assert r.returncode == 2
     assert f"in use by another run (pid {os.getpid()})" in r.stderr
     assert not (tmp_path / "curve.csv").exists()
@@ -238,8 +270,9 @@ def test_the_lock_is_released_and_a_fresh_run_clears_the_files_it_owns(tmp_path)
     stale.write_bytes(b"an earlier run's snapshot")
     mine = tmp_path / "notes.txt"
     mine.write_text("not the run's")
-    r = subprocess.run([sys.executable, *STRETCH, "--out", str(tmp_path)], capture_output=True, text=True,
-                       timeout=120, env=ENV)
+    r = subprocess.run(
+        [sys.executable, *STRETCH, "--out", str(tmp_path)], capture_output=True, text=True, timeout=120, env=ENV
+    )
     assert r.returncode == 0, r.stderr
     assert not stale.exists() and mine.exists()
     assert [p.name for p in (tmp_path / "snapshots").iterdir()] == ["stretch_1.100.npz"]
@@ -248,8 +281,16 @@ def test_the_lock_is_released_and_a_fresh_run_clears_the_files_it_owns(tmp_path)
 
 
 def test_concurrent_runs_never_kill_each_other(tmp_path):
-    procs = [subprocess.Popen([sys.executable, *STRETCH, "--out", str(tmp_path)], stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True, env=ENV) for _ in range(2)]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, *STRETCH, "--out", str(tmp_path)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=ENV,
+        )
+        for _ in range(2)
+    ]
     outs = [p.communicate(timeout=180) for p in procs]
     codes = sorted(p.returncode for p in procs)
     assert codes in ([0, 0], [0, 2]), outs  # both ran one after the other, or one was refused
@@ -363,34 +404,43 @@ def test_far_apart_pieces_are_validated():
 # -- unclear or missing errors: each a TissueError naming the argument ------------------------------
 
 
-@pytest.mark.parametrize("call, match", [
-    (lambda t: t.t1(2**70), "edge"),
-    (lambda t: t.t1(-1), "edge"),
-    (lambda t: t.t1(10**6), "out of range"),
-    (lambda t: t.classify_edge(0, fixed=[10**6]), "fixed entry 1000000 out of range"),
-    (lambda t: t.t1(0, fixed=[2**70]), "fixed"),
-    (lambda t: t.t1(0, fixed=[-3]), "fixed"),
-    (lambda t: t.relax(0.16, 3.7, max_iter=2**70), "max_iter"),
-    (lambda t: t.relax(0.16, 3.7, max_iter=1.5), "max_iter"),
-    (lambda t: t.relax(0.16, 3.7, max_iter=True), "max_iter"),
-    (lambda t: t.relax(0.16, 3.7, max_iter=-1), "max_iter"),
-    (lambda t: t.relax(0.16, 3.7, fixed=np.ma.masked_array(np.zeros((t.n_vertices, 2), bool), mask=True)), "masked"),
-    (lambda t: tissue.Scene(t, 0.16, 3.7).solve(step=2**70), "step"),
-    (lambda t: tissue.Scene(t, 0.16, 3.7).set_group("g", [t.n_vertices]), "out of range"),
-])
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda t: t.t1(2**70), "edge"),
+        (lambda t: t.t1(-1), "edge"),
+        (lambda t: t.t1(10**6), "out of range"),
+        (lambda t: t.classify_edge(0, fixed=[10**6]), "fixed entry 1000000 out of range"),
+        (lambda t: t.t1(0, fixed=[2**70]), "fixed"),
+        (lambda t: t.t1(0, fixed=[-3]), "fixed"),
+        (lambda t: t.relax(0.16, 3.7, max_iter=2**70), "max_iter"),
+        (lambda t: t.relax(0.16, 3.7, max_iter=1.5), "max_iter"),
+        (lambda t: t.relax(0.16, 3.7, max_iter=True), "max_iter"),
+        (lambda t: t.relax(0.16, 3.7, max_iter=-1), "max_iter"),
+        (
+            lambda t: t.relax(0.16, 3.7, fixed=np.ma.masked_array(np.zeros((t.n_vertices, 2), bool), mask=True)),
+            "masked",
+        ),
+        (lambda t: tissue.Scene(t, 0.16, 3.7).solve(step=2**70), "step"),
+        (lambda t: tissue.Scene(t, 0.16, 3.7).set_group("g", [t.n_vertices]), "out of range"),
+    ],
+)
 def test_bad_arguments_are_tissue_errors(call, match):
     t = tissue.hexagonal_patch(3, 3)
     with pytest.raises(TissueError, match=match):
         call(t)
 
 
-@pytest.mark.parametrize("make", [
-    lambda: tissue.RelaxOptions(max_iter=True),
-    lambda: tissue.RelaxOptions(max_iter=2.0),
-    lambda: tissue.RelaxOptions(max_iter=2**64),
-    lambda: tissue.T1Options(max_per_solve=False),
-    lambda: tissue.BoxOptions(max_iter=2**70),
-])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: tissue.RelaxOptions(max_iter=True),
+        lambda: tissue.RelaxOptions(max_iter=2.0),
+        lambda: tissue.RelaxOptions(max_iter=2**64),
+        lambda: tissue.T1Options(max_per_solve=False),
+        lambda: tissue.BoxOptions(max_iter=2**70),
+    ],
+)
 def test_count_options_refuse_bools_floats_and_overflow(make):
     with pytest.raises(InvalidParameterError):
         make()
@@ -446,7 +496,7 @@ def test_damaged_checkpoint_headers_are_checkpoint_errors(tmp_path):
         if at < 0:
             continue
         bad = bytearray(data)
-        bad[at : at + 3] = b"(\"\x00"
+        bad[at : at + 3] = b'("\x00'
         ck.write_bytes(bytes(bad))
         with pytest.raises(CheckpointError):
             tissue.io.checkpoints.read(ck, "stretch")
@@ -458,8 +508,15 @@ def test_ensemble_validates_before_running_any_sample(tmp_path):
     from tissue import cli
 
     out = tmp_path / "e.csv"
-    for bad in (["--aspect", "-1"], ["--step", "0.5"], ["--lloyd", "-2"], ["--first-seed", "-1"], ["--cells", "1"],
-                ["--chi", "nan"], ["--kappa", "-1"]):
+    for bad in (
+        ["--aspect", "-1"],
+        ["--step", "0.5"],
+        ["--lloyd", "-2"],
+        ["--first-seed", "-1"],
+        ["--cells", "1"],
+        ["--chi", "nan"],
+        ["--kappa", "-1"],
+    ):
         assert cli.main(["ensemble", "--samples", "2", "--quiet", "--out", str(out), *bad]) == 2, bad
         assert not out.exists() and not Path(f"{out}.partial").exists()
 
@@ -504,7 +561,11 @@ def test_hints_name_a_remedy_for_the_solver_in_use():
 def test_ctrl_c_stops_a_loop_of_tensile_tests():
     """Ctrl-C used to return an interrupted result and let the loop go on; now the run raises
     RunInterrupted (a KeyboardInterrupt) with the partial result attached."""
-    p = subprocess.Popen([sys.executable, "-c", textwrap.dedent("""
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            textwrap.dedent("""
         import tissue
         n = 0
         try:
@@ -514,7 +575,13 @@ def test_ctrl_c_stops_a_loop_of_tensile_tests():
                 n += 1
         except tissue.errors.RunInterrupted as exc:
             print("stopped after", n, "runs; partial steps", exc.result.summary["steps"], flush=True)
-    """)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    """),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
     assert p.stdout.readline().strip() == "step"
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=120)

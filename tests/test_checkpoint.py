@@ -98,13 +98,37 @@ def test_sigint_mid_solve_rolls_back_to_the_last_step(reference, tmp_path):
 
 
 def _cli(out: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "tissue", "stretch", "--length", "12", "--width", "4", "--step", "0.002",
-            "--max-stretch", "1.9", "--grip", "clamp", "--snapshots", "1.3,1.6,1.8", "--no-figures", "--quiet", "--out", str(out), *extra]
+    return [
+        sys.executable,
+        "-m",
+        "tissue",
+        "stretch",
+        "--length",
+        "12",
+        "--width",
+        "4",
+        "--step",
+        "0.002",
+        "--max-stretch",
+        "1.9",
+        "--grip",
+        "clamp",
+        "--snapshots",
+        "1.3,1.6,1.8",
+        "--no-figures",
+        "--quiet",
+        "--out",
+        str(out),
+        *extra,
+    ]
 
 
 def _outputs(out: Path) -> dict[str, bytes]:
-    files = {p.relative_to(out).as_posix(): p.read_bytes() for p in sorted(out.rglob("*"))
-             if p.is_file() and p.name != tissue.io.atomic.LOCK_NAME}  # the lock holds the pid: not a result
+    files = {
+        p.relative_to(out).as_posix(): p.read_bytes()
+        for p in sorted(out.rglob("*"))
+        if p.is_file() and p.name != tissue.io.atomic.LOCK_NAME
+    }  # the lock holds the pid: not a result
     summary = json.loads(files.pop("summary.json"))
     for k in NOT_RESULTS:
         summary.pop(k, None)
@@ -211,8 +235,26 @@ def test_sigkill_of_an_ensemble_then_resume_gives_the_same_table(tmp_path):
     from tissue import sweep
 
     def cmd(out: Path, *extra: str) -> list[str]:
-        return [sys.executable, "-m", "tissue", "ensemble", "--samples", "6", "--cells", "60", "--aspect", "2",
-                "--step", "0.005", "--workers", "1", "--quiet", "--out", str(out), *extra]
+        return [
+            sys.executable,
+            "-m",
+            "tissue",
+            "ensemble",
+            "--samples",
+            "6",
+            "--cells",
+            "60",
+            "--aspect",
+            "2",
+            "--step",
+            "0.005",
+            "--workers",
+            "1",
+            "--quiet",
+            "--out",
+            str(out),
+            *extra,
+        ]
 
     ref, killed = tmp_path / "ref.csv", tmp_path / "killed.csv"
     subprocess.run(cmd(ref), check=True, timeout=600)
@@ -231,8 +273,10 @@ def test_sigkill_of_an_ensemble_then_resume_gives_the_same_table(tmp_path):
     subprocess.run(cmd(killed, "--resume"), check=True, timeout=600)
 
     def results(path: Path) -> list[dict]:
-        return [{k: repr(v) for k, v in r.items() if k not in ("seconds", "wall_seconds")}  # repr: nan == nan
-                for r in sweep.read_csv(path).rows]
+        return [
+            {k: repr(v) for k, v in r.items() if k not in ("seconds", "wall_seconds")}  # repr: nan == nan
+            for r in sweep.read_csv(path).rows
+        ]
 
     assert results(killed) == results(ref)
 

@@ -133,7 +133,9 @@ def test_forces_bitwise_identical_for_1_and_2_threads():
     out = {}
     for n in ("1", "2"):
         env = dict(os.environ, RAYON_NUM_THREADS=n)
-        out[n] = subprocess.run([sys.executable, "-c", THREADS_SCRIPT], env=env, capture_output=True, text=True, check=True).stdout
+        out[n] = subprocess.run(
+            [sys.executable, "-c", THREADS_SCRIPT], env=env, capture_output=True, text=True, check=True
+        ).stdout
     assert out["1"] == out["2"]
 
 

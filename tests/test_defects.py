@@ -61,8 +61,11 @@ def test_slip_step_control_has_no_interior_defect():
 def test_defect_pair_sits_at_the_requested_site(where):
     ref = tissue.hexagonal_strip(30, 10)
     v = ref.vertices
-    want = (0.5 * (v[:, 0].min() + v[:, 0].max()), 0.5 * (centroids(ref)[:, 1].min() + centroids(ref)[:, 1].max())) \
-        if where is None else where
+    want = (
+        (0.5 * (v[:, 0].min() + v[:, 0].max()), 0.5 * (centroids(ref)[:, 1].min() + centroids(ref)[:, 1].max()))
+        if where is None
+        else where
+    )
     t, site = defects.defect_pair(30, 10, site=where, relax=False)
     c = centroids(t)
     assert site.x == pytest.approx(0.5 * (c[site.pentagon, 0] + c[site.heptagon, 0]))
@@ -224,11 +227,19 @@ def _fake(lam, s, width, ruptured=True):
     """A result-like object: a curve, no events, no snapshots, a hexagonal patch as 'initial'
     (cell width 0.93)."""
     lam = np.asarray(lam, float)
-    curve = {"stretch": lam, "stress": np.asarray(s, float), "min_width": np.asarray(width, float),
-             "t1_count": np.zeros(len(lam), int), "rearranged_fraction": np.zeros(len(lam))}
+    curve = {
+        "stretch": lam,
+        "stress": np.asarray(s, float),
+        "min_width": np.asarray(width, float),
+        "t1_count": np.zeros(len(lam), int),
+        "rearranged_fraction": np.zeros(len(lam)),
+    }
     initial = tissue.hexagonal_patch(4, 4)
-    summary = {"ruptured": ruptured, "failure_stretch": float(lam[-1]) if ruptured else math.nan,
-               "initial_width": disorder.mean_width(initial)}
+    summary = {
+        "ruptured": ruptured,
+        "failure_stretch": float(lam[-1]) if ruptured else math.nan,
+        "initial_width": disorder.mean_width(initial),
+    }
     return SimpleNamespace(curve=curve, summary=summary, initial=initial, events={}, snapshots=[])
 
 
@@ -323,14 +334,24 @@ def test_analysis_of_a_real_tiny_run(tiny_run):
 
 def test_sample_run_and_ensemble_resume(tmp_path):
     out = tmp_path / "ens.csv"
-    kw = dict(n_cells=40, aspect=2, max_stretch=1.25, step=0.005, out=out, curves=tmp_path / "curves",
-              executor=cf.ThreadPoolExecutor(2), progress=False)
+    kw = dict(
+        n_cells=40,
+        aspect=2,
+        max_stretch=1.25,
+        step=0.005,
+        out=out,
+        curves=tmp_path / "curves",
+        executor=cf.ThreadPoolExecutor(2),
+        progress=False,
+    )
     table = disorder.ensemble(2, **kw)
     assert len(table.ok) == 2, table.failed
     for col in ("seed", "n_defects", "lambda_T", "s_T", "s_star", "failure_stretch", "mode", "n_necks", "wall_seconds"):
         assert col in table.columns
     assert sorted(table.column("seed").tolist()) == [0, 1]
-    curve, events, snaps = disorder.load_run(tmp_path / "curves" / f"{disorder.sample_key(dict(n_cells=40, aspect=2, seed=0))}.npz")
+    curve, events, snaps = disorder.load_run(
+        tmp_path / "curves" / f"{disorder.sample_key(dict(n_cells=40, aspect=2, seed=0))}.npz"
+    )
     assert curve["stretch"][-1] == pytest.approx(1.25) and "kind" in events
     assert snaps[0]["stretch"] == 1.0 and snaps[0]["tissue"].n_cells == 40
     snaps[-1]["tissue"].check()
@@ -350,7 +371,9 @@ def test_full_size_defect_pair_sets_the_neck_position():
     for x in (8.0, 15.0, 22.0):
         t, site = defects.defect_pair(30, 10, site=(x, 4.65))
         x_site = centroids(t)[[site.pentagon, site.heptagon], 0].mean()
-        r = uniaxial_stretch(tissue=t, max_stretch=1.6, snapshot_stretches=tuple(np.round(np.arange(1.0, 1.6, 0.025), 3)))
+        r = uniaxial_stretch(
+            tissue=t, max_stretch=1.6, snapshot_stretches=tuple(np.round(np.arange(1.0, 1.6, 0.025), 3))
+        )
         pos = disorder.neck_position(r, site=x_site)
         assert abs(pos["x_first_t1_offset"]) < 2.2, pos
 

@@ -15,15 +15,26 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def run(script: str, *args: str) -> subprocess.CompletedProcess:
-    p = subprocess.run([sys.executable, str(ROOT / "examples" / script), *args], cwd=ROOT,
-                       capture_output=True, text=True, timeout=1800)
+    p = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / script), *args], cwd=ROOT, capture_output=True, text=True, timeout=1800
+    )
     assert p.returncode == 0, p.stderr[-2000:]
     return p
 
 
 def test_validation_quick(tmp_path):
-    p = run("validation.py", "--quick", "--workers", "2", "--out", str(tmp_path / "v"),
-            "--figures", str(tmp_path / "fig"), "--doc", str(tmp_path / "validation.md"))
+    p = run(
+        "validation.py",
+        "--quick",
+        "--workers",
+        "2",
+        "--out",
+        str(tmp_path / "v"),
+        "--figures",
+        str(tmp_path / "fig"),
+        "--doc",
+        str(tmp_path / "validation.md"),
+    )
     doc = (tmp_path / "validation.md").read_text()
     assert doc.count("\n| 3.") == 3 and "Differences above 3 %" in doc
     assert (tmp_path / "fig" / "fig7_chi_sweep.png").stat().st_size > 20_000
@@ -31,7 +42,9 @@ def test_validation_quick(tmp_path):
 
 
 def test_fig8_quick(tmp_path):
-    p = run("fig8_size.py", "--quick", "--workers", "2", "--out", str(tmp_path / "r"), "--figure", str(tmp_path / "f.png"))
+    p = run(
+        "fig8_size.py", "--quick", "--workers", "2", "--out", str(tmp_path / "r"), "--figure", str(tmp_path / "f.png")
+    )
     assert p.stdout.count("symmetric") >= 4
     # The periodic box, the infinite-size limit, bifurcates at Eq 18's lambda_T and s_T.
     assert re.search(r"\| 4 x 4 \| 16 \| 1\.532 \| 0\.0521 \| [+-]0\.0 % \|", p.stdout)
@@ -44,7 +57,20 @@ def test_fig6_theory(tmp_path):
 
 
 def test_fig2_quick(tmp_path):
-    run("fig2_necking.py", "--length", "8", "--width", "4", "--step", "0.01", "--max-stretch", "2", "--quiet", "--out", str(tmp_path))
+    run(
+        "fig2_necking.py",
+        "--length",
+        "8",
+        "--width",
+        "4",
+        "--step",
+        "0.01",
+        "--max-stretch",
+        "2",
+        "--quiet",
+        "--out",
+        str(tmp_path),
+    )
     assert (tmp_path / "fig2_necking.png").stat().st_size > 20_000
 
 
@@ -61,7 +87,15 @@ def test_stability_full(tmp_path):
 
 @pytest.mark.slow
 def test_validation_full(tmp_path):
-    run("validation.py", "--out", str(tmp_path / "v"), "--figures", str(tmp_path / "fig"), "--doc", str(tmp_path / "validation.md"))
+    run(
+        "validation.py",
+        "--out",
+        str(tmp_path / "v"),
+        "--figures",
+        str(tmp_path / "fig"),
+        "--doc",
+        str(tmp_path / "validation.md"),
+    )
 
 
 @pytest.mark.slow
@@ -76,7 +110,18 @@ def test_defect_and_disorder_figures_quick(tmp_path, script):
 
 
 def test_fig11_ensemble_quick(tmp_path):
-    run("fig11_ensemble.py", "--quick", "--samples", "3", "--chi-samples", "1", "--data", str(tmp_path / "d"), "--out", str(tmp_path / "f"))
+    run(
+        "fig11_ensemble.py",
+        "--quick",
+        "--samples",
+        "3",
+        "--chi-samples",
+        "1",
+        "--data",
+        str(tmp_path / "d"),
+        "--out",
+        str(tmp_path / "f"),
+    )
     assert any(p.suffix == ".png" for p in (tmp_path / "f").rglob("*"))
 
 
@@ -91,8 +136,25 @@ def test_ensemble_shapes_quick_stops_no_sample(tmp_path):
 def test_ensemble_cli_resumes(tmp_path):
     """`tissue ensemble` writes one row per sample and a second call computes nothing new."""
     out = tmp_path / "e.csv"
-    args = [sys.executable, "-m", "tissue", "ensemble", "--samples", "2", "--cells", "40", "--aspect", "2",
-            "--step", "0.01", "--workers", "1", "--quiet", "--out", str(out)]
+    args = [
+        sys.executable,
+        "-m",
+        "tissue",
+        "ensemble",
+        "--samples",
+        "2",
+        "--cells",
+        "40",
+        "--aspect",
+        "2",
+        "--step",
+        "0.01",
+        "--workers",
+        "1",
+        "--quiet",
+        "--out",
+        str(out),
+    ]
     subprocess.run(args, check=True, timeout=600, cwd=ROOT)
     first = out.read_text()
     assert len(first.strip().splitlines()) == 3
@@ -101,6 +163,8 @@ def test_ensemble_cli_resumes(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("script", ["fig9_defect_pair.py", "fig10_disordered.py", "fig11_ensemble.py", "figS1_elastic.py", "figS2_modes.py"])
+@pytest.mark.parametrize(
+    "script", ["fig9_defect_pair.py", "fig10_disordered.py", "fig11_ensemble.py", "figS1_elastic.py", "figS2_modes.py"]
+)
 def test_defect_and_disorder_figures_full(tmp_path, script):
     run(script, "--out", str(tmp_path))

@@ -40,7 +40,9 @@ def check_grips(run: _Run, lines: dict[str, np.ndarray], n_gripped: int) -> None
         np.testing.assert_allclose(run.scene.reaction(name), -forces[members].sum(axis=0), rtol=1e-12, atol=1e-14)
     counts = run.scene.event_counts()
     released = sum(counts.get(k, 0) for k in GRIP_KINDS) - counts.get("grip_join", 0)
-    assert sum(len(run.scene.group(n)) for n in lines) == n_gripped - released, f"step {run.step}: a vertex left a grip unlogged"
+    assert sum(len(run.scene.group(n)) for n in lines) == n_gripped - released, (
+        f"step {run.step}: a vertex left a grip unlogged"
+    )
 
 
 def test_sliding_grips_hold_every_end_vertex_at_every_step_to_rupture():

@@ -48,20 +48,30 @@ def assert_matches_fd(t: tissue.Tissue, model: tissue.VertexModel, n_cols: int =
 MODEL = tissue.VertexModel(KAPPA, CHI)
 
 
-@pytest.mark.parametrize("build", [
-    lambda: tissue.hexagonal_patch(4, 3),
-    lambda: perturbed(tissue.hexagonal_strip(12, 5), 0.08, 3),
-    lambda: tissue.voronoi_tissue(40, aspect=2.0, seed=5),
-    lambda: perturbed(tissue.hexagonal_periodic(4, 4), 0.05, 1),
-    lambda: perturbed(tissue.hexagonal_periodic_rotated(6, 2), 0.05, 2),
-], ids=["hexagonal", "perturbed strip", "voronoi", "periodic", "periodic rotated"])
+@pytest.mark.parametrize(
+    "build",
+    [
+        lambda: tissue.hexagonal_patch(4, 3),
+        lambda: perturbed(tissue.hexagonal_strip(12, 5), 0.08, 3),
+        lambda: tissue.voronoi_tissue(40, aspect=2.0, seed=5),
+        lambda: perturbed(tissue.hexagonal_periodic(4, 4), 0.05, 1),
+        lambda: perturbed(tissue.hexagonal_periodic_rotated(6, 2), 0.05, 2),
+    ],
+    ids=["hexagonal", "perturbed strip", "voronoi", "periodic", "periodic rotated"],
+)
 def test_hessian_matches_central_differences(build):
     assert_matches_fd(build(), MODEL)
 
 
 @settings(max_examples=15, deadline=None)
-@given(st.integers(1, 5), st.integers(1, 5), st.floats(0.0, 0.1), st.integers(0, 2**31),
-       st.floats(0.01, 1.0), st.floats(3.0, 4.5))
+@given(
+    st.integers(1, 5),
+    st.integers(1, 5),
+    st.floats(0.0, 0.1),
+    st.integers(0, 2**31),
+    st.floats(0.01, 1.0),
+    st.floats(3.0, 4.5),
+)
 def test_hessian_matches_central_differences_on_random_tissues(cols, rows, amp, seed, kappa, chi):
     t = perturbed(tissue.hexagonal_patch(cols, rows), amp, seed)
     assert_matches_fd(t, tissue.VertexModel(kappa, chi), n_cols=12, seed=seed)
@@ -93,12 +103,16 @@ def test_fixed_rows_and_columns_are_left_out():
 
 
 def test_hessian_is_bitwise_the_same_on_one_and_two_threads():
-    code = ("import hashlib, tissue; t = tissue.voronoi_tissue(3000, seed=1); h = t.hessian(0.16, 3.7); "
-            "print(h.nnz, hashlib.sha256(h.data.tobytes() + h.indices.tobytes()).hexdigest())")
+    code = (
+        "import hashlib, tissue; t = tissue.voronoi_tissue(3000, seed=1); h = t.hessian(0.16, 3.7); "
+        "print(h.nnz, hashlib.sha256(h.data.tobytes() + h.indices.tobytes()).hexdigest())"
+    )
     outs = []
     for threads in ("1", "2"):
         env = {**os.environ, "RAYON_NUM_THREADS": threads}
-        outs.append(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout)
+        outs.append(
+            subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
+        )
     assert outs[0] == outs[1]
 
 
@@ -158,9 +172,9 @@ def test_mirror_symmetry_tells_a_neck_from_a_shear_band():
     t = tissue.hexagonal_strip(20, 8)
     x = t.vertices
     yc = 0.5 * (x[:, 1].min() + x[:, 1].max())
-    bump = np.exp(-((x[:, 0] - x[:, 0].mean()) / 3) ** 2)
-    neck = np.column_stack([np.zeros(len(x)), -(x[:, 1] - yc) * bump])   # edges towards each other
-    shear = np.column_stack([np.zeros(len(x)), bump])                    # both edges the same way
+    bump = np.exp(-(((x[:, 0] - x[:, 0].mean()) / 3) ** 2))
+    neck = np.column_stack([np.zeros(len(x)), -(x[:, 1] - yc) * bump])  # edges towards each other
+    shear = np.column_stack([np.zeros(len(x)), bump])  # both edges the same way
     assert stability.mirror_symmetry(t, neck) > 0.95
     assert stability.mirror_symmetry(t, shear) < -0.95
     assert stability.mode_kind(stability.mirror_symmetry(t, neck)) == "symmetric"
@@ -168,7 +182,9 @@ def test_mirror_symmetry_tells_a_neck_from_a_shear_band():
 
 
 def test_the_tensile_test_records_the_stiffness(tmp_path):
-    r = tissue.uniaxial_stretch(length=8, width=4, step=0.01, max_stretch=1.2, stability=True, snapshot_stretches=(1.0,))
+    r = tissue.uniaxial_stretch(
+        length=8, width=4, step=0.01, max_stretch=1.2, stability=True, snapshot_stretches=(1.0,)
+    )
     c = r.curve
     assert np.all(np.isfinite(c["lowest_eigenvalue"])) and np.all(np.abs(c["mode_symmetry"]) <= 1 + 1e-9)
     before = c["t1_count"] == 0

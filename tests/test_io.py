@@ -32,8 +32,9 @@ SNAPSHOT_SUFFIXES = (".npz", ".h5", ".hdf5")
 def run() -> tissue.StretchResult:
     # About 0.1 s: 28 cells, three snapshots, a few T1s after stretch 1.36 (clamped grips:
     # in the default sliding ones this strip has none before 1.4).
-    return tissue.uniaxial_stretch(length=8, width=4, step=0.01, max_stretch=1.6, grip="clamp",
-                                   snapshot_stretches=(1.0, 1.2, 1.4))
+    return tissue.uniaxial_stretch(
+        length=8, width=4, step=0.01, max_stretch=1.6, grip="clamp", snapshot_stretches=(1.0, 1.2, 1.4)
+    )
 
 
 def sample_events(n: int = 3) -> dict[str, np.ndarray]:
@@ -68,8 +69,15 @@ def topology_changing_frames() -> list[dict]:
     frames.append({"stretch": 1.1, "step": 5, "tissue": t.copy(), "rearranged": np.arange(t.n_cells) % 2 == 0})
     bulk = next(e for e in range(t.n_edges) if t.classify_edge(e) == "bulk")
     t.t1(bulk)
-    frames.append({"stretch": 1.25, "step": 9, "tissue": t.copy(), "cell_stress": t.cell_stress(KAPPA, CHI),
-                   "rearranged": np.ones(t.n_cells, dtype=bool)})
+    frames.append(
+        {
+            "stretch": 1.25,
+            "step": 9,
+            "tissue": t.copy(),
+            "cell_stress": t.cell_stress(KAPPA, CHI),
+            "rearranged": np.ones(t.n_cells, dtype=bool),
+        }
+    )
     assert frames[0]["tissue"].n_vertices != frames[1]["tissue"].n_vertices
     assert not np.array_equal(frames[1]["tissue"].side_counts(), frames[2]["tissue"].side_counts())
     return frames
@@ -81,15 +89,34 @@ def topology_changing_frames() -> list[dict]:
 @pytest.mark.parametrize("suffix", SNAPSHOT_SUFFIXES)
 def test_snapshot_round_trip_with_every_field(tmp_path, run, suffix):
     snap = run.snapshots[-1]
-    meta = {"stretch": snap["stretch"], "step": snap["step"], "kappa": np.float64(0.16), "n": np.int64(3),
-            "grid": np.arange(3), "note": "ü"}
-    path = io.save(tmp_path / f"snap{suffix}", snap["tissue"], cell_stress=snap["cell_stress"], meta=meta,
-                   events=run.events, rearranged=snap["rearranged"])
+    meta = {
+        "stretch": snap["stretch"],
+        "step": snap["step"],
+        "kappa": np.float64(0.16),
+        "n": np.int64(3),
+        "grid": np.arange(3),
+        "note": "ü",
+    }
+    path = io.save(
+        tmp_path / f"snap{suffix}",
+        snap["tissue"],
+        cell_stress=snap["cell_stress"],
+        meta=meta,
+        events=run.events,
+        rearranged=snap["rearranged"],
+    )
     t, extra = io.load_snapshot(path)
     same_tissue(t, snap["tissue"])
     np.testing.assert_array_equal(extra["cell_stress"], snap["cell_stress"])
     np.testing.assert_array_equal(extra["rearranged"], snap["rearranged"])
-    assert extra["meta"] == {"stretch": snap["stretch"], "step": snap["step"], "kappa": 0.16, "n": 3, "grid": [0, 1, 2], "note": "ü"}
+    assert extra["meta"] == {
+        "stretch": snap["stretch"],
+        "step": snap["step"],
+        "kappa": 0.16,
+        "n": 3,
+        "grid": [0, 1, 2],
+        "note": "ü",
+    }
     same_events(extra["events"], run.events)
     same_tissue(tissue.load(path), snap["tissue"])
 
@@ -115,7 +142,9 @@ def test_random_tissues_round_trip_bit_exact_in_both_formats(t):
 
 def test_hdf5_snapshot_layout(tmp_path, strip):
     """The documented layout, read with plain h5py."""
-    path = io.save(tmp_path / "s.h5", strip, cell_stress=strip.cell_stress(KAPPA, CHI), meta={"a": 1}, events=sample_events())
+    path = io.save(
+        tmp_path / "s.h5", strip, cell_stress=strip.cell_stress(KAPPA, CHI), meta={"a": 1}, events=sample_events()
+    )
     with h5py.File(path, "r") as f:
         assert f.attrs["format"] == "tissue-snapshot" and f.attrs["version"] == io.VERSION
         assert json.loads(f.attrs["meta"]) == {"a": 1}
@@ -202,7 +231,9 @@ def _bad_h5_offsets(tmp, strip):
 
 
 def _bad_h5_attr_traj(tmp, t, **attrs):
-    p = io.write_trajectory(tmp / "t.h5", [{"stretch": 1.0, "step": 0, "tissue": t}, {"stretch": 1.1, "step": 1, "tissue": t}])
+    p = io.write_trajectory(
+        tmp / "t.h5", [{"stretch": 1.0, "step": 0, "tissue": t}, {"stretch": 1.1, "step": 1, "tissue": t}]
+    )
     with h5py.File(p, "a") as f:
         for k, v in attrs.items():
             f.attrs[k] = v
@@ -222,37 +253,95 @@ def _clockwise_cell(tmp, strip):
 
 
 BAD_FILES = {
-    "truncated npz": (lambda tmp, t: _truncate(io.save(tmp / "s.npz", t)), r"not a readable tissue (file|snapshot) \(\.npz; truncated or corrupt\?\)"),
-    "truncated h5": (lambda tmp, t: _truncate(io.save(tmp / "s.h5", t, cell_stress=t.cell_stress(KAPPA, CHI))),
-                     r"does not match the SHA-256 checksum written with it \(truncated or corrupt file\)"),
-    "truncated trajectory": (lambda tmp, t: _truncate(io.write_trajectory(tmp / "t.h5", [{"stretch": 1.0, "step": 0, "tissue": t}] * 3), 0.8),
-                             r"does not match the SHA-256 checksum written with it \(truncated or corrupt file\)"),
-    "random bytes": (lambda tmp, t: _write(tmp / "r.npz", np.random.default_rng(0).bytes(4096)),
-                     r"neither \.npz \(zip\) nor HDF5 \(a binary file starting with b'"),
-    "text file": (lambda tmp, t: _write(tmp / "t.h5", b"vertices,cells\n0,1\n"), r"neither \.npz \(zip\) nor HDF5 \(a text file starting with b'vertices"),
+    "truncated npz": (
+        lambda tmp, t: _truncate(io.save(tmp / "s.npz", t)),
+        r"not a readable tissue (file|snapshot) \(\.npz; truncated or corrupt\?\)",
+    ),
+    "truncated h5": (
+        lambda tmp, t: _truncate(io.save(tmp / "s.h5", t, cell_stress=t.cell_stress(KAPPA, CHI))),
+        r"does not match the SHA-256 checksum written with it \(truncated or corrupt file\)",
+    ),
+    "truncated trajectory": (
+        lambda tmp, t: _truncate(
+            io.write_trajectory(tmp / "t.h5", [{"stretch": 1.0, "step": 0, "tissue": t}] * 3), 0.8
+        ),
+        r"does not match the SHA-256 checksum written with it \(truncated or corrupt file\)",
+    ),
+    "random bytes": (
+        lambda tmp, t: _write(tmp / "r.npz", np.random.default_rng(0).bytes(4096)),
+        r"neither \.npz \(zip\) nor HDF5 \(a binary file starting with b'",
+    ),
+    "text file": (
+        lambda tmp, t: _write(tmp / "t.h5", b"vertices,cells\n0,1\n"),
+        r"neither \.npz \(zip\) nor HDF5 \(a text file starting with b'vertices",
+    ),
     "empty file": (lambda tmp, t: _write(tmp / "e.npz", b""), r"neither \.npz \(zip\) nor HDF5 \(an empty file\)"),
     "h5 without format": (_bad_h5_no_format, r"is an HDF5 file but not a tissue file \(no 'format' attribute\)"),
-    "h5 foreign format": (lambda tmp, t: _bad_h5_attr(tmp, t, format="mesh"), r"has format 'mesh'; expected 'tissue-snapshot'"),
-    "h5 newer version": (lambda tmp, t: _bad_h5_attr(tmp, t, version=io.VERSION + 1), rf"snapshot version {io.VERSION + 1}; this tissue reads up to {io.VERSION}"),
-    "npz newer version": (lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), version=np.array(io.VERSION + 1)),
-                          rf"snapshot version {io.VERSION + 1}; this tissue reads up to {io.VERSION}"),
-    "npz version not an integer": (lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), version=np.array("one")), r"snapshot version must be an integer, got 'one'"),
-    "trajectory newer version": (lambda tmp, t: _bad_h5_attr_traj(tmp, t, version=io.TRAJECTORY_VERSION + 1),
-                                 rf"trajectory version {io.TRAJECTORY_VERSION + 1}; this tissue reads up to"),
-    "npz without format": (lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), format=None), r"not a tissue snapshot \(no format='tissue-snapshot' field\)"),
-    "npz missing field": (lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), cell_vertices=None), r"lacks the field 'cell_vertices'"),
-    "npz inconsistent offsets": (lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), cell_offsets=np.array([0, 3, 2, 9])),
-                                 r"cell_offsets is inconsistent with cell_vertices: it decreases at cell 1 \(cell_offsets\[1\] = 3 > cell_offsets\[2\] = 2\)"),
-    "npz offsets past the end": (lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), cell_offsets=t._core.cells_csr()[0].astype(np.int64) + 1),
-                                 r"cell_offsets is inconsistent with cell_vertices: it starts at 1, not 0"),
-    "h5 inconsistent offsets": (_bad_h5_offsets, r"cell_offsets is inconsistent with cell_vertices: it decreases at cell 3"),
-    "npz offsets short of the end": (lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), cell_offsets=t._core.cells_csr()[0][:-1].astype(np.int64)),
-                                     r"cell_offsets is inconsistent with cell_vertices: it ends at \d+ but cell_vertices has \d+ entries"),
-    "npz float indices": (lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), cell_vertices=np.zeros(5)), r"cell_vertices must be a 1-D integer array"),
-    "npz stress shape": (lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), cell_stress=np.zeros((1, 2, 2))), r"cell_stress must be a \(\d+, 2, 2\) float array"),
-    "npz bad meta": (lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), meta=np.array("{not json")), r"meta is not valid JSON"),
+    "h5 foreign format": (
+        lambda tmp, t: _bad_h5_attr(tmp, t, format="mesh"),
+        r"has format 'mesh'; expected 'tissue-snapshot'",
+    ),
+    "h5 newer version": (
+        lambda tmp, t: _bad_h5_attr(tmp, t, version=io.VERSION + 1),
+        rf"snapshot version {io.VERSION + 1}; this tissue reads up to {io.VERSION}",
+    ),
+    "npz newer version": (
+        lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), version=np.array(io.VERSION + 1)),
+        rf"snapshot version {io.VERSION + 1}; this tissue reads up to {io.VERSION}",
+    ),
+    "npz version not an integer": (
+        lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), version=np.array("one")),
+        r"snapshot version must be an integer, got 'one'",
+    ),
+    "trajectory newer version": (
+        lambda tmp, t: _bad_h5_attr_traj(tmp, t, version=io.TRAJECTORY_VERSION + 1),
+        rf"trajectory version {io.TRAJECTORY_VERSION + 1}; this tissue reads up to",
+    ),
+    "npz without format": (
+        lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), format=None),
+        r"not a tissue snapshot \(no format='tissue-snapshot' field\)",
+    ),
+    "npz missing field": (
+        lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), cell_vertices=None),
+        r"lacks the field 'cell_vertices'",
+    ),
+    "npz inconsistent offsets": (
+        lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), cell_offsets=np.array([0, 3, 2, 9])),
+        r"cell_offsets is inconsistent with cell_vertices: it decreases at cell 1 \(cell_offsets\[1\] = 3 > cell_offsets\[2\] = 2\)",
+    ),
+    "npz offsets past the end": (
+        lambda tmp, t: _rewrite_npz(
+            io.save(tmp / "s.npz", t), cell_offsets=t._core.cells_csr()[0].astype(np.int64) + 1
+        ),
+        r"cell_offsets is inconsistent with cell_vertices: it starts at 1, not 0",
+    ),
+    "h5 inconsistent offsets": (
+        _bad_h5_offsets,
+        r"cell_offsets is inconsistent with cell_vertices: it decreases at cell 3",
+    ),
+    "npz offsets short of the end": (
+        lambda tmp, t: _rewrite_npz(
+            io.save(tmp / "s.npz", t), cell_offsets=t._core.cells_csr()[0][:-1].astype(np.int64)
+        ),
+        r"cell_offsets is inconsistent with cell_vertices: it ends at \d+ but cell_vertices has \d+ entries",
+    ),
+    "npz float indices": (
+        lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), cell_vertices=np.zeros(5)),
+        r"cell_vertices must be a 1-D integer array",
+    ),
+    "npz stress shape": (
+        lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), cell_stress=np.zeros((1, 2, 2))),
+        r"cell_stress must be a \(\d+, 2, 2\) float array",
+    ),
+    "npz bad meta": (
+        lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), meta=np.array("{not json")),
+        r"meta is not valid JSON",
+    ),
     "npz clockwise cell": (_clockwise_cell, r"s\.npz: .*cell 2"),
-    "trajectory frame count": (lambda tmp, t: _bad_h5_attr_traj(tmp, t, n_frames=5), r"n_frames = 5 but the file holds 2 frames \(incomplete write\?\)"),
+    "trajectory frame count": (
+        lambda tmp, t: _bad_h5_attr_traj(tmp, t, n_frames=5),
+        r"n_frames = 5 but the file holds 2 frames \(incomplete write\?\)",
+    ),
 }
 
 
@@ -403,7 +492,12 @@ def test_tensile_run_exported_to_vtk_reads_back_with_its_fields(tmp_path, run):
         assert vtu.is_file() and vtu.suffix == ".vtu"
         check_vtu(vtu, snap)
     assert any(s["rearranged"].any() for s in run.snapshots)
-    assert sorted(p.name for p in pvd.parent.iterdir()) == ["run.pvd", "run_000000.vtu", "run_000001.vtu", "run_000002.vtu"]
+    assert sorted(p.name for p in pvd.parent.iterdir()) == [
+        "run.pvd",
+        "run_000000.vtu",
+        "run_000001.vtu",
+        "run_000002.vtu",
+    ]
 
 
 def test_vtk_export_of_a_trajectory_file_with_changing_topology(tmp_path):
@@ -419,7 +513,7 @@ def test_vtk_export_of_a_trajectory_file_with_changing_topology(tmp_path):
 
 def test_vtk_export_of_one_tissue(tmp_path):
     t = tissue.voronoi_tissue(30, 2.0, seed=3)  # mixed side counts
-    (ts, vtu), = parse_pvd(io.export_vtk(tmp_path / "one.pvd", t))
+    ((ts, vtu),) = parse_pvd(io.export_vtk(tmp_path / "one.pvd", t))
     assert ts == 1.0
     check_vtu(vtu, {"tissue": t})
     assert len(meshio.read(vtu).cells) > 1
@@ -457,12 +551,15 @@ def test_periodic_snapshots_keep_the_box_and_images(tmp_path, suffix):
     assert periodic.periodic_box(traj[0]["tissue"]) == periodic.periodic_box(t)
 
 
-@pytest.mark.parametrize("damage, message", [
-    ("no images", "needs both"),
-    ("images shape", "corner_images must be"),
-    ("box shape", "periodic_box must be"),
-    ("wrong image", "twin|tile|area|shift|cover"),
-])
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        ("no images", "needs both"),
+        ("images shape", "corner_images must be"),
+        ("box shape", "periodic_box must be"),
+        ("wrong image", "twin|tile|area|shift|cover"),
+    ],
+)
 def test_bad_periodic_fields_are_refused(tmp_path, damage, message):
     t = _sheared_periodic()
     path = io.save(tmp_path / "p.npz", t)
@@ -481,15 +578,20 @@ def test_bad_periodic_fields_are_refused(tmp_path, damage, message):
         io.load(path)
 
 
-@pytest.mark.parametrize("damage, message", [
-    ("drop a frame", "n_frames = 3 but the file holds 2"),
-    ("drop stretch", "lacks the 'stretch' attribute"),
-    ("newer version", "version"),
-    ("frame not a tissue", "cell_offsets"),
-])
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        ("drop a frame", "n_frames = 3 but the file holds 2"),
+        ("drop stretch", "lacks the 'stretch' attribute"),
+        ("newer version", "version"),
+        ("frame not a tissue", "cell_offsets"),
+    ],
+)
 def test_bad_npz_trajectories_are_refused(tmp_path, damage, message):
     t = tissue.hexagonal_patch(3, 3)
-    path = io.write_trajectory(tmp_path / "t.npz", [{"stretch": 1.0 + i / 10, "step": i, "tissue": t} for i in range(3)])
+    path = io.write_trajectory(
+        tmp_path / "t.npz", [{"stretch": 1.0 + i / 10, "step": i, "tissue": t} for i in range(3)]
+    )
     with np.load(path) as z:
         data = {k: z[k] for k in z.files}
     if damage == "drop a frame":

@@ -13,19 +13,45 @@ PACKAGE = Path(__file__).resolve().parents[1] / "python" / "tissue"
 
 #: Floor of every module, lowest first; a module may import only from its own floor or below.
 FLOORS: dict[str, int] = {
-    "tissue._core": 0, "tissue.errors": 0, "tissue._validate": 0, "tissue._progress": 0, "tissue._polygons": 0,
-    "tissue._tissue": 1, "tissue.scene": 1, "tissue.builders": 1, "tissue.params": 1, "tissue.threads": 1,
-    "tissue.measure": 2, "tissue.theory": 2, "tissue.reference": 2, "tissue.stability": 2,
+    "tissue._core": 0,
+    "tissue.errors": 0,
+    "tissue._validate": 0,
+    "tissue._progress": 0,
+    "tissue._polygons": 0,
+    "tissue._tissue": 1,
+    "tissue.scene": 1,
+    "tissue.builders": 1,
+    "tissue.params": 1,
+    "tissue.threads": 1,
+    "tissue.measure": 2,
+    "tissue.theory": 2,
+    "tissue.reference": 2,
+    "tissue.stability": 2,
     "tissue.io": 3,
     "tissue.sweep": 4,
-    "tissue.tensile": 5, "tissue.periodic": 5,
-    "tissue.defects": 6, "tissue.disorder": 6,
+    "tissue.tensile": 5,
+    "tissue.periodic": 5,
+    "tissue.defects": 6,
+    "tissue.disorder": 6,
     "tissue.plotting": 7,
-    "tissue.cli": 8, "tissue.__main__": 8, "tissue": 9,
+    "tissue.cli": 8,
+    "tissue.__main__": 8,
+    "tissue": 9,
 }
 
 #: May be imported inside a function: optional dependencies the package works without.
-OPTIONAL = {"distributed", "dask", "tyssue", "pandas", "shapely", "xarray", "imageio", "imageio_ffmpeg", "IPython", "matplotlib"}
+OPTIONAL = {
+    "distributed",
+    "dask",
+    "tyssue",
+    "pandas",
+    "shapely",
+    "xarray",
+    "imageio",
+    "imageio_ffmpeg",
+    "IPython",
+    "matplotlib",
+}
 
 
 def _modules() -> dict[str, Path]:
@@ -93,7 +119,9 @@ def test_imports_only_from_lower_floors(module):
     for target in top:
         if target == "tissue._core":
             continue
-        assert _floor(target) <= own, f"{module} (floor {own}) imports {target} (floor {_floor(target)}), a floor above it"
+        assert _floor(target) <= own, (
+            f"{module} (floor {own}) imports {target} (floor {_floor(target)}), a floor above it"
+        )
 
 
 @pytest.mark.parametrize("module", sorted(MODULES))
@@ -131,6 +159,10 @@ def test_no_import_cycles():
 
 
 def test_floor_table_matches_the_package():
-    stale = [m for m in FLOORS if m != "tissue._core" and m not in MODULES and not any(k.startswith(m + ".") for k in MODULES)]
+    stale = [
+        m
+        for m in FLOORS
+        if m != "tissue._core" and m not in MODULES and not any(k.startswith(m + ".") for k in MODULES)
+    ]
     optional_later: set[str] = set()
     assert not [m for m in stale if m not in optional_later], f"FLOORS names modules that do not exist: {stale}"

@@ -24,7 +24,9 @@ def test_there_are_notebooks():
 def test_notebook_runs(path, tmp_path):
     nb = nbformat.read(path, as_version=4)
     assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), "commit notebooks without outputs"
-    client = nbclient.NotebookClient(nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}})
+    client = nbclient.NotebookClient(
+        nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}
+    )
     client.execute()
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
     assert not errors
@@ -38,7 +40,10 @@ def test_notebook_runs(path, tmp_path):
 def test_notebooks_are_generated_from_make_notebooks(tmp_path):
     """The committed notebooks are exactly what examples/make_notebooks.py writes (edit the
     script, then run it)."""
-    subprocess.run([sys.executable, str(ROOT / "examples" / "make_notebooks.py"), "--out", str(tmp_path)], check=True,
-                   capture_output=True)
+    subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "make_notebooks.py"), "--out", str(tmp_path)],
+        check=True,
+        capture_output=True,
+    )
     fresh = {p.name: p.read_text() for p in sorted(tmp_path.glob("*.ipynb"))}
     assert fresh == {p.name: p.read_text() for p in NOTEBOOKS}

@@ -312,8 +312,13 @@ def test_periodic_uniaxial_validates():
     with pytest.raises(InvalidParameterError):
         P.periodic_uniaxial(4, 4, t1_mode="bogus", stretches=np.array([1.0]))
     with pytest.raises(InvalidParameterError, match="periodic"):
-        tissue._core.PeriodicUniaxial(tissue.hexagonal_patch(3, 3)._core, tissue.VertexModel(0.16, 3.7),
-                                      tissue.RelaxOptions(), None, tissue.BoxOptions())
+        tissue._core.PeriodicUniaxial(
+            tissue.hexagonal_patch(3, 3)._core,
+            tissue.VertexModel(0.16, 3.7),
+            tissue.RelaxOptions(),
+            None,
+            tissue.BoxOptions(),
+        )
 
 
 def test_a_short_wrapped_edge_is_found_and_transformed():

@@ -165,9 +165,25 @@ def test_tensile_run_is_bitwise_identical_for_1_and_2_threads():
     assert out[0]["events"] > 0
 
 
-PUBLIC_MODULES = ("tissue", "tissue.io", "tissue.theory", "tissue.tensile", "tissue.scene", "tissue.plotting",
-                  "tissue.sweep", "tissue.defects", "tissue.disorder", "tissue.periodic", "tissue.io.checkpoints", "tissue.measure", "tissue.io",
-                  "tissue.builders", "tissue.reference", "tissue.errors", "tissue.cli")
+PUBLIC_MODULES = (
+    "tissue",
+    "tissue.io",
+    "tissue.theory",
+    "tissue.tensile",
+    "tissue.scene",
+    "tissue.plotting",
+    "tissue.sweep",
+    "tissue.defects",
+    "tissue.disorder",
+    "tissue.periodic",
+    "tissue.io.checkpoints",
+    "tissue.measure",
+    "tissue.io",
+    "tissue.builders",
+    "tissue.reference",
+    "tissue.errors",
+    "tissue.cli",
+)
 
 
 def test_every_public_function_and_method_has_a_docstring():
@@ -236,10 +252,13 @@ def test_a_run_that_folds_the_tissue_stops_and_says_where():
     catches it; before that check the run carried on to a runaway T1 cascade at 1.178. Clamped
     grips, as when it was found (in the default sliding grips it does not fold)."""
     t = _free_relaxed_cut_strip(300, 3.0, 27)
-    r = tissue.uniaxial_stretch(tissue=t, kappa=0.16, chi=3.5, step=0.001, max_stretch=1.15, grip="clamp",
-                                snapshot_stretches=())
+    r = tissue.uniaxial_stretch(
+        tissue=t, kappa=0.16, chi=3.5, step=0.001, max_stretch=1.15, grip="clamp", snapshot_stretches=()
+    )
     stopped = r.summary["stopped"]
-    assert stopped.startswith("NumericalError at step 75") and "folded over itself" in stopped and "intersect" in stopped
+    assert (
+        stopped.startswith("NumericalError at step 75") and "folded over itself" in stopped and "intersect" in stopped
+    )
     r.final.check_planar()  # rolled back to the last planar equilibrium
     assert r.summary["steps"] == 74
 

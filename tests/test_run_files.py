@@ -74,8 +74,15 @@ def test_vtk_from_a_cli_runs_snapshots(run_dir, tmp_path):
     frames = []
     for path in sorted((run_dir / "snapshots").glob("*.npz")):
         t, extra = tissue.io.load_snapshot(path)
-        frames.append({"stretch": extra["meta"]["stretch"], "step": extra["meta"]["step"], "tissue": t,
-                       "cell_stress": extra["cell_stress"], "rearranged": extra["rearranged"]})
+        frames.append(
+            {
+                "stretch": extra["meta"]["stretch"],
+                "step": extra["meta"]["step"],
+                "tissue": t,
+                "cell_stress": extra["cell_stress"],
+                "rearranged": extra["rearranged"],
+            }
+        )
     pvd = tissue.export_vtk(tmp_path / "run.pvd", frames)
     m = meshio.read(tmp_path / "run_000002.vtu")
     rearranged = np.concatenate(m.cell_data["rearranged"])
@@ -165,8 +172,12 @@ def test_snapshots_of_the_old_layout_still_load(run_dir, tmp_path):
         (old / name).write_bytes((run_dir / name).read_bytes())
     params = json.loads((run_dir / "summary.json").read_text())["parameters"]
     for fr in load_frames(run_dir, "snapshots"):
-        tissue.save(old / "snapshots" / f"stretch_{fr['stretch']:.3f}.npz", fr["tissue"], cell_stress=fr["cell_stress"],
-                    meta={"stretch": fr["stretch"], "step": fr["step"], **params})
+        tissue.save(
+            old / "snapshots" / f"stretch_{fr['stretch']:.3f}.npz",
+            fr["tissue"],
+            cell_stress=fr["cell_stress"],
+            meta={"stretch": fr["stretch"], "step": fr["step"], **params},
+        )
     new, back = load_frames(run_dir, "snapshots"), load_frames(old, "snapshots")
     assert [f["step"] for f in back] == [f["step"] for f in new] == [0, 30, 50]
     for a, b in zip(new, back):
@@ -202,8 +213,10 @@ def test_cli_export_vtk_and_trajectory(run_dir, tmp_path, cli):
 
 
 def test_cli_export_refuses_with_one_line(run_dir, tmp_path, cli):
-    for args, words in ((["export", str(run_dir)], "nothing to export"),
-                        (["export", str(tmp_path), "--vtk"], "summary.json")):
+    for args, words in (
+        (["export", str(run_dir)], "nothing to export"),
+        (["export", str(tmp_path), "--vtk"], "summary.json"),
+    ):
         r = cli(*args)
         assert r.returncode == 2 and "Traceback" not in r.stderr
         assert words in r.stderr.strip().splitlines()[-1]
@@ -276,12 +289,26 @@ def test_summary_records_provenance(run_dir):
 
 
 def test_summary_table_says_not_reached_instead_of_nan():
-    sm = {"lambda_T": 1.45, "s_T": 0.048, "s_star": float("nan"), "lambda_U": float("nan"), "lambda_N": float("nan"),
-          "failure_stretch": float("nan"), "stages": {"elastic": [1.0, 1.45], "propagation": [1.45, 1.6]},
-          "theory": {"lambda_T": 1.53, "s_T": 0.052, "s_star": 0.02, "lambda_U": 1.35, "lambda_N": 1.81},
-          "relative_difference": {"lambda_T": -0.05, "s_T": -0.08, "s_star": float("nan"), "lambda_U": float("nan"),
-                                  "lambda_N": float("nan")},
-          "steps": 60, "event_counts": {}, "wall_seconds": 1.0}
+    sm = {
+        "lambda_T": 1.45,
+        "s_T": 0.048,
+        "s_star": float("nan"),
+        "lambda_U": float("nan"),
+        "lambda_N": float("nan"),
+        "failure_stretch": float("nan"),
+        "stages": {"elastic": [1.0, 1.45], "propagation": [1.45, 1.6]},
+        "theory": {"lambda_T": 1.53, "s_T": 0.052, "s_star": 0.02, "lambda_U": 1.35, "lambda_N": 1.81},
+        "relative_difference": {
+            "lambda_T": -0.05,
+            "s_T": -0.08,
+            "s_star": float("nan"),
+            "lambda_U": float("nan"),
+            "lambda_N": float("nan"),
+        },
+        "steps": 60,
+        "event_counts": {},
+        "wall_seconds": 1.0,
+    }
     text = format_summary(sm)
     assert "nan" not in text.lower()
     assert text.count("not reached") == 6  # s_star, lambda_U, lambda_N, failure, stiffening, failure stage
@@ -293,8 +320,22 @@ def test_summary_table_says_not_reached_instead_of_nan():
 def test_cli_stretch_without_snapshots_finishes_and_leaves_no_checkpoint(tmp_path, cli):
     """Regression: `--snapshots ""` ended in "argmin of an empty sequence" (Fig 3) and left
     checkpoint.npz, so the same command was then refused as an unfinished run."""
-    cmd = ["stretch", "--length", "6", "--width", "3", "--step", "0.01", "--max-stretch", "1.2", "--snapshots", "",
-           "--out", str(tmp_path), "--quiet"]
+    cmd = [
+        "stretch",
+        "--length",
+        "6",
+        "--width",
+        "3",
+        "--step",
+        "0.01",
+        "--max-stretch",
+        "1.2",
+        "--snapshots",
+        "",
+        "--out",
+        str(tmp_path),
+        "--quiet",
+    ]
     for _ in range(2):  # the same command again runs again
         r = cli(*cmd)
         assert r.returncode == 0, r.stderr
@@ -320,7 +361,8 @@ def test_run_config_round_trips_through_the_frames(run_dir):
     (fr,) = [f for f in load_frames(run_dir, "frames") if f["step"] == 0]
     _, extra = tissue.io.load_snapshot(run_dir / "frames" / "step_000000.npz")
     assert extra["meta"]["parameters"] == dataclasses.asdict(load_run(run_dir).config) | {
-        "snapshot_stretches": [1.0, 1.3, 1.5]}
+        "snapshot_stretches": [1.0, 1.3, 1.5]
+    }
     assert fr["stretch"] == 1.0 and not fr["rearranged"].any()
 
 

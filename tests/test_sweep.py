@@ -75,7 +75,9 @@ def test_grid_is_the_cartesian_product_in_argument_order():
     g = sweep.grid(chi=[3.5, 3.6], kappa=[0.16], seed=range(3))
     assert g == [{"chi": c, "kappa": 0.16, "seed": s} for c in (3.5, 3.6) for s in range(3)]
     assert sweep.grid(chi=np.array([3.5, 3.6]), solver="fire", length=6) == [
-        {"chi": 3.5, "solver": "fire", "length": 6}, {"chi": 3.6, "solver": "fire", "length": 6}]
+        {"chi": 3.5, "solver": "fire", "length": 6},
+        {"chi": 3.6, "solver": "fire", "length": 6},
+    ]
     assert type(sweep.grid(n=np.arange(2))[1]["n"]) is int
     assert sweep.grid() == [{}]
     with pytest.raises(InvalidParameterError, match="'chi' is empty"):
@@ -119,8 +121,10 @@ def test_any_executor_gives_the_same_table(stretch_serial):
 def test_dask_client_gives_the_same_table(stretch_serial):
     distributed = pytest.importorskip("distributed")
     # processes=False: the worker is a thread of this process, so the cluster starts in ~1 s.
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
-            distributed.Client(cluster) as client:
+    with (
+        distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster,
+        distributed.Client(cluster) as client,
+    ):
         table = sweep.run(stretch_run, STRETCH_GRID, executor=client, progress=False)
         failing = sweep.run(cheap, sweep.grid(x=[4, 5]), executor=client, progress=False)
     assert comparable(table.rows, drop=(*TIMING, "status", "error")) == comparable(stretch_serial)
@@ -193,11 +197,42 @@ def test_failed_runs_are_retried_on_resume(tmp_path):
 
 def test_csv_round_trip(tmp_path):
     rows = [
-        {"chi": 3.6, "seed": 0, "solver": "fire", "s_T": 0.038053828491569304, "tiny": 1e-300, "big": 2**40,
-         "ruptured": True, "note": 'a, "quoted"\nline', "lambda_U": math.nan, "status": "ok", "error": None, "seconds": 0.25},
-        {"chi": 3.7, "seed": 1, "solver": "fire", "s_T": -math.inf, "tiny": 0.1, "big": -3,
-         "ruptured": False, "note": "x", "lambda_U": 1.0, "status": "ok", "error": None, "seconds": 0.5},
-        {"chi": 3.8, "seed": 2, "solver": "fire", "status": "failed", "error": "TopologyError: cascade", "seconds": 1.5},
+        {
+            "chi": 3.6,
+            "seed": 0,
+            "solver": "fire",
+            "s_T": 0.038053828491569304,
+            "tiny": 1e-300,
+            "big": 2**40,
+            "ruptured": True,
+            "note": 'a, "quoted"\nline',
+            "lambda_U": math.nan,
+            "status": "ok",
+            "error": None,
+            "seconds": 0.25,
+        },
+        {
+            "chi": 3.7,
+            "seed": 1,
+            "solver": "fire",
+            "s_T": -math.inf,
+            "tiny": 0.1,
+            "big": -3,
+            "ruptured": False,
+            "note": "x",
+            "lambda_U": 1.0,
+            "status": "ok",
+            "error": None,
+            "seconds": 0.5,
+        },
+        {
+            "chi": 3.8,
+            "seed": 2,
+            "solver": "fire",
+            "status": "failed",
+            "error": "TopologyError: cascade",
+            "seconds": 1.5,
+        },
     ]
     table = sweep.SweepTable(rows)
     back = sweep.read_csv(table.to_csv(tmp_path / "t.csv"))
@@ -240,10 +275,22 @@ def test_results_that_clash_with_parameters_fail_that_run_only():
 def test_a_custom_key_decides_what_is_already_done(tmp_path):
     out = tmp_path / "sweep.csv"
     with ThreadPoolExecutor(max_workers=2) as pool:
-        sweep.run(logged, sweep.grid(x=range(4), note="first"), executor=pool, progress=False, out=out,
-                  key=lambda p: str(p["x"]))
+        sweep.run(
+            logged,
+            sweep.grid(x=range(4), note="first"),
+            executor=pool,
+            progress=False,
+            out=out,
+            key=lambda p: str(p["x"]),
+        )
         CALLS.clear()
-        table = sweep.run(logged, sweep.grid(x=range(6), note="second"), executor=pool, progress=False, out=out,
-                          key=lambda p: str(p["x"]))
+        table = sweep.run(
+            logged,
+            sweep.grid(x=range(6), note="second"),
+            executor=pool,
+            progress=False,
+            out=out,
+            key=lambda p: str(p["x"]),
+        )
     assert sorted(CALLS) == [4, 5]
     assert [r["note"] for r in table.rows] == ["second"] * 6  # the parameters are today's

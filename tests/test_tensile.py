@@ -160,7 +160,21 @@ def test_cli_refuses_bad_options_with_one_line(args, words):
 
 
 def test_cli_stretch_and_theory(tmp_path):
-    r = _cli("stretch", "--length", "8", "--width", "4", "--step", "0.01", "--max-stretch", "1.6", "--out", str(tmp_path), "--quiet", "--no-figures")
+    r = _cli(
+        "stretch",
+        "--length",
+        "8",
+        "--width",
+        "4",
+        "--step",
+        "0.01",
+        "--max-stretch",
+        "1.6",
+        "--out",
+        str(tmp_path),
+        "--quiet",
+        "--no-figures",
+    )
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "summary.json").exists() and (tmp_path / "curve.csv").exists()
     r = _cli("theory", "--chi", "3.7", "--kappa", "0.16", "--d-t", "0.1")
@@ -174,9 +188,13 @@ def test_default_run_is_byte_identical_to_the_recorded_one(tmp_path):
     change a bit. A deliberate change of the physics or the default solver updates the file
     (and says so in its commit)."""
     assert main(["stretch", "--out", str(tmp_path), "--quiet", "--no-figures", "--snapshots", "1.5"]) == 0
-    recorded = dict(line.split()[::-1] for line in (Path(__file__).parent / "data" / "default_run.sha256").read_text().splitlines())
+    recorded = dict(
+        line.split()[::-1] for line in (Path(__file__).parent / "data" / "default_run.sha256").read_text().splitlines()
+    )
     for name, digest in recorded.items():
-        assert hashlib.sha256((tmp_path / name).read_bytes()).hexdigest() == digest, f"{name} differs from the recorded run"
+        assert hashlib.sha256((tmp_path / name).read_bytes()).hexdigest() == digest, (
+            f"{name} differs from the recorded run"
+        )
 
 
 # ------------------------------------------------------------------ the mode from the shape
@@ -190,10 +208,10 @@ def _deformed_strip(shape: str) -> tissue.Tissue:
     x, y = v[:, 0], v[:, 1]
     yc = 0.5 * (y.max() + y.min())
     if shape == "neck":
-        v[:, 1] = yc + (y - yc) * (1 - 0.5 * np.exp(-((x - 20) / 3) ** 2))
+        v[:, 1] = yc + (y - yc) * (1 - 0.5 * np.exp(-(((x - 20) / 3) ** 2)))
     else:
         s = (x - 20) + 0.8 * (y - yc)  # an oblique coordinate across the band
-        v[:, 1] = yc + (y - yc) * (1 - 0.45 * np.exp(-(s / 3) ** 2)) - 2.5 * np.tanh(s / 3)
+        v[:, 1] = yc + (y - yc) * (1 - 0.45 * np.exp(-((s / 3) ** 2))) - 2.5 * np.tanh(s / 3)
     t.vertices = v
     return t
 

@@ -312,7 +312,9 @@ def test_energy_density_and_tangent_are_consistent_with_eq17():
     psi = lambda x: theory.elastic_energy_density(x, 0.16, 3.7)  # noqa: E731
     s = lambda x: theory.elastic_stress(x, 0.16, 3.7)  # noqa: E731
     np.testing.assert_allclose((psi(lams + h) - psi(lams - h)) / (2 * h), s(lams), rtol=1e-8)
-    np.testing.assert_allclose((s(lams + h) - s(lams - h)) / (2 * h), theory.tangent_modulus(lams, 0.16, 3.7), rtol=1e-7)
+    np.testing.assert_allclose(
+        (s(lams + h) - s(lams - h)) / (2 * h), theory.tangent_modulus(lams, 0.16, 3.7), rtol=1e-7
+    )
     # initial modulus changes sign at chi* (k = 1)
     assert theory.tangent_modulus(1.0, 0.16, 3.7) > 0 > theory.tangent_modulus(1.0, 0.16, 3.75)
 
@@ -424,8 +426,11 @@ def test_printed_branch_is_three_quarters_of_derived_once_its_denominator_is_fix
     chi, lams = 3.7, np.linspace(1.2, 3.0, 10)
     kk, m = theory.k(kappa, chi), theory.N_T1 * lams
     fix = ((kappa * CS + 4 * kk**2 * m**2) / (kappa * CS**2 + 4 * kk**2 * m**2)) ** 2
-    np.testing.assert_allclose(theory.printed_post_t1_stress(lams, kappa, chi) * fix,
-                               0.75 * theory.post_t1_stress(lams, kappa, chi), rtol=1e-12)
+    np.testing.assert_allclose(
+        theory.printed_post_t1_stress(lams, kappa, chi) * fix,
+        0.75 * theory.post_t1_stress(lams, kappa, chi),
+        rtol=1e-12,
+    )
 
 
 @pytest.mark.parametrize("branch", theory.BRANCHES)
@@ -446,9 +451,10 @@ def test_maxwell_equal_areas_by_quadrature(kappa, chi, branch):
     assert p.s_T_plus < p.s_star < p.s_T
     assert p.s_T == pytest.approx(theory.elastic_stress(p.lambda_T, kappa, chi))
     # Eq 21 directly: the rectangle equals the area under the curve
-    total = quad(el, p.lambda_U, p.lambda_T, epsabs=1e-14)[0] + quad(
-        lambda x: post(x, kappa, chi), p.lambda_T, p.lambda_N, epsabs=1e-14
-    )[0]
+    total = (
+        quad(el, p.lambda_U, p.lambda_T, epsabs=1e-14)[0]
+        + quad(lambda x: post(x, kappa, chi), p.lambda_T, p.lambda_N, epsabs=1e-14)[0]
+    )
     assert p.s_star * (p.lambda_N - p.lambda_U) == pytest.approx(total, rel=1e-9)
 
 
@@ -466,7 +472,9 @@ def test_necking_prediction_is_a_frozen_record():
 def test_defaults_regression():
     """Values reported in docs/theory.md for kappa = 0.16, chi = 3.7, d_t = 0.1."""
     p = theory.necking(0.16, 3.7, 0.1)
-    expected = dict(k=0.997848, lambda_T=1.531713, s_T=0.0521357, s_star=0.0200861, lambda_U=1.349555, lambda_N=1.807673)
+    expected = dict(
+        k=0.997848, lambda_T=1.531713, s_T=0.0521357, s_star=0.0200861, lambda_U=1.349555, lambda_N=1.807673
+    )
     for key, value in expected.items():
         assert getattr(p, key) == pytest.approx(value, rel=1e-5), key
 
@@ -578,7 +586,9 @@ def test_post_t1_branch_that_never_reaches_s_star_raises():
     with pytest.raises(TheoryError, match="never reaches"):
         theory._maxwell(s_el, work(s_el), s_post, work(s_post), lam_t1)
     # and with a rising post-T1 branch the same solver finds the equal-area line
-    s_star, lu, ln, lobe = theory._maxwell(s_el, work(s_el), lambda x: 0.1 * (x - lam_t1), work(lambda x: 0.1 * (x - lam_t1)), lam_t1)
+    s_star, lu, ln, lobe = theory._maxwell(
+        s_el, work(s_el), lambda x: 0.1 * (x - lam_t1), work(lambda x: 0.1 * (x - lam_t1)), lam_t1
+    )
     assert s_star == pytest.approx(0.025) and lu == pytest.approx(1.25) and ln == pytest.approx(1.75)
 
 
@@ -612,6 +622,8 @@ def test_example_script_writes_png(tmp_path):
     out = tmp_path / "fig6b.png"
     subprocess.run(
         [sys.executable, str(ROOT / "examples" / "fig5_fig6_theory.py"), "--out", str(out)],
-        check=True, capture_output=True, env={**os.environ, "MPLBACKEND": "Agg"},
+        check=True,
+        capture_output=True,
+        env={**os.environ, "MPLBACKEND": "Agg"},
     )
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

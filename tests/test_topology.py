@@ -363,8 +363,15 @@ def stretched_strip():
                 d = t.vertices[b] - t.vertices[a]
                 new_edges.append((np.linalg.norm(d), np.degrees(np.arctan2(abs(d[1]), abs(d[0])))))
         seen = s.n_events
-        steps.append({"step": step, "report": rep, "problem": problem, "new_edges": new_edges,
-                      "connected": s.connected("left", "right")})
+        steps.append(
+            {
+                "step": step,
+                "report": rep,
+                "problem": problem,
+                "new_edges": new_edges,
+                "connected": s.connected("left", "right"),
+            }
+        )
         if not steps[-1]["connected"]:
             break
     return t, s, steps
@@ -507,7 +514,6 @@ def test_a_flip_flop_becomes_a_fourfold_vertex(n_cells, aspect, seed, where):
     t.check_planar()
     degree = np.bincount(t.edges().ravel(), minlength=t.n_vertices)
     assert degree.max() <= 4
-
 
 
 @pytest.mark.parametrize("mode", ["sequential", "simultaneous"])
@@ -672,8 +678,12 @@ def random_tissue(rng: np.random.Generator) -> tissue.Tissue:
     if rng.random() < 0.5:
         t = tissue.hexagonal_patch(int(rng.integers(1, 8)), int(rng.integers(1, 8)))
         return perturbed(t, rng.uniform(0, 0.12), int(rng.integers(2**31)))
-    return tissue.voronoi_tissue(int(rng.integers(4, 81)), float(rng.choice([1.0, 2.0, 3.0, 4.0])),
-                                 seed=int(rng.integers(2**31)), lloyd=int(rng.integers(0, 3)))
+    return tissue.voronoi_tissue(
+        int(rng.integers(4, 81)),
+        float(rng.choice([1.0, 2.0, 3.0, 4.0])),
+        seed=int(rng.integers(2**31)),
+        lloyd=int(rng.integers(0, 3)),
+    )
 
 
 @pytest.mark.slow

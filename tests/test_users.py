@@ -30,8 +30,9 @@ def run():
 
 
 def python(code: str, timeout: float = 300) -> subprocess.CompletedProcess:
-    p = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, cwd=ROOT,
-                       timeout=timeout)
+    p = subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, cwd=ROOT, timeout=timeout
+    )
     assert p.returncode == 0, p.stderr[-3000:]
     return p
 
@@ -39,17 +40,23 @@ def python(code: str, timeout: float = 300) -> subprocess.CompletedProcess:
 # --------------------------------------------------------------------------- typos
 
 
-@pytest.mark.parametrize("call, nearest", [
-    (lambda: tissue.uniaxial_stretch(lenght=8), "'length'"),
-    (lambda: tissue.uniaxial_stretch(progres=True), "'progress'"),
-    (lambda: tissue.Scene(tissue.hexagonal_strip(4, 2), 0.16, 3.7, tole=1e-8), "'tol'"),
-    (lambda: tissue.Scene(tissue.hexagonal_strip(4, 2), 0.16, 3.7, d_T=0.1), "'d_t'"),
-    (lambda: tissue.hexagonal_strip(4, 2).relax(0.16, 3.7, solvr="fire"), "'solver'"),
-    (lambda: tissue.RelaxOptions(max_iters=10) if False else tissue.params.relax_options(max_iters=10), "'max_iter'"),
-    (lambda: tissue.tensile.stretch_run({"lenght": 8}), "'length'"),
-    (lambda: tissue.disorder.sample_run({"n_cell": 8}), "'n_cells'"),
-    (lambda: tissue.periodic_uniaxial(col=4), "'cols'"),
-])
+@pytest.mark.parametrize(
+    "call, nearest",
+    [
+        (lambda: tissue.uniaxial_stretch(lenght=8), "'length'"),
+        (lambda: tissue.uniaxial_stretch(progres=True), "'progress'"),
+        (lambda: tissue.Scene(tissue.hexagonal_strip(4, 2), 0.16, 3.7, tole=1e-8), "'tol'"),
+        (lambda: tissue.Scene(tissue.hexagonal_strip(4, 2), 0.16, 3.7, d_T=0.1), "'d_t'"),
+        (lambda: tissue.hexagonal_strip(4, 2).relax(0.16, 3.7, solvr="fire"), "'solver'"),
+        (
+            lambda: tissue.RelaxOptions(max_iters=10) if False else tissue.params.relax_options(max_iters=10),
+            "'max_iter'",
+        ),
+        (lambda: tissue.tensile.stretch_run({"lenght": 8}), "'length'"),
+        (lambda: tissue.disorder.sample_run({"n_cell": 8}), "'n_cells'"),
+        (lambda: tissue.periodic_uniaxial(col=4), "'cols'"),
+    ],
+)
 def test_an_unknown_keyword_names_the_nearest_valid_one(call, nearest):
     with pytest.raises(InvalidParameterError, match=f"unknown .*did you mean {nearest}"):
         call()
@@ -175,7 +182,9 @@ def test_cell_fields_as_an_xarray_dataset(run):
     pytest.importorskip("xarray")
     ds = run.cell_dataset()
     assert dict(ds.sizes) == {"stretch": len(run.snapshots), "cell": run.initial.n_cells}
-    assert np.allclose(ds["sigma_xx"].sel(stretch=run.snapshots[1]["stretch"]), run.snapshots[1]["cell_stress"][:, 0, 0])
+    assert np.allclose(
+        ds["sigma_xx"].sel(stretch=run.snapshots[1]["stretch"]), run.snapshots[1]["cell_stress"][:, 0, 0]
+    )
     assert ds["sigma_xx"].attrs["units"] == "K_A A0" and list(ds["step"].values) == [s["step"] for s in run.snapshots]
 
 
@@ -260,17 +269,47 @@ def test_python_m_tissue_prints_help_and_version():
 
 def test_ensemble_on_a_dask_scheduler(tmp_path):
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
-            distributed.Client(cluster) as client:
+    with (
+        distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster,
+        distributed.Client(cluster) as client,
+    ):
         out = tmp_path / "e.csv"
-        p = subprocess.run([sys.executable, "-m", "tissue", "ensemble", "--samples", "2", "--cells", "20", "--aspect", "2",
-                            "--step", "0.02", "--max-stretch", "1.5", "--quiet", "--out", str(out),
-                            "--scheduler", cluster.scheduler_address], capture_output=True, text=True, cwd=ROOT, timeout=300)
+        p = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "tissue",
+                "ensemble",
+                "--samples",
+                "2",
+                "--cells",
+                "20",
+                "--aspect",
+                "2",
+                "--step",
+                "0.02",
+                "--max-stretch",
+                "1.5",
+                "--quiet",
+                "--out",
+                str(out),
+                "--scheduler",
+                cluster.scheduler_address,
+            ],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            timeout=300,
+        )
         assert p.returncode == 0, p.stderr[-2000:]
         table = sweep.read_csv(out)
         assert [r["seed"] for r in table.rows] == [0, 1] and not table.failed
         # The worker's engine pool was sized to its one thread by the plugin, before any task.
         assert list(client.run(tissue._core.set_num_threads, 7).values()) == [1]
-    p = subprocess.run([sys.executable, "-m", "tissue", "ensemble", "--scheduler", "tcp://127.0.0.1:1", "--workers", "2"],
-                       capture_output=True, text=True, cwd=ROOT)
+    p = subprocess.run(
+        [sys.executable, "-m", "tissue", "ensemble", "--scheduler", "tcp://127.0.0.1:1", "--workers", "2"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert p.returncode == 2 and "--workers sizes the local process pool" in p.stderr

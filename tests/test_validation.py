@@ -39,7 +39,11 @@ BAD = {
     "float indices": (SQUARE, [[0.0, 1.0, 2.0]], "non-integer"),
     "clockwise cell": (SQUARE, [[0, 3, 2, 1]], "clockwise"),
     "self-intersecting cell": (SQUARE, [[0, 2, 1, 3]], "intersect"),
-    "coincident vertices": (np.array([[0, 0], [1, 0], [1, 1], [0, 1], [1, 1]], dtype=float), [[0, 1, 2, 3], [1, 4, 3]], "coincide"),
+    "coincident vertices": (
+        np.array([[0, 0], [1, 0], [1, 1], [0, 1], [1, 1]], dtype=float),
+        [[0, 1, 2, 3], [1, 4, 3]],
+        "coincide",
+    ),
     "unused vertex": (np.vstack([SQUARE, [[5, 5]]]), [[0, 1, 2, 3]], "belongs to no cell"),
     "edge used twice in one direction": (TWO, [[0, 1, 4, 5], [0, 1, 4, 5]], "used twice"),
     "overlapping cells": (

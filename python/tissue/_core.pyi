@@ -5,8 +5,22 @@ from typing import Any, ClassVar, final
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["BYTES_PER_CELL", "BoxOptions", "MAX_CELLS", "MAX_COORDINATE", "PeriodicUniaxial", "RelaxOptions", "SOLVER_NAMES", "Scene", "T1Options", "Tissue",
-           "VertexModel", "__version__", "set_num_threads", "strip_shape"]
+__all__ = [
+    "BYTES_PER_CELL",
+    "BoxOptions",
+    "MAX_CELLS",
+    "MAX_COORDINATE",
+    "PeriodicUniaxial",
+    "RelaxOptions",
+    "SOLVER_NAMES",
+    "Scene",
+    "T1Options",
+    "Tissue",
+    "VertexModel",
+    "__version__",
+    "set_num_threads",
+    "strip_shape",
+]
 
 __version__: str
 SOLVER_NAMES: list[str]
@@ -15,7 +29,6 @@ MAX_CELLS: int
 MAX_COORDINATE: float
 
 def strip_shape(length: float, width: float) -> tuple[int, int]: ...
-
 def set_num_threads(n: int) -> int: ...
 
 @final

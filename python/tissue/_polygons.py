@@ -44,12 +44,14 @@ def merge_corners(polygons: list[np.ndarray], merge_tol: float) -> tuple[np.ndar
     verts /= np.bincount(index, minlength=len(uniq))[:, None]
     cells, start = [], 0
     for c, n in enumerate(sizes):
-        loop = [int(v) for v in index[start:start + n]]
+        loop = [int(v) for v in index[start : start + n]]
         start += n
         loop = [v for k, v in enumerate(loop) if v != loop[k - 1]] if len(loop) > 1 else loop
         if len(set(loop)) < 3:
-            raise InvalidTissueError(f"polygon {c} has fewer than 3 distinct corners once corners closer than "
-                                     f"merge_tol={merge_tol} are merged; lower merge_tol or drop it")
+            raise InvalidTissueError(
+                f"polygon {c} has fewer than 3 distinct corners once corners closer than "
+                f"merge_tol={merge_tol} are merged; lower merge_tol or drop it"
+            )
         cells.append(loop)
     if merge_tol > 0:
         tree = cKDTree(verts)

@@ -41,8 +41,9 @@ class Progress:
     ``stretch: 35% (683/1950 step) stretch=1.683 s=0.0220, 12 s`` every 5 % of the total.
     """
 
-    def __init__(self, total: int, *, desc: str, unit: str, initial: int = 0, leave: bool = False,
-                 stream: TextIO | None = None):
+    def __init__(
+        self, total: int, *, desc: str, unit: str, initial: int = 0, leave: bool = False, stream: TextIO | None = None
+    ):
         self.total, self.n, self.desc, self.unit = int(total), int(initial), desc, unit
         self.stream = stream if stream is not None else sys.stderr
         self._postfix: dict[str, Any] = {}
@@ -51,11 +52,20 @@ class Progress:
         self.bar: Any = None
         self._logged = self.n
         if _in_notebook():
-            self.bar = auto_tqdm(total=total, initial=initial, desc=desc, unit=unit, leave=leave,
-                                 mininterval=MIN_INTERVAL)
+            self.bar = auto_tqdm(
+                total=total, initial=initial, desc=desc, unit=unit, leave=leave, mininterval=MIN_INTERVAL
+            )
         elif _isatty(self.stream):
-            self.bar = terminal_tqdm(total=total, initial=initial, desc=desc, unit=unit, leave=leave,
-                                     file=self.stream, dynamic_ncols=True, mininterval=MIN_INTERVAL)
+            self.bar = terminal_tqdm(
+                total=total,
+                initial=initial,
+                desc=desc,
+                unit=unit,
+                leave=leave,
+                file=self.stream,
+                dynamic_ncols=True,
+                mininterval=MIN_INTERVAL,
+            )
 
     def _next_mark(self, n: int) -> int:
         step = max(1, round(LOG_EVERY * self.total))
@@ -77,8 +87,12 @@ class Progress:
     def _log(self) -> None:
         pct = 100.0 * self.n / self.total if self.total else 100.0
         extra = " ".join(f"{k}={v}" for k, v in self._postfix.items())
-        print(f"{self.desc}: {pct:3.0f}% ({self.n}/{self.total} {self.unit}) {extra}".rstrip()
-              + f", {time.monotonic() - self._t0:.0f} s", file=self.stream, flush=True)
+        print(
+            f"{self.desc}: {pct:3.0f}% ({self.n}/{self.total} {self.unit}) {extra}".rstrip()
+            + f", {time.monotonic() - self._t0:.0f} s",
+            file=self.stream,
+            flush=True,
+        )
 
     def write(self, line: str) -> None:
         """Print ``line`` without breaking the bar (e.g. a failed run of a sweep)."""

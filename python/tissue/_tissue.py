@@ -74,7 +74,9 @@ class Tissue:
             if len(g.interiors):
                 raise InvalidTissueError(f"polygons[{c}] has {len(g.interiors)} hole(s); a cell is a simple polygon")
             if g.is_empty or not shapely.is_valid(g):
-                raise InvalidTissueError(f"polygons[{c}] is empty or not a valid polygon ({shapely.is_valid_reason(g)})")
+                raise InvalidTissueError(
+                    f"polygons[{c}] is empty or not a valid polygon ({shapely.is_valid_reason(g)})"
+                )
             rings.append(np.asarray(orient(g, 1.0).exterior.coords)[:-1, :2])
         vertices, cells = merge_corners(rings, check_parameter("merge_tol", merge_tol))
         return cls.from_polygons(vertices, cells)
@@ -112,7 +114,9 @@ class Tissue:
         v = self.vertices
         return {
             "vert": pd.DataFrame({"x": v[:, 0], "y": v[:, 1]}, index=pd.RangeIndex(self.n_vertices, name="vert")),
-            "edge": pd.DataFrame({"srce": srce, "trgt": trgt, "face": face}, index=pd.RangeIndex(len(srce), name="edge")),
+            "edge": pd.DataFrame(
+                {"srce": srce, "trgt": trgt, "face": face}, index=pd.RangeIndex(len(srce), name="edge")
+            ),
             "face": pd.DataFrame({"area": self.areas()}, index=pd.RangeIndex(self.n_cells, name="face")),
         }
 
@@ -126,7 +130,9 @@ class Tissue:
         vert, edge, face = sheet.vert_df, sheet.edge_df, sheet.face_df
         vpos = {k: i for i, k in enumerate(vert.index)}
         xy = vert[["x", "y"]].to_numpy(dtype=float)
-        loops = chain_loops(edge["srce"].map(vpos).to_numpy(), edge["trgt"].map(vpos).to_numpy(), edge["face"].to_numpy())
+        loops = chain_loops(
+            edge["srce"].map(vpos).to_numpy(), edge["trgt"].map(vpos).to_numpy(), edge["face"].to_numpy()
+        )
         cells = []
         for f in face.index:
             if f not in loops:
@@ -171,7 +177,9 @@ class Tissue:
         if not np.isfinite(a).all():
             raise InvalidTissueError("vertices must be finite")
         if a.size and np.abs(a).max() > MAX_COORDINATE:
-            raise InvalidTissueError(f"vertices beyond {MAX_COORDINATE:g} (got {np.abs(a).max():g}): the geometry would overflow")
+            raise InvalidTissueError(
+                f"vertices beyond {MAX_COORDINATE:g} (got {np.abs(a).max():g}): the geometry would overflow"
+            )
         self._core.set_vertices(a)
 
     @property
@@ -282,7 +290,9 @@ class Tissue:
         change after a transition: call :meth:`edges` again.
         """
         new_length = check_parameter("new_length", new_length, positive=True, allow_zero=False)
-        kind, cells = self._core.transition(_index("edge", edge, self.n_edges, "edges"), new_length, self._fixed_list(fixed))
+        kind, cells = self._core.transition(
+            _index("edge", edge, self.n_edges, "edges"), new_length, self._fixed_list(fixed)
+        )
         return {"kind": kind, "cells": cells}
 
     def _fixed_list(self, fixed: Sequence[int] | None) -> list[int] | None:
@@ -332,7 +342,9 @@ class Tissue:
             raise InvalidParameterError("fixed is a masked array with masked entries; give a plain bool array")
         held = np.asarray(fixed)
         if held.dtype != bool or held.shape != (self.n_vertices, 2):
-            raise InvalidParameterError(f"fixed must be a ({self.n_vertices}, 2) bool array, got {held.dtype} {held.shape}")
+            raise InvalidParameterError(
+                f"fixed must be a ({self.n_vertices}, 2) bool array, got {held.dtype} {held.shape}"
+            )
         free = np.flatnonzero(~held.reshape(-1))
         return h[free][:, free]
 
@@ -364,14 +376,24 @@ class Tissue:
                 raise InvalidParameterError("fixed is a masked array with masked entries; give a plain bool array")
             fixed = np.asarray(fixed)
             if fixed.dtype != bool or fixed.shape != (self.n_vertices, 2):
-                raise InvalidParameterError(f"fixed must be a ({self.n_vertices}, 2) bool array, got {fixed.dtype} {fixed.shape}")
+                raise InvalidParameterError(
+                    f"fixed must be a ({self.n_vertices}, 2) bool array, got {fixed.dtype} {fixed.shape}"
+                )
             fixed = np.ascontiguousarray(fixed)
         return self._core.relax(model, opts, fixed)
 
     # -- drawing (matplotlib, imported on first use) ----------------------------------------
 
-    def plot(self, ax: Any = None, color: Any = None, *, cmap: str | Any = "viridis", norm: Any = None,
-             edgecolor: Any = "k", linewidth: float = 0.3) -> Any:
+    def plot(
+        self,
+        ax: Any = None,
+        color: Any = None,
+        *,
+        cmap: str | Any = "viridis",
+        norm: Any = None,
+        edgecolor: Any = "k",
+        linewidth: float = 0.3,
+    ) -> Any:
         """Draw every cell as a polygon on ``ax`` (a matplotlib Axes; None: on a new Figure,
         made without pyplot, so the backend never changes). Returns the Axes; the cells are its
         last collection (``ax.collections[-1]``, e.g. for ``fig.colorbar``).

@@ -158,7 +158,9 @@ def check_lattice_memory(what: str, cols: int, rows: int) -> None:
     cells = cols * rows
     need = cells * _core.BYTES_PER_CELL
     if cells > _core.MAX_CELLS:
-        raise InvalidParameterError(f"a {cols} x {rows} {what} ({cells} cells) is too large: at most {_core.MAX_CELLS} cells are supported")
+        raise InvalidParameterError(
+            f"a {cols} x {rows} {what} ({cells} cells) is too large: at most {_core.MAX_CELLS} cells are supported"
+        )
     free = available_memory()
     if free is not None and need > free:
         raise InvalidParameterError(

@@ -13,7 +13,15 @@ from scipy.spatial import Voronoi
 
 from . import _core
 from ._tissue import Tissue
-from ._validate import as_cells, as_vertices, check_lattice_memory, check_parameter, checked_keywords, even_int, positive_int
+from ._validate import (
+    as_cells,
+    as_vertices,
+    check_lattice_memory,
+    check_parameter,
+    checked_keywords,
+    even_int,
+    positive_int,
+)
 from .errors import InvalidParameterError, InvalidTissueError
 
 
@@ -56,13 +64,15 @@ def voronoi_tissue(n_cells: int, aspect: float = 1.0, seed: int = 0, lloyd: int 
     rng = np.random.default_rng(seed)
     seeds = rng.random((n, 2)) * [length, width]
     for it in range(lloyd + 1):
-        mirrored = np.concatenate([
-            seeds,
-            np.c_[-seeds[:, 0], seeds[:, 1]],
-            np.c_[2 * length - seeds[:, 0], seeds[:, 1]],
-            np.c_[seeds[:, 0], -seeds[:, 1]],
-            np.c_[seeds[:, 0], 2 * width - seeds[:, 1]],
-        ])
+        mirrored = np.concatenate(
+            [
+                seeds,
+                np.c_[-seeds[:, 0], seeds[:, 1]],
+                np.c_[2 * length - seeds[:, 0], seeds[:, 1]],
+                np.c_[seeds[:, 0], -seeds[:, 1]],
+                np.c_[seeds[:, 0], 2 * width - seeds[:, 1]],
+            ]
+        )
         vor = Voronoi(mirrored)
         polys = []
         for i in range(n):
@@ -108,7 +118,9 @@ def from_periodic_polygons(vertices: Any, cells: Any, images: Any, box: tuple[fl
     for c, img in enumerate(imgs):
         for shift in img:
             if max(abs(shift[0]), abs(shift[1])) > 2**20:
-                raise InvalidTissueError(f"cell {c} has corner image {shift}: image shifts must be within +-{2**20} boxes")
+                raise InvalidTissueError(
+                    f"cell {c} has corner image {shift}: image shifts must be within +-{2**20} boxes"
+                )
     try:
         lx, ly = (float(x) for x in box)
     except (TypeError, ValueError):

@@ -22,112 +22,190 @@ from .tensile import FRAME_SOURCES, GRIPS, PREDICTORS, StretchConfig, load_frame
 
 def _stretch_parser(sub) -> None:
     d = StretchConfig()
-    p = sub.add_parser("stretch", help="uniaxial tensile test of a hexagonal strip (Figs 2-3)",
-                       description="Stretch a hexagonal strip under displacement control until it breaks; "
-                                   "write curve.csv, events.csv, summary.json, snapshots/ and figures into --out.",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = sub.add_parser(
+        "stretch",
+        help="uniaxial tensile test of a hexagonal strip (Figs 2-3)",
+        description="Stretch a hexagonal strip under displacement control until it breaks; "
+        "write curve.csv, events.csv, summary.json, snapshots/ and figures into --out.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     p.add_argument("--length", type=float, default=d.length, help="strip length L along the load axis, sqrt(A0)")
     p.add_argument("--width", type=float, default=d.width, help="strip width W, sqrt(A0)")
     p.add_argument("--kappa", type=float, default=d.kappa, help="rigidity ratio K_P/(K_A A0), Eq (2)")
     p.add_argument("--chi", type=float, default=d.chi, help="shape index P0/sqrt(A0), Eq (2)")
     p.add_argument("--d-t", type=float, default=d.d_t, help="T1 threshold edge length d_T, sqrt(A0)")
     p.add_argument("--step", type=float, default=d.step, help="grip displacement per loading step, fraction of L")
-    p.add_argument("--max-stretch", type=float, default=d.max_stretch, help="stop at this stretch if the strip has not broken")
+    p.add_argument(
+        "--max-stretch", type=float, default=d.max_stretch, help="stop at this stretch if the strip has not broken"
+    )
     p.add_argument("--solver", choices=SOLVERS, default=d.solver, help="relaxation solver")
     p.add_argument("--tol", type=float, default=d.tol, help="convergence: max |F| over free vertices")
     p.add_argument("--max-iter", type=int, default=d.max_iter, help="solver iteration limit per relaxation")
-    p.add_argument("--grip", choices=GRIPS, default=d.grip, help="clamp: grips hold x and y; slide: x only, the ends free to "
-                        "contract (grip-face edges merge or flip on the grip lines, docs/tensile.md)")
-    p.add_argument("--t1-mode", choices=T1_MODES, default=d.t1_mode, help="transform short edges one at a time or all at once")
+    p.add_argument(
+        "--grip",
+        choices=GRIPS,
+        default=d.grip,
+        help="clamp: grips hold x and y; slide: x only, the ends free to "
+        "contract (grip-face edges merge or flip on the grip lines, docs/tensile.md)",
+    )
+    p.add_argument(
+        "--t1-mode", choices=T1_MODES, default=d.t1_mode, help="transform short edges one at a time or all at once"
+    )
     p.add_argument("--new-length-factor", type=float, default=d.new_length_factor, help="new T1 edge length / d_T")
     p.add_argument("--predictor", choices=PREDICTORS, default=d.predictor, help="initial guess for each step")
-    p.add_argument("--stability", action="store_true",
-                   help="record the lowest eigenvalue of the stiffness and the symmetry of its mode after every step "
-                        "(curve.csv columns lowest_eigenvalue, mode_symmetry; summary.json 'stability')")
-    p.add_argument("--snapshots", type=str, default=",".join(f"{s:g}" for s in d.snapshot_stretches),
-                   help="comma-separated stretches at which to save snapshots")
-    p.add_argument("--frames-every", type=float, default=None, metavar="DSTRETCH",
-                   help="also save a frame (tissue, cell stress, rearranged cells) every DSTRETCH of stretch into "
-                        "OUT/frames/, each as soon as its step is solved: the frames of `tissue animate` and "
-                        "`tissue export` (e.g. 0.02: about 100 frames, 2 MB, for the default run)")
-    p.add_argument("--figure-format", default=None, choices=("png", "pdf", "svg"), help="format of the figures (default png)")
+    p.add_argument(
+        "--stability",
+        action="store_true",
+        help="record the lowest eigenvalue of the stiffness and the symmetry of its mode after every step "
+        "(curve.csv columns lowest_eigenvalue, mode_symmetry; summary.json 'stability')",
+    )
+    p.add_argument(
+        "--snapshots",
+        type=str,
+        default=",".join(f"{s:g}" for s in d.snapshot_stretches),
+        help="comma-separated stretches at which to save snapshots",
+    )
+    p.add_argument(
+        "--frames-every",
+        type=float,
+        default=None,
+        metavar="DSTRETCH",
+        help="also save a frame (tissue, cell stress, rearranged cells) every DSTRETCH of stretch into "
+        "OUT/frames/, each as soon as its step is solved: the frames of `tissue animate` and "
+        "`tissue export` (e.g. 0.02: about 100 frames, 2 MB, for the default run)",
+    )
+    p.add_argument(
+        "--figure-format", default=None, choices=("png", "pdf", "svg"), help="format of the figures (default png)"
+    )
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--out", type=Path, default=Path("results/stretch"), help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
-    p.add_argument("--checkpoint-every", type=float, default=60.0, metavar="SECONDS",
-                   help="write the run's exact state to OUT/checkpoint.npz this often (0: every step), on Ctrl-C "
-                        "and on errors; removed once the results are written")
-    p.add_argument("--resume", action="store_true",
-                   help="continue the run in --out from its checkpoint (same parameters; bit for bit the results "
-                        "of an uninterrupted run); starts afresh if there is no checkpoint")
+    p.add_argument(
+        "--checkpoint-every",
+        type=float,
+        default=60.0,
+        metavar="SECONDS",
+        help="write the run's exact state to OUT/checkpoint.npz this often (0: every step), on Ctrl-C "
+        "and on errors; removed once the results are written",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --out from its checkpoint (same parameters; bit for bit the results "
+        "of an uninterrupted run); starts afresh if there is no checkpoint",
+    )
 
 
 def _theory_parser(sub) -> None:
-    p = sub.add_parser("theory", help="predictions of the multiscale constitutive model (Eqs 8-21), as JSON",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = sub.add_parser(
+        "theory",
+        help="predictions of the multiscale constitutive model (Eqs 8-21), as JSON",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     p.add_argument("--kappa", type=float, default=PAPER_KAPPA, help="rigidity ratio K_P/(K_A A0)")
     p.add_argument("--chi", type=float, default=PAPER_CHI, help="shape index P0/sqrt(A0)")
     p.add_argument("--d-t", type=float, default=D_T, help="T1 threshold d_T")
-    p.add_argument("--branch", choices=("derived", "printed"), default="derived", help="post-T1 branch of Eq (20) (docs/theory.md)")
-    p.add_argument("--plot", type=Path, default=None, help="also draw the Fig 5b/6b curve with the Maxwell lobes to this file")
+    p.add_argument(
+        "--branch", choices=("derived", "printed"), default="derived", help="post-T1 branch of Eq (20) (docs/theory.md)"
+    )
+    p.add_argument(
+        "--plot", type=Path, default=None, help="also draw the Fig 5b/6b curve with the Maxwell lobes to this file"
+    )
 
 
 def _ensemble_parser(sub) -> None:
-    p = sub.add_parser("ensemble", help="tensile tests of many disordered (Voronoi) strips, one row per sample (Figs 10-11)",
-                       description="Stretch many disordered strips (one seed each) to failure through the sweep runner; "
-                                   "one tidy CSV of per-sample results. Re-running the same command resumes where it stopped.",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = sub.add_parser(
+        "ensemble",
+        help="tensile tests of many disordered (Voronoi) strips, one row per sample (Figs 10-11)",
+        description="Stretch many disordered strips (one seed each) to failure through the sweep runner; "
+        "one tidy CSV of per-sample results. Re-running the same command resumes where it stopped.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     p.add_argument("--samples", type=int, default=50, help="number of samples (seeds first-seed, first-seed + 1, ...)")
     p.add_argument("--first-seed", type=int, default=0, help="seed of the first sample")
     p.add_argument("--cells", type=int, default=300, help="cells per sample, N")
     p.add_argument("--aspect", type=float, default=3.0, help="aspect ratio L/W of each sample")
     p.add_argument("--lloyd", type=int, default=0, help="Lloyd iterations (more regular tissues)")
     p.add_argument("--kappa", type=float, default=PAPER_KAPPA, help="rigidity ratio")
-    p.add_argument("--chi", type=float, default=DISORDER_CHI, help="shape index (the paper uses 3.5 for disordered tissues)")
+    p.add_argument(
+        "--chi", type=float, default=DISORDER_CHI, help="shape index (the paper uses 3.5 for disordered tissues)"
+    )
     p.add_argument("--step", type=float, default=0.001, help="grip displacement per loading step, fraction of L")
     p.add_argument("--max-stretch", type=float, default=3.0, help="stop a sample at this stretch")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run the samples on the Dask cluster of this scheduler (e.g. tcp://host:8786) instead of local "
-                        "processes; needs tissue[dask]. Each worker's engine threads = its own thread count")
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run the samples on the Dask cluster of this scheduler (e.g. tcp://host:8786) instead of local "
+        "processes; needs tissue[dask]. Each worker's engine threads = its own thread count",
+    )
     p.add_argument("--curves", type=Path, default=None, help="also keep every sample's curve in this folder")
     p.add_argument("--out", type=Path, default=Path("results/ensemble.csv"), help="the per-sample table (CSV)")
-    p.add_argument("--resume", action="store_true",
-                   help="keep the samples already in --out or its journal (--out.partial) and run the rest (the default)")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep the samples already in --out or its journal (--out.partial) and run the rest (the default)",
+    )
     p.add_argument("--no-resume", action="store_true", help="recompute samples already in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def _animate_parser(sub) -> None:
-    p = sub.add_parser("animate", help="a movie of a tensile run: cells coloured by sigma_xx beside the stress-stretch curve",
-                       description="Turn the frames a `tissue stretch` run saved (OUT/frames/ from --frames-every, else "
-                                   "its snapshots) into a movie: .gif (Pillow) or .mp4 (needs the optional package "
-                                   "imageio-ffmpeg).",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = sub.add_parser(
+        "animate",
+        help="a movie of a tensile run: cells coloured by sigma_xx beside the stress-stretch curve",
+        description="Turn the frames a `tissue stretch` run saved (OUT/frames/ from --frames-every, else "
+        "its snapshots) into a movie: .gif (Pillow) or .mp4 (needs the optional package "
+        "imageio-ffmpeg).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     p.add_argument("run", type=Path, metavar="DIR", help="the --out folder of a tensile run")
     p.add_argument("--out", type=Path, default=None, help="the movie, .gif or .mp4 (default DIR/necking.gif)")
-    p.add_argument("--source", choices=FRAME_SOURCES, default="auto",
-                   help="which tissues: DIR/frames, DIR/snapshots, or the frames if there are any")
+    p.add_argument(
+        "--source",
+        choices=FRAME_SOURCES,
+        default="auto",
+        help="which tissues: DIR/frames, DIR/snapshots, or the frames if there are any",
+    )
     p.add_argument("--fps", type=float, default=10.0, help="frames per second")
     p.add_argument("--dpi", type=int, default=80, help="resolution: dots per inch of the 8-9 inch wide picture")
     p.add_argument("--every", type=int, default=1, help="keep every n-th frame (and the last): a smaller file")
 
 
 def _export_parser(sub) -> None:
-    p = sub.add_parser("export", help="a tensile run's frames for ParaView (.pvd + .vtu) or as one trajectory (HDF5/.npz)",
-                       description="Export the tissues a `tissue stretch` run saved (OUT/frames/ from --frames-every, "
-                                   "else its snapshots). --vtk writes a ParaView collection, the stretch as time "
-                                   "(open it with File > Open > run.pvd); --trajectory one file with every frame, the "
-                                   "event log and the parameters and summary (docs/formats.md).",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = sub.add_parser(
+        "export",
+        help="a tensile run's frames for ParaView (.pvd + .vtu) or as one trajectory (HDF5/.npz)",
+        description="Export the tissues a `tissue stretch` run saved (OUT/frames/ from --frames-every, "
+        "else its snapshots). --vtk writes a ParaView collection, the stretch as time "
+        "(open it with File > Open > run.pvd); --trajectory one file with every frame, the "
+        "event log and the parameters and summary (docs/formats.md).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     p.add_argument("run", type=Path, metavar="DIR", help="the --out folder of a tensile run")
-    p.add_argument("--vtk", type=Path, nargs="?", const=True, default=None, metavar="OUT",
-                   help="write OUT.pvd and a .vtu per frame beside it (OUT a .pvd file or a folder; "
-                        "default DIR/vtk/run.pvd)")
-    p.add_argument("--trajectory", type=Path, default=None, metavar="FILE",
-                   help="write every frame into one trajectory file: HDF5 for .h5/.hdf5, .npz otherwise")
-    p.add_argument("--source", choices=FRAME_SOURCES, default="auto",
-                   help="which tissues: DIR/frames, DIR/snapshots, or the frames if there are any")
+    p.add_argument(
+        "--vtk",
+        type=Path,
+        nargs="?",
+        const=True,
+        default=None,
+        metavar="OUT",
+        help="write OUT.pvd and a .vtu per frame beside it (OUT a .pvd file or a folder; default DIR/vtk/run.pvd)",
+    )
+    p.add_argument(
+        "--trajectory",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="write every frame into one trajectory file: HDF5 for .h5/.hdf5, .npz otherwise",
+    )
+    p.add_argument(
+        "--source",
+        choices=FRAME_SOURCES,
+        default="auto",
+        help="which tissues: DIR/frames, DIR/snapshots, or the frames if there are any",
+    )
 
 
 def run_animate(args: argparse.Namespace) -> int:
@@ -183,16 +261,31 @@ def run_ensemble(args: argparse.Namespace) -> int:
     client = None
     if args.scheduler is not None:
         if args.workers is not None:
-            return _fail("--workers sizes the local process pool; with --scheduler the cluster's workers run the samples")
+            return _fail(
+                "--workers sizes the local process pool; with --scheduler the cluster's workers run the samples"
+            )
         try:
             client = _dask_client(args.scheduler)
         except (ImportError, OSError) as exc:
             return _fail(str(exc))
     try:
-        table = disorder.ensemble(args.samples, args.cells, args.aspect, args.chi, args.kappa, lloyd=args.lloyd,
-                                  step=args.step, max_stretch=args.max_stretch, first_seed=args.first_seed,
-                                  curves=args.curves, out=args.out, resume=not args.no_resume,
-                                  workers=args.workers, executor=client, progress=not args.quiet)
+        table = disorder.ensemble(
+            args.samples,
+            args.cells,
+            args.aspect,
+            args.chi,
+            args.kappa,
+            lloyd=args.lloyd,
+            step=args.step,
+            max_stretch=args.max_stretch,
+            first_seed=args.first_seed,
+            curves=args.curves,
+            out=args.out,
+            resume=not args.no_resume,
+            workers=args.workers,
+            executor=client,
+            progress=not args.quiet,
+        )
     except TissueError as exc:
         return _fail(str(exc))
     finally:
@@ -215,7 +308,9 @@ def _dask_client(address: str):
     try:
         return Client(address, timeout="10s")
     except (OSError, TimeoutError, ValueError) as exc:
-        raise OSError(f"--scheduler {address}: no Dask scheduler answered there ({type(exc).__name__}: {exc})") from None
+        raise OSError(
+            f"--scheduler {address}: no Dask scheduler answered there ({type(exc).__name__}: {exc})"
+        ) from None
 
 
 def _fail(msg: str) -> int:
@@ -243,11 +338,24 @@ def run_stretch(args: argparse.Namespace) -> int:
     except ValueError:
         return _fail(f"--snapshots must be comma-separated numbers, got {args.snapshots!r}")
     try:
-        cfg = StretchConfig(length=args.length, width=args.width, kappa=args.kappa, chi=args.chi, d_t=args.d_t,
-                            step=args.step, max_stretch=args.max_stretch, solver=args.solver, tol=args.tol,
-                            max_iter=args.max_iter, grip=args.grip, t1_mode=args.t1_mode,
-                            new_length_factor=args.new_length_factor, predictor=args.predictor,
-                            snapshot_stretches=snaps, stability=args.stability).validate()
+        cfg = StretchConfig(
+            length=args.length,
+            width=args.width,
+            kappa=args.kappa,
+            chi=args.chi,
+            d_t=args.d_t,
+            step=args.step,
+            max_stretch=args.max_stretch,
+            solver=args.solver,
+            tol=args.tol,
+            max_iter=args.max_iter,
+            grip=args.grip,
+            t1_mode=args.t1_mode,
+            new_length_factor=args.new_length_factor,
+            predictor=args.predictor,
+            snapshot_stretches=snaps,
+            stability=args.stability,
+        ).validate()
     except TissueError as exc:
         return _fail(str(exc))
     if args.no_figures and args.figure_format is not None:
@@ -267,7 +375,14 @@ def run_stretch(args: argparse.Namespace) -> int:
 
 #: What `tissue stretch` writes into --out (besides checkpoint.npz and the lock): a fresh run
 #: removes these first, so no file of an earlier run sits beside this run's results.
-_STRETCH_OUTPUTS = ("curve.csv", "events.csv", "summary.json", "snapshots/stretch_*.npz", "fig2_necking.*", "fig3_slip_lines.*")
+_STRETCH_OUTPUTS = (
+    "curve.csv",
+    "events.csv",
+    "summary.json",
+    "snapshots/stretch_*.npz",
+    "fig2_necking.*",
+    "fig3_slip_lines.*",
+)
 
 
 def _stretch_in(args: argparse.Namespace, cfg: StretchConfig) -> int:
@@ -276,8 +391,10 @@ def _stretch_in(args: argparse.Namespace, cfg: StretchConfig) -> int:
     resume = args.resume and ckpt.exists()
     if args.resume and not resume:
         if (args.out / "summary.json").exists():
-            print(f"tissue: the run in {args.out} has finished (summary.json, no checkpoint): nothing to resume",
-                  file=sys.stderr)
+            print(
+                f"tissue: the run in {args.out} has finished (summary.json, no checkpoint): nothing to resume",
+                file=sys.stderr,
+            )
             return 0
         print(f"tissue: no checkpoint in {args.out}; starting afresh", file=sys.stderr)
     elif not args.resume and ckpt.exists():
@@ -288,13 +405,23 @@ def _stretch_in(args: argparse.Namespace, cfg: StretchConfig) -> int:
                 old.unlink()
     try:
         frames = None if args.frames_every is None else args.out / "frames"
-        result = uniaxial_stretch(cfg, progress=not args.quiet, checkpoint=ckpt, checkpoint_every=args.checkpoint_every,
-                                  resume=resume, frames=frames, frame_every=args.frames_every or 0.02)
+        result = uniaxial_stretch(
+            cfg,
+            progress=not args.quiet,
+            checkpoint=ckpt,
+            checkpoint_every=args.checkpoint_every,
+            resume=resume,
+            frames=frames,
+            frame_every=args.frames_every or 0.02,
+        )
     except RunInterrupted as exc:
         result = exc.result
         result.write(args.out)
-        print(f"tissue: interrupted at stretch {result.curve['stretch'][-1]:.4f}; partial results in {args.out}/, "
-              "continue with the same command and --resume", file=sys.stderr)
+        print(
+            f"tissue: interrupted at stretch {result.curve['stretch'][-1]:.4f}; partial results in {args.out}/, "
+            "continue with the same command and --resume",
+            file=sys.stderr,
+        )
         return 130
     except TissueError as exc:
         return _fail(f"the run stopped: {exc}")
@@ -310,8 +437,10 @@ def _stretch_in(args: argparse.Namespace, cfg: StretchConfig) -> int:
     if result.summary.get("stopped"):
         # A solver or topology error ended the loading: the partial results are written, but
         # the run did not succeed (exit 1, as for an ensemble with failed samples).
-        print(f"tissue: error: the run stopped early: {result.summary['stopped']}; partial results in {args.out}/",
-              file=sys.stderr)
+        print(
+            f"tissue: error: the run stopped early: {result.summary['stopped']}; partial results in {args.out}/",
+            file=sys.stderr,
+        )
         return 1
     return 0
 
@@ -341,7 +470,9 @@ def format_summary(sm: dict) -> str:
     if not stages:  # no T1 yet: the whole run is the elastic stage
         shown[0] = "elastic throughout (no T1 transition)"
     lines.append("stages: " + ", ".join(shown))
-    lines.append(f"{sm.get('steps')} steps, {sum(sm.get('event_counts', {}).values())} transitions, {sm.get('wall_seconds', 0):.1f} s wall")
+    lines.append(
+        f"{sm.get('steps')} steps, {sum(sm.get('event_counts', {}).values())} transitions, {sm.get('wall_seconds', 0):.1f} s wall"
+    )
     return "\n".join(lines)
 
 
@@ -366,8 +497,11 @@ def run_theory(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The `tissue` argument parser with its subcommands."""
-    parser = argparse.ArgumentParser(prog="tissue", description="Vertex-model simulations of epithelial tissue mechanics "
-                                     "(He & Xue, necking of epithelial tissues).")
+    parser = argparse.ArgumentParser(
+        prog="tissue",
+        description="Vertex-model simulations of epithelial tissue mechanics "
+        "(He & Xue, necking of epithelial tissues).",
+    )
     parser.add_argument("--version", action="version", version=f"tissue {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, title="commands")
     _stretch_parser(sub)
@@ -386,8 +520,13 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     args = parser.parse_args(argv)
-    commands = {"stretch": run_stretch, "theory": run_theory, "ensemble": run_ensemble, "animate": run_animate,
-                "export": run_export}
+    commands = {
+        "stretch": run_stretch,
+        "theory": run_theory,
+        "ensemble": run_ensemble,
+        "animate": run_animate,
+        "export": run_export,
+    }
     return commands[args.command](args)
 
 

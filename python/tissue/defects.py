@@ -55,9 +55,15 @@ class DefectSite:
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-able dict of the defect site (positions in sqrt(A0))."""
-        return {"x": self.x, "y": self.y, "pentagon": self.pentagon, "heptagon": self.heptagon,
-                "orientation": self.orientation, "slip": [list(p) for p in self.slip],
-                "boundary_defects": dict(self.boundary_defects)}
+        return {
+            "x": self.x,
+            "y": self.y,
+            "pentagon": self.pentagon,
+            "heptagon": self.heptagon,
+            "orientation": self.orientation,
+            "slip": [list(p) for p in self.slip],
+            "boundary_defects": dict(self.boundary_defects),
+        }
 
 
 def _rows(c: np.ndarray) -> tuple[np.ndarray, float]:
@@ -99,8 +105,10 @@ def _slip_line(t: Tissue, site: tuple[float, float] | None, orientation: int, th
     except (TypeError, ValueError, IndexError):
         raise InvalidParameterError(f"site must be an (x, y) pair of numbers, got {site!r}") from None
     if not (x_lo <= sx <= x_hi and c0[:, 1].min() - pitch <= sy <= c0[:, 1].max() + pitch):
-        raise InvalidParameterError(f"site ({sx:g}, {sy:g}) is off the strip [{x_lo:.3g}, {x_hi:.3g}] x "
-                                    f"[{c0[:, 1].min():.3g}, {c0[:, 1].max():.3g}]")
+        raise InvalidParameterError(
+            f"site ({sx:g}, {sy:g}) is off the strip [{x_lo:.3g}, {x_hi:.3g}] x "
+            f"[{c0[:, 1].min():.3g}, {c0[:, 1].max():.3g}]"
+        )
     r0 = int(np.clip(round((sy - c0[:, 1].min()) / pitch), 1, n_rows - 2))
     up = orientation in (60, 120)
     dx_row = (0.5 if orientation in (60, 300) else -0.5) * cell_len
@@ -117,14 +125,18 @@ def _slip_line(t: Tissue, site: tuple[float, float] | None, orientation: int, th
             target = first[1] + k * dx
             nearest = min(in_row[r], key=lambda ve: abs(ve[1] - target))
             if abs(nearest[1] - target) > 0.25 * cell_len:
-                raise InvalidParameterError(f"the slip line from ({first[1]:.3g}, row {r0}) at {orientation} degrees leaves the strip "
-                                            f"in row {r}, too close to a grip; move the site away from the ends")
+                raise InvalidParameterError(
+                    f"the slip line from ({first[1]:.3g}, row {r0}) at {orientation} degrees leaves the strip "
+                    f"in row {r}, too close to a grip; move the site away from the ends"
+                )
             slip.append((nearest[2], nearest[3]))
             xs.append(nearest[1])
     margin = 1.5 * cell_len
     if min(xs) < x_lo + margin or max(xs) > x_hi - margin:
-        raise InvalidParameterError(f"the slip line spans x in [{min(xs):.3g}, {max(xs):.3g}], closer than {margin:.3g} to a grip "
-                                    f"of the strip [{x_lo:.3g}, {x_hi:.3g}]; move the site or change the orientation")
+        raise InvalidParameterError(
+            f"the slip line spans x in [{min(xs):.3g}, {max(xs):.3g}], closer than {margin:.3g} to a grip "
+            f"of the strip [{x_lo:.3g}, {x_hi:.3g}]; move the site or change the orientation"
+        )
     return slip
 
 
@@ -178,8 +190,10 @@ def defect_pair(
     seven = np.flatnonzero(inner & (sides == 7))
     other = np.flatnonzero(inner & (sides != 5) & (sides != 6) & (sides != 7))
     if len(five) != 1 or len(seven) != 1 or len(other):
-        raise TopologyError(f"the slip construction left interior side counts {dict(zip(*np.unique(sides[inner], return_counts=True)))}; "
-                            "expected one 5 and one 7")
+        raise TopologyError(
+            f"the slip construction left interior side counts {dict(zip(*np.unique(sides[inner], return_counts=True)))}; "
+            "expected one 5 and one 7"
+        )
     c = centroids(t)
     mid = 0.5 * (c[five[0]] + c[seven[0]])
     bdef = {int(i): int(sides[i]) for i in np.flatnonzero(~inner & (sides != 6))}

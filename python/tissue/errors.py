@@ -112,8 +112,14 @@ def busy_aware(cls: type) -> type:
         if name.startswith("__"):
             continue
         if isinstance(attr, property):
-            setattr(cls, name, property(*(None if f is None else _translate_busy(f) for f in (attr.fget, attr.fset, attr.fdel)),
-                                        doc=attr.__doc__))
+            setattr(
+                cls,
+                name,
+                property(
+                    *(None if f is None else _translate_busy(f) for f in (attr.fget, attr.fset, attr.fdel)),
+                    doc=attr.__doc__,
+                ),
+            )
         elif isinstance(attr, (staticmethod, classmethod)):
             setattr(cls, name, type(attr)(_translate_busy(attr.__func__)))
         elif callable(attr):

@@ -133,8 +133,14 @@ def neck_mode(t: Tissue, margin: float = 2.0) -> dict[str, Any]:
         mode = "none"
     else:
         mode = "antisymmetric" if ratio > SHEAR_OFFSET else "symmetric"
-    return {"mode": mode, "depth": depth, "width": w_far, "offset": offset, "offset_ratio": ratio,
-            "neck_x": float(x[np.argmin(w)])}
+    return {
+        "mode": mode,
+        "depth": depth,
+        "width": w_far,
+        "offset": offset,
+        "offset_ratio": ratio,
+        "neck_x": float(x[np.argmin(w)]),
+    }
 
 
 def localization_symmetry(initial: Tissue, current: Tissue, neighbours: int = 12) -> float:

@@ -21,8 +21,23 @@ from ._core import SOLVER_NAMES, BoxOptions, RelaxOptions, T1Options, VertexMode
 from ._validate import check_keywords
 from .errors import InvalidParameterError
 
-__all__ = ["BoxOptions", "DEFAULT_RELAX", "DEFAULT_T1", "D_T", "PAPER_KAPPA", "PAPER_CHI", "DISORDER_CHI", "RelaxOptions", "T1Options", "VertexModel", "SOLVERS", "T1_MODES",
-           "vertex_model", "relax_options", "t1_options"]
+__all__ = [
+    "BoxOptions",
+    "DEFAULT_RELAX",
+    "DEFAULT_T1",
+    "D_T",
+    "PAPER_KAPPA",
+    "PAPER_CHI",
+    "DISORDER_CHI",
+    "RelaxOptions",
+    "T1Options",
+    "VertexModel",
+    "SOLVERS",
+    "T1_MODES",
+    "vertex_model",
+    "relax_options",
+    "t1_options",
+]
 
 #: The core's defaults, for every layer that needs one (a default is written once, in the core).
 DEFAULT_RELAX: RelaxOptions = RelaxOptions()
@@ -55,7 +70,9 @@ def vertex_model(model: Any, chi: Any = None) -> VertexModel:
             raise InvalidParameterError("give either a VertexModel or kappa and chi, not a VertexModel and chi")
         return model
     if chi is None:
-        raise InvalidParameterError(f"a vertex model needs kappa and chi (or a tissue.VertexModel), got kappa={model!r} alone")
+        raise InvalidParameterError(
+            f"a vertex model needs kappa and chi (or a tissue.VertexModel), got kappa={model!r} alone"
+        )
     return _build(VertexModel, "vertex model", {"kappa": model, "chi": chi})
 
 

@@ -117,11 +117,13 @@ class PeriodicResult:
     def __repr__(self) -> str:
         lt = self.lambda_T
         first = f", the first at stretch {lt:.4f}" if math.isfinite(lt) else ""
-        return (f"PeriodicResult({self.shape[0]} x {self.shape[1]}{' rotated' if self.rotated else ''} lattice, "
-                f"kappa {self.kappa:g}, chi {self.chi:g}, d_t {self.d_t:g};\n"
-                f"  {len(self.stretch)} steps to stretch {self.stretch[-1]:.4f}, s from {self.stress.min():.4f} to "
-                f"{self.stress.max():.4f} (K_A A0);\n"
-                f"  {int(self.transitions.sum())} T1s{first}; {len(self.snapshots)} snapshots)")
+        return (
+            f"PeriodicResult({self.shape[0]} x {self.shape[1]}{' rotated' if self.rotated else ''} lattice, "
+            f"kappa {self.kappa:g}, chi {self.chi:g}, d_t {self.d_t:g};\n"
+            f"  {len(self.stretch)} steps to stretch {self.stretch[-1]:.4f}, s from {self.stress.min():.4f} to "
+            f"{self.stress.max():.4f} (K_A A0);\n"
+            f"  {int(self.transitions.sum())} T1s{first}; {len(self.snapshots)} snapshots)"
+        )
 
     def to_frame(self) -> Any:
         """The per-step curve as a ``pandas.DataFrame``: stretch, stress, lateral, sigma_xx,
@@ -129,10 +131,19 @@ class PeriodicResult:
         optional)."""
         import pandas as pd
 
-        cols = {"stretch": self.stretch, "stress": self.stress, "lateral": self.lateral,
-                "sigma_xx": self.sigma[:, 0, 0], "sigma_xy": self.sigma[:, 0, 1], "sigma_yy": self.sigma[:, 1, 1],
-                "energy": self.energy, "transitions": self.transitions, "t1_count": self.t1_count,
-                "changed": self.changed, "shortest_edge": self.shortest_edge}
+        cols = {
+            "stretch": self.stretch,
+            "stress": self.stress,
+            "lateral": self.lateral,
+            "sigma_xx": self.sigma[:, 0, 0],
+            "sigma_xy": self.sigma[:, 0, 1],
+            "sigma_yy": self.sigma[:, 1, 1],
+            "energy": self.energy,
+            "transitions": self.transitions,
+            "t1_count": self.t1_count,
+            "changed": self.changed,
+            "shortest_edge": self.shortest_edge,
+        }
         if self.lowest_eigenvalue is not None:
             cols["lowest_eigenvalue"] = self.lowest_eigenvalue
         return pd.DataFrame(cols)
@@ -153,7 +164,7 @@ class PeriodicResult:
         idx = np.flatnonzero(self.transitions > 0)
         out = np.ones(self.stretch.shape, dtype=bool)
         if idx.size:
-            out[idx[0]:] = False
+            out[idx[0] :] = False
         return out
 
 
@@ -204,8 +215,13 @@ def periodic_uniaxial(
     if stretches.ndim != 1 or not np.all(np.isfinite(stretches)) or np.any(stretches <= 0):
         raise InvalidParameterError("stretches must be a 1-d array of finite values > 0")
     # Relaxes t and its box in place to the stress-free reference (the driver borrows t).
-    box = _core.PeriodicUniaxial(t._core, model, RelaxOptions(tol=tol), t1_opts,
-                                 BoxOptions(stress_tol=stress_tol, one_t1_per_box=bool(one_t1_per_box)))
+    box = _core.PeriodicUniaxial(
+        t._core,
+        model,
+        RelaxOptions(tol=tol),
+        t1_opts,
+        BoxOptions(stress_tol=stress_tol, one_t1_per_box=bool(one_t1_per_box)),
+    )
     lx0, ly0 = box.box0
     a0 = lx0 * ly0
     rows_out: list[tuple] = []
@@ -221,34 +237,70 @@ def periodic_uniaxial(
             frac = float(np.mean([a != b for a, b in zip(neighbour_sets(t), nb0)]))
             topo = (cells_along_axes(t), frac)
         lengths = np.linalg.norm(t.edge_vectors(), axis=1)
-        rows_out.append((lam, s_sum[0, 0] / lx / ly0, ly / ly0, s_sum / (lx * ly), st["energy"] / a0,
-                         st["transitions"], topo[0], topo[1], edge_orientations(t), lengths.min()))
+        rows_out.append(
+            (
+                lam,
+                s_sum[0, 0] / lx / ly0,
+                ly / ly0,
+                s_sum / (lx * ly),
+                st["energy"] / a0,
+                st["transitions"],
+                topo[0],
+                topo[1],
+                edge_orientations(t),
+                lengths.min(),
+            )
+        )
         if st["transitions"] or (snapshot_every and i % snapshot_every == 0):
-            snapshots.append({"step": i, "stretch": float(lam), "box": (lx, ly),
-                              "transitions": int(st["transitions"]), "polygons": t.cell_polygons()})
+            snapshots.append(
+                {
+                    "step": i,
+                    "stretch": float(lam),
+                    "box": (lx, ly),
+                    "transitions": int(st["transitions"]),
+                    "polygons": t.cell_polygons(),
+                }
+            )
         if stability:
             lowest.append(lowest_modes(t, model, k=1).lowest)
         if progress:
-            print(f"lam {lam:.4f}  s {rows_out[-1][1]: .6f}  lam' {ly / ly0:.5f}  T1s {st['transitions']}"
-                  f"  cells along {topo[0]}", flush=True)
+            print(
+                f"lam {lam:.4f}  s {rows_out[-1][1]: .6f}  lam' {ly / ly0:.5f}  T1s {st['transitions']}"
+                f"  cells along {topo[0]}",
+                flush=True,
+            )
     lam, s, lat, sig, en, tr, along, changed, orient, short = zip(*rows_out)
     ev = {("stretch" if k == "load" else k): v for k, v in box.events().items()}  # the load is the stretch
     ev["kind"] = np.asarray(ev["kind"], dtype="U16")
     return PeriodicResult(
-        kappa=model.kappa, chi=model.chi, d_t=float(d_t), shape=(int(cols), int(rows)), rotated=bool(rotated),
-        box0=(lx0, ly0), stretch=np.asarray(lam), stress=np.asarray(s), lateral=np.asarray(lat),
-        sigma=np.asarray(sig), energy=np.asarray(en), transitions=np.asarray(tr, dtype=np.int64),
-        cells_along=np.asarray(along, dtype=np.int64), changed=np.asarray(changed),
-        orientations=np.asarray(orient, dtype=np.int64), shortest_edge=np.asarray(short),
-        snapshots=snapshots, events=ev, lowest_eigenvalue=np.asarray(lowest) if stability else None,
+        kappa=model.kappa,
+        chi=model.chi,
+        d_t=float(d_t),
+        shape=(int(cols), int(rows)),
+        rotated=bool(rotated),
+        box0=(lx0, ly0),
+        stretch=np.asarray(lam),
+        stress=np.asarray(s),
+        lateral=np.asarray(lat),
+        sigma=np.asarray(sig),
+        energy=np.asarray(en),
+        transitions=np.asarray(tr, dtype=np.int64),
+        cells_along=np.asarray(along, dtype=np.int64),
+        changed=np.asarray(changed),
+        orientations=np.asarray(orient, dtype=np.int64),
+        shortest_edge=np.asarray(short),
+        snapshots=snapshots,
+        events=ev,
+        lowest_eigenvalue=np.asarray(lowest) if stability else None,
     )
 
 
 # ----------------------------------------------------------- rearranged lattices (Eq 19-20)
 
 
-def rearranged_lattice_stress(lam, kappa: float, chi: float, n: float = theory.N_T1,
-                              cols: int = 6, rows: int = 2, tol: float = 1e-11) -> np.ndarray:
+def rearranged_lattice_stress(
+    lam, kappa: float, chi: float, n: float = theory.N_T1, cols: int = 6, rows: int = 2, tol: float = 1e-11
+) -> np.ndarray:
     """The post-T1 branch by direct minimisation with the engine: the nominal stress of the
     rotated periodic lattice (``hexagonal_periodic_rotated(cols, rows)``, relaxed box, every
     vertex free, s' = 0) at tissue stretch ``lam``, when the rearrangement puts ``n`` times the
@@ -261,7 +313,9 @@ def rearranged_lattice_stress(lam, kappa: float, chi: float, n: float = theory.N
     lam = np.atleast_1d(np.asarray(lam, dtype=float))
     order = np.argsort(lam)
     t = hexagonal_periodic_rotated(cols, rows)
-    box = _core.PeriodicUniaxial(t._core, vertex_model(kappa, chi), RelaxOptions(tol=tol), None, BoxOptions(stress_tol=tol))
+    box = _core.PeriodicUniaxial(
+        t._core, vertex_model(kappa, chi), RelaxOptions(tol=tol), None, BoxOptions(stress_tol=tol)
+    )
     _, ly0 = box.box0
     out = np.empty_like(lam)
     for i in order:

@@ -67,8 +67,10 @@ def figure_format(path: str | Path) -> str:
     fmt = Path(path).suffix.lstrip(".").lower() or "png"
     formats = FigureCanvasBase.get_supported_filetypes()
     if fmt not in formats:
-        raise InvalidParameterError(f"cannot draw a figure into {path}: .{fmt} is not an image format matplotlib "
-                                    f"writes (use one of {', '.join('.' + f for f in sorted(formats))})")
+        raise InvalidParameterError(
+            f"cannot draw a figure into {path}: .{fmt} is not an image format matplotlib "
+            f"writes (use one of {', '.join('.' + f for f in sorted(formats))})"
+        )
     return fmt
 
 
@@ -90,12 +92,22 @@ def stretch_figures(result: StretchResult, out: str | Path, fmt: str = "png") ->
     return paths
 
 
-def draw_tissue(ax: Axes, tissue: Tissue, values: np.ndarray | None = None, *, cmap: Any = "viridis", norm: Any = None,
-                facecolor: Any = "#e8e8e8", edgecolor: Any = "k", linewidth: float = 0.3) -> PolyCollection:
+def draw_tissue(
+    ax: Axes,
+    tissue: Tissue,
+    values: np.ndarray | None = None,
+    *,
+    cmap: Any = "viridis",
+    norm: Any = None,
+    facecolor: Any = "#e8e8e8",
+    edgecolor: Any = "k",
+    linewidth: float = 0.3,
+) -> PolyCollection:
     """Draw every cell as a polygon on ``ax``, filled by ``values`` (one per cell) if given
     (:meth:`tissue.Tissue.plot`). Returns the PolyCollection (pass it to ``colorbar``)."""
-    tissue.plot(ax, facecolor if values is None else values, cmap=cmap, norm=norm, edgecolor=edgecolor,
-                linewidth=linewidth)
+    tissue.plot(
+        ax, facecolor if values is None else values, cmap=cmap, norm=norm, edgecolor=edgecolor, linewidth=linewidth
+    )
     return ax.collections[-1]
 
 
@@ -105,8 +117,15 @@ def panel_letter(ax: Axes, letter: str) -> None:
     ax.set_title(f"({letter})", loc="left", fontsize=10, fontweight="bold")
 
 
-def stress_curve(ax: Axes, result: StretchResult, *, stages: bool = True, theory: bool = True, label: str | None = None,
-                 mark: tuple[float, ...] = ()) -> Axes:
+def stress_curve(
+    ax: Axes,
+    result: StretchResult,
+    *,
+    stages: bool = True,
+    theory: bool = True,
+    label: str | None = None,
+    mark: tuple[float, ...] = (),
+) -> Axes:
     """Nominal stress s against stretch lambda, with the stages of Fig 2b shaded and named, the
     theory's s_T and s_* as lines and the measured s_T marked; ``mark`` adds a dot on the curve
     at each of these stretches (e.g. the snapshots of a figure). Returns ``ax``."""
@@ -156,7 +175,9 @@ def fig2(result: StretchResult, path: str | Path | None = None, n_snapshots: int
         ax = fig.add_subplot(gs[i, 0])
         pc = draw_tissue(ax, s["tissue"], s["cell_stress"][:, 0, 0], cmap="viridis", norm=norm, linewidth=0.2)
         ax.set_xlim(xmin, xmax)
-        ax.text(-0.01, 0.5, rf"$\lambda$ = {s['stretch']:.2f}", transform=ax.transAxes, ha="right", va="center", fontsize=8)
+        ax.text(
+            -0.01, 0.5, rf"$\lambda$ = {s['stretch']:.2f}", transform=ax.transAxes, ha="right", va="center", fontsize=8
+        )
         if i == 0:
             panel_letter(ax, "a")
     if pc is not None:
@@ -167,8 +188,11 @@ def fig2(result: StretchResult, path: str | Path | None = None, n_snapshots: int
     stress_curve(ax, result, mark=tuple(s["stretch"] for s in snaps))
     panel_letter(ax, "b")
     p = result.config
-    fig.suptitle(f"Uniaxial stretching: L = {p.length:g}, W = {p.width:g} ($\\sqrt{{A_0}}$), $\\kappa$ = {p.kappa:g}, "
-                 f"$\\chi$ = {p.chi:g}, $d_T$ = {p.d_t:g}", fontsize=9)
+    fig.suptitle(
+        f"Uniaxial stretching: L = {p.length:g}, W = {p.width:g} ($\\sqrt{{A_0}}$), $\\kappa$ = {p.kappa:g}, "
+        f"$\\chi$ = {p.chi:g}, $d_T$ = {p.d_t:g}",
+        fontsize=9,
+    )
     if path is not None:
         save(fig, path)
     return fig
@@ -182,8 +206,14 @@ def fig3(result: StretchResult, path: str | Path | None = None) -> Figure:
     snaps = [s for s in result.snapshots if s["rearranged"].any()] or result.snapshots[-1:]
     if not snaps:  # a run saved without snapshots: its final tissue
         t = result.final
-        snaps = [{"tissue": t, "cell_stress": t.cell_stress(result.config.model), "rearranged": result.rearranged,
-                  "stretch": float(result.curve["stretch"][-1])}]
+        snaps = [
+            {
+                "tissue": t,
+                "cell_stress": t.cell_stress(result.config.model),
+                "rearranged": result.rearranged,
+                "stretch": float(result.curve["stretch"][-1]),
+            }
+        ]
     frac = [s["rearranged"].mean() for s in snaps]
     s = snaps[int(np.argmin(np.abs(np.asarray(frac) - 0.5)))]
     ev = result.events
@@ -221,8 +251,15 @@ def fig3(result: StretchResult, path: str | Path | None = None) -> Figure:
     return fig
 
 
-def constitutive(kappa: float, chi: float, d_t: float = D_T, ax: Axes | None = None, branch: str = "derived",
-                 show_printed: bool = False, lam_max: float | None = None) -> Axes:
+def constitutive(
+    kappa: float,
+    chi: float,
+    d_t: float = D_T,
+    ax: Axes | None = None,
+    branch: str = "derived",
+    show_printed: bool = False,
+    lam_max: float | None = None,
+) -> Axes:
     """Fig 5b / 6b: the discontinuous curve of Eq 20 with the Maxwell line s_* (Eq 21).
 
     Draws the elastic and post-T1 branches, the stress drop at lambda_T, the line s = s_* from
@@ -247,27 +284,36 @@ def constitutive(kappa: float, chi: float, d_t: float = D_T, ax: Axes | None = N
     s_el, s_po = theory.elastic_stress(x_el, kappa, chi), post(x_po, kappa, chi)
 
     ax.plot(x_el, s_el, color="C0", lw=2, label="elastic, Eq 17")
-    ax.plot(x_po, s_po, color="C3", lw=2,
-            label="post-T1 (derived)" if branch == "derived" else "post-T1 (Eq 20 as printed)")
+    ax.plot(
+        x_po, s_po, color="C3", lw=2, label="post-T1 (derived)" if branch == "derived" else "post-T1 (Eq 20 as printed)"
+    )
     ax.plot([lam_t, lam_t], [s_el[-1], s_po[0]], color="0.4", lw=1, ls=":")
     if show_printed and branch == "derived":
-        ax.plot(x_po, theory.printed_post_t1_stress(x_po, kappa, chi), color="C3", lw=1, ls="--",
-                label="post-T1, Eq 20 as printed")
+        ax.plot(
+            x_po,
+            theory.printed_post_t1_stress(x_po, kappa, chi),
+            color="C3",
+            lw=1,
+            ls="--",
+            label="post-T1, Eq 20 as printed",
+        )
     if pred is not None:
         s = pred.s_star
         m1 = x_el >= pred.lambda_U
         ax.fill_between(x_el[m1], s_el[m1], s, color="C0", alpha=0.25, lw=0)
         m2 = x_po <= pred.lambda_N
         ax.fill_between(x_po[m2], s_po[m2], s, color="C3", alpha=0.25, lw=0)
-        ax.plot([pred.lambda_U, pred.lambda_N], [s, s], color="k", lw=1.2, ls="--",
-                label=f"Maxwell line $s_*$ = {s:.4g}")
+        ax.plot(
+            [pred.lambda_U, pred.lambda_N], [s, s], color="k", lw=1.2, ls="--", label=f"Maxwell line $s_*$ = {s:.4g}"
+        )
         ax.plot([pred.lambda_U, pred.lambda_N], [s, s], "ko", ms=4)
         ax.plot([lam_t], [pred.s_T], "o", color="C0", ms=5)
         marks = ((pred.lambda_U, r"$\lambda_U$", 3), (lam_t, r"$\lambda_T$", -3), (pred.lambda_N, r"$\lambda_N$", 3))
         for x, name, dx in marks:  # lambda_T's label left of its line, clear of the post-T1 curve
             ax.axvline(x, color="0.75", lw=0.8, zorder=0)
-            ax.annotate(name, (x, 0.0), xytext=(dx, 3), textcoords="offset points", fontsize=9,
-                        ha="left" if dx > 0 else "right")
+            ax.annotate(
+                name, (x, 0.0), xytext=(dx, 3), textcoords="offset points", fontsize=9, ha="left" if dx > 0 else "right"
+            )
         ax.annotate(r"$s_T$", (lam_t, pred.s_T), xytext=(4, 2), textcoords="offset points", fontsize=9)
     title = rf"$\kappa$={kappa:g}, $\chi$={chi:g}, $d_T$={d_t:g}"
     if reason is not None:  # first clause of the reason; the full text is in the exception
@@ -307,8 +353,14 @@ def _movie_layout(frames: Sequence[dict]) -> tuple[tuple[float, float], tuple[fl
     return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1])), (hi[0] - lo[0]) <= 2.5 * (hi[1] - lo[1])
 
 
-def movie_frames(run: StretchResult | str | os.PathLike, frames: Sequence[dict] | None = None, *,
-                 dpi: int = 80, every: int = 1, vmax: float | None = None):
+def movie_frames(
+    run: StretchResult | str | os.PathLike,
+    frames: Sequence[dict] | None = None,
+    *,
+    dpi: int = 80,
+    every: int = 1,
+    vmax: float | None = None,
+):
     """The images of :func:`animate`, one (H, W, 3) uint8 array per frame, as a generator.
 
     Each image shows the tissue coloured by sigma_xx (viridis from 0 to ``vmax``, the 99th
@@ -329,8 +381,10 @@ def movie_frames(run: StretchResult | str | os.PathLike, frames: Sequence[dict] 
         raise InvalidParameterError(f"dpi must be an integer in [10, 600], got {dpi!r}")
     frames = list(frames)
     if not frames:
-        raise InvalidParameterError("no frames to animate: the run saved neither frames nor snapshots "
-                                    "(run it with tissue stretch --frames-every 0.02, or frames= in Python)")
+        raise InvalidParameterError(
+            "no frames to animate: the run saved neither frames nor snapshots "
+            "(run it with tissue stretch --frames-every 0.02, or frames= in Python)"
+        )
     frames = frames[::every] + ([frames[-1]] if (len(frames) - 1) % every else [])
     if vmax is None:
         sxx = np.concatenate([fr["cell_stress"][:, 0, 0] for fr in frames])
@@ -348,8 +402,9 @@ def movie_frames(run: StretchResult | str | os.PathLike, frames: Sequence[dict] 
         fig = figure(figsize=(width, 3.2 + 0.9 * width / span), dpi=dpi, layout="constrained")
         ax_t, ax_c = fig.subplots(2, 1, height_ratios=[max(0.25, 1.0 / span) * 3.0, 1.0])
     canvas = FigureCanvasAgg(fig)
-    cb = fig.colorbar(ScalarMappable(norm=norm, cmap="viridis"), ax=ax_t, fraction=0.04, pad=0.01,
-                      shrink=0.9 if beside else 1.0)
+    cb = fig.colorbar(
+        ScalarMappable(norm=norm, cmap="viridis"), ax=ax_t, fraction=0.04, pad=0.01, shrink=0.9 if beside else 1.0
+    )
     cb.set_label(r"$\sigma_{xx}$ ($K_A A_0$)", fontsize=8)
     cb.ax.tick_params(labelsize=7)
     stress_curve(ax_c, result, theory=False)
@@ -377,9 +432,16 @@ def movie_frames(run: StretchResult | str | os.PathLike, frames: Sequence[dict] 
         yield np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
 
-def animate(run: StretchResult | str | os.PathLike, path: str | os.PathLike | None = None, *,
-            frames: Sequence[dict] | None = None, fps: float = 10.0, dpi: int = 80, every: int = 1,
-            vmax: float | None = None) -> Path:
+def animate(
+    run: StretchResult | str | os.PathLike,
+    path: str | os.PathLike | None = None,
+    *,
+    frames: Sequence[dict] | None = None,
+    fps: float = 10.0,
+    dpi: int = 80,
+    every: int = 1,
+    vmax: float | None = None,
+) -> Path:
     """A movie of a tensile run: the tissue coloured by sigma_xx beside the stress-stretch curve
     with a moving marker (:func:`movie_frames`), one movie frame per saved frame.
 
@@ -393,12 +455,16 @@ def animate(run: StretchResult | str | os.PathLike, path: str | os.PathLike | No
     """
     if path is None:
         if not isinstance(run, (str, os.PathLike)):
-            raise InvalidParameterError("path is needed when run is a StretchResult (there is no run folder to write into)")
+            raise InvalidParameterError(
+                "path is needed when run is a StretchResult (there is no run folder to write into)"
+            )
         path = Path(run) / "necking.gif"
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in MOVIE_FORMATS:
-        raise InvalidParameterError(f"cannot write a movie to {path}: the file must end in {' or '.join(MOVIE_FORMATS)}")
+        raise InvalidParameterError(
+            f"cannot write a movie to {path}: the file must end in {' or '.join(MOVIE_FORMATS)}"
+        )
     if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not 0 < fps <= 100:
         raise InvalidParameterError(f"fps must be a number of frames per second in (0, 100], got {fps!r}")
     writer = _write_mp4 if suffix == ".mp4" else _write_gif
@@ -414,8 +480,16 @@ def _write_gif(tmp: str, images: Any, fps: float, _encoder: Any) -> None:
     durations = [round(1000 / fps)] * len(pictures)
     durations[-1] = max(durations[-1], 1000)
     buf = BytesIO()
-    pictures[0].save(buf, format="GIF", save_all=True, append_images=pictures[1:], duration=durations, loop=0,
-                     optimize=True, disposal=1)
+    pictures[0].save(
+        buf,
+        format="GIF",
+        save_all=True,
+        append_images=pictures[1:],
+        duration=durations,
+        loop=0,
+        optimize=True,
+        disposal=1,
+    )
     Path(tmp).write_bytes(buf.getvalue())
 
 
@@ -424,8 +498,10 @@ def _mp4_encoder() -> Any:
     try:
         import imageio_ffmpeg
     except ImportError:
-        raise InvalidParameterError("writing .mp4 needs an encoder: install the optional package imageio-ffmpeg "
-                                    "(pip install imageio-ffmpeg, or tissue[movie]), or write a .gif") from None
+        raise InvalidParameterError(
+            "writing .mp4 needs an encoder: install the optional package imageio-ffmpeg "
+            "(pip install imageio-ffmpeg, or tissue[movie]), or write a .gif"
+        ) from None
     return imageio_ffmpeg
 
 
@@ -438,8 +514,16 @@ def _write_mp4(tmp: str, images: Any, fps: float, encoder: Any) -> None:
             if (h, w) != a.shape[:2]:
                 a = np.pad(a, ((0, h - a.shape[0]), (0, w - a.shape[1]), (0, 0)), constant_values=255)
             if writer is None:
-                writer = encoder.write_frames(tmp, (w, h), fps=fps, codec="libx264", pix_fmt_in="rgb24",
-                                              output_params=["-f", "mp4"], macro_block_size=1, quality=7)
+                writer = encoder.write_frames(
+                    tmp,
+                    (w, h),
+                    fps=fps,
+                    codec="libx264",
+                    pix_fmt_in="rgb24",
+                    output_params=["-f", "mp4"],
+                    macro_block_size=1,
+                    quality=7,
+                )
                 writer.send(None)
             writer.send(np.ascontiguousarray(a))
     finally:

@@ -53,7 +53,9 @@ class NumpyVertexModel:
         d1, d2 = r - rp, r - rn
         dp = d1 / np.linalg.norm(d1, axis=1)[:, None] + d2 / np.linalg.norm(d2, axis=1)[:, None]
         g = pressure[:, None] * da + tension[:, None] * dp
-        return -np.column_stack([
-            np.bincount(self.v, g[:, 0], self.n_vertices),
-            np.bincount(self.v, g[:, 1], self.n_vertices),
-        ])
+        return -np.column_stack(
+            [
+                np.bincount(self.v, g[:, 0], self.n_vertices),
+                np.bincount(self.v, g[:, 1], self.n_vertices),
+            ]
+        )

@@ -69,8 +69,9 @@ class Scene:
         self.tissue = tissue
         check_keywords("Scene()", settings, sorted(T1_SETTINGS | settings_of(RelaxOptions)))
         t1_settings = {k: settings.pop(k) for k in list(settings) if k in T1_SETTINGS}
-        self._core = _core.Scene(vertex_model(kappa, chi), relax_options(relax, name="relax", **settings),
-                                 t1_options(t1, **t1_settings))
+        self._core = _core.Scene(
+            vertex_model(kappa, chi), relax_options(relax, name="relax", **settings), t1_options(t1, **t1_settings)
+        )
 
     @property
     def model(self) -> VertexModel:
@@ -135,7 +136,9 @@ class Scene:
         if idx.size and idx.min() < 0:
             raise InvalidParameterError(f"group {name!r} has a negative vertex index {idx.min()}")
         if idx.size and idx.max() >= self.tissue.n_vertices:
-            raise InvalidParameterError(f"group {name!r} has vertex index {idx.max()} out of range ({self.tissue.n_vertices} vertices)")
+            raise InvalidParameterError(
+                f"group {name!r} has vertex index {idx.max()} out of range ({self.tissue.n_vertices} vertices)"
+            )
         self._core.set_group(self.tissue._core, name, [int(i) for i in idx])
 
     def group(self, name: str) -> np.ndarray:

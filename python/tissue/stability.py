@@ -66,7 +66,9 @@ def free_mask(tissue: Tissue, fixed: Any = None) -> np.ndarray:
         m = np.ones((v, 2), dtype=bool)
         m[a] = False
         return m.reshape(-1)
-    raise InvalidParameterError(f"fixed must be a ({v}, 2) bool array or a list of vertex indices, got {a.dtype} {a.shape}")
+    raise InvalidParameterError(
+        f"fixed must be a ({v}, 2) bool array or a list of vertex indices, got {a.dtype} {a.shape}"
+    )
 
 
 def _rigid_modes(tissue: Tissue, free: np.ndarray) -> np.ndarray:
@@ -97,8 +99,9 @@ DENSE_MAX = 400
 DENSE_FALLBACK = 3000
 
 
-def lowest_modes(tissue: Tissue, kappa: Any, chi: Any = None, *, fixed: Any = None, k: int = 4,
-                 hessian: sp.spmatrix | None = None) -> Modes:
+def lowest_modes(
+    tissue: Tissue, kappa: Any, chi: Any = None, *, fixed: Any = None, k: int = 4, hessian: sp.spmatrix | None = None
+) -> Modes:
     """The ``k`` lowest eigenvalues and modes of the Hessian of Eq (2) over the free degrees of
     freedom (``fixed`` as in :func:`free_mask`), the rigid motions the constraints leave free
     projected out.
@@ -117,8 +120,10 @@ def lowest_modes(tissue: Tissue, kappa: Any, chi: Any = None, *, fixed: Any = No
     n_all = 2 * tissue.n_vertices
     h = tissue.hessian(kappa, chi) if hessian is None else sp.csr_matrix(hessian)
     if h.shape != (n_all, n_all):
-        raise InvalidParameterError(f"hessian must be the full ({n_all}, {n_all}) matrix of Tissue.hessian "
-                                    f"(without fixed=), got shape {h.shape}")
+        raise InvalidParameterError(
+            f"hessian must be the full ({n_all}, {n_all}) matrix of Tissue.hessian "
+            f"(without fixed=), got shape {h.shape}"
+        )
     h = h[free][:, free]
     n = h.shape[0]
     k_eff = min(int(k), n - 1)
@@ -132,8 +137,9 @@ def lowest_modes(tissue: Tissue, kappa: Any, chi: Any = None, *, fixed: Any = No
             w, u = _sparse_lowest(h, rigid, k_eff)
         except (ArpackNoConvergence, RuntimeError) as exc:
             if n > DENSE_FALLBACK:
-                raise ConvergenceError(f"the lowest {k_eff} eigenvalues of the stiffness did not converge "
-                                       f"({n} degrees of freedom): {exc}") from None
+                raise ConvergenceError(
+                    f"the lowest {k_eff} eigenvalues of the stiffness did not converge ({n} degrees of freedom): {exc}"
+                ) from None
             w, u = _dense_lowest(h, rigid, k_eff)
     vec = np.zeros((k_eff, n_all))
     vec[:, free] = u.T
@@ -210,8 +216,9 @@ def mirror_partners(tissue: Tissue, axis_y: float | None = None) -> np.ndarray |
     return best
 
 
-def mirror_symmetry(tissue: Tissue, mode: np.ndarray, axis_y: float | None = None,
-                    partners: np.ndarray | None = None) -> float:
+def mirror_symmetry(
+    tissue: Tissue, mode: np.ndarray, axis_y: float | None = None, partners: np.ndarray | None = None
+) -> float:
     """Overlap of a displacement field with its mirror image about the strip's axis:
     <u, M u> / <u, u> over the vertices that have a mirror partner, with M the reflection of
     :func:`mirror_partners` acting on positions and on displacements ((u_x, u_y) ->
@@ -233,7 +240,7 @@ def mirror_symmetry(tissue: Tissue, mode: np.ndarray, axis_y: float | None = Non
 
 
 def mode_kind(symmetry: float, threshold: float = 0.5) -> str:
-    """"symmetric" (a neck) if :func:`mirror_symmetry` is above ``threshold``,
+    """ "symmetric" (a neck) if :func:`mirror_symmetry` is above ``threshold``,
     "antisymmetric" (a shear band or bending) if below -``threshold``, "mixed" between, and
     "unknown" for NaN (no mirror symmetry to measure against)."""
     if not np.isfinite(symmetry):

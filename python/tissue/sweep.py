@@ -107,8 +107,10 @@ class SweepTable:
 
     def __repr__(self) -> str:
         cols = self.columns if len(self.columns) <= 12 else [*self.columns[:10], "...", *self.columns[-2:]]
-        return (f"SweepTable({len(self.rows)} rows: {len(self.ok)} ok, {len(self.failed)} failed; "
-                f"{len(self.columns)} columns: {', '.join(cols)})")
+        return (
+            f"SweepTable({len(self.rows)} rows: {len(self.ok)} ok, {len(self.failed)} failed; "
+            f"{len(self.columns)} columns: {', '.join(cols)})"
+        )
 
     def to_pandas(self) -> Any:
         """The table as a ``pandas.DataFrame``, one row per parameter set, columns in order
@@ -149,6 +151,7 @@ class SweepTable:
     def to_csv(self, path: str | os.PathLike) -> Path:
         """Write the table as CSV, atomically. Floats are written with ``repr`` (exact round
         trip, ``nan``/``inf`` included), bools as ``True``/``False``, ``None`` as an empty cell."""
+
         def write(tmp: str) -> None:
             with open(tmp, "w", newline="", encoding="utf-8") as fh:
                 w = csv.writer(fh)
@@ -172,7 +175,9 @@ class SweepTable:
             rows = []
             for n, cells in enumerate(reader, start=2):
                 if len(cells) != len(header):
-                    raise InvalidParameterError(f"{path}, line {n}: {len(cells)} cells under a {len(header)}-column header")
+                    raise InvalidParameterError(
+                        f"{path}, line {n}: {len(cells)} cells under a {len(header)}-column header"
+                    )
                 rows.append({c: _parse_cell(v) for c, v in zip(header, cells)})
         return cls(rows, header)
 
@@ -275,8 +280,18 @@ def run(
     todo = [i for i in range(len(params)) if rows[i] is None]
 
     if todo:
-        _run_todo(fn, params, keys, todo, rows, executor=executor, workers=workers,
-                  progress=progress, journal_path=journal_path, n_done=len(params) - len(todo))
+        _run_todo(
+            fn,
+            params,
+            keys,
+            todo,
+            rows,
+            executor=executor,
+            workers=workers,
+            progress=progress,
+            journal_path=journal_path,
+            n_done=len(params) - len(todo),
+        )
     elif workers is not None:
         _check_workers(workers, executor)
     table = _table(rows, param_cols)
@@ -297,8 +312,12 @@ def _run_todo(fn, params, keys, todo, rows, *, executor, workers, progress, jour
         # inherits the pool's bookkeeping without its threads, and its first parallel loop big
         # enough to split waits forever (measured in docs/sweeps.md). spawn starts a fresh
         # interpreter that builds its own pool.
-        executor = cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
-                                          initializer=_init_worker, initargs=(max(1, (os.cpu_count() or 1) // n),))
+        executor = cf.ProcessPoolExecutor(
+            max_workers=n,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_init_worker,
+            initargs=(max(1, (os.cpu_count() or 1) // n),),
+        )
     else:
         _check_workers(workers, executor)
     submit, as_completed = _backend(executor)
@@ -389,14 +408,17 @@ def _backend(executor: Any) -> tuple[Callable, Callable]:
             raise InvalidParameterError(
                 "this ProcessPoolExecutor forks its workers, which hang once this process has used rayon's "
                 "thread pool (docs/sweeps.md); create it with mp_context=multiprocessing.get_context('spawn') "
-                "or leave executor=None")
+                "or leave executor=None"
+            )
         return executor.submit, cf.as_completed
     if callable(getattr(executor, "submit", None)) and callable(getattr(executor, "gather", None)):
         try:
             from distributed import as_completed
         except ImportError:
-            raise InvalidParameterError(f"executor {type(executor).__name__} looks like a Dask client but "
-                                        "dask.distributed is not installed (pip install 'tissue[dask]')") from None
+            raise InvalidParameterError(
+                f"executor {type(executor).__name__} looks like a Dask client but "
+                "dask.distributed is not installed (pip install 'tissue[dask]')"
+            ) from None
 
         # Each worker's engine threads = its own thread count, not one per core of the node.
         register = getattr(executor, "register_plugin", None) or getattr(executor, "register_worker_plugin")
@@ -408,7 +430,8 @@ def _backend(executor: Any) -> tuple[Callable, Callable]:
 
         return submit, as_completed
     raise InvalidParameterError(
-        f"executor must be a concurrent.futures.Executor or a dask.distributed.Client, got {type(executor).__name__}")
+        f"executor must be a concurrent.futures.Executor or a dask.distributed.Client, got {type(executor).__name__}"
+    )
 
 
 # --------------------------------------------------------------------------- resuming
@@ -494,8 +517,10 @@ def _keys(params: list[dict], keyf: Callable) -> list[str]:
         if not isinstance(k, str):
             raise InvalidParameterError(f"key must return a string, got {type(k).__name__} for params[{n}]")
         if k in first:
-            raise InvalidParameterError(f"params[{first[k]}] and params[{n}] are the same parameter set ({k}); "
-                                        "each set runs once (add e.g. a seed to tell repeats apart)")
+            raise InvalidParameterError(
+                f"params[{first[k]}] and params[{n}] are the same parameter set ({k}); "
+                "each set runs once (add e.g. a seed to tell repeats apart)"
+            )
         first[k] = n
         keys.append(k)
     return keys
@@ -516,13 +541,15 @@ def _check_picklable(fn: Callable) -> None:
     if getattr(fn, "__module__", None) == "__main__" and not hasattr(sys.modules.get("__main__"), "__file__"):
         raise InvalidParameterError(
             f"fn {name} is defined in an interactive session, which spawned worker processes cannot import; "
-            "move it into a module, or pass executor=concurrent.futures.ThreadPoolExecutor()")
+            "move it into a module, or pass executor=concurrent.futures.ThreadPoolExecutor()"
+        )
     try:
         pickle.dumps(fn)
     except Exception as exc:
         raise InvalidParameterError(
             f"fn {name} cannot be sent to worker processes ({type(exc).__name__}: {exc}); use a function defined at "
-            "the top level of a module, or pass executor=concurrent.futures.ThreadPoolExecutor()") from None
+            "the top level of a module, or pass executor=concurrent.futures.ThreadPoolExecutor()"
+        ) from None
 
 
 def _check_result(result: Any, params: Mapping[str, Any]) -> Row:
@@ -536,7 +563,9 @@ def _check_result(result: Any, params: Mapping[str, Any]) -> Row:
             raise ValueError(f"fn returned the reserved key {k!r} (status, error, seconds are the sweep's)")
         v = _plain(v)
         if v is not None and not isinstance(v, (bool, int, float, str)):
-            raise TypeError(f"fn returned {type(v).__name__} for {k!r}; a sweep row holds scalars (numbers, strings, bools)")
+            raise TypeError(
+                f"fn returned {type(v).__name__} for {k!r}; a sweep row holds scalars (numbers, strings, bools)"
+            )
         if k in params:
             if not _same(v, _plain(params[k])):
                 raise ValueError(f"fn returned {k}={v!r}, which clashes with the parameter {k}={params[k]!r}")

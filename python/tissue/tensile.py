@@ -40,10 +40,29 @@ from ._progress import Progress
 from ._tissue import Tissue
 from ._validate import check_keywords
 from .builders import hexagonal_strip
-from .errors import CheckpointError, ConvergenceError, InvalidParameterError, InvalidTissueError, RunInterrupted, TheoryError, TissueError
+from .errors import (
+    CheckpointError,
+    ConvergenceError,
+    InvalidParameterError,
+    InvalidTissueError,
+    RunInterrupted,
+    TheoryError,
+    TissueError,
+)
 from .io import checkpoints
 from .measure import cell_length, centroids, local_stretch, width_profile
-from .params import D_T, DEFAULT_RELAX, DEFAULT_T1, PAPER_CHI, PAPER_KAPPA, SOLVERS, T1_MODES, RelaxOptions, T1Options, VertexModel
+from .params import (
+    D_T,
+    DEFAULT_RELAX,
+    DEFAULT_T1,
+    PAPER_CHI,
+    PAPER_KAPPA,
+    SOLVERS,
+    T1_MODES,
+    RelaxOptions,
+    T1Options,
+    VertexModel,
+)
 from .scene import Scene
 
 #: The transitions counted in t1_count and `rearranged`: grip transitions and four-fold
@@ -101,6 +120,7 @@ class StretchConfig:
         """Raise InvalidParameterError (one line, naming the option) before any work starts.
         The vertex model, relaxation and T1 settings are checked by the engine, where their
         objects are built; the rest here."""
+
         def positive(name: str) -> None:
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
@@ -110,15 +130,23 @@ class StretchConfig:
             positive(name)
         if self.step >= 0.2:
             raise InvalidParameterError(f"step is the displacement per step as a fraction of L; {self.step} is >= 0.2")
-        if not (isinstance(self.max_stretch, (int, float)) and math.isfinite(self.max_stretch) and self.max_stretch > 1 + self.step):
+        if not (
+            isinstance(self.max_stretch, (int, float))
+            and math.isfinite(self.max_stretch)
+            and self.max_stretch > 1 + self.step
+        ):
             raise InvalidParameterError(f"max-stretch must exceed 1 + step = {1 + self.step}, got {self.max_stretch!r}")
         for name, allowed in (("solver", SOLVERS), ("grip", GRIPS), ("t1_mode", T1_MODES), ("predictor", PREDICTORS)):
             if getattr(self, name) not in allowed:
-                raise InvalidParameterError(f"{name.replace('_', '-')} must be one of {', '.join(allowed)}; got {getattr(self, name)!r}")
+                raise InvalidParameterError(
+                    f"{name.replace('_', '-')} must be one of {', '.join(allowed)}; got {getattr(self, name)!r}"
+                )
         if not isinstance(self.max_iter, int) or isinstance(self.max_iter, bool) or self.max_iter < 1:
             raise InvalidParameterError(f"max-iter must be a positive integer, got {self.max_iter!r}")
         if self.length < 2 or self.width < 1:
-            raise InvalidParameterError(f"the strip must be at least 2 x 1 (sqrt(A0)), got {self.length} x {self.width}")
+            raise InvalidParameterError(
+                f"the strip must be at least 2 x 1 (sqrt(A0)), got {self.length} x {self.width}"
+            )
         if not isinstance(self.stability, bool):
             raise InvalidParameterError(f"stability must be True or False, got {self.stability!r}")
         if any(not math.isfinite(s) or s < 1 for s in self.snapshot_stretches):
@@ -139,8 +167,17 @@ STABILITY_COLUMNS = ("lowest_eigenvalue", "mode_symmetry", "lowest_neck_eigenval
 STABILITY_MODES = 6
 
 CURVE_COLUMNS = (
-    "step", "stretch", "stress", "energy", "t1_count", "rearranged_fraction",
-    "min_width", "mid_width", "iterations", "transitions", "reaction_left",
+    "step",
+    "stretch",
+    "stress",
+    "energy",
+    "t1_count",
+    "rearranged_fraction",
+    "min_width",
+    "mid_width",
+    "iterations",
+    "transitions",
+    "reaction_left",
 )
 
 
@@ -159,16 +196,25 @@ class StretchResult:
 
     def __repr__(self) -> str:
         sm, c = self.summary, self.curve
-        end = "ruptured" if sm.get("ruptured") else "interrupted" if sm.get("interrupted") else \
-            "stopped" if sm.get("stopped") else "not ruptured"
+        end = (
+            "ruptured"
+            if sm.get("ruptured")
+            else "interrupted"
+            if sm.get("interrupted")
+            else "stopped"
+            if sm.get("stopped")
+            else "not ruptured"
+        )
         stages = ", ".join(f"{k} {a:.3f}-{b:.3f}" for k, (a, b) in sm.get("stages", {}).items()) or "none"
-        return (f"StretchResult({sm.get('n_cells', self.final.n_cells)} cells, {len(c['step']) - 1} steps to stretch "
-                f"{c['stretch'][-1]:.3f}, {end};\n"
-                f"  lambda_T {sm.get('lambda_T', math.nan):.4f}, s_T {sm.get('s_T', math.nan):.4f}, "
-                f"s_star {sm.get('s_star', math.nan):.4f} (K_A A0);\n"
-                f"  stages: {stages};\n"
-                f"  {len(self.events['step'])} transitions, {len(self.snapshots)} snapshots, "
-                f"{sm.get('wall_seconds', math.nan):.1f} s wall)")
+        return (
+            f"StretchResult({sm.get('n_cells', self.final.n_cells)} cells, {len(c['step']) - 1} steps to stretch "
+            f"{c['stretch'][-1]:.3f}, {end};\n"
+            f"  lambda_T {sm.get('lambda_T', math.nan):.4f}, s_T {sm.get('s_T', math.nan):.4f}, "
+            f"s_star {sm.get('s_star', math.nan):.4f} (K_A A0);\n"
+            f"  stages: {stages};\n"
+            f"  {len(self.events['step'])} transitions, {len(self.snapshots)} snapshots, "
+            f"{sm.get('wall_seconds', math.nan):.1f} s wall)"
+        )
 
     def curve_frame(self) -> Any:
         """The curve as a ``pandas.DataFrame``, one row per loading step (pandas is optional)."""
@@ -181,7 +227,9 @@ class StretchResult:
         import pandas as pd
 
         df = pd.DataFrame({k: np.asarray(v) for k, v in self.events.items()})
-        df["kind"] = pd.Categorical(df["kind"].astype(str), categories=[*T1_KINDS, *sorted(set(df["kind"].astype(str)) - set(T1_KINDS))])
+        df["kind"] = pd.Categorical(
+            df["kind"].astype(str), categories=[*T1_KINDS, *sorted(set(df["kind"].astype(str)) - set(T1_KINDS))]
+        )
         return df
 
     def cell_dataset(self) -> Any:
@@ -196,23 +244,41 @@ class StretchResult:
             raise InvalidParameterError("this run has no snapshots (snapshot_stretches=()): no cell fields to gather")
         counts = {s["tissue"].n_cells for s in self.snapshots}
         if len(counts) != 1:
-            raise InvalidParameterError(f"the snapshots have different cell counts {sorted(counts)}: one cell axis cannot hold them")
+            raise InvalidParameterError(
+                f"the snapshots have different cell counts {sorted(counts)}: one cell axis cannot hold them"
+            )
         sig = np.stack([s["cell_stress"] for s in self.snapshots])
         cen = np.stack([s["tissue"].centroids() for s in self.snapshots])
         dims = ("stretch", "cell")
         data = {
-            "sigma_xx": (dims, sig[:, :, 0, 0]), "sigma_xy": (dims, sig[:, :, 0, 1]), "sigma_yy": (dims, sig[:, :, 1, 1]),
+            "sigma_xx": (dims, sig[:, :, 0, 0]),
+            "sigma_xy": (dims, sig[:, :, 0, 1]),
+            "sigma_yy": (dims, sig[:, :, 1, 1]),
             "area": (dims, np.stack([s["tissue"].areas() for s in self.snapshots])),
             "perimeter": (dims, np.stack([s["tissue"].perimeters() for s in self.snapshots])),
-            "x": (dims, cen[:, :, 0]), "y": (dims, cen[:, :, 1]),
+            "x": (dims, cen[:, :, 0]),
+            "y": (dims, cen[:, :, 1]),
             "rearranged": (dims, np.stack([s["rearranged"] for s in self.snapshots])),
         }
-        coords = {"stretch": [float(s["stretch"]) for s in self.snapshots], "cell": np.arange(counts.pop()),
-                  "step": ("stretch", [int(s["step"]) for s in self.snapshots])}
-        units = {"sigma_xx": "K_A A0", "sigma_xy": "K_A A0", "sigma_yy": "K_A A0", "area": "A0", "perimeter": "sqrt(A0)",
-                 "x": "sqrt(A0)", "y": "sqrt(A0)"}
-        ds = xr.Dataset(data, coords=coords, attrs={k: v for k, v in dataclasses.asdict(self.config).items()
-                                                    if isinstance(v, (int, float, str))})
+        coords = {
+            "stretch": [float(s["stretch"]) for s in self.snapshots],
+            "cell": np.arange(counts.pop()),
+            "step": ("stretch", [int(s["step"]) for s in self.snapshots]),
+        }
+        units = {
+            "sigma_xx": "K_A A0",
+            "sigma_xy": "K_A A0",
+            "sigma_yy": "K_A A0",
+            "area": "A0",
+            "perimeter": "sqrt(A0)",
+            "x": "sqrt(A0)",
+            "y": "sqrt(A0)",
+        }
+        ds = xr.Dataset(
+            data,
+            coords=coords,
+            attrs={k: v for k, v in dataclasses.asdict(self.config).items() if isinstance(v, (int, float, str))},
+        )
         for k, u in units.items():
             ds[k].attrs["units"] = u
         return ds
@@ -226,26 +292,42 @@ class StretchResult:
         columns = list(self.curve)
         header = ",".join(columns)
         rows = np.column_stack([self.curve[c] for c in columns])
-        io.atomic_write(out / "curve.csv", lambda p: np.savetxt(p, rows, delimiter=",", header=header, comments="", fmt="%.10g"))
+        io.atomic_write(
+            out / "curve.csv", lambda p: np.savetxt(p, rows, delimiter=",", header=header, comments="", fmt="%.10g")
+        )
         ev_cols = list(self.events)
         ev_rows = [",".join(str(self.events[c][i]) for c in ev_cols) for i in range(len(self.events["step"]))]
-        io.atomic_write(out / "events.csv", lambda p: Path(p).write_text("\n".join([",".join(ev_cols), *ev_rows]) + "\n"))
-        io.atomic_write(out / "summary.json", lambda p: Path(p).write_text(json.dumps(self.summary, indent=2, default=io.json_default) + "\n"))
+        io.atomic_write(
+            out / "events.csv", lambda p: Path(p).write_text("\n".join([",".join(ev_cols), *ev_rows]) + "\n")
+        )
+        io.atomic_write(
+            out / "summary.json",
+            lambda p: Path(p).write_text(json.dumps(self.summary, indent=2, default=io.json_default) + "\n"),
+        )
         params = dataclasses.asdict(self.config)
         stress_at = dict(zip(self.curve["step"].tolist(), self.curve["stress"].tolist()))
         written = set()
         for snap in self.snapshots:
-            path = _save_frame(out / "snapshots" / f"stretch_{snap['stretch']:.3f}.npz", snap, stress_at.get(snap["step"]), params)
+            path = _save_frame(
+                out / "snapshots" / f"stretch_{snap['stretch']:.3f}.npz", snap, stress_at.get(snap["step"]), params
+            )
             written.add(path.name)
         for old in (out / "snapshots").glob("stretch_*.npz"):  # an earlier run's, which load_run would mix in
             if old.name not in written:
                 old.unlink()
         model = self.config.model
-        for name, t, row, rearranged in (("initial", self.initial, 0, np.zeros(self.initial.n_cells, dtype=bool)),
-                                         ("final", self.final, -1, self.rearranged)):
+        for name, t, row, rearranged in (
+            ("initial", self.initial, 0, np.zeros(self.initial.n_cells, dtype=bool)),
+            ("final", self.final, -1, self.rearranged),
+        ):
             step = int(self.curve["step"][row])
-            frame = {"stretch": float(self.curve["stretch"][row]), "step": step, "tissue": t,
-                     "cell_stress": t.cell_stress(model), "rearranged": rearranged}
+            frame = {
+                "stretch": float(self.curve["stretch"][row]),
+                "step": step,
+                "tissue": t,
+                "cell_stress": t.cell_stress(model),
+                "rearranged": rearranged,
+            }
             _save_frame(out / f"{name}.npz", frame, stress_at.get(step), params)
         return out
 
@@ -254,8 +336,12 @@ def _save_frame(path: Path, frame: Mapping[str, Any], stress: float | None, para
     """One tissue of a run as a snapshot file: the tissue, its cell stress and rearranged
     cells, and meta ``{"stretch", "step", "stress", "parameters"}`` (docs/formats.md, "A run's
     folder"): the step number and the nominal stress s there, the run's StretchConfig apart."""
-    meta = {"stretch": float(frame["stretch"]), "step": int(frame["step"]),
-            "stress": math.nan if stress is None else float(stress), "parameters": params}
+    meta = {
+        "stretch": float(frame["stretch"]),
+        "step": int(frame["step"]),
+        "stress": math.nan if stress is None else float(stress),
+        "parameters": params,
+    }
     return io.save(path, frame["tissue"], cell_stress=frame["cell_stress"], rearranged=frame["rearranged"], meta=meta)
 
 
@@ -263,8 +349,9 @@ def _save_frame(path: Path, frame: Mapping[str, Any], stress: float | None, para
 #: (``tissue stretch --frames-every``) and the snapshots at the chosen stretches.
 FRAME_SOURCES = ("auto", "frames", "snapshots")
 #: Columns of curve.csv and events.csv that hold whole numbers or text (CSV does not say).
-_INT_COLUMNS = frozenset({"step", "t1_count", "iterations", "transitions", "vertex_a", "vertex_b",
-                          "cell_1", "cell_2", "cell_3", "cell_4"})
+_INT_COLUMNS = frozenset(
+    {"step", "t1_count", "iterations", "transitions", "vertex_a", "vertex_b", "cell_1", "cell_2", "cell_3", "cell_4"}
+)
 _TEXT_COLUMNS = frozenset({"kind"})
 
 
@@ -341,8 +428,14 @@ def _read_frame(path: Path, run_dir: Path, cache: dict[str, Any]) -> dict[str, A
     cell_stress = extra.get("cell_stress")
     if cell_stress is None:
         cell_stress = t.cell_stress(cfg.model)
-    return {"stretch": stretch, "step": step, "tissue": t, "cell_stress": cell_stress, "rearranged": rearranged,
-            "stress": float(meta.get("stress", math.nan))}
+    return {
+        "stretch": stretch,
+        "step": step,
+        "tissue": t,
+        "cell_stress": cell_stress,
+        "rearranged": rearranged,
+        "stress": float(meta.get("stress", math.nan)),
+    }
 
 
 def load_run_config(run_dir: str | Path) -> StretchConfig:
@@ -402,8 +495,16 @@ def load_run(run_dir: str | Path) -> StretchResult:
         else:
             raise InvalidParameterError(f"{run_dir} has neither {name}.npz nor snapshots: no tissue to load")
     initial, final = ends
-    return StretchResult(cfg, curve, events, snapshots, summary, initial["tissue"], final["tissue"],
-                         _rearranged_until(events, int(curve["step"][-1]), final["tissue"].n_cells))
+    return StretchResult(
+        cfg,
+        curve,
+        events,
+        snapshots,
+        summary,
+        initial["tissue"],
+        final["tissue"],
+        _rearranged_until(events, int(curve["step"][-1]), final["tissue"].n_cells),
+    )
 
 
 def uniaxial_stretch(
@@ -475,8 +576,10 @@ def _check_strip(tissue: Any) -> None:
     if not isinstance(tissue, Tissue):
         raise InvalidParameterError(f"tissue must be a tissue.Tissue, got {type(tissue).__name__}")
     if tissue.periodic_box() is not None:
-        raise InvalidParameterError("tissue is periodic: the strip test needs free ends to grip "
-                                    "(use tissue.periodic_uniaxial for a periodic box)")
+        raise InvalidParameterError(
+            "tissue is periodic: the strip test needs free ends to grip "
+            "(use tissue.periodic_uniaxial for a periodic box)"
+        )
     pieces, _ = tissue.topology()
     if pieces != 1:
         raise InvalidParameterError(f"tissue is in {pieces} pieces: the tensile test needs one piece joining its grips")
@@ -484,8 +587,12 @@ def _check_strip(tissue: Any) -> None:
 
 def _frame_steps(frame_every: Any, step: float) -> int:
     """Loading steps between two frames: ``frame_every`` (a stretch) in whole steps, at least 1."""
-    if isinstance(frame_every, bool) or not isinstance(frame_every, (int, float)) or not math.isfinite(frame_every) \
-            or frame_every <= 0:
+    if (
+        isinstance(frame_every, bool)
+        or not isinstance(frame_every, (int, float))
+        or not math.isfinite(frame_every)
+        or frame_every <= 0
+    ):
         raise InvalidParameterError(f"frame-every must be a stretch increment > 0, got {frame_every!r}")
     return max(1, round(frame_every / step))
 
@@ -508,8 +615,13 @@ class _FrameWriter:
             return
         self.written = run.step
         t = run.t
-        frame = {"stretch": run.rows["stretch"][-1], "step": run.step, "tissue": t,
-                 "cell_stress": t.cell_stress(self.cfg.model), "rearranged": run.rearranged}
+        frame = {
+            "stretch": run.rows["stretch"][-1],
+            "step": run.step,
+            "tissue": t,
+            "cell_stress": t.cell_stress(self.cfg.model),
+            "rearranged": run.rearranged,
+        }
         _save_frame(self.folder / f"step_{run.step:06d}.npz", frame, run.rows["stress"][-1], self.params)
 
 
@@ -522,16 +634,21 @@ def grip_vertices(t: Tissue) -> tuple[np.ndarray, np.ndarray]:
     x = t.vertices[:, 0]
     depth = GRIP_DEPTH * cell_length(t)
     boundary = t.boundary_vertices()
-    return (np.flatnonzero(boundary & (x < x.min() + depth)),
-            np.flatnonzero(boundary & (x > x.max() - depth)))
+    return (np.flatnonzero(boundary & (x < x.min() + depth)), np.flatnonzero(boundary & (x > x.max() - depth)))
 
 
 #: Secant steps :func:`relax_in_grips` may take to unload the right grip.
 MAX_GRIP_STEPS = 30
 
 
-def relax_in_grips(t: Tissue, model: VertexModel, left: np.ndarray, right: np.ndarray,
-                   options: RelaxOptions, t1: T1Options | None = None) -> Scene:
+def relax_in_grips(
+    t: Tissue,
+    model: VertexModel,
+    left: np.ndarray,
+    right: np.ndarray,
+    options: RelaxOptions,
+    t1: T1Options | None = None,
+) -> Scene:
     """Relax ``t`` in place in its grips: the vertices ``left`` and ``right`` held in x (free in
     y, as sliding grips) and the right grip moved rigidly until it carries no x-force. This is
     the stress-free state of a tissue whose ends stay where they are: straight ends stay
@@ -564,8 +681,10 @@ def relax_in_grips(t: Tissue, model: VertexModel, left: np.ndarray, right: np.nd
         u0, u1, f0 = u1, u1 - f1 * (u1 - u0) / (f1 - f0), f1
     if abs(f1) < bound:
         return scene
-    raise ConvergenceError(f"relaxing in the grips: the right grip still carries an x-force of {f1:.3g} "
-                           f"(bound {bound:.3g}) after {MAX_GRIP_STEPS} secant steps")
+    raise ConvergenceError(
+        f"relaxing in the grips: the right grip still carries an x-force of {f1:.3g} "
+        f"(bound {bound:.3g}) after {MAX_GRIP_STEPS} secant steps"
+    )
 
 
 def _stretch_to_grip(scene: Scene, t: Tissue, du: float) -> None:
@@ -653,8 +772,14 @@ class _Run:
         face = [float(x[g[on_boundary[g]], 0].mean()) for g in (left, right)]
         L0, W0 = x_max - x_min, float(t.areas().sum()) / (face[1] - face[0])
         lc = cell_length(t)
-        self.geometry = {"x_min": x_min, "L0": L0, "W0": W0, "W0_definition": W0_DEFINITION, "cell_length": lc,
-                         "n_bins": max(4, round(L0 / lc))}
+        self.geometry = {
+            "x_min": x_min,
+            "L0": L0,
+            "W0": W0,
+            "W0_definition": W0_DEFINITION,
+            "cell_length": lc,
+            "n_bins": max(4, round(L0 / lc)),
+        }
         self.scene = Scene(t, cfg.model, relax=cfg.relax_options, t1=cfg.t1_options)
         self.scene.set_group("left", left)
         self.scene.set_group("right", right)
@@ -722,11 +847,17 @@ class _Run:
         inner = w[1:-1] if len(w) > 2 else w
         interior = self.interior
         rec = {
-            "step": step, "stretch": stretch, "stress": f_right[0] / g["W0"], "energy": scene.energy(),
+            "step": step,
+            "stretch": stretch,
+            "stress": f_right[0] / g["W0"],
+            "energy": scene.energy(),
             "t1_count": self.t1_total,
             "rearranged_fraction": float(self.rearranged[interior].mean()) if interior.any() else 0.0,
-            "min_width": float(inner.min()), "mid_width": float(w[len(w) // 2]), "iterations": rep["iterations"],
-            "transitions": rep["transitions"], "reaction_left": f_left[0] / g["W0"],
+            "min_width": float(inner.min()),
+            "mid_width": float(w[len(w) // 2]),
+            "iterations": rep["iterations"],
+            "transitions": rep["transitions"],
+            "reaction_left": f_left[0] / g["W0"],
         }
         if self.cfg.stability:
             rec.update(_stability_record(t, scene, self.cfg))
@@ -734,13 +865,24 @@ class _Run:
             self.rows[c].append(rec[c])
         while self.pending and stretch >= self.pending[0] - 1e-9:
             self.pending.pop(0)
-            self.snapshots.append({"stretch": stretch, "step": step, "tissue": t.copy(),
-                                   "cell_stress": t.cell_stress(self.cfg.model),
-                                   "rearranged": self.rearranged.copy()})
+            self.snapshots.append(
+                {
+                    "stretch": stretch,
+                    "step": step,
+                    "tissue": t.copy(),
+                    "cell_stress": t.cell_stress(self.cfg.model),
+                    "rearranged": self.rearranged.copy(),
+                }
+            )
         return rec
 
-    def go(self, progress: bool | Callable[[dict], None], checkpoint: Path | None, every: float,
-           frames: _FrameWriter | None = None) -> StretchResult:
+    def go(
+        self,
+        progress: bool | Callable[[dict], None],
+        checkpoint: Path | None,
+        every: float,
+        frames: _FrameWriter | None = None,
+    ) -> StretchResult:
         """Load step by step to rupture or max_stretch; Ctrl-C or a solver error stops early
         with everything computed so far, rolled back to the last completed step."""
         wall0 = time.perf_counter()
@@ -787,17 +929,27 @@ class _Run:
     def _clean_state(self) -> dict[str, Any]:
         """What to roll back to if the next step is interrupted: the engine's exact state and
         the lengths of everything the loop appends to."""
-        return {"tissue": self.t.to_state(), "scene": self.scene.to_state(), "n_rows": len(self.rows["step"]),
-                "n_snapshots": len(self.snapshots), "pending": list(self.pending), "rearranged": self.rearranged.copy(),
-                "step": self.step, "x_prev": self.x_prev, "ruptured": self.ruptured,
-                "n_events": self.n_events, "t1_total": self.t1_total, "ruptures": self.ruptures}
+        return {
+            "tissue": self.t.to_state(),
+            "scene": self.scene.to_state(),
+            "n_rows": len(self.rows["step"]),
+            "n_snapshots": len(self.snapshots),
+            "pending": list(self.pending),
+            "rearranged": self.rearranged.copy(),
+            "step": self.step,
+            "x_prev": self.x_prev,
+            "ruptured": self.ruptured,
+            "n_events": self.n_events,
+            "t1_total": self.t1_total,
+            "ruptures": self.ruptures,
+        }
 
     def _restore(self, clean: dict[str, Any]) -> None:
         self.t = Tissue.from_state(clean["tissue"])
         self.scene = Scene.from_state(clean["scene"], self.t)
         for c in self.rows:
-            del self.rows[c][clean["n_rows"]:]
-        del self.snapshots[clean["n_snapshots"]:]
+            del self.rows[c][clean["n_rows"] :]
+        del self.snapshots[clean["n_snapshots"] :]
         self.pending, self.rearranged = list(clean["pending"]), clean["rearranged"].copy()
         self.step, self.x_prev, self.ruptured = clean["step"], clean["x_prev"], clean["ruptured"]
         self.n_events, self.t1_total, self.ruptures = clean["n_events"], clean["t1_total"], clean["ruptures"]
@@ -805,8 +957,12 @@ class _Run:
     def _save(self, path: Path, clean: dict[str, Any], wall0: float) -> None:
         n, k = clean["n_rows"], clean["n_snapshots"]
         meta = {
-            "config": dataclasses.asdict(self.cfg), "geometry": self.geometry, "step": clean["step"],
-            "pending": clean["pending"], "ruptured": clean["ruptured"], "resumed_at": self.resumed_at,
+            "config": dataclasses.asdict(self.cfg),
+            "geometry": self.geometry,
+            "step": clean["step"],
+            "pending": clean["pending"],
+            "ruptured": clean["ruptured"],
+            "resumed_at": self.resumed_at,
             "elapsed": self.elapsed + time.perf_counter() - wall0,
             "snapshots": [{"stretch": sn["stretch"], "step": sn["step"]} for sn in self.snapshots[:k]],
         }
@@ -835,13 +991,19 @@ class _Run:
         defaults = dataclasses.asdict(StretchConfig())
         saved = {**defaults, **meta["config"], "snapshot_stretches": tuple(meta["config"]["snapshot_stretches"])}
         asked = dataclasses.asdict(cfg)
-        differ = [f"{k.replace('_', '-')} {saved.get(k)!r} (asked {v!r})" for k, v in asked.items() if saved.get(k) != v]
+        differ = [
+            f"{k.replace('_', '-')} {saved.get(k)!r} (asked {v!r})" for k, v in asked.items() if saved.get(k) != v
+        ]
         if differ:
-            raise CheckpointError(f"{path} was written by a run with other parameters: {'; '.join(differ)}; "
-                                             "resume with the same parameters or start afresh")
+            raise CheckpointError(
+                f"{path} was written by a run with other parameters: {'; '.join(differ)}; "
+                "resume with the same parameters or start afresh"
+            )
         if meta.get("geometry", {}).get("W0_definition") != W0_DEFINITION:
-            raise CheckpointError(f"{path} was written before W0 became the {W0_DEFINITION} (its stresses are "
-                                  "on the y-extent); start afresh")
+            raise CheckpointError(
+                f"{path} was written before W0 became the {W0_DEFINITION} (its stresses are "
+                "on the y-extent); start afresh"
+            )
         self = cls()
         self.cfg = cfg
         self._states = {}
@@ -852,9 +1014,16 @@ class _Run:
             self.geometry = meta["geometry"]
             self.x0, self.interior, self.rearranged = arrays["x0"], arrays["interior"], arrays["rearranged"].copy()
             self.rows = {c: arrays[f"curve:{c}"].tolist() for c in _columns(cfg)}
-            self.snapshots = [{"stretch": sn["stretch"], "step": sn["step"], "tissue": Tissue.from_state(blobs[f"snapshot{i}"]),
-                               "cell_stress": arrays[f"snapshot{i}:cell_stress"], "rearranged": arrays[f"snapshot{i}:rearranged"]}
-                              for i, sn in enumerate(meta["snapshots"])]
+            self.snapshots = [
+                {
+                    "stretch": sn["stretch"],
+                    "step": sn["step"],
+                    "tissue": Tissue.from_state(blobs[f"snapshot{i}"]),
+                    "cell_stress": arrays[f"snapshot{i}:cell_stress"],
+                    "rearranged": arrays[f"snapshot{i}:rearranged"],
+                }
+                for i, sn in enumerate(meta["snapshots"])
+            ]
             self.pending, self.step, self.ruptured = list(meta["pending"]), int(meta["step"]), bool(meta["ruptured"])
             self.x_prev = arrays.get("x_prev")
             self.n_events, self.t1_total = self.scene.n_events, int(self.rows["t1_count"][-1])
@@ -873,11 +1042,17 @@ class _Run:
         curve = {c: np.asarray(v) for c, v in self.rows.items()}
         summary = analyse(curve)
         summary.update(
-            failure_stretch=1.0 + self.step * cfg.step if self.ruptured else float("nan"), ruptured=self.ruptured,
+            failure_stretch=1.0 + self.step * cfg.step if self.ruptured else float("nan"),
+            ruptured=self.ruptured,
             interrupted=interrupted,
-            stopped=stopped, wall_seconds=wall, steps=int(curve["step"][-1]),
-            n_cells=self.t.n_cells, initial_length=float(g["L0"]), initial_width=float(g["W0"]),
-            event_counts=self.scene.event_counts(), parameters=dataclasses.asdict(cfg),
+            stopped=stopped,
+            wall_seconds=wall,
+            steps=int(curve["step"][-1]),
+            n_cells=self.t.n_cells,
+            initial_length=float(g["L0"]),
+            initial_width=float(g["W0"]),
+            event_counts=self.scene.event_counts(),
+            parameters=dataclasses.asdict(cfg),
         )
         if self.resumed_at:
             summary["resumed_at_steps"] = list(self.resumed_at)
@@ -886,7 +1061,9 @@ class _Run:
         if cfg.stability:
             summary["stability"] = _stability_summary(curve)
         _add_theory(summary, cfg)
-        events = {("stretch" if k == "load" else k): v for k, v in self.scene.events().items()}  # the load is the stretch
+        events = {
+            ("stretch" if k == "load" else k): v for k, v in self.scene.events().items()
+        }  # the load is the stretch
         return StretchResult(cfg, curve, events, self.snapshots, summary, self.initial, self.t, self.rearranged)
 
 
@@ -928,8 +1105,11 @@ def _stability_record(t: Tissue, scene: Scene, cfg: StretchConfig) -> dict[str, 
     partners = stability.mirror_partners(t)
     sym = [stability.mirror_symmetry(t, u, partners=partners) for u in modes.vectors]
     neck = [w for w, m in zip(modes.values, sym) if stability.mode_kind(m) == "symmetric"]
-    return {"lowest_eigenvalue": modes.lowest, "mode_symmetry": sym[0],
-            "lowest_neck_eigenvalue": float(neck[0]) if neck else math.nan}
+    return {
+        "lowest_eigenvalue": modes.lowest,
+        "mode_symmetry": sym[0],
+        "lowest_neck_eigenvalue": float(neck[0]) if neck else math.nan,
+    }
 
 
 def _first_crossing(lam: np.ndarray, ev: np.ndarray) -> float:
@@ -1053,7 +1233,8 @@ def _add_theory(summary: dict, cfg: StretchConfig) -> None:
     th = {key: pred[key] for key in ("lambda_T", "s_T", "s_star", "lambda_U", "lambda_N")}
     summary["theory"] = th
     summary["relative_difference"] = {
-        key: (summary[key] / th[key] - 1.0) if math.isfinite(summary.get(key, float("nan"))) else float("nan") for key in th
+        key: (summary[key] / th[key] - 1.0) if math.isfinite(summary.get(key, float("nan"))) else float("nan")
+        for key in th
     }
 
 
@@ -1061,8 +1242,17 @@ def _add_theory(summary: dict, cfg: StretchConfig) -> None:
 
 #: The scalar summary values :func:`stretch_run` returns (beside ``n_cells`` and ``theory_*``).
 STRETCH_COLUMNS = (
-    "lambda_T", "s_T", "s_star", "lambda_U", "lambda_N", "failure_stretch", "ruptured",
-    "wall_seconds", "steps", "n_transitions", "stopped",
+    "lambda_T",
+    "s_T",
+    "s_star",
+    "lambda_U",
+    "lambda_N",
+    "failure_stretch",
+    "ruptured",
+    "wall_seconds",
+    "steps",
+    "n_transitions",
+    "stopped",
 )
 _THEORY_KEYS = ("lambda_T", "s_T", "s_star", "lambda_U", "lambda_N")
 
@@ -1078,7 +1268,9 @@ def stretch_run(params: Mapping[str, Any]) -> dict[str, Any]:
     Unknown keys are an error (a seed, for instance: the hexagonal strip has no randomness).
     An interrupted test raises KeyboardInterrupt rather than passing as a finished row.
     """
-    check_keywords("stretch_run", params, [f.name for f in dataclasses.fields(StretchConfig)], noun="tensile-test parameter")
+    check_keywords(
+        "stretch_run", params, [f.name for f in dataclasses.fields(StretchConfig)], noun="tensile-test parameter"
+    )
     s = uniaxial_stretch(**params).summary
     if s["interrupted"]:
         raise KeyboardInterrupt("tensile test interrupted")

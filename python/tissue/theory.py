@@ -198,7 +198,10 @@ def _s17(lam, kk, kappa, chi):
     """Eq 17 as printed."""
     cs = CHI_STAR
     return (
-        2.0 * kappa * cs * (cs - 2.0 * kk * chi * lam + kk**2 * cs * lam**2)
+        2.0
+        * kappa
+        * cs
+        * (cs - 2.0 * kk * chi * lam + kk**2 * cs * lam**2)
         * (kappa * cs * (-chi + kk * cs * lam) + 2.0 * kk * lam * (-1.0 + kk**2 * lam**2))
         / (kk * (kappa * cs**2 + 4.0 * kk**2 * lam**2) ** 2)
     )
@@ -413,7 +416,10 @@ def post_t1_edge_lengths(lam, kappa: float, chi: float):
 def _printed(lam, kk, kappa, chi):
     cs, m = CHI_STAR, N_T1 * lam
     return (
-        2.0 * kappa * cs * (cs - 2.0 * kk * chi * m + kk**2 * cs * m**2)
+        2.0
+        * kappa
+        * cs
+        * (cs - 2.0 * kk * chi * m + kk**2 * cs * m**2)
         * (kappa * cs * (-chi + kk * cs * m) + 2.0 * kk * m * (-1.0 + kk**2 * m**2))
         / (math.sqrt(3.0) * kk * (kappa * cs + 4.0 * kk**2 * m**2) ** 2)
     )
@@ -491,8 +497,9 @@ def _increasing(f: Callable, a: float, b: float) -> tuple[bool, float]:
     return False, float(x[np.flatnonzero(dy <= 0.0)[0]])
 
 
-def _maxwell(s_el: Callable, work_el: Callable, s_post: Callable, work_post: Callable,
-             lam_t: float, lam_max: float = _LAM_MAX) -> tuple[float, float, float, float]:
+def _maxwell(
+    s_el: Callable, work_el: Callable, s_post: Callable, work_post: Callable, lam_t: float, lam_max: float = _LAM_MAX
+) -> tuple[float, float, float, float]:
     """Maxwell construction, Eq 21, on a curve that jumps down at lam_t.
 
     ``s_el`` must rise on [1, lam_t] with s_el(1) = 0 and ``s_post`` rise after lam_t;
@@ -502,8 +509,7 @@ def _maxwell(s_el: Callable, work_el: Callable, s_post: Callable, work_post: Cal
     s_t, s_tp = float(s_el(lam_t)), float(s_post(lam_t))
     if not s_tp < s_t:
         raise TheoryError(
-            f"no stress drop at the T1 (s_T={s_t:.6g}, post-T1 s={s_tp:.6g}): "
-            "no necking and no Maxwell solution"
+            f"no stress drop at the T1 (s_T={s_t:.6g}, post-T1 s={s_tp:.6g}): no necking and no Maxwell solution"
         )
 
     def lam_u(s):
@@ -595,12 +601,14 @@ def necking(kappa: float, chi: float, d_t: float = D_T, branch: str = "derived")
         )
 
     if branch == "derived":
+
         def s_post(x):
             return N_T1 * _s17(N_T1 * x, kk, kappa, chi)
 
         def work_post(a, b):  # d/dlam psi(n lam) = n s_Eq17(n lam)
             return psi(N_T1 * b) - psi(N_T1 * a)
     else:
+
         def s_post(x):
             return _printed(x, kk, kappa, chi)
 
@@ -635,9 +643,17 @@ def necking(kappa: float, chi: float, d_t: float = D_T, branch: str = "derived")
             "further T1s, outside the model"
         )
     return NeckingPrediction(
-        kappa=kappa, chi=chi, d_t=d_t, branch=branch, k=kk,
-        lambda_T=lam_t, s_T=float(s_el(lam_t)), s_T_plus=float(s_post(lam_t)),
-        s_star=s_star, lambda_U=lam_u, lambda_N=lam_n,
+        kappa=kappa,
+        chi=chi,
+        d_t=d_t,
+        branch=branch,
+        k=kk,
+        lambda_T=lam_t,
+        s_T=float(s_el(lam_t)),
+        s_T_plus=float(s_post(lam_t)),
+        s_star=s_star,
+        lambda_U=lam_u,
+        lambda_N=lam_n,
         lambda_t_U=float(_lt_uniaxial(lam_u, kk, kappa, chi)),
         lambda_t_N=float(N_T1 * lt_c[-1]),
         lobe_area=lobe,

@@ -33,9 +33,11 @@ def set_num_threads(n: int) -> int:
     n = positive_int("n", n)
     have = _core.set_num_threads(n)
     if have != n:
-        raise ThreadPoolError(f"the engine's thread pool already has {have} threads and cannot be resized to n={n}: "
-                              "it is built at the first simulation of a process; call tissue.set_num_threads first "
-                              "(or set RAYON_NUM_THREADS before starting Python)")
+        raise ThreadPoolError(
+            f"the engine's thread pool already has {have} threads and cannot be resized to n={n}: "
+            "it is built at the first simulation of a process; call tissue.set_num_threads first "
+            "(or set RAYON_NUM_THREADS before starting Python)"
+        )
     return n
 
 
@@ -57,7 +59,11 @@ def dask_worker_plugin() -> Any:
             n = int(worker.state.nthreads)
             have = _core.set_num_threads(n)
             if have != n:
-                logging.getLogger("tissue").warning("worker %s: the engine's thread pool already has %d threads, not the "
-                                                    "worker's %d", worker.address, have, n)
+                logging.getLogger("tissue").warning(
+                    "worker %s: the engine's thread pool already has %d threads, not the worker's %d",
+                    worker.address,
+                    have,
+                    n,
+                )
 
     return RayonThreads()

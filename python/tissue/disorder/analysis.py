@@ -43,8 +43,9 @@ def nominal_stress(result: Any) -> np.ndarray:
     return np.asarray(result.curve["stress"], float)
 
 
-def bifurcation(curve: Mapping[str, np.ndarray], drop: float = BIFURCATION_DROP,
-                until: float = math.inf) -> tuple[int, float, float]:
+def bifurcation(
+    curve: Mapping[str, np.ndarray], drop: float = BIFURCATION_DROP, until: float = math.inf
+) -> tuple[int, float, float]:
     """(index, lambda_T, s_T) of the necking bifurcation: the first load maximum that the
     stress then falls more than ``drop`` (a fraction) below, before it exceeds that maximum
     again, among maxima of at least half the largest stress of the run (so that round-off
@@ -79,8 +80,9 @@ def thread_stretch(curve: Mapping[str, np.ndarray], width: float, cells: float =
     return float(curve["stretch"][hit[0]]) if len(hit) else math.nan
 
 
-def propagation_stress(curve: Mapping[str, np.ndarray], lambda_T: float, lambda_end: float,
-                       skip: float = PROPAGATION_SKIP) -> float:
+def propagation_stress(
+    curve: Mapping[str, np.ndarray], lambda_T: float, lambda_end: float, skip: float = PROPAGATION_SKIP
+) -> float:
     """s_*: the median stress for lambda in [lambda_T + skip, lambda_end] (NaN if empty)."""
     lam, s = np.asarray(curve["stretch"], float), np.asarray(curve["stress"], float)
     if not (math.isfinite(lambda_T) and math.isfinite(lambda_end)):
@@ -105,8 +107,9 @@ def width_profile(t: Tissue, stretch: float, result: Any) -> tuple[np.ndarray, n
     return xc[1:-1], w[1:-1]
 
 
-def necked_regions(xc: np.ndarray, w: np.ndarray, fraction: float = NECK_WIDTH_FRACTION,
-                   min_bins: int = NECK_MIN_BINS) -> list[tuple[float, float]]:
+def necked_regions(
+    xc: np.ndarray, w: np.ndarray, fraction: float = NECK_WIDTH_FRACTION, min_bins: int = NECK_MIN_BINS
+) -> list[tuple[float, float]]:
     """(x_start, x_end) of each neck in a width profile (slices about one cell length wide,
     grips left out, e.g. from :func:`width_profile`): the profile is smoothed by a running
     median of three slices; the un-necked width is its 90th percentile over the slices more
@@ -147,7 +150,11 @@ def count_necks(result: Any, lambda_T: float | None = None, lambda_end: float | 
     if lambda_T is None or lambda_end is None:
         a = analyse_curve(result)
         lam_T = a["lambda_T"] if lambda_T is None else lambda_T
-        lam_end = (a["lambda_thread"] if math.isfinite(a["lambda_thread"]) else a["lambda_end"]) if lambda_end is None else lambda_end
+        lam_end = (
+            (a["lambda_thread"] if math.isfinite(a["lambda_thread"]) else a["lambda_end"])
+            if lambda_end is None
+            else lambda_end
+        )
     else:
         lam_T, lam_end = lambda_T, lambda_end
 
@@ -212,8 +219,13 @@ def neck_position(result: Any, site: float | None = None) -> dict[str, float]:
     return out
 
 
-def classify_failure(lambda_T: float, lambda_thread: float, lambda_end: float, ruptured: bool = True,
-                     threshold: float = CATASTROPHIC_STRETCH) -> str:
+def classify_failure(
+    lambda_T: float,
+    lambda_thread: float,
+    lambda_end: float,
+    ruptured: bool = True,
+    threshold: float = CATASTROPHIC_STRETCH,
+) -> str:
     """The failure-mode rule on scalars (so it can be re-applied to a stored table). The neck's
     life ends at the thread (``lambda_thread``) or, if no thread formed, at the end of the run
     (``lambda_end``: rupture, or the last stretch). Then:
@@ -233,12 +245,13 @@ def classify_failure(lambda_T: float, lambda_thread: float, lambda_end: float, r
 
 
 def failure_mode(result: Any, threshold: float = CATASTROPHIC_STRETCH) -> str:
-    """"catastrophic" (the neck collapses to a thread soon after the bifurcation, without
+    """ "catastrophic" (the neck collapses to a thread soon after the bifurcation, without
     propagating) or "propagating" (the necked region grows along the strip first) for a
     tensile-test result; see :func:`classify_failure` and docs/disorder.md for the threshold."""
     a = analyse_curve(result)
-    return classify_failure(a["lambda_T"], a["lambda_thread"], a["lambda_end"],
-                            bool(result.summary.get("ruptured", False)), threshold)
+    return classify_failure(
+        a["lambda_T"], a["lambda_thread"], a["lambda_end"], bool(result.summary.get("ruptured", False)), threshold
+    )
 
 
 def analyse_curve(result: Any) -> dict[str, Any]:
@@ -254,7 +267,10 @@ def analyse_curve(result: Any) -> dict[str, Any]:
     lam_end = float(c["stretch"][-1]) if len(c["stretch"]) else math.nan
     end = lam_thread if math.isfinite(lam_thread) else lam_end
     return {
-        "lambda_T": lam_T, "s_T": s_T, "lambda_thread": lam_thread, "lambda_end": lam_end,
+        "lambda_T": lam_T,
+        "s_T": s_T,
+        "lambda_thread": lam_thread,
+        "lambda_end": lam_end,
         "s_star": propagation_stress(c, lam_T, end),
         "failure_stretch": float(result.summary.get("failure_stretch", math.nan)) if ruptured else math.nan,
         "mode": classify_failure(lam_T, lam_thread, lam_end, ruptured),
@@ -270,8 +286,12 @@ def analyse(result: Any, site: float | None = None) -> dict[str, Any]:
     a["n_necks"] = count_necks(result, a["lambda_T"], end) if math.isfinite(a["lambda_T"]) else 0
     a.update(neck_position(result, site))
     d = defect_statistics(result.initial)
-    a.update(n_defects=d["n_defects"], defect_fraction=d["defect_fraction"], n_interior=d["n_interior"],
-             n_cells_built=d["n_cells"])
+    a.update(
+        n_defects=d["n_defects"],
+        defect_fraction=d["defect_fraction"],
+        n_interior=d["n_interior"],
+        n_cells_built=d["n_cells"],
+    )
     a["grip_cover_left"], a["grip_cover_right"] = grip_coverage(result.initial)
     c = result.curve
     a["n_t1"] = int(c["t1_count"][-1]) if len(c["t1_count"]) else 0

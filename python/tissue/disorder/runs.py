@@ -25,8 +25,16 @@ from .store import save_run
 
 #: Parameters :func:`sample_run` understands, with their defaults.
 SAMPLE_DEFAULTS: dict[str, Any] = {
-    "seed": 0, "n_cells": 300, "aspect": 3.0, "chi": DISORDER_CHI, "kappa": PAPER_KAPPA, "lloyd": 0,
-    "step": 0.001, "max_stretch": 3.0, "snapshot_every": 0.025, "curves": None,
+    "seed": 0,
+    "n_cells": 300,
+    "aspect": 3.0,
+    "chi": DISORDER_CHI,
+    "kappa": PAPER_KAPPA,
+    "lloyd": 0,
+    "step": 0.001,
+    "max_stretch": 3.0,
+    "snapshot_every": 0.025,
+    "curves": None,
 }
 
 
@@ -42,12 +50,24 @@ def sample_run(params: Mapping[str, Any]) -> dict[str, Any]:
     check_keywords("sample_run", params, SAMPLE_DEFAULTS, noun="sample parameter")
     p = {**SAMPLE_DEFAULTS, **params}
     t0 = time.perf_counter()
-    t = voronoi_strip(int(p["n_cells"]), float(p["aspect"]), int(p["seed"]), int(p["lloyd"]),
-                      kappa=float(p["kappa"]), chi=float(p["chi"]))
+    t = voronoi_strip(
+        int(p["n_cells"]),
+        float(p["aspect"]),
+        int(p["seed"]),
+        int(p["lloyd"]),
+        kappa=float(p["kappa"]),
+        chi=float(p["chi"]),
+    )
     every = float(p["snapshot_every"])
     snaps = tuple(np.round(np.arange(1.0, float(p["max_stretch"]) + 1e-9, every), 6))
-    r = uniaxial_stretch(tissue=t, kappa=float(p["kappa"]), chi=float(p["chi"]), step=float(p["step"]),
-                         max_stretch=float(p["max_stretch"]), snapshot_stretches=snaps)
+    r = uniaxial_stretch(
+        tissue=t,
+        kappa=float(p["kappa"]),
+        chi=float(p["chi"]),
+        step=float(p["step"]),
+        max_stretch=float(p["max_stretch"]),
+        snapshot_stretches=snaps,
+    )
     if r.summary.get("interrupted"):
         raise KeyboardInterrupt("tensile test interrupted")
     row = analyse(r)
@@ -70,12 +90,26 @@ def ordered_run(params: Mapping[str, Any]) -> dict[str, Any]:
     ``width``, default 30 x 10) stretched with ``chi``, ``kappa``, ``step``, ``max_stretch`` and
     analysed by the same rules as the disordered samples (:func:`analyse_curve`), so that
     ordered and disordered numbers compare like with like."""
-    known = {"length": 30.0, "width": 10.0, "chi": DISORDER_CHI, "kappa": PAPER_KAPPA, "step": 0.001, "max_stretch": 3.0}
+    known = {
+        "length": 30.0,
+        "width": 10.0,
+        "chi": DISORDER_CHI,
+        "kappa": PAPER_KAPPA,
+        "step": 0.001,
+        "max_stretch": 3.0,
+    }
     check_keywords("ordered_run", params, known, noun="ordered-run parameter")
     p = {**known, **params}
     t0 = time.perf_counter()
-    r = uniaxial_stretch(length=float(p["length"]), width=float(p["width"]), chi=float(p["chi"]), kappa=float(p["kappa"]),
-                         step=float(p["step"]), max_stretch=float(p["max_stretch"]), snapshot_stretches=(1.0,))
+    r = uniaxial_stretch(
+        length=float(p["length"]),
+        width=float(p["width"]),
+        chi=float(p["chi"]),
+        kappa=float(p["kappa"]),
+        step=float(p["step"]),
+        max_stretch=float(p["max_stretch"]),
+        snapshot_stretches=(1.0,),
+    )
     row: dict[str, Any] = analyse_curve(r)
     row["wall_seconds"] = time.perf_counter() - t0
     return {k: v for k, v in row.items() if k not in params}
@@ -123,13 +157,29 @@ def ensemble(
     _check_int("lloyd", lloyd, 0)
     check_parameter("aspect", aspect, positive=True, allow_zero=False)
     StretchConfig(kappa=kappa, chi=chi, step=step, max_stretch=max_stretch).validate()
-    params = sweep.grid(seed=list(seeds), n_cells=int(n_cells), aspect=float(aspect), chi=float(chi),
-                        kappa=float(kappa), lloyd=int(lloyd), step=float(step), max_stretch=float(max_stretch))
+    params = sweep.grid(
+        seed=list(seeds),
+        n_cells=int(n_cells),
+        aspect=float(aspect),
+        chi=float(chi),
+        kappa=float(kappa),
+        lloyd=int(lloyd),
+        step=float(step),
+        max_stretch=float(max_stretch),
+    )
     if curves is not None:
         for p in params:
             p["curves"] = str(curves)
-    return sweep.run(sample_run, params, executor=executor, workers=workers, progress=progress, out=out, resume=resume,
-                     key=_key_without_curves)
+    return sweep.run(
+        sample_run,
+        params,
+        executor=executor,
+        workers=workers,
+        progress=progress,
+        out=out,
+        resume=resume,
+        key=_key_without_curves,
+    )
 
 
 def _check_int(name: str, v: Any, minimum: int) -> None:

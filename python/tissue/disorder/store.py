@@ -29,9 +29,15 @@ def save_run(path: str | os.PathLike, result: Any, snapshots: Iterable[float] = 
 
     def put(prefix: str, t: Tissue, stretch: float, rearranged: np.ndarray) -> None:
         offsets, flat = t._core.cells_csr()
-        arrays.update({f"{prefix}_vertices": t.vertices, f"{prefix}_offsets": np.asarray(offsets),
-                       f"{prefix}_flat": np.asarray(flat), f"{prefix}_stretch": np.float64(stretch),
-                       f"{prefix}_rearranged": np.asarray(rearranged, bool)})
+        arrays.update(
+            {
+                f"{prefix}_vertices": t.vertices,
+                f"{prefix}_offsets": np.asarray(offsets),
+                f"{prefix}_flat": np.asarray(flat),
+                f"{prefix}_stretch": np.float64(stretch),
+                f"{prefix}_rearranged": np.asarray(rearranged, bool),
+            }
+        )
 
     put("snap0", result.initial, 1.0, np.zeros(result.initial.n_cells, bool))
     wanted = [x for x in snapshots if math.isfinite(x)]
@@ -61,7 +67,7 @@ def load_run(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict[str, 
         i = 0
         while f"snap{i}_vertices" in z.files:
             off, flat = z[f"snap{i}_offsets"], z[f"snap{i}_flat"]
-            cells = [flat[off[c]:off[c + 1]] for c in range(len(off) - 1)]
+            cells = [flat[off[c] : off[c + 1]] for c in range(len(off) - 1)]
             try:
                 t: Any = Tissue.from_polygons(z[f"snap{i}_vertices"], cells)
                 problem = None
@@ -69,7 +75,13 @@ def load_run(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict[str, 
                 # A run can fold its thread over itself (edges cross) without any check
                 # noticing; keep the geometry for drawing.
                 t, problem = SimpleNamespace(vertices=z[f"snap{i}_vertices"], cells=cells), str(exc)
-            snaps.append({"stretch": float(z[f"snap{i}_stretch"]), "rearranged": z[f"snap{i}_rearranged"],
-                          "tissue": t, "invalid": problem})
+            snaps.append(
+                {
+                    "stretch": float(z[f"snap{i}_stretch"]),
+                    "rearranged": z[f"snap{i}_rearranged"],
+                    "tissue": t,
+                    "invalid": problem,
+                }
+            )
             i += 1
     return curve, events, snaps

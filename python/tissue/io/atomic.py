@@ -98,7 +98,9 @@ def folder_lock(folder: str | os.PathLike) -> Iterator[Path]:
         except BlockingIOError:
             fh.seek(0)
             owner = fh.read().strip() or "?"
-            raise InvalidParameterError(f"{folder} is in use by another run (pid {owner}): wait for it or choose another --out") from None
+            raise InvalidParameterError(
+                f"{folder} is in use by another run (pid {owner}): wait for it or choose another --out"
+            ) from None
         fh.seek(0)
         fh.truncate()
         fh.write(f"{os.getpid()}\n")

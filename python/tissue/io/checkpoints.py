@@ -30,11 +30,14 @@ VERSION = 1
 _BLOB = "blob:"
 
 
-def write(path: str | os.PathLike, kind: str, meta: dict[str, Any], arrays: dict[str, np.ndarray],
-          blobs: dict[str, bytes]) -> Path:
+def write(
+    path: str | os.PathLike, kind: str, meta: dict[str, Any], arrays: dict[str, np.ndarray], blobs: dict[str, bytes]
+) -> Path:
     """Write a checkpoint atomically (temporary file, fsync, rename)."""
     payload: dict[str, np.ndarray] = {
-        "format": np.array(FORMAT), "version": np.array(VERSION), "kind": np.array(kind),
+        "format": np.array(FORMAT),
+        "version": np.array(VERSION),
+        "kind": np.array(kind),
         "meta": np.array(json.dumps(meta, allow_nan=True)),
     }
     for name, a in arrays.items():
@@ -82,6 +85,6 @@ def read(path: str | os.PathLike, kind: str) -> tuple[dict[str, Any], dict[str, 
         raise CheckpointError(f"{path}: damaged run state ({exc})") from None
     for key in ("format", "version", "kind"):
         data.pop(key)
-    blobs = {name[len(_BLOB):]: a.tobytes() for name, a in data.items() if name.startswith(_BLOB)}
+    blobs = {name[len(_BLOB) :]: a.tobytes() for name, a in data.items() if name.startswith(_BLOB)}
     arrays = {name: a for name, a in data.items() if not name.startswith(_BLOB)}
     return meta, arrays, blobs

@@ -131,7 +131,9 @@ def _event_columns(events: Mapping | None) -> dict[str, np.ndarray] | None:
         elif a.dtype.kind == "S":
             a = np.char.decode(a, "utf-8")
         elif a.dtype.kind not in "biufU":
-            raise InvalidParameterError(f"event column {name!r} must hold numbers, bools or strings, got dtype {a.dtype}")
+            raise InvalidParameterError(
+                f"event column {name!r} must hold numbers, bools or strings, got dtype {a.dtype}"
+            )
         cols[name] = a
     lengths = {name: len(a) for name, a in cols.items()}
     if len(set(lengths.values())) > 1:
@@ -192,8 +194,10 @@ def _h5_image(path: Path) -> bytes | None:
         return None
     stored = data[len(_SEAL_MAGIC) : len(_SEAL_MAGIC) + 64]
     if len(data) <= _USERBLOCK or hashlib.sha256(memoryview(data)[_SEAL_LEN:]).hexdigest().encode() != stored:
-        raise InvalidTissueError(f"{path} is damaged: its content does not match the SHA-256 checksum written with it "
-                                 "(truncated or corrupt file)")
+        raise InvalidTissueError(
+            f"{path} is damaged: its content does not match the SHA-256 checksum written with it "
+            "(truncated or corrupt file)"
+        )
     return data
 
 
@@ -272,7 +276,11 @@ def _sniff(path: Path) -> str:
         return "npz"
     if h5py.is_hdf5(path):  # an HDF5 file with a user block before the signature
         return "hdf5"
-    what = "an empty file" if not head else f"{'a text' if _looks_like_text(path) else 'a binary'} file starting with {head!r}"
+    what = (
+        "an empty file"
+        if not head
+        else f"{'a text' if _looks_like_text(path) else 'a binary'} file starting with {head!r}"
+    )
     raise InvalidTissueError(f"{path} is not a tissue file: it is neither .npz (zip) nor HDF5 ({what})")
 
 
@@ -332,7 +340,9 @@ def _build(where: str, data: Mapping[str, np.ndarray]) -> tuple[Tissue, dict[str
             raise InvalidTissueError(f"{where} lacks the field {key!r}")
     vertices, off, flat = (np.asarray(data[k]) for k in _REQUIRED)
     if vertices.ndim != 2 or vertices.shape[1:] != (2,) or vertices.dtype.kind != "f":
-        raise InvalidTissueError(f"{where}: vertices must be a (V, 2) float array, got {vertices.dtype} {vertices.shape}")
+        raise InvalidTissueError(
+            f"{where}: vertices must be a (V, 2) float array, got {vertices.dtype} {vertices.shape}"
+        )
     for name, a in (("cell_offsets", off), ("cell_vertices", flat)):
         if a.ndim != 1 or (a.size and a.dtype.kind not in "iu"):
             raise InvalidTissueError(f"{where}: {name} must be a 1-D integer array, got {a.dtype} {a.shape}")
@@ -353,7 +363,9 @@ def _build(where: str, data: Mapping[str, np.ndarray]) -> tuple[Tissue, dict[str
     if "cell_stress" in data:
         s = np.asarray(data["cell_stress"])
         if s.shape != (n_cells, 2, 2) or s.dtype.kind != "f":
-            raise InvalidTissueError(f"{where}: cell_stress must be a ({n_cells}, 2, 2) float array, got {s.dtype} {s.shape}")
+            raise InvalidTissueError(
+                f"{where}: cell_stress must be a ({n_cells}, 2, 2) float array, got {s.dtype} {s.shape}"
+            )
         extra["cell_stress"] = s
     if "rearranged" in data:
         r = np.asarray(data["rearranged"])
@@ -363,15 +375,18 @@ def _build(where: str, data: Mapping[str, np.ndarray]) -> tuple[Tissue, dict[str
     return tissue, extra
 
 
-def _build_periodic(where: str, data: Mapping[str, np.ndarray], vertices: np.ndarray, off: np.ndarray,
-                    cells: list[np.ndarray]) -> Tissue:
+def _build_periodic(
+    where: str, data: Mapping[str, np.ndarray], vertices: np.ndarray, off: np.ndarray, cells: list[np.ndarray]
+) -> Tissue:
     if not all(k in data for k in _PERIODIC):
         raise InvalidTissueError(f"a periodic snapshot needs both {' and '.join(_PERIODIC)}")
     box, img = np.asarray(data["periodic_box"]), np.asarray(data["corner_images"])
     if box.shape != (2,) or box.dtype.kind != "f":
         raise InvalidTissueError(f"periodic_box must be a (2,) float array, got {box.dtype} {box.shape}")
     if img.shape != (int(off[-1]), 2) or img.dtype.kind not in "iu":
-        raise InvalidTissueError(f"corner_images must be a ({int(off[-1])}, 2) integer array, got {img.dtype} {img.shape}")
+        raise InvalidTissueError(
+            f"corner_images must be a ({int(off[-1])}, 2) integer array, got {img.dtype} {img.shape}"
+        )
     images = [img[off[c] : off[c + 1]] for c in range(len(cells))]
     return from_periodic_polygons(vertices, cells, images, (float(box[0]), float(box[1])))
 
@@ -427,7 +442,11 @@ def _h5_attrs(obj: Any) -> dict[str, Any]:
 
 
 def _h5_fields(group: Any) -> dict[str, np.ndarray]:
-    return {k: group[k][()] for k in (*_REQUIRED, *_PER_CELL, *_PERIODIC) if k in group and isinstance(group[k], h5py.Dataset)}
+    return {
+        k: group[k][()]
+        for k in (*_REQUIRED, *_PER_CELL, *_PERIODIC)
+        if k in group and isinstance(group[k], h5py.Dataset)
+    }
 
 
 def _h5_events(f: Any) -> dict[str, np.ndarray] | None:
@@ -510,7 +529,9 @@ def _frames_from_raw(path: Path, raw: dict[str, Any], which: slice | int) -> lis
         raise InvalidTissueError(f"{path}: n_frames = {n} but the file holds {len(entries)} frames (incomplete write?)")
     expected = [f"{i:06d}" for i in range(len(entries))]
     if [name for name, _, _ in entries] != expected:
-        raise InvalidTissueError(f"{path}: frame groups must be named 000000, 000001, ...; got {[e[0] for e in entries][:5]}...")
+        raise InvalidTissueError(
+            f"{path}: frame groups must be named 000000, 000001, ...; got {[e[0] for e in entries][:5]}..."
+        )
     chosen = entries[which] if isinstance(which, slice) else [entries[which]]
     out = []
     for name, attrs, fields in chosen:

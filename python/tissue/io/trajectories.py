@@ -55,17 +55,28 @@ class Trajectory(list):
 
 def _frame_dict(i: int, frame: Any) -> dict[str, Any]:
     if not isinstance(frame, Mapping):
-        raise InvalidParameterError(f"frame {i} must be a dict with 'stretch', 'step', 'tissue', got {type(frame).__name__}")
+        raise InvalidParameterError(
+            f"frame {i} must be a dict with 'stretch', 'step', 'tissue', got {type(frame).__name__}"
+        )
     for key in ("stretch", "step", "tissue"):
         if key not in frame:
             raise InvalidParameterError(f"frame {i} lacks {key!r}")
     stretch, step = frame["stretch"], frame["step"]
-    if isinstance(stretch, bool) or not isinstance(stretch, (int, float, np.integer, np.floating)) or not math.isfinite(stretch):
+    if (
+        isinstance(stretch, bool)
+        or not isinstance(stretch, (int, float, np.integer, np.floating))
+        or not math.isfinite(stretch)
+    ):
         raise InvalidParameterError(f"frame {i}: stretch must be a finite number, got {stretch!r}")
     if isinstance(step, bool) or not isinstance(step, (int, np.integer)):
         raise InvalidParameterError(f"frame {i}: step must be an integer, got {step!r}")
-    return {"stretch": float(stretch), "step": int(step), "tissue": frame["tissue"],
-            "cell_stress": frame.get("cell_stress"), "rearranged": frame.get("rearranged")}
+    return {
+        "stretch": float(stretch),
+        "step": int(step),
+        "tissue": frame["tissue"],
+        "cell_stress": frame.get("cell_stress"),
+        "rearranged": frame.get("rearranged"),
+    }
 
 
 def _frame_records(frames: Iterable[Mapping[str, Any]]) -> Iterable[tuple[str, float, int, dict[str, np.ndarray]]]:
@@ -109,7 +120,9 @@ def write_trajectory(
     return write_h5(path, fill)
 
 
-def _write_npz_trajectory(path: Path, frames: Iterable[Mapping[str, Any]], ev: dict | None, meta_text: str | None) -> Path:
+def _write_npz_trajectory(
+    path: Path, frames: Iterable[Mapping[str, Any]], ev: dict | None, meta_text: str | None
+) -> Path:
     arrays: dict[str, np.ndarray] = {"format": np.array(TRAJECTORY_FORMAT), "version": np.array(TRAJECTORY_VERSION)}
     if meta_text is not None:
         arrays["meta"] = np.array(meta_text)

@@ -81,10 +81,14 @@ def export_vtk(path: str | os.PathLike, frames: Any) -> Path:
         name = f"{stem}_{i:06d}.vtu"
         atomic_write(pvd.parent / name, lambda tmp, m=mesh: meshio.write(tmp, m, file_format="vtu"))
         entries.append((fr["stretch"], fr["step"], name))
-    lines = ['<?xml version="1.0"?>',
-             '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
-             "  <Collection>"]
+    lines = [
+        '<?xml version="1.0"?>',
+        '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
+        "  <Collection>",
+    ]
     for stretch, step, name in entries:
-        lines.append(f'    <DataSet timestep="{stretch!r}" group="" part="0" file={quoteattr(name)}/>  <!-- step {step} -->')
+        lines.append(
+            f'    <DataSet timestep="{stretch!r}" group="" part="0" file={quoteattr(name)}/>  <!-- step {step} -->'
+        )
     lines += ["  </Collection>", "</VTKFile>", ""]
     return atomic_write(pvd, lambda tmp: Path(tmp).write_text("\n".join(lines), encoding="utf-8"))

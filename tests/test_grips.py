@@ -30,32 +30,34 @@ def check_grips(run: _Run, lines: dict[str, np.ndarray], n_gripped: int) -> None
     """Every vertex on a grip's lines is in that grip and held in x only, no other vertex is, no
     vertex left a grip without a logged grip transition, and each grip's force is the sum of
     -F over exactly its vertices."""
-    x = run.t.vertices[:, 0]
-    forces = run.t.forces(run.cfg.model)
-    shift = {"left": 0.0, "right": run.step * run.cfg.step * run.geometry["L0"]}
+    x = run.state.tissue.vertices[:, 0]
+    forces = run.state.tissue.forces(run.cfg.model)
+    shift = {"left": 0.0, "right": run.state.step * run.cfg.step * run.geometry["L0"]}
     for name, xs in lines.items():
         on_line = np.flatnonzero(np.abs(x[:, None] - (xs + shift[name])[None, :]).min(axis=1) < LINE_TOL)
-        members = np.sort(run.scene.group(name))
-        assert np.array_equal(members, on_line), f"step {run.step}: the {name} grip is not the vertices on its lines"
-        np.testing.assert_allclose(run.scene.reaction(name), -forces[members].sum(axis=0), rtol=1e-12, atol=1e-14)
-    counts = run.scene.event_counts()
+        members = np.sort(run.state.scene.group(name))
+        assert np.array_equal(members, on_line), (
+            f"step {run.state.step}: the {name} grip is not the vertices on its lines"
+        )
+        np.testing.assert_allclose(run.state.scene.reaction(name), -forces[members].sum(axis=0), rtol=1e-12, atol=1e-14)
+    counts = run.state.scene.event_counts()
     released = sum(counts.get(k, 0) for k in GRIP_KINDS) - counts.get("grip_join", 0)
-    assert sum(len(run.scene.group(n)) for n in lines) == n_gripped - released, (
-        f"step {run.step}: a vertex left a grip unlogged"
+    assert sum(len(run.state.scene.group(n)) for n in lines) == n_gripped - released, (
+        f"step {run.state.step}: a vertex left a grip unlogged"
     )
 
 
 def test_sliding_grips_hold_every_end_vertex_at_every_step_to_rupture():
     run = _Run.start(StretchConfig(**SLIDE).validate(), None)
-    x = run.t.vertices[:, 0]
-    lines = {name: x[run.scene.group(name)] for name in ("left", "right")}
-    n_gripped = sum(len(run.scene.group(n)) for n in lines)
+    x = run.state.tissue.vertices[:, 0]
+    lines = {name: x[run.state.scene.group(name)] for name in ("left", "right")}
+    n_gripped = sum(len(run.state.scene.group(n)) for n in lines)
     check_grips(run, lines, n_gripped)
     while not run.finished:
         run._advance()
         check_grips(run, lines, n_gripped)
-    counts = run.scene.event_counts()
-    assert run.ruptured, "sliding grips run to rupture"
+    counts = run.state.scene.event_counts()
+    assert run.state.ruptured, "sliding grips run to rupture"
     assert counts.get("grip_merge", 0) > 0 and counts.get("grip_t1", 0) > 0, counts
 
 
@@ -134,16 +136,16 @@ def test_a_disordered_strip_is_gripped_by_its_end_faces_and_runs_past_its_old_st
     face = t.boundary_vertices()
     assert face[left].all() and face[right].all()
     run = _Run.start(StretchConfig(kappa=0.16, chi=3.5, step=0.001, max_stretch=1.76).validate(), t)
-    x = run.t.vertices[:, 0]
-    lines = {name: x[run.scene.group(name)] for name in ("left", "right")}
-    n_gripped = sum(len(run.scene.group(n)) for n in lines)
+    x = run.state.tissue.vertices[:, 0]
+    lines = {name: x[run.state.scene.group(name)] for name in ("left", "right")}
+    n_gripped = sum(len(run.state.scene.group(n)) for n in lines)
     while not run.finished:
         run._advance()
-        if run.step % 20 == 0 or run.finished:
+        if run.state.step % 20 == 0 or run.finished:
             check_grips(run, lines, n_gripped)
-    assert run.step == run.n_steps and not run.ruptured
-    run.t.check()
-    run.t.check_planar()
+    assert run.state.step == run.n_steps and not run.state.ruptured
+    run.state.tissue.check()
+    run.state.tissue.check_planar()
 
 
 def test_a_given_tissue_is_relaxed_in_its_grips_with_transitions():
@@ -153,6 +155,6 @@ def test_a_given_tissue_is_relaxed_in_its_grips_with_transitions():
     planar, its grips exactly the scene's groups."""
     t = voronoi_strip(1000, 1.0, 1, kappa=0.16, chi=3.5)
     run = _Run.start(StretchConfig(kappa=0.16, chi=3.5, max_stretch=1.01).validate(), t)
-    run.t.check()
-    run.t.check_planar()
-    assert len(run.scene.group("left")) > 0 and len(run.scene.group("right")) > 0
+    run.state.tissue.check()
+    run.state.tissue.check_planar()
+    assert len(run.state.scene.group("left")) > 0 and len(run.state.scene.group("right")) > 0

@@ -12,32 +12,21 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "python" / "tissue"
 
 #: Floor of every module, lowest first; a module may import only from its own floor or below.
+# fmt: off
 FLOORS: dict[str, int] = {
-    "tissue._core": 0,
-    "tissue.errors": 0,
-    "tissue._validate": 0,
-    "tissue._progress": 0,
-    "tissue._polygons": 0,
-    "tissue._tissue": 1,
-    "tissue.scene": 1,
-    "tissue.builders": 1,
-    "tissue.params": 1,
+    "tissue._core": 0, "tissue.errors": 0, "tissue._validate": 0, "tissue._progress": 0, "tissue._polygons": 0,
+    "tissue._tissue": 1, "tissue.scene": 1, "tissue.builders": 1, "tissue.params": 1,
     "tissue.threads": 1,
-    "tissue.measure": 2,
-    "tissue.theory": 2,
-    "tissue.reference": 2,
-    "tissue.stability": 2,
+    "tissue.measure": 2, "tissue.theory": 2, "tissue.reference": 2, "tissue.stability": 2, "tissue.grips": 2,
+    "tissue.stretch_config": 2,
     "tissue.io": 3,
     "tissue.sweep": 4,
-    "tissue.tensile": 5,
-    "tissue.periodic": 5,
-    "tissue.defects": 6,
-    "tissue.disorder": 6,
+    "tissue.tensile": 5, "tissue.periodic": 5,
+    "tissue.defects": 6, "tissue.disorder": 6,
     "tissue.plotting": 7,
-    "tissue.cli": 8,
-    "tissue.__main__": 8,
-    "tissue": 9,
+    "tissue.cli": 8, "tissue.__main__": 8, "tissue": 9,
 }
+# fmt: on
 
 #: May be imported inside a function: optional dependencies the package works without.
 OPTIONAL = {

@@ -7,156 +7,86 @@ transitions (:meth:`tissue.Scene.solve`). The nominal stress is s = F / W0, with
 the right grip exerts on the tissue and W0 the relaxed tissue's area-equivalent width between
 the grip faces (docs/tensile.md, "Nominal stress").
 
-Grips (docs/tensile.md, :func:`grip_vertices`): the boundary vertices within 0.75 cell lengths
+Grips (docs/tensile.md, :mod:`tissue.grips`): the boundary vertices within 0.75 cell lengths
 of each end, i.e. the outer vertical edge of the end cell of every row of a hexagonal strip.
 ``grip="slide"`` (the default) holds x only, letting the ends contract laterally (the grip-face
 edges that shorten are merged or flipped on the grip line, docs/topology.md); ``grip="clamp"``
 holds them in x and y. Sliding grips are the default because their results do not depend on
-the strip's size (docs/validation.md, Fig 8); clamped ones start the neck at their corners. A tissue given to the test is gripped as given and relaxed in its grips
-(:func:`relax_in_grips`), so that an irregular end is held whole.
+the strip's size (docs/validation.md, Fig 8); clamped ones start the neck at their corners. A
+tissue given to the test is gripped as given and relaxed in its grips (:func:`relax_in_grips`),
+so that an irregular end is held whole.
+
+Here: the loading loop and its state (:class:`LoopState`, what a checkpoint holds), the numbers
+read off a finished curve (:func:`analyse`) and the sweep adapter (:func:`stretch_run`). The
+parameters are :class:`StretchConfig` (``tissue.stretch_config``), the grips ``tissue.grips``,
+the result and its folder :class:`StretchResult` (``tissue.io.run_folder``).
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import datetime
 import inspect
-import json
 import math
 import os
 import platform
 import sys
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
-from . import io, stability, theory
+from . import stability, theory
 from ._core import __version__
 from ._progress import Progress
 from ._tissue import Tissue
 from ._validate import check_keywords
 from .builders import hexagonal_strip
-from .errors import (
-    CheckpointError,
-    ConvergenceError,
-    InvalidParameterError,
-    InvalidTissueError,
-    RunInterrupted,
-    TheoryError,
-    TissueError,
-)
+from .errors import CheckpointError, ConvergenceError, InvalidParameterError, RunInterrupted, TheoryError, TissueError
+from .grips import GRIP_DEPTH, GRIPS, MAX_GRIP_STEPS, grip_coverage, grip_vertices, relax_in_grips
 from .io import checkpoints
+from .io.run_folder import FRAME_SOURCES, FrameWriter, StretchResult, load_frames, load_run, load_run_config
 from .measure import cell_length, centroids, local_stretch, width_profile
-from .params import (
-    D_T,
-    DEFAULT_RELAX,
-    DEFAULT_T1,
-    PAPER_CHI,
-    PAPER_KAPPA,
-    SOLVERS,
-    T1_MODES,
-    RelaxOptions,
-    T1Options,
-    VertexModel,
-)
+from .params import RelaxOptions
 from .scene import Scene
+from .stretch_config import PREDICTORS, T1_KINDS, StretchConfig
 
-#: The transitions counted in t1_count and `rearranged`: grip transitions and four-fold
-#: vertices (four_fold, resolve; docs/topology.md) are logged but not counted.
-T1_KINDS = ("bulk", "boundary_edge", "boundary_end", "rupture")
-GRIPS = ("clamp", "slide")
-PREDICTORS = ("secant", "affine", "none")
-#: The grips hold the boundary vertices within this many cell lengths of each end (docs/tensile.md).
-GRIP_DEPTH = 0.75
+__all__ = [
+    "CURVE_COLUMNS",
+    "FRAME_SOURCES",
+    "GRIPS",
+    "GRIP_DEPTH",
+    "MAX_GRIP_STEPS",
+    "PREDICTORS",
+    "STABILITY_COLUMNS",
+    "STABILITY_MODES",
+    "STRETCH_COLUMNS",
+    "T1_KINDS",
+    "W0_DEFINITION",
+    "LoopState",
+    "StretchConfig",
+    "StretchResult",
+    "analyse",
+    "centroids",
+    "grip_coverage",
+    "grip_vertices",
+    "load_frames",
+    "load_run",
+    "load_run_config",
+    "local_stretch",
+    "provenance",
+    "relax_in_grips",
+    "stretch_run",
+    "uniaxial_stretch",
+]
+
 #: What W0 is (docs/tensile.md, "Nominal stress"); a checkpoint records it, so that a run is
 #: never resumed on another width.
 W0_DEFINITION = "area-equivalent width between the grip faces"
-
-
-@dataclass(frozen=True)
-class StretchConfig:
-    """Parameters of a tensile test (paper defaults). Lengths in sqrt(A0)."""
-
-    length: float = 30.0
-    width: float = 10.0
-    kappa: float = PAPER_KAPPA
-    chi: float = PAPER_CHI
-    d_t: float = D_T
-    step: float = 0.001
-    max_stretch: float = 3.5
-    solver: str = DEFAULT_RELAX.solver
-    tol: float = 1e-7
-    dt: float | None = None
-    max_iter: int = 2_000_000
-    grip: str = "slide"
-    t1_mode: str = DEFAULT_T1.mode
-    new_length_factor: float = DEFAULT_T1.new_length_factor
-    predictor: str = "secant"
-    snapshot_stretches: tuple[float, ...] = (1.0, 1.3, 1.5, 1.7, 1.9, 2.1)
-    #: Record the lowest eigenvalue of the stiffness (the Hessian over the free degrees of
-    #: freedom) and the mirror symmetry of its mode after every step (tissue.stability).
-    stability: bool = False
-
-    @property
-    def model(self) -> VertexModel:
-        """The vertex model of Eq (2) with this test's kappa and chi."""
-        return VertexModel(self.kappa, self.chi)
-
-    @property
-    def relax_options(self) -> RelaxOptions:
-        """How every loading step is relaxed."""
-        return RelaxOptions(solver=self.solver, tol=self.tol, max_iter=self.max_iter, dt=self.dt)
-
-    @property
-    def t1_options(self) -> T1Options:
-        """The T1 transitions of the loading steps."""
-        return T1Options(d_t=self.d_t, new_length_factor=self.new_length_factor, mode=self.t1_mode)
-
-    def validate(self) -> StretchConfig:
-        """Raise InvalidParameterError (one line, naming the option) before any work starts.
-        The vertex model, relaxation and T1 settings are checked by the engine, where their
-        objects are built; the rest here."""
-
-        def positive(name: str) -> None:
-            v = getattr(self, name)
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
-                raise InvalidParameterError(f"{name.replace('_', '-')} must be a finite number > 0, got {v!r}")
-
-        for name in ("length", "width", "step"):
-            positive(name)
-        if self.step >= 0.2:
-            raise InvalidParameterError(f"step is the displacement per step as a fraction of L; {self.step} is >= 0.2")
-        if not (
-            isinstance(self.max_stretch, (int, float))
-            and math.isfinite(self.max_stretch)
-            and self.max_stretch > 1 + self.step
-        ):
-            raise InvalidParameterError(f"max-stretch must exceed 1 + step = {1 + self.step}, got {self.max_stretch!r}")
-        for name, allowed in (("solver", SOLVERS), ("grip", GRIPS), ("t1_mode", T1_MODES), ("predictor", PREDICTORS)):
-            if getattr(self, name) not in allowed:
-                raise InvalidParameterError(
-                    f"{name.replace('_', '-')} must be one of {', '.join(allowed)}; got {getattr(self, name)!r}"
-                )
-        if not isinstance(self.max_iter, int) or isinstance(self.max_iter, bool) or self.max_iter < 1:
-            raise InvalidParameterError(f"max-iter must be a positive integer, got {self.max_iter!r}")
-        if self.length < 2 or self.width < 1:
-            raise InvalidParameterError(
-                f"the strip must be at least 2 x 1 (sqrt(A0)), got {self.length} x {self.width}"
-            )
-        if not isinstance(self.stability, bool):
-            raise InvalidParameterError(f"stability must be True or False, got {self.stability!r}")
-        if any(not math.isfinite(s) or s < 1 for s in self.snapshot_stretches):
-            raise InvalidParameterError(f"snapshot stretches must be >= 1, got {self.snapshot_stretches}")
-        for build in (lambda: self.model, lambda: self.relax_options, lambda: self.t1_options):
-            try:
-                build()
-            except TypeError as exc:  # a value of the wrong type, e.g. a string for kappa
-                raise InvalidParameterError(str(exc)) from None
-        return self
 
 
 #: Columns added to the curve by ``stability=True``: the lowest eigenvalue of the stiffness
@@ -179,332 +109,6 @@ CURVE_COLUMNS = (
     "transitions",
     "reaction_left",
 )
-
-
-@dataclass
-class StretchResult:
-    """A finished (or interrupted) tensile test: the curve, the events, snapshots, summary."""
-
-    config: StretchConfig
-    curve: dict[str, np.ndarray]
-    events: dict[str, np.ndarray]
-    snapshots: list[dict[str, Any]]
-    summary: dict[str, Any]
-    initial: Tissue
-    final: Tissue
-    rearranged: np.ndarray = field(repr=False)  # (C,) bool: cell changed neighbours
-
-    def __repr__(self) -> str:
-        sm, c = self.summary, self.curve
-        end = (
-            "ruptured"
-            if sm.get("ruptured")
-            else "interrupted"
-            if sm.get("interrupted")
-            else "stopped"
-            if sm.get("stopped")
-            else "not ruptured"
-        )
-        stages = ", ".join(f"{k} {a:.3f}-{b:.3f}" for k, (a, b) in sm.get("stages", {}).items()) or "none"
-        return (
-            f"StretchResult({sm.get('n_cells', self.final.n_cells)} cells, {len(c['step']) - 1} steps to stretch "
-            f"{c['stretch'][-1]:.3f}, {end};\n"
-            f"  lambda_T {sm.get('lambda_T', math.nan):.4f}, s_T {sm.get('s_T', math.nan):.4f}, "
-            f"s_star {sm.get('s_star', math.nan):.4f} (K_A A0);\n"
-            f"  stages: {stages};\n"
-            f"  {len(self.events['step'])} transitions, {len(self.snapshots)} snapshots, "
-            f"{sm.get('wall_seconds', math.nan):.1f} s wall)"
-        )
-
-    def curve_frame(self) -> Any:
-        """The curve as a ``pandas.DataFrame``, one row per loading step (pandas is optional)."""
-        import pandas as pd
-
-        return pd.DataFrame({k: np.asarray(v) for k, v in self.curve.items()})
-
-    def events_frame(self) -> Any:
-        """The transitions as a ``pandas.DataFrame``, one row per event, ``kind`` categorical."""
-        import pandas as pd
-
-        df = pd.DataFrame({k: np.asarray(v) for k, v in self.events.items()})
-        df["kind"] = pd.Categorical(
-            df["kind"].astype(str), categories=[*T1_KINDS, *sorted(set(df["kind"].astype(str)) - set(T1_KINDS))]
-        )
-        return df
-
-    def cell_dataset(self) -> Any:
-        """The per-cell fields of the snapshots as an ``xarray.Dataset`` over (stretch, cell):
-        ``sigma_xx``, ``sigma_xy``, ``sigma_yy`` (K_A A0), ``area`` (A0), ``perimeter``,
-        ``x``, ``y`` (centroid, sqrt(A0)) and ``rearranged`` (changed neighbours by then), with
-        the ``step`` of each snapshot as a coordinate. xarray is optional. Raises
-        InvalidParameterError if the cell count changed between snapshots (cells merged)."""
-        import xarray as xr
-
-        if not self.snapshots:
-            raise InvalidParameterError("this run has no snapshots (snapshot_stretches=()): no cell fields to gather")
-        counts = {s["tissue"].n_cells for s in self.snapshots}
-        if len(counts) != 1:
-            raise InvalidParameterError(
-                f"the snapshots have different cell counts {sorted(counts)}: one cell axis cannot hold them"
-            )
-        sig = np.stack([s["cell_stress"] for s in self.snapshots])
-        cen = np.stack([s["tissue"].centroids() for s in self.snapshots])
-        dims = ("stretch", "cell")
-        data = {
-            "sigma_xx": (dims, sig[:, :, 0, 0]),
-            "sigma_xy": (dims, sig[:, :, 0, 1]),
-            "sigma_yy": (dims, sig[:, :, 1, 1]),
-            "area": (dims, np.stack([s["tissue"].areas() for s in self.snapshots])),
-            "perimeter": (dims, np.stack([s["tissue"].perimeters() for s in self.snapshots])),
-            "x": (dims, cen[:, :, 0]),
-            "y": (dims, cen[:, :, 1]),
-            "rearranged": (dims, np.stack([s["rearranged"] for s in self.snapshots])),
-        }
-        coords = {
-            "stretch": [float(s["stretch"]) for s in self.snapshots],
-            "cell": np.arange(counts.pop()),
-            "step": ("stretch", [int(s["step"]) for s in self.snapshots]),
-        }
-        units = {
-            "sigma_xx": "K_A A0",
-            "sigma_xy": "K_A A0",
-            "sigma_yy": "K_A A0",
-            "area": "A0",
-            "perimeter": "sqrt(A0)",
-            "x": "sqrt(A0)",
-            "y": "sqrt(A0)",
-        }
-        ds = xr.Dataset(
-            data,
-            coords=coords,
-            attrs={k: v for k, v in dataclasses.asdict(self.config).items() if isinstance(v, (int, float, str))},
-        )
-        for k, u in units.items():
-            ds[k].attrs["units"] = u
-        return ds
-
-    def write(self, out: str | Path) -> Path:
-        """Write curve.csv, events.csv, summary.json, snapshots/*.npz and the initial and final
-        tissues (initial.npz, final.npz) into ``out``, every file atomically; :func:`load_run`
-        reads the folder back (the figures: :func:`tissue.plotting.stretch_figures`)."""
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        columns = list(self.curve)
-        header = ",".join(columns)
-        rows = np.column_stack([self.curve[c] for c in columns])
-        io.atomic_write(
-            out / "curve.csv", lambda p: np.savetxt(p, rows, delimiter=",", header=header, comments="", fmt="%.10g")
-        )
-        ev_cols = list(self.events)
-        ev_rows = [",".join(str(self.events[c][i]) for c in ev_cols) for i in range(len(self.events["step"]))]
-        io.atomic_write(
-            out / "events.csv", lambda p: Path(p).write_text("\n".join([",".join(ev_cols), *ev_rows]) + "\n")
-        )
-        io.atomic_write(
-            out / "summary.json",
-            lambda p: Path(p).write_text(json.dumps(self.summary, indent=2, default=io.json_default) + "\n"),
-        )
-        params = dataclasses.asdict(self.config)
-        stress_at = dict(zip(self.curve["step"].tolist(), self.curve["stress"].tolist()))
-        written = set()
-        for snap in self.snapshots:
-            path = _save_frame(
-                out / "snapshots" / f"stretch_{snap['stretch']:.3f}.npz", snap, stress_at.get(snap["step"]), params
-            )
-            written.add(path.name)
-        for old in (out / "snapshots").glob("stretch_*.npz"):  # an earlier run's, which load_run would mix in
-            if old.name not in written:
-                old.unlink()
-        model = self.config.model
-        for name, t, row, rearranged in (
-            ("initial", self.initial, 0, np.zeros(self.initial.n_cells, dtype=bool)),
-            ("final", self.final, -1, self.rearranged),
-        ):
-            step = int(self.curve["step"][row])
-            frame = {
-                "stretch": float(self.curve["stretch"][row]),
-                "step": step,
-                "tissue": t,
-                "cell_stress": t.cell_stress(model),
-                "rearranged": rearranged,
-            }
-            _save_frame(out / f"{name}.npz", frame, stress_at.get(step), params)
-        return out
-
-
-def _save_frame(path: Path, frame: Mapping[str, Any], stress: float | None, params: dict[str, Any]) -> Path:
-    """One tissue of a run as a snapshot file: the tissue, its cell stress and rearranged
-    cells, and meta ``{"stretch", "step", "stress", "parameters"}`` (docs/formats.md, "A run's
-    folder"): the step number and the nominal stress s there, the run's StretchConfig apart."""
-    meta = {
-        "stretch": float(frame["stretch"]),
-        "step": int(frame["step"]),
-        "stress": math.nan if stress is None else float(stress),
-        "parameters": params,
-    }
-    return io.save(path, frame["tissue"], cell_stress=frame["cell_stress"], rearranged=frame["rearranged"], meta=meta)
-
-
-#: Where a run's folder keeps tissues (:func:`load_frames`): the dense frames of ``frames=``
-#: (``tissue stretch --frames-every``) and the snapshots at the chosen stretches.
-FRAME_SOURCES = ("auto", "frames", "snapshots")
-#: Columns of curve.csv and events.csv that hold whole numbers or text (CSV does not say).
-_INT_COLUMNS = frozenset(
-    {"step", "t1_count", "iterations", "transitions", "vertex_a", "vertex_b", "cell_1", "cell_2", "cell_3", "cell_4"}
-)
-_TEXT_COLUMNS = frozenset({"kind"})
-
-
-def _read_csv(path: Path) -> dict[str, np.ndarray]:
-    """A CSV file of :meth:`StretchResult.write` as columns: integers, text (``kind``) or floats."""
-    lines = path.read_text(encoding="utf-8").splitlines()
-    if not lines or not lines[0]:
-        raise InvalidTissueError(f"{path}: empty, expected a header line")
-    names = lines[0].split(",")
-    cells = [line.split(",") for line in lines[1:] if line]
-    bad = [i + 2 for i, row in enumerate(cells) if len(row) != len(names)]
-    if bad:
-        raise InvalidTissueError(f"{path}: line {bad[0]} has another number of fields than the header ({len(names)})")
-    out: dict[str, np.ndarray] = {}
-    for j, name in enumerate(names):
-        col = [row[j] for row in cells]
-        try:
-            if name in _TEXT_COLUMNS:
-                out[name] = np.array(col, dtype=str) if col else np.array([], dtype=str)
-            elif name in _INT_COLUMNS:
-                out[name] = np.array([int(float(v)) for v in col], dtype=np.int64)
-            else:
-                out[name] = np.array([float(v) for v in col], dtype=np.float64)
-        except ValueError as exc:
-            raise InvalidTissueError(f"{path}: column {name!r} holds a value that is not a number ({exc})") from None
-    return out
-
-
-def _config_of(params: Mapping[str, Any]) -> StretchConfig:
-    """The StretchConfig a run recorded (summary.json "parameters" or a frame's meta); fields
-    added since the file was written take their defaults, unknown ones are ignored."""
-    known = {f.name for f in dataclasses.fields(StretchConfig)}
-    kw = {k: v for k, v in params.items() if k in known}
-    if "snapshot_stretches" in kw:
-        kw["snapshot_stretches"] = tuple(kw["snapshot_stretches"])
-    return StretchConfig(**kw)
-
-
-def _rearranged_until(events: Mapping[str, np.ndarray], step: int, n_cells: int) -> np.ndarray:
-    """The cells a T1-kind transition involved up to ``step`` (how the run marks them)."""
-    out = np.zeros(n_cells, dtype=bool)
-    if not len(events.get("step", ())):
-        return out
-    sel = (events["step"] <= step) & np.isin(events["kind"], T1_KINDS)
-    cells = np.concatenate([events[f"cell_{i}"][sel] for i in range(1, 5)])
-    out[cells[(cells >= 0) & (cells < n_cells)]] = True
-    return out
-
-
-def _read_frame(path: Path, run_dir: Path, cache: dict[str, Any]) -> dict[str, Any]:
-    """One frame or snapshot file as a frame dict. Snapshots written before the step number,
-    the rearranged cells and the parameters were stored apart (meta["step"] was the loading
-    increment) get them from the run's summary.json and events.csv."""
-    t, extra = io.load_snapshot(path)
-    meta = extra.get("meta", {})
-    if "stretch" not in meta:
-        raise InvalidTissueError(f"{path}: not a frame of a tensile run (its meta has no 'stretch')")
-    stretch = float(meta["stretch"])
-    step = meta.get("step")
-    if isinstance(meta.get("parameters"), Mapping):
-        cfg = _config_of(meta["parameters"])
-    else:  # the old flat layout, whose "step" was the loading increment
-        if "config" not in cache:
-            cache["config"] = load_run_config(run_dir)
-        cfg = cache["config"]
-        step = round((stretch - 1.0) / cfg.step)
-    if isinstance(step, bool) or not isinstance(step, int):
-        raise InvalidTissueError(f"{path}: meta step must be an integer step number, got {step!r}")
-    rearranged = extra.get("rearranged")
-    if rearranged is None:
-        if "events" not in cache:
-            cache["events"] = _read_csv(run_dir / "events.csv")
-        rearranged = _rearranged_until(cache["events"], step, t.n_cells)
-    cell_stress = extra.get("cell_stress")
-    if cell_stress is None:
-        cell_stress = t.cell_stress(cfg.model)
-    return {
-        "stretch": stretch,
-        "step": step,
-        "tissue": t,
-        "cell_stress": cell_stress,
-        "rearranged": rearranged,
-        "stress": float(meta.get("stress", math.nan)),
-    }
-
-
-def load_run_config(run_dir: str | Path) -> StretchConfig:
-    """The StretchConfig of the run in ``run_dir`` (its summary.json)."""
-    path = Path(run_dir) / "summary.json"
-    if not path.is_file():
-        raise InvalidParameterError(f"{run_dir} is not the folder of a finished tensile run: it has no summary.json")
-    try:
-        return _config_of(json.loads(path.read_text(encoding="utf-8"))["parameters"])
-    except (ValueError, KeyError, TypeError) as exc:
-        raise InvalidTissueError(f"{path}: no readable 'parameters' ({type(exc).__name__}: {exc})") from None
-
-
-def load_frames(run_dir: str | Path, source: str = "auto") -> list[dict[str, Any]]:
-    """The tissues a tensile run saved, as frame dicts (``stretch``, ``step``, ``tissue``,
-    ``cell_stress``, ``rearranged``, ``stress`` = the nominal stress s there, NaN if not
-    recorded), in step order: ``source="frames"`` the dense frames in ``run_dir/frames``
-    (``frames=`` of :func:`uniaxial_stretch`, ``tissue stretch --frames-every``; also while the
-    run is still going), ``"snapshots"`` those in ``run_dir/snapshots``, ``"auto"`` the frames if
-    there are any, else the snapshots. A list of frames for :func:`tissue.io.export_vtk`,
-    :func:`tissue.io.write_trajectory` and :func:`tissue.plotting.animate`."""
-    run_dir = Path(run_dir)
-    if source not in FRAME_SOURCES:
-        raise InvalidParameterError(f"source must be one of {', '.join(FRAME_SOURCES)}; got {source!r}")
-    if not run_dir.is_dir():
-        raise InvalidParameterError(f"{run_dir} is not a folder (expected the --out folder of a tensile run)")
-    if source == "auto":
-        source = "frames" if any((run_dir / "frames").glob("*.npz")) else "snapshots"
-    files = sorted((run_dir / source).glob("*.npz"))
-    cache: dict[str, Any] = {}
-    frames = [_read_frame(f, run_dir, cache) for f in files]
-    return sorted(frames, key=lambda fr: (fr["step"], fr["stretch"]))
-
-
-def load_run(run_dir: str | Path) -> StretchResult:
-    """The :class:`StretchResult` of a run written by :meth:`StretchResult.write` (``tissue
-    stretch --out run_dir``): curve (to the 10 significant digits of curve.csv), events,
-    summary, configuration, snapshots with their stress and rearranged cells, and the initial
-    and final tissues. Folders written before initial.npz and final.npz existed take them from
-    the first and last snapshot. The figures of the run follow from it
-    (:func:`tissue.plotting.stretch_figures`)."""
-    run_dir = Path(run_dir)
-    cfg = load_run_config(run_dir)
-    summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
-    for name in ("curve.csv", "events.csv"):
-        if not (run_dir / name).is_file():
-            raise InvalidParameterError(f"{run_dir} is not the folder of a finished tensile run: it has no {name}")
-    curve, events = _read_csv(run_dir / "curve.csv"), _read_csv(run_dir / "events.csv")
-    snapshots = load_frames(run_dir, "snapshots")
-    ends = []
-    for name, fallback in (("initial", 0), ("final", -1)):
-        path = run_dir / f"{name}.npz"
-        if path.is_file():
-            ends.append(_read_frame(path, run_dir, {}))
-        elif snapshots:
-            ends.append(snapshots[fallback])
-        else:
-            raise InvalidParameterError(f"{run_dir} has neither {name}.npz nor snapshots: no tissue to load")
-    initial, final = ends
-    return StretchResult(
-        cfg,
-        curve,
-        events,
-        snapshots,
-        summary,
-        initial["tissue"],
-        final["tissue"],
-        _rearranged_until(events, int(curve["step"][-1]), final["tissue"].n_cells),
-    )
 
 
 def uniaxial_stretch(
@@ -563,7 +167,7 @@ def uniaxial_stretch(
         run = _Run.load(checkpoint, cfg)
     else:
         run = _Run.start(cfg, tissue)
-    writer = None if frames is None else _FrameWriter(Path(frames), frame_steps, cfg, fresh=not resume)
+    writer = None if frames is None else FrameWriter(Path(frames), frame_steps, cfg, fresh=not resume)
     result = run.go(progress, None if checkpoint is None else Path(checkpoint), float(checkpoint_every), writer)
     if result.summary["interrupted"]:
         raise RunInterrupted(f"tensile test interrupted at stretch {result.curve['stretch'][-1]:.4f}", result)
@@ -597,145 +201,126 @@ def _frame_steps(frame_every: Any, step: float) -> int:
     return max(1, round(frame_every / step))
 
 
-class _FrameWriter:
-    """Writes a run's frames into a folder as the run goes (:func:`uniaxial_stretch`, ``frames=``)."""
+@dataclass
+class LoopState:
+    """What the loading loop changes at every step, and so what a rollback restores and a
+    checkpoint saves: the tissue and its scene, the curve and snapshots so far, the snapshot
+    stretches still to come, the cells that rearranged and the loop's counters."""
 
-    def __init__(self, folder: Path, every: int, cfg: StretchConfig, fresh: bool):
-        self.folder, self.every, self.cfg = folder, every, cfg
-        self.params = dataclasses.asdict(cfg)
-        self.written = -1  # the step of the last frame written
-        folder.mkdir(parents=True, exist_ok=True)
-        if fresh:  # an earlier run's frames would mix with this one's
-            for old in folder.glob("step_*.npz"):
-                old.unlink()
+    tissue: Tissue
+    scene: Scene
+    rows: dict[str, list]  # the curve so far, one list per column
+    snapshots: list[dict[str, Any]]
+    pending: list[float]  # snapshot stretches still to come
+    rearranged: np.ndarray  # (C,) bool: cell changed neighbours
+    step: int = 0  # last completed loading step
+    x_prev: np.ndarray | None = None  # converged positions one step back, while the topology is unchanged
+    ruptured: bool = False  # the grips came apart at the last completed step
+    n_events: int = 0  # events of the scene's log already counted
+    t1_total: int = 0  # T1-kind transitions so far
+    ruptures: int = 0  # rupture transitions so far
 
-    def write(self, run: _Run, last: bool = False) -> None:
-        """The frame of the run's last completed step, if a frame falls on it (or ``last``)."""
-        if (run.step % self.every and not last) or run.step == self.written:
-            return
-        self.written = run.step
-        t = run.t
-        frame = {
-            "stretch": run.rows["stretch"][-1],
-            "step": run.step,
-            "tissue": t,
-            "cell_stress": t.cell_stress(self.cfg.model),
-            "rearranged": run.rearranged,
+    def capture(self) -> _Capture:
+        """What to roll back to if the next step is interrupted: the engine's exact state, the
+        lengths of the curve and snapshots (the loop only appends to them), a copy of the rest."""
+        copied = {name: copy.copy(getattr(self, name)) for name in _COPIED}
+        return _Capture(
+            self.tissue.to_state(), self.scene.to_state(), len(self.rows["step"]), len(self.snapshots), copied
+        )
+
+    def restore(self, point: _Capture) -> None:
+        """Back to ``point`` (:meth:`capture`), in place."""
+        self.tissue = Tissue.from_state(point.tissue)
+        self.scene = Scene.from_state(point.scene, self.tissue)
+        for column in self.rows.values():
+            del column[point.n_rows :]
+        del self.snapshots[point.n_snapshots :]
+        for name, value in point.copied.items():
+            setattr(self, name, copy.copy(value))
+
+    def save(self, point: _Capture, frozen: Callable[[Tissue], bytes]) -> tuple[dict, dict, dict]:
+        """The state at ``point`` as a checkpoint's (meta, arrays, blobs) (:mod:`tissue.io.checkpoints`);
+        ``frozen`` gives the saved state of a tissue that never changes again (a snapshot's). The
+        counters are not saved: :meth:`load` reads them off the scene's event log and the curve."""
+        kept = point.copied
+        snapshots = self.snapshots[: point.n_snapshots]
+        meta = {
+            "step": kept["step"],
+            "pending": kept["pending"],
+            "ruptured": kept["ruptured"],
+            "snapshots": [{"stretch": sn["stretch"], "step": sn["step"]} for sn in snapshots],
         }
-        _save_frame(self.folder / f"step_{run.step:06d}.npz", frame, run.rows["stress"][-1], self.params)
+        arrays: dict[str, np.ndarray] = {"rearranged": kept["rearranged"]}
+        arrays.update({f"curve:{c}": np.asarray(column[: point.n_rows]) for c, column in self.rows.items()})
+        if kept["x_prev"] is not None:
+            arrays["x_prev"] = kept["x_prev"]
+        blobs = {"tissue": point.tissue, "scene": point.scene}
+        for i, sn in enumerate(snapshots):
+            arrays[f"snapshot{i}:cell_stress"] = sn["cell_stress"]
+            arrays[f"snapshot{i}:rearranged"] = sn["rearranged"]
+            blobs[f"snapshot{i}"] = frozen(sn["tissue"])
+        return meta, arrays, blobs
+
+    @classmethod
+    def load(cls, meta: dict, arrays: dict, blobs: dict, columns: tuple[str, ...]) -> LoopState:
+        """The state a checkpoint saved (:meth:`save`), with the curve's ``columns``. KeyError,
+        TypeError, ValueError or TissueError if it is damaged."""
+        tissue = Tissue.from_state(blobs["tissue"])
+        scene = Scene.from_state(blobs["scene"], tissue)
+        rows = {c: arrays[f"curve:{c}"].tolist() for c in columns}
+        snapshots = [
+            {
+                "stretch": sn["stretch"],
+                "step": sn["step"],
+                "tissue": Tissue.from_state(blobs[f"snapshot{i}"]),
+                "cell_stress": arrays[f"snapshot{i}:cell_stress"],
+                "rearranged": arrays[f"snapshot{i}:rearranged"],
+            }
+            for i, sn in enumerate(meta["snapshots"])
+        ]
+        return cls(
+            tissue,
+            scene,
+            rows,
+            snapshots,
+            pending=list(meta["pending"]),
+            rearranged=arrays["rearranged"].copy(),
+            step=int(meta["step"]),
+            x_prev=arrays.get("x_prev"),
+            ruptured=bool(meta["ruptured"]),
+            n_events=scene.n_events,
+            t1_total=int(rows["t1_count"][-1]),
+            ruptures=scene.event_counts().get("rupture", 0),
+        )
 
 
-def grip_vertices(t: Tissue) -> tuple[np.ndarray, np.ndarray]:
-    """(left, right): the vertices the grips of :func:`uniaxial_stretch` hold, the boundary
-    vertices within :data:`GRIP_DEPTH` cell lengths (:func:`tissue.measure.cell_length`) of each
-    end. On a hexagonal strip, the outer vertical edge of the end cell of every row. A grip
-    holds the end face: an interior vertex near the end, held, would pin an edge that cannot
-    be transformed when it shortens (docs/tensile.md, "Grips for any end")."""
-    x = t.vertices[:, 0]
-    depth = GRIP_DEPTH * cell_length(t)
-    boundary = t.boundary_vertices()
-    return (np.flatnonzero(boundary & (x < x.min() + depth)), np.flatnonzero(boundary & (x > x.max() - depth)))
+#: The fields of LoopState a rollback point copies (the tissue and scene it saves as the
+#: engine's bytes, the curve and snapshots as their lengths).
+_COPIED = tuple(f.name for f in dataclasses.fields(LoopState) if f.name not in ("tissue", "scene", "rows", "snapshots"))
 
 
-#: Secant steps :func:`relax_in_grips` may take to unload the right grip.
-MAX_GRIP_STEPS = 30
+@dataclass(frozen=True)
+class _Capture:
+    """A rollback point of a LoopState (:meth:`LoopState.capture`)."""
 
-
-def relax_in_grips(
-    t: Tissue,
-    model: VertexModel,
-    left: np.ndarray,
-    right: np.ndarray,
-    options: RelaxOptions,
-    t1: T1Options | None = None,
-) -> Scene:
-    """Relax ``t`` in place in its grips: the vertices ``left`` and ``right`` held in x (free in
-    y, as sliding grips) and the right grip moved rigidly until it carries no x-force. This is
-    the stress-free state of a tissue whose ends stay where they are: straight ends stay
-    straight, where relaxing free would round an irregular end off and leave a grip holding part
-    of it (docs/tensile.md, "Grips"). With ``t1`` the relaxation makes transitions (grip-face
-    edges merge or flip on the grip lines, docs/topology.md). Returns the scene, its groups
-    "left" and "right" held in x.
-
-    The right grip's x-force is brought below ``options.tol`` times the vertex count (the
-    accuracy of a grip force: each free vertex keeps up to ``tol``) by secant steps on the grip's
-    displacement; ConvergenceError after :data:`MAX_GRIP_STEPS`."""
-    scene = Scene(t, model, relax=options, t1=t1 if t1 is not None else False)
-    for name, group in (("left", left), ("right", right)):
-        scene.set_group(name, group)
-        scene.fix_group(name, True, False)
-    scene.solve()
-    bound = options.tol * t.n_vertices
-    f0 = float(scene.reaction("right")[0])
-    # A first step of 1e-3 L0 against the force, then secant steps on (u, F(u)).
-    u0, u1 = 0.0, -math.copysign(1e-3 * float(np.ptp(t.vertices[:, 0])), f0)
-    f1 = f0
-    for _ in range(MAX_GRIP_STEPS):
-        if abs(f1) < bound:
-            return scene
-        _stretch_to_grip(scene, t, u1 - u0)
-        scene.solve()
-        f1 = float(scene.reaction("right")[0])
-        if f1 == f0:
-            break
-        u0, u1, f0 = u1, u1 - f1 * (u1 - u0) / (f1 - f0), f1
-    if abs(f1) < bound:
-        return scene
-    raise ConvergenceError(
-        f"relaxing in the grips: the right grip still carries an x-force of {f1:.3g} "
-        f"(bound {bound:.3g}) after {MAX_GRIP_STEPS} secant steps"
-    )
-
-
-def _stretch_to_grip(scene: Scene, t: Tissue, du: float) -> None:
-    """Move the right grip by ``du`` in x and the free vertices affinely with it (about the
-    left end), so that no thin cell next to the grip is inverted by the move."""
-    x = t.vertices
-    left, right = scene.group("left"), scene.group("right")  # current indices: merges renumber
-    x_left, x_right = float(x[left, 0].mean()), float(x[right, 0].mean())
-    free = np.ones(len(x), dtype=bool)
-    free[left] = free[right] = False
-    x[free, 0] = x_left + (x[free, 0] - x_left) * (1.0 + du / (x_right - x_left))
-    t.vertices = x
-    scene.move_group("right", du)
-
-
-def grip_coverage(t: Tissue) -> tuple[float, float]:
-    """(left, right): the fraction of each end's width that the grips of
-    :func:`uniaxial_stretch` (vertices within GRIP_DEPTH cell lengths of the end) hold: the
-    y-span of the gripped vertices over the y-span of the tissue within two cell lengths of that
-    end. Over 0.9 for a hexagonal strip (1 and 0.94 for L = 30, W = 10)."""
-    v = t.vertices
-    lc = cell_length(t)
-    out = []
-    for x, grip in zip((v[:, 0], -v[:, 0]), grip_vertices(t)):
-        near = x < x.min() + 2 * lc
-        span = float(np.ptp(v[near, 1]))
-        out.append(float(np.ptp(v[grip, 1])) / span if span > 0 else math.nan)
-    return out[0], out[1]
+    tissue: bytes
+    scene: bytes
+    n_rows: int
+    n_snapshots: int
+    copied: dict[str, Any]
 
 
 class _Run:
-    """One tensile test between loading steps: the tissue and scene, the measurements so far,
-    and the loop's own state. Everything here is what a checkpoint holds."""
+    """One tensile test between loading steps: what the run fixed at its start (configuration,
+    initial tissue, geometry, initial centroids), the loop's state (:class:`LoopState`) and the
+    wall time. Everything here is what a checkpoint holds."""
 
     cfg: StretchConfig
-    t: Tissue
-    scene: Scene
     initial: Tissue
     geometry: dict[str, Any]  # x_min, L0, W0, cell_length, n_bins
     x0: np.ndarray  # (C, 2) initial centroids
     interior: np.ndarray  # (C,) bool: cells away from the grips
-    rearranged: np.ndarray  # (C,) bool: cell changed neighbours
-    n_events: int  # events of the scene's log already counted
-    t1_total: int  # T1-kind transitions so far
-    ruptures: int  # rupture transitions so far
-    rows: dict[str, list]
-    snapshots: list[dict[str, Any]]
-    pending: list[float]  # snapshot stretches still to come
-    step: int  # last completed loading step
-    x_prev: np.ndarray | None  # converged positions one step back, while the topology is unchanged
-    ruptured: bool  # the grips came apart at the last completed step
+    state: LoopState
     elapsed: float  # wall seconds spent before this process took over
     resumed_at: list[int]
     _states: dict[int, bytes]  # id of a tissue that never changes -> its saved state
@@ -761,7 +346,7 @@ class _Run:
             left, right = grip_vertices(t)
             held = relax_in_grips(t, cfg.model, left, right, relax, t1=cfg.t1_options)
             left, right = held.group("left"), held.group("right")
-        self.t, self.initial = t, t.copy()
+        self.initial = t.copy()
         x = t.vertices
         x_min, x_max = float(x[:, 0].min()), float(x[:, 0].max())
         # W0 of the nominal stress: the area-equivalent width between the grip faces (each the
@@ -780,20 +365,22 @@ class _Run:
             "cell_length": lc,
             "n_bins": max(4, round(L0 / lc)),
         }
-        self.scene = Scene(t, cfg.model, relax=cfg.relax_options, t1=cfg.t1_options)
-        self.scene.set_group("left", left)
-        self.scene.set_group("right", right)
+        scene = Scene(t, cfg.model, relax=cfg.relax_options, t1=cfg.t1_options)
+        scene.set_group("left", left)
+        scene.set_group("right", right)
         hold_y = cfg.grip == "clamp"
-        self.scene.fix_group("left", True, hold_y)
-        self.scene.fix_group("right", True, hold_y)
+        scene.fix_group("left", True, hold_y)
+        scene.fix_group("right", True, hold_y)
         self.x0 = centroids(t)
         self.interior = (self.x0[:, 0] > x_min + 2 * lc) & (self.x0[:, 0] < x_max - 2 * lc)
-        self.rearranged = np.zeros(t.n_cells, dtype=bool)
-        self.n_events, self.t1_total, self.ruptures = 0, 0, 0
-        self.rows = {c: [] for c in _columns(cfg)}
-        self.snapshots, self.pending = [], sorted(set(cfg.snapshot_stretches))
-        self.step, self.x_prev = 0, None
-        self.ruptured = False
+        self.state = LoopState(
+            tissue=t,
+            scene=scene,
+            rows={c: [] for c in _columns(cfg)},
+            snapshots=[],
+            pending=sorted(set(cfg.snapshot_stretches)),
+            rearranged=np.zeros(t.n_cells, dtype=bool),
+        )
         self.resumed_at = []
         self._states = {}
         self._record(0, 1.0, {"iterations": 0, "transitions": 0})
@@ -808,41 +395,43 @@ class _Run:
 
     @property
     def finished(self) -> bool:
-        return self.ruptured or self.step >= self.n_steps
+        return self.state.ruptured or self.state.step >= self.n_steps
 
     def _advance(self) -> dict:
-        """Loading step ``self.step + 1``: predict, move the grip, solve, record."""
-        cfg, t, scene = self.cfg, self.t, self.scene
-        step = self.step + 1
+        """Loading step ``step + 1``: predict, move the grip, solve, record."""
+        cfg, s = self.cfg, self.state
+        t, scene = s.tissue, s.scene
+        step = s.step + 1
         stretch = 1.0 + step * cfg.step
         x_now = t.vertices
-        if cfg.predictor == "secant" and self.x_prev is not None:
+        if cfg.predictor == "secant" and s.x_prev is not None:
             # Linear extrapolation of the last two equilibria (grips included: they move
             # by exactly du per step).
-            t.vertices = 2 * x_now - self.x_prev
+            t.vertices = 2 * x_now - s.x_prev
         else:
             if cfg.predictor in ("affine", "secant"):
                 _affine_predict(scene, t, self.geometry["x_min"], 1.0 + (step - 1) * cfg.step, stretch)
             scene.move_group("right", cfg.step * self.geometry["L0"])
         rep = scene.solve(step, stretch)  # also refuses a folded equilibrium (NumericalError)
-        self.x_prev = x_now if rep["transitions"] == 0 else None
+        s.x_prev = x_now if rep["transitions"] == 0 else None
         rec = self._record(step, stretch, rep)
-        self.step = step
-        self.ruptured = bool(rep["transitions"]) and self.ruptures > 0 and not scene.connected("left", "right")
+        s.step = step
+        s.ruptured = bool(rep["transitions"]) and s.ruptures > 0 and not scene.connected("left", "right")
         return rec
 
     def _record(self, step: int, stretch: float, rep: dict) -> dict:
-        t, scene, g = self.t, self.scene, self.geometry
+        s, g = self.state, self.geometry
+        t, scene = s.tissue, s.scene
         f_right = scene.reaction("right")
         f_left = scene.reaction("left")
         # Only the events of this step: the bookkeeping stays O(new events) per step.
-        ev = scene.events(start=self.n_events)
-        self.n_events += len(ev["step"])
+        ev = scene.events(start=s.n_events)
+        s.n_events += len(ev["step"])
         kinds = np.isin(ev["kind"], T1_KINDS)
-        self.t1_total += int(kinds.sum())
-        self.ruptures += int(np.count_nonzero(ev["kind"] == "rupture"))
+        s.t1_total += int(kinds.sum())
+        s.ruptures += int(np.count_nonzero(ev["kind"] == "rupture"))
         involved = np.concatenate([ev[f"cell_{i}"][kinds] for i in range(1, 5)])
-        self.rearranged[involved[involved >= 0]] = True
+        s.rearranged[involved[involved >= 0]] = True
         _, w = width_profile(t, g["x_min"], g["x_min"] + g["L0"] * stretch, g["n_bins"])
         inner = w[1:-1] if len(w) > 2 else w
         interior = self.interior
@@ -851,8 +440,8 @@ class _Run:
             "stretch": stretch,
             "stress": f_right[0] / g["W0"],
             "energy": scene.energy(),
-            "t1_count": self.t1_total,
-            "rearranged_fraction": float(self.rearranged[interior].mean()) if interior.any() else 0.0,
+            "t1_count": s.t1_total,
+            "rearranged_fraction": float(s.rearranged[interior].mean()) if interior.any() else 0.0,
             "min_width": float(inner.min()),
             "mid_width": float(w[len(w) // 2]),
             "iterations": rep["iterations"],
@@ -861,17 +450,17 @@ class _Run:
         }
         if self.cfg.stability:
             rec.update(_stability_record(t, scene, self.cfg))
-        for c in self.rows:
-            self.rows[c].append(rec[c])
-        while self.pending and stretch >= self.pending[0] - 1e-9:
-            self.pending.pop(0)
-            self.snapshots.append(
+        for c in s.rows:
+            s.rows[c].append(rec[c])
+        while s.pending and stretch >= s.pending[0] - 1e-9:
+            s.pending.pop(0)
+            s.snapshots.append(
                 {
                     "stretch": stretch,
                     "step": step,
                     "tissue": t.copy(),
                     "cell_stress": t.cell_stress(self.cfg.model),
-                    "rearranged": self.rearranged.copy(),
+                    "rearranged": s.rearranged.copy(),
                 }
             )
         return rec
@@ -881,25 +470,25 @@ class _Run:
         progress: bool | Callable[[dict], None],
         checkpoint: Path | None,
         every: float,
-        frames: _FrameWriter | None = None,
+        frames: FrameWriter | None = None,
     ) -> StretchResult:
         """Load step by step to rupture or max_stretch; Ctrl-C or a solver error stops early
         with everything computed so far, rolled back to the last completed step."""
         wall0 = time.perf_counter()
         bar = None
         if progress is True and not self.finished:
-            bar = Progress(self.n_steps, initial=self.step, unit="step", desc="stretch")
-        clean = self._clean_state()
+            bar = Progress(self.n_steps, initial=self.state.step, unit="step", desc="stretch")
+        clean = self.state.capture()
         last_save = time.monotonic()
         interrupted, stopped = False, None
         try:
             if frames is not None:
-                frames.write(self)  # step 0, or the step a resumed run starts from
+                self._write_frame(frames)  # step 0, or the step a resumed run starts from
             while not self.finished:
                 rec = self._advance()
-                clean = self._clean_state()
+                clean = self.state.capture()
                 if frames is not None:
-                    frames.write(self)
+                    self._write_frame(frames)
                 if bar is not None:
                     bar.update(1, stretch=f"{rec['stretch']:.3f}", s=f"{rec['stress']:.4f}", T1=rec["t1_count"])
                 elif callable(progress):
@@ -911,70 +500,36 @@ class _Run:
             interrupted = True
         except TissueError as exc:
             # Keep everything computed so far; the caller sees why the run stopped.
-            step, stretch = self.step + 1, 1.0 + (self.step + 1) * self.cfg.step
+            step, stretch = self.state.step + 1, 1.0 + (self.state.step + 1) * self.cfg.step
             stopped = f"{type(exc).__name__} at step {step} (stretch {stretch:.4f}): {exc}"
         finally:
             if bar is not None:
                 bar.close()
         if interrupted or stopped:
-            self._restore(clean)  # the interrupted step left the tissue half-solved
+            self.state.restore(clean)  # the interrupted step left the tissue half-solved
         if frames is not None and not interrupted:
-            frames.write(self, last=True)  # the run ends here: its last step is a frame
+            self._write_frame(frames, last=True)  # the run ends here: its last step is a frame
         if checkpoint is not None:
             self._save(checkpoint, clean, wall0)
         return self._result(interrupted, stopped, self.elapsed + time.perf_counter() - wall0)
 
+    def _write_frame(self, frames: FrameWriter, last: bool = False) -> None:
+        """The frame of the last completed step, if one falls on it (or ``last``)."""
+        s = self.state
+        frames.write(s.step, s.rows["stretch"][-1], s.rows["stress"][-1], s.tissue, s.rearranged, last=last)
+
     # -- checkpoints -----------------------------------------------------------------------
 
-    def _clean_state(self) -> dict[str, Any]:
-        """What to roll back to if the next step is interrupted: the engine's exact state and
-        the lengths of everything the loop appends to."""
-        return {
-            "tissue": self.t.to_state(),
-            "scene": self.scene.to_state(),
-            "n_rows": len(self.rows["step"]),
-            "n_snapshots": len(self.snapshots),
-            "pending": list(self.pending),
-            "rearranged": self.rearranged.copy(),
-            "step": self.step,
-            "x_prev": self.x_prev,
-            "ruptured": self.ruptured,
-            "n_events": self.n_events,
-            "t1_total": self.t1_total,
-            "ruptures": self.ruptures,
-        }
-
-    def _restore(self, clean: dict[str, Any]) -> None:
-        self.t = Tissue.from_state(clean["tissue"])
-        self.scene = Scene.from_state(clean["scene"], self.t)
-        for c in self.rows:
-            del self.rows[c][clean["n_rows"] :]
-        del self.snapshots[clean["n_snapshots"] :]
-        self.pending, self.rearranged = list(clean["pending"]), clean["rearranged"].copy()
-        self.step, self.x_prev, self.ruptured = clean["step"], clean["x_prev"], clean["ruptured"]
-        self.n_events, self.t1_total, self.ruptures = clean["n_events"], clean["t1_total"], clean["ruptures"]
-
-    def _save(self, path: Path, clean: dict[str, Any], wall0: float) -> None:
-        n, k = clean["n_rows"], clean["n_snapshots"]
-        meta = {
-            "config": dataclasses.asdict(self.cfg),
-            "geometry": self.geometry,
-            "step": clean["step"],
-            "pending": clean["pending"],
-            "ruptured": clean["ruptured"],
-            "resumed_at": self.resumed_at,
-            "elapsed": self.elapsed + time.perf_counter() - wall0,
-            "snapshots": [{"stretch": sn["stretch"], "step": sn["step"]} for sn in self.snapshots[:k]],
-        }
-        arrays: dict[str, np.ndarray] = {"x0": self.x0, "interior": self.interior, "rearranged": clean["rearranged"]}
-        arrays.update({f"curve:{c}": np.asarray(self.rows[c][:n]) for c in self.rows})
-        if clean["x_prev"] is not None:
-            arrays["x_prev"] = clean["x_prev"]
-        blobs = {"tissue": clean["tissue"], "scene": clean["scene"], "initial": self._frozen_state(self.initial)}
-        for i, sn in enumerate(self.snapshots[:k]):
-            arrays[f"snapshot{i}:cell_stress"] = sn["cell_stress"]
-            arrays[f"snapshot{i}:rearranged"] = sn["rearranged"]
-            blobs[f"snapshot{i}"] = self._frozen_state(sn["tissue"])
+    def _save(self, path: Path, clean: _Capture, wall0: float) -> None:
+        meta, arrays, blobs = self.state.save(clean, self._frozen_state)
+        meta.update(
+            config=dataclasses.asdict(self.cfg),
+            geometry=self.geometry,
+            resumed_at=self.resumed_at,
+            elapsed=self.elapsed + time.perf_counter() - wall0,
+        )
+        arrays.update(x0=self.x0, interior=self.interior)
+        blobs["initial"] = self._frozen_state(self.initial)
         checkpoints.write(path, "stretch", meta, arrays, blobs)
 
     def _frozen_state(self, t: Tissue) -> bytes:
@@ -1008,63 +563,47 @@ class _Run:
         self.cfg = cfg
         self._states = {}
         try:
-            self.t = Tissue.from_state(blobs["tissue"])
-            self.scene = Scene.from_state(blobs["scene"], self.t)
+            self.state = LoopState.load(meta, arrays, blobs, _columns(cfg))
             self.initial = Tissue.from_state(blobs["initial"])
             self.geometry = meta["geometry"]
-            self.x0, self.interior, self.rearranged = arrays["x0"], arrays["interior"], arrays["rearranged"].copy()
-            self.rows = {c: arrays[f"curve:{c}"].tolist() for c in _columns(cfg)}
-            self.snapshots = [
-                {
-                    "stretch": sn["stretch"],
-                    "step": sn["step"],
-                    "tissue": Tissue.from_state(blobs[f"snapshot{i}"]),
-                    "cell_stress": arrays[f"snapshot{i}:cell_stress"],
-                    "rearranged": arrays[f"snapshot{i}:rearranged"],
-                }
-                for i, sn in enumerate(meta["snapshots"])
-            ]
-            self.pending, self.step, self.ruptured = list(meta["pending"]), int(meta["step"]), bool(meta["ruptured"])
-            self.x_prev = arrays.get("x_prev")
-            self.n_events, self.t1_total = self.scene.n_events, int(self.rows["t1_count"][-1])
-            self.ruptures = self.scene.event_counts().get("rupture", 0)
+            self.x0, self.interior = arrays["x0"], arrays["interior"]
             self.elapsed, self.resumed_at = float(meta["elapsed"]), [*meta["resumed_at"], int(meta["step"])]
         except (KeyError, TypeError, ValueError, TissueError) as exc:
             raise CheckpointError(f"{path}: damaged run state ({type(exc).__name__}: {exc})") from None
-        if len(self.rows["step"]) != self.step + 1 or len(self.rearranged) != self.t.n_cells:
+        s = self.state
+        if len(s.rows["step"]) != s.step + 1 or len(s.rearranged) != s.tissue.n_cells:
             raise CheckpointError(f"{path}: damaged run state (curve and step disagree)")
         return self
 
     # -- the result ------------------------------------------------------------------------
 
     def _result(self, interrupted: bool, stopped: str | None, wall: float) -> StretchResult:
-        cfg, g = self.cfg, self.geometry
-        curve = {c: np.asarray(v) for c, v in self.rows.items()}
+        cfg, g, s = self.cfg, self.geometry, self.state
+        curve = {c: np.asarray(v) for c, v in s.rows.items()}
         summary = analyse(curve)
         summary.update(
-            failure_stretch=1.0 + self.step * cfg.step if self.ruptured else float("nan"),
-            ruptured=self.ruptured,
+            failure_stretch=1.0 + s.step * cfg.step if s.ruptured else float("nan"),
+            ruptured=s.ruptured,
             interrupted=interrupted,
             stopped=stopped,
             wall_seconds=wall,
             steps=int(curve["step"][-1]),
-            n_cells=self.t.n_cells,
+            n_cells=s.tissue.n_cells,
             initial_length=float(g["L0"]),
             initial_width=float(g["W0"]),
-            event_counts=self.scene.event_counts(),
+            event_counts=s.scene.event_counts(),
             parameters=dataclasses.asdict(cfg),
         )
         if self.resumed_at:
             summary["resumed_at_steps"] = list(self.resumed_at)
         summary["provenance"] = provenance()
-        _add_region_stretches(summary, self.snapshots, self.x0, self.interior, curve)
+        _add_region_stretches(summary, s.snapshots, self.x0, self.interior, curve)
         if cfg.stability:
             summary["stability"] = _stability_summary(curve)
         _add_theory(summary, cfg)
-        events = {
-            ("stretch" if k == "load" else k): v for k, v in self.scene.events().items()
-        }  # the load is the stretch
-        return StretchResult(cfg, curve, events, self.snapshots, summary, self.initial, self.t, self.rearranged)
+        # The scene's load is the stretch.
+        events = {("stretch" if k == "load" else k): v for k, v in s.scene.events().items()}
+        return StretchResult(cfg, curve, events, s.snapshots, summary, self.initial, s.tissue, s.rearranged)
 
 
 def provenance() -> dict[str, Any]:

@@ -16,7 +16,7 @@ in sqrt(A0), stresses in K_A A0 (tension positive).
 """
 
 from ..measure import cell_length, cell_width, defect_statistics, mean_width
-from ..tensile import grip_coverage
+from ..grips import grip_coverage
 from .analysis import (
     BIFURCATION_DROP,
     CATASTROPHIC_STRETCH,

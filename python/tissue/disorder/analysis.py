@@ -14,7 +14,8 @@ import numpy as np
 
 from .._tissue import Tissue
 from ..measure import cell_length, cell_width, centroids, defect_statistics, median3, width_profile as _width_profile
-from ..tensile import T1_KINDS, grip_coverage
+from ..grips import grip_coverage
+from ..stretch_config import T1_KINDS
 
 #: Bifurcation: the load maximum that is followed by a drop of at least this fraction of it
 #: before the load exceeds it again (docs/disorder.md, "Bifurcation").

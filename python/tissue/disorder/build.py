@@ -9,7 +9,7 @@ from .._tissue import Tissue
 from ..builders import voronoi_tissue
 from ..errors import InvalidParameterError
 from ..params import DISORDER_CHI, PAPER_KAPPA, RelaxOptions, T1Options, vertex_model
-from ..tensile import relax_in_grips
+from ..grips import relax_in_grips
 
 #: The clipped tessellation's end vertices lie on x = 0 and x = L up to this round-off.
 END_TOL = 1e-9
@@ -37,7 +37,7 @@ def voronoi_strip(
     x = 0 and x = L, relaxed at ``kappa``, ``chi`` with T1 transitions (d_T = 0.1; plain Voronoi
     cells have edges far below d_T, which collapse) *in grips*: the end vertices held in x, free
     in y, and the right end moved until it carries no force
-    (:func:`tissue.tensile.relax_in_grips`). Relaxed free instead, the ends round off by up to
+    (:func:`tissue.grips.relax_in_grips`). Relaxed free instead, the ends round off by up to
     3 sqrt(A0) and a grip holds only part of them. The grips of :func:`tissue.uniaxial_stretch`
     then hold the whole of each end (:func:`grip_coverage`)."""
     if not relax:

@@ -6,10 +6,12 @@ ParaView, and checkpoints of long runs; every file written atomically (docs/form
 - :mod:`.trajectories`: many frames of one run in one file;
 - :mod:`.vtk`: ``.vtu`` + ``.pvd`` for ParaView;
 - :mod:`.checkpoints`: the exact engine state of an unfinished run, for ``--resume``;
+- :mod:`.run_folder`: a tensile run's results (:class:`~tissue.StretchResult`) and its folder
+  (curve.csv, events.csv, summary.json, snapshots, frames; :func:`~tissue.load_run`);
 - :mod:`.atomic`: the atomic write and the JSON encoder they all use.
 """
 
-from . import checkpoints
+from . import checkpoints, run_folder
 from .atomic import atomic_write, folder_lock, json_default, remove_stale_temporaries
 from .snapshots import (
     FORMAT,
@@ -43,6 +45,7 @@ __all__ = [
     "remove_stale_temporaries",
     "reseal_h5",
     "result_to_trajectory",
+    "run_folder",
     "save",
     "vtk_mesh",
     "write_trajectory",

@@ -1,0 +1,115 @@
+"""The parameters of a tensile test (:class:`StretchConfig`, paper defaults) and the
+transitions it counts as rearrangements (:data:`T1_KINDS`).
+
+Below the experiment itself (``tissue.tensile``) so that the files of a run (``tissue.io``)
+can read a run's parameters back.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ._validate import positive_int
+from .errors import InvalidParameterError
+from .grips import GRIPS
+from .params import (
+    D_T,
+    DEFAULT_RELAX,
+    DEFAULT_T1,
+    PAPER_CHI,
+    PAPER_KAPPA,
+    SOLVERS,
+    T1_MODES,
+    RelaxOptions,
+    T1Options,
+    VertexModel,
+)
+
+#: The transitions counted in t1_count and `rearranged`: grip transitions and four-fold
+#: vertices (four_fold, resolve; docs/topology.md) are logged but not counted.
+T1_KINDS = ("bulk", "boundary_edge", "boundary_end", "rupture")
+#: The initial guess of each loading step (docs/tensile.md): the secant through the last two
+#: equilibria, the affine stretch of the last one, or the last one as it is.
+PREDICTORS = ("secant", "affine", "none")
+
+
+@dataclass(frozen=True)
+class StretchConfig:
+    """Parameters of a tensile test (paper defaults). Lengths in sqrt(A0)."""
+
+    length: float = 30.0
+    width: float = 10.0
+    kappa: float = PAPER_KAPPA
+    chi: float = PAPER_CHI
+    d_t: float = D_T
+    step: float = 0.001
+    max_stretch: float = 3.5
+    solver: str = DEFAULT_RELAX.solver
+    tol: float = 1e-7
+    dt: float | None = None
+    max_iter: int = 2_000_000
+    grip: str = "slide"
+    t1_mode: str = DEFAULT_T1.mode
+    new_length_factor: float = DEFAULT_T1.new_length_factor
+    predictor: str = "secant"
+    snapshot_stretches: tuple[float, ...] = (1.0, 1.3, 1.5, 1.7, 1.9, 2.1)
+    #: Record the lowest eigenvalue of the stiffness (the Hessian over the free degrees of
+    #: freedom) and the mirror symmetry of its mode after every step (tissue.stability).
+    stability: bool = False
+
+    @property
+    def model(self) -> VertexModel:
+        """The vertex model of Eq (2) with this test's kappa and chi."""
+        return VertexModel(self.kappa, self.chi)
+
+    @property
+    def relax_options(self) -> RelaxOptions:
+        """How every loading step is relaxed."""
+        return RelaxOptions(solver=self.solver, tol=self.tol, max_iter=self.max_iter, dt=self.dt)
+
+    @property
+    def t1_options(self) -> T1Options:
+        """The T1 transitions of the loading steps."""
+        return T1Options(d_t=self.d_t, new_length_factor=self.new_length_factor, mode=self.t1_mode)
+
+    def validate(self) -> StretchConfig:
+        """Raise InvalidParameterError (one line, naming the option) before any work starts.
+        The vertex model, relaxation and T1 settings are checked by the engine, where their
+        objects are built; the rest here."""
+
+        def positive(name: str) -> None:
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
+                raise InvalidParameterError(f"{name.replace('_', '-')} must be a finite number > 0, got {v!r}")
+
+        for name in ("length", "width", "step"):
+            positive(name)
+        if self.step >= 0.2:
+            raise InvalidParameterError(f"step is the displacement per step as a fraction of L; {self.step} is >= 0.2")
+        if not (
+            isinstance(self.max_stretch, (int, float))
+            and math.isfinite(self.max_stretch)
+            and self.max_stretch > 1 + self.step
+        ):
+            raise InvalidParameterError(f"max-stretch must exceed 1 + step = {1 + self.step}, got {self.max_stretch!r}")
+        for name, allowed in (("solver", SOLVERS), ("grip", GRIPS), ("t1_mode", T1_MODES), ("predictor", PREDICTORS)):
+            if getattr(self, name) not in allowed:
+                raise InvalidParameterError(
+                    f"{name.replace('_', '-')} must be one of {', '.join(allowed)}; got {getattr(self, name)!r}"
+                )
+        positive_int("max-iter", self.max_iter)
+        if self.length < 2 or self.width < 1:
+            raise InvalidParameterError(
+                f"the strip must be at least 2 x 1 (sqrt(A0)), got {self.length} x {self.width}"
+            )
+        if not isinstance(self.stability, bool):
+            raise InvalidParameterError(f"stability must be True or False, got {self.stability!r}")
+        if any(not math.isfinite(s) or s < 1 for s in self.snapshot_stretches):
+            raise InvalidParameterError(f"snapshot stretches must be >= 1, got {self.snapshot_stretches}")
+        for build in (lambda: self.model, lambda: self.relax_options, lambda: self.t1_options):
+            try:
+                build()
+            except TypeError as exc:  # a value of the wrong type, e.g. a string for kappa
+                raise InvalidParameterError(str(exc)) from None
+        return self

@@ -188,6 +188,25 @@ class Tissue:
         offsets, flat = self._core.cells_csr()
         return [flat[offsets[c] : offsets[c + 1]].astype(np.int64) for c in range(len(offsets) - 1)]
 
+    def cells_csr(self) -> tuple[np.ndarray, np.ndarray]:
+        """The cells in compressed sparse row form, ``(offsets, vertices)`` (uint32, as the
+        engine holds them): cell c's vertices, counterclockwise, are
+        ``vertices[offsets[c] : offsets[c + 1]]``. One pair of arrays where :attr:`cells` makes
+        an array per cell."""
+        return self._core.cells_csr()
+
+    def cell_polygons_csr(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every cell's corners in compressed sparse row form, ``(offsets, corners)``: cell c's
+        polygon is ``corners[offsets[c] : offsets[c + 1]]`` ((sum of sides, 2), in the order of
+        :meth:`cells_csr`), unwrapped on a periodic tissue as in :meth:`cell_polygons`."""
+        return self._core.cell_polygons()
+
+    def cell_edges_csr(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every cell's edges in compressed sparse row form, ``(offsets, edges)``: the index
+        (into :meth:`edges`) of the edge leaving each corner of cell c is
+        ``edges[offsets[c] : offsets[c + 1]]``, in the order of :meth:`cells_csr`."""
+        return self._core.cell_edges_csr()
+
     @property
     def n_vertices(self) -> int:
         """Number of vertices V."""

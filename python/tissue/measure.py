@@ -189,7 +189,7 @@ def mean_width(t: Tissue) -> float:
 def interior_cells(t: Tissue) -> np.ndarray:
     """(C,) bool: cells none of whose vertices lies on a free boundary."""
     bd = t.boundary_vertices()
-    offsets, flat = t._core.cells_csr()
+    offsets, flat = t.cells_csr()
     on = np.add.reduceat(bd[flat].astype(np.int64), offsets[:-1]) if len(flat) else np.zeros(0, np.int64)
     return on == 0
 
@@ -257,8 +257,8 @@ def cells_along_axes(t: Tissue) -> tuple[int, int]:
     if box is None:
         raise InvalidParameterError("cells_along_axes needs a periodic tissue")
     lbox = np.asarray(box)
-    offsets, pts = t._core.cell_polygons()
-    _, cedges = t._core.cell_edges_csr()
+    offsets, pts = t.cell_polygons_csr()
+    _, cedges = t.cell_edges_csr()
     n = len(offsets) - 1
     # Where each edge is used: (cell, midpoint of that edge in the cell's unwrapped frame).
     uses: dict[int, list[tuple[int, np.ndarray]]] = {}

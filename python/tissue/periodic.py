@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _core, theory
+from . import theory
 from ._tissue import Tissue
 from ._validate import check_parameter, checked_keywords
 from .builders import from_periodic_polygons, hexagonal_periodic, hexagonal_periodic_rotated
@@ -34,6 +34,7 @@ from .measure import cells_along_axes, edge_orientations, neighbour_sets
 from .params import D_T, DEFAULT_T1, PAPER_CHI, PAPER_KAPPA, BoxOptions, RelaxOptions, T1Options, vertex_model
 from .stability import lowest_modes
 from .theory import rearranged_stress
+from .uniaxial_box import UniaxialBox
 
 __all__ = [
     "N_FULL_FLIP",
@@ -215,8 +216,8 @@ def periodic_uniaxial(
     if stretches.ndim != 1 or not np.all(np.isfinite(stretches)) or np.any(stretches <= 0):
         raise InvalidParameterError("stretches must be a 1-d array of finite values > 0")
     # Relaxes t and its box in place to the stress-free reference (the driver borrows t).
-    box = _core.PeriodicUniaxial(
-        t._core,
+    box = UniaxialBox(
+        t,
         model,
         RelaxOptions(tol=tol),
         t1_opts,
@@ -230,7 +231,7 @@ def periodic_uniaxial(
     topo = None
     lowest: list[float] = []
     for i, lam in enumerate(stretches):
-        st = box.stretch_to(t._core, float(lam), i)
+        st = box.stretch_to(float(lam), i)
         lx, ly = st["box"]
         s_sum = np.asarray(st["stress_sum"])
         if st["transitions"] or topo is None:
@@ -313,12 +314,10 @@ def rearranged_lattice_stress(
     lam = np.atleast_1d(np.asarray(lam, dtype=float))
     order = np.argsort(lam)
     t = hexagonal_periodic_rotated(cols, rows)
-    box = _core.PeriodicUniaxial(
-        t._core, vertex_model(kappa, chi), RelaxOptions(tol=tol), None, BoxOptions(stress_tol=tol)
-    )
+    box = UniaxialBox(t, vertex_model(kappa, chi), RelaxOptions(tol=tol), None, BoxOptions(stress_tol=tol))
     _, ly0 = box.box0
     out = np.empty_like(lam)
     for i in order:
-        st = box.stretch_to(t._core, float(n * lam[i]), int(i))
+        st = box.stretch_to(float(n * lam[i]), int(i))
         out[i] = n * np.asarray(st["stress_sum"])[0, 0] / st["box"][0] / ly0
     return out

@@ -27,7 +27,7 @@ class NumpyVertexModel:
     @classmethod
     def from_tissue(cls, tissue) -> NumpyVertexModel:
         """The model on ``tissue``'s cells (its current topology)."""
-        offsets, flat = tissue._core.cells_csr()
+        offsets, flat = tissue.cells_csr()
         return cls(offsets, flat, tissue.n_vertices)
 
     def geometry(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -28,7 +28,7 @@ def save_run(path: str | os.PathLike, result: Any, snapshots: Iterable[float] = 
     arrays.update({f"event_{k}": np.asarray(v) for k, v in result.events.items()})
 
     def put(prefix: str, t: Tissue, stretch: float, rearranged: np.ndarray) -> None:
-        offsets, flat = t._core.cells_csr()
+        offsets, flat = t.cells_csr()
         arrays.update(
             {
                 f"{prefix}_vertices": t.vertices,

@@ -85,16 +85,16 @@ def _snapshot_fields(tissue: Tissue, cell_stress: Any, rearranged: Any, where: s
     """The array fields of one snapshot, checked against the tissue."""
     if not isinstance(tissue, Tissue):
         raise InvalidParameterError(f"{where}tissue must be a tissue.Tissue, got {type(tissue).__name__}")
-    offsets, flat = tissue._core.cells_csr()
+    offsets, flat = tissue.cells_csr()
     out = {
         "vertices": np.ascontiguousarray(tissue.vertices, dtype=np.float64),
         "cell_offsets": offsets.astype(np.int64),
         "cell_vertices": flat.astype(np.int64),
     }
-    box = tissue._core.periodic_box()
+    box = tissue.periodic_box()
     if box is not None:
         # Unwrapped corners minus stored positions are whole boxes: the corner images.
-        _, corners = tissue._core.cell_polygons()
+        _, corners = tissue.cell_polygons_csr()
         out["periodic_box"] = np.array(box, dtype=np.float64)
         out["corner_images"] = np.rint((corners - out["vertices"][flat]) / out["periodic_box"]).astype(np.int64)
     n = tissue.n_cells

@@ -183,6 +183,10 @@ PUBLIC_MODULES = (
     "tissue.reference",
     "tissue.errors",
     "tissue.cli",
+    "tissue.grips",
+    "tissue.stretch_config",
+    "tissue.io.run_folder",
+    "tissue.uniaxial_box",
 )
 
 
@@ -205,6 +209,11 @@ def test_every_public_function_and_method_has_a_docstring():
                     if not key.startswith("_") and callable(fn) and not (fn.__doc__ or "").strip():
                         missing.add(f"{obj.__module__}.{obj.__qualname__}.{key}")
     assert not missing, f"no docstring: {sorted(missing)}"
+
+
+def test_relax_options_help_names_every_solver():
+    for name in tissue.params.SOLVERS:
+        assert f'"{name}"' in tissue.RelaxOptions.__doc__, name
 
 
 def test_every_cli_option_has_help():

@@ -102,8 +102,8 @@ def positive_int(name: str, v: object) -> int:
     return int(v)
 
 
-def even_int(name: str, v: object, minimum: int = 2, even: bool = False) -> int:
-    """An integer >= ``minimum`` (even if ``even``), or InvalidParameterError naming it."""
+def int_at_least(name: str, v: object, minimum: int, even: bool = False) -> int:
+    """An integer (not a bool) >= ``minimum``, and even if ``even``; or InvalidParameterError naming it."""
     if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < minimum or (even and v % 2):
         need = f"an {'even ' if even else ''}integer >= {minimum}"
         raise InvalidParameterError(f"{name} must be {need}, got {v!r}")

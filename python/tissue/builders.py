@@ -19,7 +19,7 @@ from ._validate import (
     check_lattice_memory,
     check_parameter,
     checked_keywords,
-    even_int,
+    int_at_least,
     positive_int,
 )
 from .errors import InvalidParameterError, InvalidTissueError
@@ -134,8 +134,8 @@ def hexagonal_periodic(cols: int = 4, rows: int = 4) -> Tissue:
     orientation (two edges of every cell perpendicular to x, odd rows shifted by half a cell),
     on the box (cols sqrt(3) d, rows 1.5 d), d the unit hexagon's edge. ``rows`` must be even,
     ``cols`` >= 2."""
-    cols = even_int("cols", cols)
-    rows = even_int("rows", rows, even=True)
+    cols = int_at_least("cols", cols, 2)
+    rows = int_at_least("rows", rows, 2, even=True)
     check_lattice_memory("periodic lattice", cols, rows)
     return Tissue(_core.Tissue.hexagonal_periodic(cols, rows))
 
@@ -145,7 +145,7 @@ def hexagonal_periodic_rotated(cols: int = 6, rows: int = 2) -> Tissue:
     """The same lattice turned by 90 degrees, two edges of every cell *parallel* to x (the
     rearranged, armchair-along-x lattice of Sec 4.1.3): ``cols`` columns along x (even),
     ``rows`` >= 2 cells per column, box (cols 1.5 d, rows sqrt(3) d)."""
-    cols = even_int("cols", cols, even=True)
-    rows = even_int("rows", rows)
+    cols = int_at_least("cols", cols, 2, even=True)
+    rows = int_at_least("rows", rows, 2)
     check_lattice_memory("rotated periodic lattice", cols, rows)
     return Tissue(_core.Tissue.hexagonal_periodic_rotated(cols, rows))

@@ -35,6 +35,7 @@ from PIL import Image
 
 from . import theory
 from ._tissue import Tissue
+from ._validate import positive_int
 from .errors import InvalidParameterError, TheoryError
 from .io import atomic_write
 from .params import D_T
@@ -375,8 +376,7 @@ def movie_frames(
     else:
         result = run
         frames = result.snapshots if frames is None else frames
-    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-        raise InvalidParameterError(f"every must be a whole number of frames >= 1, got {every!r}")
+    positive_int("every", every)
     if isinstance(dpi, bool) or not isinstance(dpi, int) or not 10 <= dpi <= 600:
         raise InvalidParameterError(f"dpi must be an integer in [10, 600], got {dpi!r}")
     frames = list(frames)

@@ -24,6 +24,7 @@ from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigsh, splu
 from scipy.spatial import cKDTree
 
 from ._tissue import Tissue
+from ._validate import positive_int
 from .errors import ConvergenceError, InvalidParameterError
 from .measure import cell_length
 
@@ -114,8 +115,7 @@ def lowest_modes(
     2V x 2V matrix of :meth:`Tissue.hessian` (without ``fixed``). Raises ConvergenceError if
     the eigenvalues cannot be found.
     """
-    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
-        raise InvalidParameterError(f"k must be a positive integer, got {k!r}")
+    positive_int("k", k)
     free = free_mask(tissue, fixed)
     n_all = 2 * tissue.n_vertices
     h = tissue.hessian(kappa, chi) if hessian is None else sp.csr_matrix(hessian)

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 from ._progress import Progress
+from ._validate import positive_int
 from .threads import dask_worker_plugin
 from .errors import InvalidParameterError
 from .io import atomic_write, json_default
@@ -531,8 +532,7 @@ def _check_workers(workers: int | None, executor: Any) -> None:
         return
     if executor is not None:
         raise InvalidParameterError("workers sizes the default process pool; with executor=, size the executor instead")
-    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
-        raise InvalidParameterError(f"workers must be a positive integer, got {workers!r}")
+    positive_int("workers", workers)
 
 
 def _check_picklable(fn: Callable) -> None:

@@ -15,7 +15,8 @@ Parameters, named as in the paper:
 Geometry. The load axis x runs across the hexagons' flats: two edges of every cell are
 perpendicular to x. A cell of edge d then has length l = sqrt(3) d along x and row spacing
 ("width") w = 1.5 d along y, and area l w = (3 sqrt(3)/2) d^2. ``lam`` and ``lam_t`` are the tissue
-stretch ratios along x (length) and y (width), referred to the stress-free state.
+stretch ratios along x (length) and y (width), referred to the stress-free state; ``lam_T``
+is the stretch of the T1, lambda_T (Eq 18).
 
 The second branch of Eq (20) is *derived* here (see docs/theory.md), not copied: after the
 T1s the lattice is the same honeycomb rotated by 90 degrees, with three cells along x where
@@ -325,7 +326,7 @@ def short_edge_length(lam, kappa: float, chi: float):
     return _out((3.0 * lt - lam) * (kk * CHI_STAR / 6.0) / 2.0)
 
 
-def _lambda_t(kappa: float, chi: float, d_t: float, kk: float) -> float:
+def _lambda_T(kappa: float, chi: float, d_t: float, kk: float) -> float:
     cs = CHI_STAR
     d_i = kk * cs / 6.0
     if d_t >= d_i:
@@ -346,10 +347,10 @@ def _lambda_t(kappa: float, chi: float, d_t: float, kk: float) -> float:
     if above.size == 0:  # unreachable: d(1) = d_I > d_t and d -> -infinity as lam -> infinity
         raise TheoryError(f"the short edges never reach d_t={d_t!r} for lam > 1 (kappa={kappa!r}, chi={chi!r})")
     dpoly = np.polyder(coeffs)
-    lt = float(above[0])
+    lam_T = float(above[0])
     for _ in range(3):  # Newton polish
-        lt = float(lt - np.polyval(coeffs, lt) / np.polyval(dpoly, lt))
-    return lt
+        lam_T = float(lam_T - np.polyval(coeffs, lam_T) / np.polyval(dpoly, lam_T))
+    return lam_T
 
 
 def lambda_T(kappa: float, chi: float, d_t: float = D_T) -> float:
@@ -361,7 +362,7 @@ def lambda_T(kappa: float, chi: float, d_t: float = D_T) -> float:
     """
     kappa, chi = _params(kappa, chi)
     d_t = _positive("d_t", d_t)
-    return _lambda_t(kappa, chi, d_t, _eq8_minimum(kappa, chi))
+    return _lambda_T(kappa, chi, d_t, _eq8_minimum(kappa, chi))
 
 
 # --------------------------------------------------------------- post-T1 branch (Eqs 19-20)
@@ -448,8 +449,8 @@ def stress(lam, kappa: float, chi: float, d_t: float = D_T, branch: str = "deriv
     _check_branch(branch)
     lam = _stretch(lam)
     kk = _eq8_minimum(kappa, chi)
-    lt = _lambda_t(kappa, chi, d_t, kk)
-    post = lam > lt
+    lam_T = _lambda_T(kappa, chi, d_t, kk)
+    post = lam > lam_T
     out = np.empty_like(lam)
     out[~post] = elastic_stress(lam[~post], kappa, chi)
     f = post_t1_stress if branch == "derived" else printed_post_t1_stress
@@ -498,37 +499,37 @@ def _increasing(f: Callable, a: float, b: float) -> tuple[bool, float]:
 
 
 def _maxwell(
-    s_el: Callable, work_el: Callable, s_post: Callable, work_post: Callable, lam_t: float, lam_max: float = _LAM_MAX
+    s_el: Callable, work_el: Callable, s_post: Callable, work_post: Callable, lam_T: float, lam_max: float = _LAM_MAX
 ) -> tuple[float, float, float, float]:
-    """Maxwell construction, Eq 21, on a curve that jumps down at lam_t.
+    """Maxwell construction, Eq 21, on a curve that jumps down at lam_T.
 
-    ``s_el`` must rise on [1, lam_t] with s_el(1) = 0 and ``s_post`` rise after lam_t;
+    ``s_el`` must rise on [1, lam_T] with s_el(1) = 0 and ``s_post`` rise after lam_T;
     ``work_*(a, b)`` is the integral of the branch from a to b. Returns
     (s_star, lambda_U, lambda_N, lobe area) or raises TheoryError with the reason.
     """
-    s_t, s_tp = float(s_el(lam_t)), float(s_post(lam_t))
+    s_t, s_tp = float(s_el(lam_T)), float(s_post(lam_T))
     if not s_tp < s_t:
         raise TheoryError(
             f"no stress drop at the T1 (s_T={s_t:.6g}, post-T1 s={s_tp:.6g}): no necking and no Maxwell solution"
         )
 
     def lam_u(s):
-        return 1.0 if s <= 0.0 else brentq(lambda x: s_el(x) - s, 1.0, lam_t, xtol=1e-15, rtol=1e-15)
+        return 1.0 if s <= 0.0 else brentq(lambda x: s_el(x) - s, 1.0, lam_T, xtol=1e-15, rtol=1e-15)
 
     def lam_n(s):
         if s <= s_tp:
-            return lam_t
-        hi = lam_t
+            return lam_T
+        hi = lam_T
         while s_post(hi) < s:
             if hi >= lam_max:
                 return None
             hi = min(1.25 * hi, lam_max)
-        return brentq(lambda x: s_post(x) - s, lam_t, hi, xtol=1e-15, rtol=1e-15)
+        return brentq(lambda x: s_post(x) - s, lam_T, hi, xtol=1e-15, rtol=1e-15)
 
     def lobes(s, ln):
         lu = lam_u(s)
-        upper = work_el(lu, lam_t) - s * (lam_t - lu)  # above the line, lambda_U..lambda_T
-        lower = s * (ln - lam_t) - work_post(lam_t, ln)  # below the line, lambda_T..lambda_N
+        upper = work_el(lu, lam_T) - s * (lam_T - lu)  # above the line, lambda_U..lambda_T
+        lower = s * (ln - lam_T) - work_post(lam_T, ln)  # below the line, lambda_T..lambda_N
         return upper, lower
 
     def g(s):
@@ -581,7 +582,7 @@ def necking(kappa: float, chi: float, d_t: float = D_T, branch: str = "derived")
             f"chi={chi!r} >= chi*={CHI_STAR:.6f} (k={kk:.6g} >= 1): the stress-free regular lattice "
             "has zero or negative uniaxial modulus, the homogeneous elastic branch is unstable"
         )
-    lam_t = _lambda_t(kappa, chi, d_t, kk)
+    lam_T = _lambda_T(kappa, chi, d_t, kk)
 
     def s_el(x):
         return _s17(x, kk, kappa, chi)
@@ -592,12 +593,12 @@ def necking(kappa: float, chi: float, d_t: float = D_T, branch: str = "derived")
     def work_el(a, b):
         return psi(b) - psi(a)
 
-    x = np.linspace(1.0, lam_t, _MONOTONIC_SAMPLES)[1:]
+    x = np.linspace(1.0, lam_T, _MONOTONIC_SAMPLES)[1:]
     soft = _tangent(x, kk, kappa, chi) <= 0.0
     if np.any(soft):
         raise TheoryError(
             f"the elastic branch (Eq 17) stops rising at lam={x[np.flatnonzero(soft)[0]]:.6g}, before "
-            f"the T1 at lambda_T={lam_t:.6g}: the bifurcation does not coincide with the T1"
+            f"the T1 at lambda_T={lam_T:.6g}: the bifurcation does not coincide with the T1"
         )
 
     if branch == "derived":
@@ -616,12 +617,12 @@ def necking(kappa: float, chi: float, d_t: float = D_T, branch: str = "derived")
             return quad(s_post, a, b, epsabs=1e-14, epsrel=1e-12, limit=200)[0]
 
     # The post-T1 lattice must exist where it is used: positive relaxed width.
-    if _lt_uniaxial(N_T1 * lam_t, kk, kappa, chi) <= 0.0:
-        raise TheoryError(f"the rearranged lattice has lam' <= 0 at lambda_T={lam_t:.6g}")
+    if _lt_uniaxial(N_T1 * lam_T, kk, kappa, chi) <= 0.0:
+        raise TheoryError(f"the rearranged lattice has lam' <= 0 at lambda_T={lam_T:.6g}")
 
-    s_star, lam_u, lam_n, lobe = _maxwell(s_el, work_el, s_post, work_post, lam_t)
+    s_star, lam_u, lam_n, lobe = _maxwell(s_el, work_el, s_post, work_post, lam_T)
 
-    rising, where = _increasing(s_post, lam_t, lam_n)
+    rising, where = _increasing(s_post, lam_T, lam_n)
     if not rising:
         raise TheoryError(
             f"the post-T1 branch stops rising at lam={where:.6g} < lambda_N={lam_n:.6g}: "
@@ -629,7 +630,7 @@ def necking(kappa: float, chi: float, d_t: float = D_T, branch: str = "derived")
         )
     # Edges of the rearranged lattice on [lambda_T, lambda_N] (post_t1_edge_lengths): all must stay
     # above d_t, or the new cells would rearrange again, which the model does not describe.
-    xs = np.linspace(lam_t, lam_n, 201)
+    xs = np.linspace(lam_T, lam_n, 201)
     lt_c = _lt_uniaxial(N_T1 * xs, kk, kappa, chi)
     if np.any(lt_c <= 0.0):
         raise TheoryError(f"the rearranged lattice has lam' <= 0 before lambda_N={lam_n:.6g}")
@@ -648,9 +649,9 @@ def necking(kappa: float, chi: float, d_t: float = D_T, branch: str = "derived")
         d_t=d_t,
         branch=branch,
         k=kk,
-        lambda_T=lam_t,
-        s_T=float(s_el(lam_t)),
-        s_T_plus=float(s_post(lam_t)),
+        lambda_T=lam_T,
+        s_T=float(s_el(lam_T)),
+        s_T_plus=float(s_post(lam_T)),
         s_star=s_star,
         lambda_U=lam_u,
         lambda_N=lam_n,

@@ -14,10 +14,9 @@ from typing import Any
 import numpy as np
 
 from .. import sweep, theory
-from .._validate import check_keywords, checked_keywords
-from ..errors import InvalidParameterError, TheoryError
+from .._validate import check_keywords, check_parameter, checked_keywords, int_at_least, positive_int
+from ..errors import TheoryError
 from ..params import DISORDER_CHI, PAPER_KAPPA
-from .._validate import check_parameter
 from ..tensile import StretchConfig, uniaxial_stretch
 from .analysis import analyse, analyse_curve
 from .build import voronoi_strip
@@ -148,13 +147,12 @@ def ensemble(
     finished samples, and ``resume`` skips them when run again; ``curves`` keeps every sample's
     curve for the figures."""
     if seeds is None:
-        if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or n_samples < 1:
-            raise InvalidParameterError(f"n_samples must be a positive integer, got {n_samples!r}")
-        _check_int("first_seed", first_seed, 0)
+        positive_int("n_samples", n_samples)
+        int_at_least("first_seed", first_seed, 0)
         seeds = range(int(first_seed), int(first_seed) + int(n_samples))
     # Every argument checked before any sample runs: a bad one would fail every sample alike.
-    _check_int("n_cells", n_cells, 2)
-    _check_int("lloyd", lloyd, 0)
+    int_at_least("n_cells", n_cells, 2)
+    int_at_least("lloyd", lloyd, 0)
     check_parameter("aspect", aspect, positive=True, allow_zero=False)
     StretchConfig(kappa=kappa, chi=chi, step=step, max_stretch=max_stretch).validate()
     params = sweep.grid(
@@ -180,11 +178,6 @@ def ensemble(
         resume=resume,
         key=_key_without_curves,
     )
-
-
-def _check_int(name: str, v: Any, minimum: int) -> None:
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < minimum:
-        raise InvalidParameterError(f"{name} must be an integer >= {minimum}, got {v!r}")
 
 
 def _key_without_curves(p: Mapping[str, Any]) -> str:

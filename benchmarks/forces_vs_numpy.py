@@ -204,7 +204,7 @@ def worker(path: str, kappa: float, chi: float, target: float) -> None:
     for i in range(int(data["count"])):
         t = tissue_from_arrays(data[f"v{i}"], data[f"o{i}"], data[f"f{i}"])
         f = t.forces(kappa, chi)
-        best, samples, number = best_time(lambda: t.forces(kappa, chi), target)
+        best, samples, number = best_time(lambda t=t: t.forces(kappa, chi), target)
         out.append({"best": best, "samples": samples, "number": number, "forces": f.tolist()})
     json.dump(out, sys.stdout)
 
@@ -412,7 +412,7 @@ def main() -> None:
             )
         row = {k: m[k] for k in ("name", "cells", "n_vertices")}
         row.update(check=check, best={}, sampling={}, forces=f)
-        best, s, n = best_time(lambda: ref.forces(x, kappa, chi), args.target)
+        best, s, n = best_time(lambda ref=ref, x=x: ref.forces(x, kappa, chi), args.target)
         row["best"]["numpy"], row["sampling"]["numpy"] = best, (s, n)
         if ty is not None:
             sheet, f_first = tyssue_sheet(ty, m, kappa, chi)
@@ -439,7 +439,7 @@ def main() -> None:
 
             best, s, n = best_time(ty_call, args.target)
             row["best"]["tyssue"], row["sampling"]["tyssue"] = best, (s, n)
-            best, s, n = best_time(lambda: ty["model"].compute_gradient(sheet), args.target)
+            best, s, n = best_time(lambda sheet=sheet: ty["model"].compute_gradient(sheet), args.target)
             row["best"]["tyssue_grad"], row["sampling"]["tyssue_grad"] = best, (s, n)
             f_after = tyssue_forces(ty, sheet, m["n_vertices"])  # still exact after the timed calls
             if float(np.abs(f_after - f).max()) > max(1e-9 * fmax, 10 * check["ty_rel"] * fmax):

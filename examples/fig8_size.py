@@ -121,7 +121,7 @@ def main() -> None:
     params = []
     # Largest first, so that the long runs start at once and the small ones fill the gaps.
     for L, W in sorted(((L, W) for L in lengths for W in widths), key=lambda lw: -lw[0] * lw[1]):
-        top = a.big_stretch if 1.03 * L * W > a.big else 3.0
+        top = a.big_stretch if a.big < 1.03 * L * W else 3.0
         params += [{"length": L, "width": W, "grip": g, "step": step, "max_stretch": top} for g in a.grips]
     table = sweep.run(size_run, params, workers=a.workers, out=a.out / "runs.csv")
     box_table = sweep.run(

@@ -75,7 +75,7 @@ def main() -> None:
     fig = plotting.figure(figsize=(7.2, 7.8))
     outer = fig.add_gridspec(2, 1, hspace=0.32)
     summary = {}
-    for gi, (group, label) in enumerate((("a", "L/W"), ("b", "N"))):
+    for gi, (group, _label) in enumerate((("a", "L/W"), ("b", "N"))):
         keys = [c for c in conds if c[0] == group]
         sub = outer[gi].subgridspec(2, len(keys), height_ratios=[1.3, 1.0], hspace=0.35, wspace=0.35)
         for j, key in enumerate(keys):

@@ -15,7 +15,6 @@ import math
 from pathlib import Path
 
 import numpy as np
-
 from matplotlib import colormaps
 
 from tissue import plotting, sweep, theory

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The whole test suite from a fresh clone: set-up, the Rust habits (format, lints), the Rust
-# core's tests, the extension's stub, the package metadata as an index would show it, then pytest.
+# core's tests, the extension's stub, the package metadata as an index would show it, the Python
+# habits (ruff lint and format), then pytest.
 # Extra arguments go to pytest (e.g. `bash scripts/test.sh -m slow`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -14,4 +15,7 @@ cargo test -p tissue-core --release --quiet
 rm -rf target/sdist-check
 .venv/bin/maturin sdist --out target/sdist-check > /dev/null 2>&1
 .venv/bin/python -m twine check --strict target/sdist-check/*
+# The Python side kept to the standard clippy keeps for Rust (rules in pyproject.toml, [tool.ruff]).
+.venv/bin/ruff check python tests examples benchmarks
+.venv/bin/ruff format --check python tests examples benchmarks
 .venv/bin/python -m pytest "$@"

@@ -4,6 +4,7 @@ and contradictory options are refused with a clear error."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -17,8 +18,8 @@ import numpy as np
 import pytest
 
 import tissue
-from tissue.io import checkpoints as checkpoint
 from tissue.errors import InvalidParameterError, RunInterrupted
+from tissue.io import checkpoints as checkpoint
 from tissue.tensile import CURVE_COLUMNS, uniaxial_stretch
 
 # A short strip that rearranges from stretch ~1.45 on: a few seconds per run.
@@ -147,10 +148,8 @@ def test_sigkill_then_resume_is_bitwise(tmp_path):
     try:
         while step < 380 and time.monotonic() < deadline and proc.poll() is None:
             time.sleep(0.05)
-            try:
+            with contextlib.suppress(tissue.CheckpointError):  # not written yet
                 step = checkpoint.read(ck, "stretch")[0]["step"]
-            except tissue.CheckpointError:
-                pass  # not written yet
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait()

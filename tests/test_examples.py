@@ -23,7 +23,7 @@ def run(script: str, *args: str) -> subprocess.CompletedProcess:
 
 
 def test_validation_quick(tmp_path):
-    p = run(
+    run(
         "validation.py",
         "--quick",
         "--workers",

@@ -9,12 +9,11 @@ import numpy as np
 import pytest
 
 import tissue
-from tissue.io import checkpoints
-from tissue.errors import RunInterrupted
-from tissue.disorder import voronoi_strip
-from tissue.tensile import StretchConfig, _Run, uniaxial_stretch
-
 from test_checkpoint import assert_same_result
+from tissue.disorder import voronoi_strip
+from tissue.errors import RunInterrupted
+from tissue.io import checkpoints
+from tissue.tensile import StretchConfig, _Run, uniaxial_stretch
 
 GRIP_KINDS = ("grip_merge", "grip_t1")
 # A small strip whose ends contract far enough for both kinds of grip transition (stretch 1.49).

@@ -13,9 +13,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import tissue
+from conftest import CHI, KAPPA, perturbed
 from tissue import stability
-
-from conftest import KAPPA, CHI, perturbed
 
 
 def fd_hessian_columns(t: tissue.Tissue, model: tissue.VertexModel, cols: np.ndarray, h: float = 1e-5) -> np.ndarray:

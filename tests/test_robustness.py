@@ -14,11 +14,12 @@ import sys
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import tissue
-from tissue import InvalidTissueError, TissueError
 from conftest import CHI, KAPPA, perturbed
+from tissue import InvalidTissueError
 
 CHI_STAR = 2 * np.sqrt(6 * np.tan(np.pi / 6))
 

@@ -8,7 +8,6 @@ import dataclasses
 import json
 import sys
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import meshio
 import numpy as np

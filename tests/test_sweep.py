@@ -14,10 +14,9 @@ from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from tissue import sweep
-from tissue import tensile
-from tissue.tensile import stretch_run
+from tissue import sweep, tensile
 from tissue.errors import InvalidParameterError
+from tissue.tensile import stretch_run
 
 TIMING = ("seconds", "wall_seconds")
 # Tiny strips: 18 cells, ~50 ms a test. max_stretch 1.5 goes through T1s to rupture (at 1.42).

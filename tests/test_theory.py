@@ -21,9 +21,9 @@ from hypothesis import strategies as st
 from scipy.integrate import quad
 from scipy.optimize import brentq, minimize, minimize_scalar
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-
 from tissue import plotting, theory
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 TheoryError = theory.TheoryError
 CS = theory.CHI_STAR
@@ -59,7 +59,7 @@ def honeycomb(orientation: str, d: float, mx: int = 1, my: int = 1):
                 for a in ang0 + np.pi / 3 * np.arange(6):
                     p = centre + d * np.array([math.cos(a), math.sin(a)])
                     q = p - np.floor(p / box) * box
-                    for idx, v in enumerate(verts):
+                    for idx, v in enumerate(verts):  # noqa: B007 (idx, the match, is read after the loop)
                         f = (v - q) / box
                         if np.all(np.abs(f - np.round(f)) < 1e-9):
                             break
@@ -173,7 +173,7 @@ def references():
 def test_chi_star_is_perimeter_of_unit_regular_hexagon():
     d = CS / 6
     assert 1.5 * SQ3 * d**2 == pytest.approx(1.0, rel=1e-14)
-    assert CS == pytest.approx(3.7224194364, rel=1e-10)
+    assert pytest.approx(3.7224194364, rel=1e-10) == CS
 
 
 @settings(max_examples=200, deadline=None)

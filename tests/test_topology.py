@@ -12,7 +12,8 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, reject, settings, strategies as st
+from hypothesis import HealthCheck, assume, given, reject, settings
+from hypothesis import strategies as st
 
 import tissue
 from conftest import CHI, KAPPA, hex_patches, perturbed, random_tissues
@@ -414,11 +415,11 @@ def test_no_t1_flip_flop_under_stretch(stretched_strip):
         last[pair] = step
     ruptures = ev["step"][ev["kind"] == "rupture"]
     breaking = ruptures.min() if len(ruptures) else np.inf
-    for st in steps:
-        for length, angle in st["new_edges"]:
+    for rec in steps:
+        for length, angle in rec["new_edges"]:
             assert length > 1.5 * D_T
-            if st["step"] < breaking:
-                assert angle < 30, f"step {st['step']}: new edge at {angle:.0f} deg to the load"
+            if rec["step"] < breaking:
+                assert angle < 30, f"step {rec['step']}: new edge at {angle:.0f} deg to the load"
 
 
 def triangle_in_pentagons() -> tissue.Tissue:
@@ -526,8 +527,8 @@ def test_two_adjacent_short_edges(mode):
     t.relax(KAPPA, CHI)
     interior = ~t.boundary_vertices()
     E = t.edges()
-    v = next(i for i in range(t.n_vertices) if all(interior[E[(E == i).any(1)]].ravel()))
-    pair = np.flatnonzero((E == v).any(1))[:2]
+    v = next(i for i in range(t.n_vertices) if all(interior[E[(i == E).any(1)]].ravel()))
+    pair = np.flatnonzero((v == E).any(1))[:2]
     x = t.vertices
     for k in pair:
         w = E[k][0] if E[k][1] == v else E[k][1]

@@ -19,12 +19,6 @@ from .builders import (
     hexagonal_strip,
     voronoi_tissue,
 )
-from .io import export_vtk, load, read_trajectory, save, write_trajectory
-from .params import BoxOptions, RelaxOptions, T1Options, VertexModel
-from .periodic import PeriodicResult, periodic_uniaxial
-from .scene import Scene
-from .threads import set_num_threads
-from .tensile import StretchConfig, StretchResult, load_frames, load_run, uniaxial_stretch
 from .errors import (
     CheckpointError,
     ConvergenceError,
@@ -33,14 +27,20 @@ from .errors import (
     InvertedCellError,
     NonFiniteError,
     NumericalError,
-    TheoryError,
     StorageError,
-    TissueBusyError,
+    TheoryError,
     ThreadPoolError,
+    TissueBusyError,
     TissueError,
     TissueFileNotFoundError,
     TopologyError,
 )
+from .io import export_vtk, load, read_trajectory, save, write_trajectory
+from .params import BoxOptions, RelaxOptions, T1Options, VertexModel
+from .periodic import PeriodicResult, periodic_uniaxial
+from .scene import Scene
+from .tensile import StretchConfig, StretchResult, load_frames, load_run, uniaxial_stretch
+from .threads import set_num_threads
 
 __all__ = [
     "__version__",

@@ -15,10 +15,10 @@ import scipy.sparse as sp
 
 from . import _core
 from ._polygons import chain_loops, merge_corners, signed_area
-from ._validate import as_cells, as_vertices, check_parameter, index as _index, index_list
+from ._validate import as_cells, as_vertices, check_parameter, index_list
+from ._validate import index as _index
 from .errors import InvalidParameterError, InvalidTissueError, busy_aware
 from .params import RelaxOptions, VertexModel, relax_options, vertex_model
-
 
 #: Largest coordinate magnitude a tissue accepts, sqrt(A0) (the core's).
 MAX_COORDINATE: float = _core.MAX_COORDINATE

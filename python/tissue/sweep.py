@@ -34,11 +34,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from ._progress import Progress
 from ._validate import positive_int
-from .threads import dask_worker_plugin
 from .errors import InvalidParameterError
 from .io import atomic_write, json_default
+from .threads import dask_worker_plugin
 
 STATUS_COLUMNS = ("status", "error", "seconds")
 
@@ -331,7 +332,7 @@ def _run_todo(fn, params, keys, todo, rows, *, executor, workers, progress, jour
     try:
         if journal_path is not None:
             journal_path.parent.mkdir(parents=True, exist_ok=True)
-            journal = open(journal_path, "a", encoding="utf-8")
+            journal = open(journal_path, "a", encoding="utf-8")  # noqa: SIM115 (open for the whole sweep; closed in finally)
         if progress:
             bar = Progress(len(rows), initial=n_done, unit="run", desc="sweep")
         for i in todo:
@@ -422,7 +423,7 @@ def _backend(executor: Any) -> tuple[Callable, Callable]:
             ) from None
 
         # Each worker's engine threads = its own thread count, not one per core of the node.
-        register = getattr(executor, "register_plugin", None) or getattr(executor, "register_worker_plugin")
+        register = getattr(executor, "register_plugin", None) or executor.register_worker_plugin
         register(dask_worker_plugin())
 
         def submit(f: Callable, *args: Any) -> Any:

@@ -33,10 +33,10 @@ import os
 import platform
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -615,7 +615,7 @@ def provenance() -> dict[str, Any]:
     return {
         "tissue_version": __version__,
         "command": list(sys.argv),
-        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "threads": int(env) if env.isdigit() and int(env) > 0 else usable,
         "cpu_count": os.cpu_count(),
         "platform": platform.platform(),

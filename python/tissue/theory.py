@@ -29,9 +29,9 @@ of periodic vertex-model lattices in tests/test_theory.py.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from numbers import Real
-from typing import Callable
 
 import numpy as np
 from scipy.integrate import quad

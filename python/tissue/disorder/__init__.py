@@ -15,8 +15,8 @@ Rules and thresholds, and the numbers that chose them, are in docs/disorder.md. 
 in sqrt(A0), stresses in K_A A0 (tension positive).
 """
 
-from ..measure import cell_length, cell_width, defect_statistics, mean_width
 from ..grips import grip_coverage
+from ..measure import cell_length, cell_width, defect_statistics, mean_width
 from .analysis import (
     BIFURCATION_DROP,
     CATASTROPHIC_STRETCH,

@@ -13,8 +13,9 @@ from typing import Any
 import numpy as np
 
 from .._tissue import Tissue
-from ..measure import cell_length, cell_width, centroids, defect_statistics, median3, width_profile as _width_profile
 from ..grips import grip_coverage
+from ..measure import cell_length, cell_width, centroids, defect_statistics, median3
+from ..measure import width_profile as _width_profile
 from ..stretch_config import T1_KINDS
 
 #: Bifurcation: the load maximum that is followed by a drop of at least this fraction of it

@@ -8,8 +8,8 @@ import numpy as np
 from .._tissue import Tissue
 from ..builders import voronoi_tissue
 from ..errors import InvalidParameterError
-from ..params import DISORDER_CHI, PAPER_KAPPA, RelaxOptions, T1Options, vertex_model
 from ..grips import relax_in_grips
+from ..params import DISORDER_CHI, PAPER_KAPPA, RelaxOptions, T1Options, vertex_model
 
 #: The clipped tessellation's end vertices lie on x = 0 and x = L up to this round-off.
 END_TOL = 1e-9

@@ -91,7 +91,7 @@ def folder_lock(folder: str | os.PathLike) -> Iterator[Path]:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / LOCK_NAME
-    fh = open(path, "a+")
+    fh = open(path, "a+")  # noqa: SIM115 (held, locked, for the caller's with block; closed below)
     try:
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)

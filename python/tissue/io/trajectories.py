@@ -28,17 +28,17 @@ from .snapshots import (
     _frames_from_raw,
     _h5_kind,
     _h5_write_events,
-    _h5_write_header,
     _h5_write_fields,
+    _h5_write_header,
     _meta_json,
     _read_h5_raw,
-    write_h5,
     _read_npz_raw,
     _run_info,
-    _sniff,
     _snapshot_fields,
+    _sniff,
     _text,
     load_snapshot,
+    write_h5,
 )
 
 

@@ -10,6 +10,7 @@ import os
 import signal
 import subprocess
 import sys
+import textwrap
 import threading
 import time
 from pathlib import Path
@@ -18,7 +19,12 @@ import numpy as np
 import pytest
 
 import tissue
-from tissue.errors import InvalidParameterError, RunInterrupted
+from conftest import ENV
+from tissue.errors import (
+    CheckpointError,
+    InvalidParameterError,
+    RunInterrupted,
+)
 from tissue.io import checkpoints as checkpoint
 from tissue.tensile import CURVE_COLUMNS, uniaxial_stretch
 
@@ -299,3 +305,70 @@ def test_newton_with_stability_resumes_bit_for_bit(tmp_path):
     for c in whole.curve:
         assert whole.curve[c].tobytes() == resumed.curve[c].tobytes(), c
     assert whole.final.vertices.tobytes() == resumed.final.vertices.tobytes()
+
+
+# -- interrupts and damaged state ------------------------------------------------------------------
+
+
+def test_damaged_checkpoint_headers_are_checkpoint_errors(tmp_path):
+    ck = tmp_path / "ck.npz"
+    tissue.uniaxial_stretch(length=4.0, width=2.0, step=0.05, max_stretch=1.1, checkpoint=ck)
+    data = ck.read_bytes()
+    for where in (b"{'descr'", b"'shape'"):  # the .npy header's dict: tokenize / syntax errors
+        at = data.find(where)
+        if at < 0:
+            continue
+        bad = bytearray(data)
+        bad[at : at + 3] = b'("\x00'
+        ck.write_bytes(bytes(bad))
+        with pytest.raises(CheckpointError):
+            tissue.io.checkpoints.read(ck, "stretch")
+    with pytest.raises(CheckpointError, match="folder"):
+        tissue.io.checkpoints.read(tmp_path, "stretch")
+
+
+def test_ctrl_c_stops_a_loop_of_tensile_tests():
+    """Ctrl-C used to return an interrupted result and let the loop go on; now the run raises
+    RunInterrupted (a KeyboardInterrupt) with the partial result attached."""
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            textwrap.dedent("""
+        import tissue
+        n = 0
+        try:
+            for i in range(1000):
+                tissue.uniaxial_stretch(length=6.0, width=3.0, step=0.002, max_stretch=1.6,
+                                        progress=lambda rec: print("step", flush=True) if rec["step"] == 1 else None)
+                n += 1
+        except tissue.errors.RunInterrupted as exc:
+            print("stopped after", n, "runs; partial steps", exc.result.summary["steps"], flush=True)
+    """),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
+    assert p.stdout.readline().strip() == "step"
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 0, err
+    assert "stopped after 0 runs" in out
+
+
+def test_run_interrupted_is_a_keyboard_interrupt():
+    assert issubclass(RunInterrupted, KeyboardInterrupt)
+
+
+def test_a_scene_state_is_refused_for_another_tissue_with_the_same_keys():
+    """Two builds of one strip have the same vertex keys, so a key check alone accepted the
+    state of either for the other; the state now carries the tissue's fingerprint."""
+    a, b = tissue.hexagonal_strip(6.0, 3.0), tissue.hexagonal_strip(6.0, 3.0)
+    b.vertices = b.vertices * 1.01
+    scene = tissue.Scene(a, tissue.params.vertex_model(0.16, 3.7))
+    state = scene.to_state()
+    tissue.Scene.from_state(state, a)
+    with pytest.raises(tissue.InvalidTissueError, match="saved with another tissue"):
+        tissue.Scene.from_state(state, b)

@@ -11,7 +11,8 @@ import pytest
 from hypothesis import given, settings
 
 import tissue
-from conftest import CHI, KAPPA, perturbed, random_tissues
+from conftest import CHI, KAPPA, perturbed, python_ok, random_tissues
+from tissue.errors import InvalidParameterError
 
 CHI_STAR = 2 * np.sqrt(6 * np.tan(np.pi / 6))
 
@@ -166,3 +167,19 @@ def test_rust_forces_agree_with_the_numpy_reference(t):
     scale = max(1.0, np.abs(t.forces(KAPPA, CHI)).max())
     np.testing.assert_allclose(t.forces(KAPPA, CHI), ref.forces(x, KAPPA, CHI), rtol=0, atol=1e-12 * scale)
     assert t.energy(KAPPA, CHI) == pytest.approx(ref.energy(x, KAPPA, CHI), rel=1e-12)
+
+
+def test_set_num_threads_before_the_first_simulation_and_not_after():
+    p = python_ok("""
+        import tissue
+        assert tissue.set_num_threads(1) == 1
+        tissue.hexagonal_strip(8, 4).forces(0.16, 3.7)
+        assert tissue.set_num_threads(1) == 1          # its size already: a no-op
+        try:
+            tissue.set_num_threads(2)
+        except tissue.errors.ThreadPoolError as exc:
+            print(exc)
+    """)
+    assert "already has 1 threads and cannot be resized to n=2" in p.stdout
+    with pytest.raises(InvalidParameterError):
+        tissue.set_num_threads(0)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import math
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -387,3 +388,20 @@ def test_full_size_disordered_bifurcation_below_ordered():
     s_T = table.column("s_T")
     assert (s_T < ordered["s_T"]).all()
     assert np.nanmedian(table.column("s_star")) == pytest.approx(ordered["s_star"], rel=0.4)
+
+
+def test_ensemble_validates_before_running_any_sample(tmp_path):
+    from tissue import cli
+
+    out = tmp_path / "e.csv"
+    for bad in (
+        ["--aspect", "-1"],
+        ["--step", "0.5"],
+        ["--lloyd", "-2"],
+        ["--first-seed", "-1"],
+        ["--cells", "1"],
+        ["--chi", "nan"],
+        ["--kappa", "-1"],
+    ):
+        assert cli.main(["ensemble", "--samples", "2", "--quiet", "--out", str(out), *bad]) == 2, bad
+        assert not out.exists() and not Path(f"{out}.partial").exists()

@@ -8,8 +8,11 @@ meshio with its per-cell fields.
 from __future__ import annotations
 
 import dataclasses
+import errno
+import hashlib
 import json
 import os
+import subprocess
 import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -21,9 +24,16 @@ import pytest
 from hypothesis import given, settings
 
 import tissue
-from conftest import CHI, KAPPA, random_tissues
+from conftest import CHI, KAPPA, python_child, random_tissues
 from tissue import io
-from tissue.errors import InvalidParameterError, InvalidTissueError
+from tissue.errors import (
+    InvalidParameterError,
+    InvalidTissueError,
+    StorageError,
+    TissueFileNotFoundError,
+)
+from tissue.io import atomic
+from tissue.io import snapshots as snap_io
 
 SNAPSHOT_SUFFIXES = (".npz", ".h5", ".hdf5")
 
@@ -605,3 +615,170 @@ def test_bad_npz_trajectories_are_refused(tmp_path, damage, message):
     np.savez(path, **data)
     with pytest.raises(InvalidTissueError, match=message):
         io.read_trajectory(path)
+
+
+# -- damaged HDF5 files: refused in bounded time ---------------------------------------------------
+
+
+@pytest.fixture()
+def sealed_h5(tmp_path) -> Path:
+    t = tissue.hexagonal_patch(3, 2)
+    return tissue.io.save(tmp_path / "snap.h5", t, cell_stress=t.cell_stress(0.16, 3.7), meta={"stretch": 1.0})
+
+
+def test_hdf5_is_sealed_with_its_checksum_and_datasets_carry_fletcher32(sealed_h5):
+    data = sealed_h5.read_bytes()
+    assert data.startswith(snap_io._SEAL_MAGIC)
+    assert data[snap_io._USERBLOCK : snap_io._USERBLOCK + 8] == snap_io._HDF5_SIGNATURE
+    digest = data[len(snap_io._SEAL_MAGIC) : len(snap_io._SEAL_MAGIC) + 64].decode()
+    assert digest == hashlib.sha256(data[snap_io._SEAL_LEN :]).hexdigest()
+    with h5py.File(sealed_h5) as f:
+        assert f.userblock_size == snap_io._USERBLOCK
+        assert f["vertices"].fletcher32 and f["cell_stress"].fletcher32
+    assert tissue.load(sealed_h5).n_cells == 6
+
+
+def test_the_hanging_mutation_is_refused(sealed_h5, tmp_path):
+    """Zeroing 16 bytes just after the format string's heap entry hung h5py at 100 % CPU;
+    in a subprocess, so that a regression fails by timeout instead of hanging the suite."""
+    data = bytearray(sealed_h5.read_bytes())
+    at = data.find(b"tissue-snapshot", snap_io._USERBLOCK)
+    assert at > 0
+    data[at + 16 : at + 32] = bytes(16)
+    bad = tmp_path / "bad.h5"
+    bad.write_bytes(bytes(data))
+    r = python_child(
+        f"""
+        import tissue
+        try:
+            tissue.load({str(bad)!r})
+        except tissue.InvalidTissueError as exc:
+            print("refused:", exc)
+    """,
+        timeout=60,
+    )
+    assert r.returncode == 0 and "refused:" in r.stdout and "checksum" in r.stdout, r.stderr
+
+
+def test_every_single_byte_mutation_of_an_h5_snapshot_is_refused(sealed_h5, tmp_path):
+    """Before: ~12 % of single-byte mutations loaded with changed content. Now every byte the
+    digest covers (everything but the unused tail of the user block) is checked."""
+    data = sealed_h5.read_bytes()
+    rng = np.random.default_rng(14)
+    positions = sorted({*rng.integers(0, len(data), 150).tolist(), *range(0, snap_io._SEAL_LEN, 7)})
+    bad = tmp_path / "m.h5"
+    original = tissue.load(sealed_h5)
+    for i in positions:
+        m = bytearray(data)
+        m[i] ^= 0x5A
+        bad.write_bytes(bytes(m))
+        if i < len(snap_io._SEAL_MAGIC):
+            # A damaged magic makes it a file with a foreign user block: read unchecked, and
+            # its content (every byte after the seal) is intact.
+            assert np.array_equal(tissue.load(bad).vertices, original.vertices)
+            continue
+        with pytest.raises(InvalidTissueError):
+            tissue.load(bad)
+
+
+def test_unsealed_hdf5_of_older_versions_still_loads(tmp_path):
+    t = tissue.hexagonal_patch(2, 2)
+    path = tmp_path / "old.h5"
+    offsets, flat = t._core.cells_csr()
+    with h5py.File(path, "w") as f:  # the layout written before the seal
+        f.attrs["format"], f.attrs["version"] = "tissue-snapshot", 1
+        f["vertices"], f["cell_offsets"], f["cell_vertices"] = (
+            t.vertices,
+            offsets.astype(np.int64),
+            flat.astype(np.int64),
+        )
+    assert np.array_equal(tissue.load(path).vertices, t.vertices)
+
+
+def test_trajectory_hdf5_is_sealed_too(tmp_path):
+    t = tissue.hexagonal_patch(2, 2)
+    path = tissue.io.write_trajectory(tmp_path / "run.h5", [{"stretch": 1.0, "step": 0, "tissue": t}])
+    data = bytearray(path.read_bytes())
+    assert data.startswith(snap_io._SEAL_MAGIC)
+    assert tissue.io.read_trajectory(path)[0]["tissue"].n_cells == 4
+    data[-40] ^= 1
+    path.write_bytes(bytes(data))
+    with pytest.raises(InvalidTissueError, match="checksum"):
+        tissue.io.read_trajectory(path)
+
+
+def test_file_errors_say_what_is_wrong(tmp_path, sealed_h5):
+    with pytest.raises(InvalidParameterError, match="is a folder"):
+        tissue.load(tmp_path)
+    with pytest.raises(TissueFileNotFoundError, match="no such tissue file"):
+        tissue.load(tmp_path / "missing.npz")
+    assert issubclass(TissueFileNotFoundError, FileNotFoundError)
+    with pytest.raises(InvalidParameterError, match="frame must be 0 or -1"):
+        tissue.load(sealed_h5, frame=3)
+    npz = tissue.io.save(tmp_path / "s.npz", tissue.hexagonal_patch(2, 2))
+    with pytest.raises(InvalidParameterError, match="frame"):
+        tissue.load(npz, frame=1)
+
+
+# -- a full disk: one clear error, the old file kept, a clean exit ---------------------------------
+
+
+def test_full_disk_keeps_the_old_file_and_raises_one_storage_error(tmp_path, monkeypatch):
+    t = tissue.hexagonal_patch(2, 2)
+    for name in ("s.h5", "s.npz"):
+        path = tissue.io.save(tmp_path / name, t)
+        before = path.read_bytes()
+
+        def full(*args, **kwargs):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+        with monkeypatch.context() as m:
+            m.setattr(atomic, "write_bytes", full)
+            m.setattr(snap_io, "write_bytes", full)
+            m.setattr(np, "savez_compressed", full)
+            with pytest.raises(StorageError, match="No space left.*previous file is kept") as exc:
+                tissue.io.save(path, tissue.hexagonal_patch(3, 3))
+        assert exc.value.errno == errno.ENOSPC and isinstance(exc.value, OSError)
+        assert path.read_bytes() == before
+        assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []  # no temporary left
+
+
+def test_full_disk_h5_save_exits_cleanly(tmp_path):
+    """It used to segfault at exit after the HDF5 library wrote to a full disk. A real small
+    tmpfs when we may mount one, else ENOSPC from the write."""
+    mnt = tmp_path / "tiny"
+    mnt.mkdir()
+    mounted = (
+        os.geteuid() == 0
+        and subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)], capture_output=True
+        ).returncode
+        == 0
+    )
+    try:
+        code = f"""
+            import errno, tissue
+            from tissue.io import snapshots
+            if not {mounted}:
+                def full(*a, **k):
+                    raise OSError(errno.ENOSPC, "No space left on device")
+                snapshots.write_bytes = full
+            try:
+                tissue.io.save({str(mnt / "big.h5")!r}, tissue.hexagonal_patch(60, 60))
+            except tissue.StorageError as exc:
+                print("refused:", exc)
+        """
+        r = python_child(code, timeout=120)
+    finally:
+        if mounted:
+            subprocess.run(["umount", str(mnt)], check=False)
+    assert r.returncode == 0, (r.returncode, r.stderr)
+    assert "refused:" in r.stdout and "No space left" in r.stdout
+
+
+def test_save_with_its_arguments_swapped_says_so(tmp_path):
+    t = tissue.hexagonal_patch(2, 2)
+    with pytest.raises(tissue.InvalidParameterError, match="the path comes first"):
+        tissue.save(t, tmp_path / "t.npz")
+    with pytest.raises(tissue.InvalidParameterError, match="path must be a str or os.PathLike"):
+        tissue.save(3, t)

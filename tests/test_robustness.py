@@ -11,6 +11,7 @@ import json
 import os
 import subprocess
 import sys
+import threading
 
 import numpy as np
 import pytest
@@ -20,6 +21,11 @@ from hypothesis import strategies as st
 import tissue
 from conftest import CHI, KAPPA, perturbed
 from tissue import InvalidTissueError
+from tissue.errors import (
+    NumericalError,
+    TissueBusyError,
+    TissueError,
+)
 
 CHI_STAR = 2 * np.sqrt(6 * np.tan(np.pi / 6))
 
@@ -285,3 +291,66 @@ def _moved(t: tissue.Tissue, x: np.ndarray) -> tissue.Tissue:
     t = t.copy()
     t.vertices = x
     return t
+
+
+# -- success that is not, and errors that say what to do -------------------------------------------
+
+
+@pytest.mark.parametrize("solver", ["fire", "euler", "lbfgs", "newton"])
+def test_relax_refuses_a_self_intersecting_equilibrium(solver):
+    """hexagonal_patch(3, 3).relax(1.0, 5.0) converged onto a self-intersecting tissue (chi 5-10
+    fold it with every solver) and reported success; now it is a NumericalError naming the
+    crossing edges, the positions reached kept for inspection."""
+    t = tissue.hexagonal_patch(3, 3)
+    with pytest.raises(NumericalError, match="folded over itself: edges .* intersect"):
+        t.relax(1.0, 5.0, solver=solver, max_iter=200_000, tol=1e-6)
+    with pytest.raises(InvalidTissueError):
+        t.check_planar()
+
+
+def test_zero_length_edge_gives_finite_stress():
+    t = tissue.hexagonal_patch(2, 2)
+    e = t.edges()[0]
+    x = t.vertices
+    x[e[1]] = x[e[0]]
+    t.vertices = x
+    for s in (t.cell_stress(0.16, 3.7), t.cell_stress_eq5(0.16, 3.7), t.tissue_stress(0.16, 3.7)):
+        assert np.isfinite(s).all()
+    assert np.isfinite(t.forces(0.16, 3.7)).all() and np.isfinite(t.energy(0.16, 3.7))
+
+
+def test_busy_tissue_from_another_thread_says_so():
+    t = tissue.hexagonal_patch(60, 60)
+    x = t.vertices
+    t.vertices = x * 1.05  # far from equilibrium: a long relaxation
+    errors: list[BaseException] = []
+
+    def run():
+        try:
+            t.relax(0.16, 3.7, tol=1e-13, max_iter=4000)
+        except TissueError as exc:  # ConvergenceError is fine: the point is the other thread
+            errors.append(exc)
+
+    th = threading.Thread(target=run)
+    th.start()
+    seen = None
+    while th.is_alive() and seen is None:
+        try:
+            t.areas()
+        except TissueBusyError as exc:
+            seen = exc
+    th.join()
+    assert seen is not None, "the relaxation finished before the tissue was seen busy"
+    assert "in use by another thread" in str(seen)
+
+
+def test_hints_name_a_remedy_for_the_solver_in_use():
+    t = tissue.hexagonal_patch(3, 3)
+    with pytest.raises(NumericalError) as euler:
+        t.copy().relax(0.16, 3.7, solver="euler", dt=50.0)
+    assert "lower dt" in str(euler.value)
+    try:
+        t.copy().relax(0.16, 3.7, solver="fire", dt=40.0)
+    except NumericalError as fire:
+        assert "use FIRE" not in str(fire)
+    assert "nan" not in str(euler.value).lower().replace("non-finite", "")

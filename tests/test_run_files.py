@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import subprocess
 import sys
 import xml.etree.ElementTree as ET
 
@@ -15,8 +17,10 @@ import pytest
 from PIL import Image
 
 import tissue
+from conftest import ENV
 from tissue import plotting
 from tissue.cli import format_summary, main
+from tissue.io import folder_lock
 from tissue.tensile import load_frames, load_run, uniaxial_stretch
 
 #: A strip small enough for seconds, long enough to neck (T1s from stretch ~1.3).
@@ -371,3 +375,71 @@ def test_a_new_run_in_the_same_folder_replaces_the_old_frames_and_snapshots(tmp_
     uniaxial_stretch(**kw, snapshot_stretches=(1.08,), frames=tmp_path / "frames", frame_every=0.05).write(tmp_path)
     assert [f["step"] for f in load_frames(tmp_path, "frames")] == [0, 5, 10]
     assert [s["step"] for s in load_run(tmp_path).snapshots] == [8]
+
+
+# -- two runs, one --out: the folder's lock --------------------------------------------------------
+
+
+STRETCH = [
+    "-m",
+    "tissue",
+    "stretch",
+    "--length",
+    "4",
+    "--width",
+    "2",
+    "--step",
+    "0.05",
+    "--max-stretch",
+    "1.2",
+    "--snapshots",
+    "1.1",
+    "--no-figures",
+    "--quiet",
+]
+
+
+def test_a_second_run_into_a_folder_in_use_is_refused(tmp_path):
+    with folder_lock(tmp_path):
+        r = subprocess.run(
+            [sys.executable, *STRETCH, "--out", str(tmp_path)], capture_output=True, text=True, timeout=120, env=ENV
+        )
+    assert r.returncode == 2
+    assert f"in use by another run (pid {os.getpid()})" in r.stderr
+    assert not (tmp_path / "curve.csv").exists()
+
+
+def test_the_lock_is_released_and_a_fresh_run_clears_the_files_it_owns(tmp_path):
+    (tmp_path / "snapshots").mkdir()
+    stale = tmp_path / "snapshots" / "stretch_9.999.npz"
+    stale.write_bytes(b"an earlier run's snapshot")
+    mine = tmp_path / "notes.txt"
+    mine.write_text("not the run's")
+    r = subprocess.run(
+        [sys.executable, *STRETCH, "--out", str(tmp_path)], capture_output=True, text=True, timeout=120, env=ENV
+    )
+    assert r.returncode == 0, r.stderr
+    assert not stale.exists() and mine.exists()
+    assert [p.name for p in (tmp_path / "snapshots").iterdir()] == ["stretch_1.100.npz"]
+    with folder_lock(tmp_path):  # released at exit
+        pass
+
+
+def test_concurrent_runs_never_kill_each_other(tmp_path):
+    procs = [
+        subprocess.Popen(
+            [sys.executable, *STRETCH, "--out", str(tmp_path)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=ENV,
+        )
+        for _ in range(2)
+    ]
+    outs = [p.communicate(timeout=180) for p in procs]
+    codes = sorted(p.returncode for p in procs)
+    assert codes in ([0, 0], [0, 2]), outs  # both ran one after the other, or one was refused
+    for (_, err), p in zip(outs, procs):
+        assert "Traceback" not in err
+        if p.returncode == 2:
+            assert "in use by another run" in err

@@ -7,6 +7,8 @@ from __future__ import annotations
 import json
 import math
 import multiprocessing
+import subprocess
+import sys
 import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
@@ -14,6 +16,8 @@ from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 import numpy as np
 import pytest
 
+import tissue
+from conftest import ROOT
 from tissue import sweep, tensile
 from tissue.errors import InvalidParameterError
 from tissue.tensile import stretch_run
@@ -293,3 +297,51 @@ def test_a_custom_key_decides_what_is_already_done(tmp_path):
         )
     assert sorted(CALLS) == [4, 5]
     assert [r["note"] for r in table.rows] == ["second"] * 6  # the parameters are today's
+
+
+def test_ensemble_on_a_dask_scheduler(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with (
+        distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        out = tmp_path / "e.csv"
+        p = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "tissue",
+                "ensemble",
+                "--samples",
+                "2",
+                "--cells",
+                "20",
+                "--aspect",
+                "2",
+                "--step",
+                "0.02",
+                "--max-stretch",
+                "1.5",
+                "--quiet",
+                "--out",
+                str(out),
+                "--scheduler",
+                cluster.scheduler_address,
+            ],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            timeout=300,
+        )
+        assert p.returncode == 0, p.stderr[-2000:]
+        table = sweep.read_csv(out)
+        assert [r["seed"] for r in table.rows] == [0, 1] and not table.failed
+        # The worker's engine pool was sized to its one thread by the plugin, before any task.
+        assert list(client.run(tissue._core.set_num_threads, 7).values()) == [1]
+    p = subprocess.run(
+        [sys.executable, "-m", "tissue", "ensemble", "--scheduler", "tcp://127.0.0.1:1", "--workers", "2"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert p.returncode == 2 and "--workers sizes the local process pool" in p.stderr

@@ -12,8 +12,11 @@ import numpy as np
 import pytest
 
 import tissue
-from tissue import theory
+from tissue import sweep, theory
 from tissue.cli import main
+from tissue.errors import (
+    InvalidParameterError,
+)
 from tissue.tensile import StretchConfig, uniaxial_stretch
 
 # A short strip in clamped grips: on a strip this short the sliding grips' plateau is 27 % above
@@ -243,3 +246,54 @@ def test_localization_symmetry_is_high_for_a_neck_and_low_for_one_oblique_band()
         sym = measure.localization_symmetry(t0, t)
         assert (sym > 0.9) if expected == "neck" else (sym < 0.5), (expected, sym)
     assert np.isnan(measure.localization_symmetry(t0, t0.copy()))
+
+
+def test_tensile_test_refuses_tissues_it_cannot_grip():
+    a = tissue.hexagonal_patch(3, 2)
+    v, cells = a.vertices, a.cells
+    two = tissue.Tissue.from_polygons(np.vstack([v, v + [100.0, 0.0]]), [*cells, *[c + len(v) for c in cells]])
+    with pytest.raises(InvalidParameterError, match="2 pieces"):
+        tissue.uniaxial_stretch(tissue=two)
+    with pytest.raises(InvalidParameterError, match="periodic"):
+        tissue.uniaxial_stretch(tissue=tissue.hexagonal_periodic(4, 4))
+
+
+# -- the result: a short repr, tables as DataFrames, cell fields as xarray -------------------------
+
+
+def test_result_reprs_are_a_few_lines(tiny_run):
+    text = repr(tiny_run)
+    assert len(text) < 600 and len(text.splitlines()) <= 6, text
+    assert f"{tiny_run.summary['n_cells']} cells" in text and "lambda_T" in text
+    box = tissue.periodic_uniaxial(4, 4, step=0.02, max_stretch=1.1)
+    assert len(repr(box)) < 400 and "4 x 4 lattice" in repr(box)
+    table = sweep.SweepTable([{"a": i, "status": "ok"} for i in range(3)])
+    assert repr(table) == "SweepTable(3 rows: 3 ok, 0 failed; 2 columns: a, status)"
+    modes = tissue.stability.lowest_modes(tissue.hexagonal_patch(3, 3), 0.16, 3.7, k=2)
+    assert len(repr(modes)) < 200
+
+
+def test_tables_as_dataframes(tiny_run):
+    pd = pytest.importorskip("pandas")
+    curve = tiny_run.curve_frame()
+    assert list(curve.columns) == list(tiny_run.curve) and len(curve) == len(tiny_run.curve["step"])
+    assert np.array_equal(curve["stress"].to_numpy(), tiny_run.curve["stress"])
+    ev = tiny_run.events_frame()
+    assert len(ev) == len(tiny_run.events["step"]) and isinstance(ev["kind"].dtype, pd.CategoricalDtype)
+    table = sweep.SweepTable([{"chi": 3.6, "s_T": 0.05, "status": "ok"}, {"chi": 3.7, "s_T": None, "status": "failed"}])
+    df = table.to_pandas()
+    assert list(df.columns) == table.columns and np.isnan(df["s_T"][1])
+    box = tissue.periodic_uniaxial(4, 4, step=0.02, max_stretch=1.1).to_frame()
+    assert {"stretch", "stress", "sigma_xx", "t1_count"} <= set(box.columns)
+
+
+def test_cell_fields_as_an_xarray_dataset(tiny_run):
+    pytest.importorskip("xarray")
+    ds = tiny_run.cell_dataset()
+    assert dict(ds.sizes) == {"stretch": len(tiny_run.snapshots), "cell": tiny_run.initial.n_cells}
+    assert np.allclose(
+        ds["sigma_xx"].sel(stretch=tiny_run.snapshots[1]["stretch"]), tiny_run.snapshots[1]["cell_stress"][:, 0, 0]
+    )
+    assert ds["sigma_xx"].attrs["units"] == "K_A A0" and list(ds["step"].values) == [
+        s["step"] for s in tiny_run.snapshots
+    ]

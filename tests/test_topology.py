@@ -17,7 +17,11 @@ from hypothesis import strategies as st
 
 import tissue
 from conftest import CHI, KAPPA, hex_patches, perturbed, random_tissues
-from tissue.errors import InternalError
+from tissue.errors import (
+    InternalError,
+    InvalidParameterError,
+    TopologyError,
+)
 
 T1_KINDS = ("bulk", "boundary_edge", "boundary_end")
 # A T1 on the new edge undoes a T1: the squeezed-out boundary cell comes back, and vice versa.
@@ -736,3 +740,19 @@ def test_ten_thousand_random_transitions(request):
             except InternalError as exc:  # a Rust panic: always a bug
                 pytest.fail(f"panic after {done} transitions: {exc}")
     assert solves > 100 and scene_events > 100
+
+
+def _bulk_edge(t: tissue.Tissue) -> int:
+    return next(e for e in range(t.n_edges) if t.classify_edge(e) == "bulk")
+
+
+def test_t1_that_would_fold_the_tissue_is_refused_and_undone():
+    t = tissue.hexagonal_patch(4, 4)
+    before = (t.vertices.copy(), [c.copy() for c in t.cells])
+    with pytest.raises(TopologyError, match="unchanged"):
+        t.t1(_bulk_edge(t), new_length=10)
+    assert np.array_equal(t.vertices, before[0]) and all(np.array_equal(a, b) for a, b in zip(t.cells, before[1]))
+    with pytest.raises(InvalidParameterError, match="new_length"):
+        t.t1(_bulk_edge(t), new_length=1e-12)
+    assert t.t1(_bulk_edge(t), new_length=0.15)["kind"] == "bulk"
+    t.check_planar()

@@ -8,7 +8,10 @@ import numpy as np
 import pytest
 
 import tissue
-from tissue import InvalidParameterError, InvalidTissueError
+from conftest import python_child
+from tissue import InvalidParameterError, InvalidTissueError, _core
+from tissue._validate import available_memory
+from tissue.errors import TissueError
 
 SQUARE = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=float)
 # Two unit squares side by side: vertices 0-5, cells ccw.
@@ -136,3 +139,182 @@ def test_setting_bad_vertices_is_refused():
         t.vertices = np.zeros((3, 2))
     with pytest.raises(InvalidTissueError):
         t.vertices = np.full((t.n_vertices, 2), np.nan)
+
+
+# -- large requests: refused before allocating, never an abort (issue #14) -------------------------
+
+
+def test_huge_patch_is_refused_not_aborted():
+    """hexagonal_patch(100000, 100000) used to abort the interpreter (SIGABRT, 240 GB)."""
+    r = python_child("""
+        import tissue
+        try:
+            tissue.hexagonal_patch(100000, 100000)
+        except tissue.InvalidParameterError as exc:
+            print("refused:", exc)
+    """)
+    assert r.returncode == 0, r.stderr
+    assert "refused:" in r.stdout and "100000 x 100000" in r.stdout
+
+
+@pytest.mark.parametrize(
+    "build",
+    [
+        lambda: tissue.hexagonal_periodic(2**32, 2**32),
+        lambda: tissue.hexagonal_periodic_rotated(2**32, 2**32),
+        lambda: tissue.hexagonal_patch(2**70, 1),
+        lambda: tissue.hexagonal_patch(2**33, 2**33),
+        lambda: tissue.hexagonal_strip(2**32 * 1.87, 2**32 * 1.24),
+        lambda: tissue.hexagonal_strip(1e300, 1.0),
+    ],
+)
+def test_sizes_that_wrap_are_refused(build):
+    with pytest.raises(InvalidParameterError, match="too large|would need"):
+        build()
+
+
+def test_a_request_beyond_available_memory_names_what_it_needs():
+    cols = rows = 7000  # 4.9e7 cells, under the cap: ~44 GB
+    free = available_memory()
+    if free is None or free > cols * rows * _core.BYTES_PER_CELL:
+        pytest.skip("this machine has the memory for it")
+    with pytest.raises(InvalidParameterError, match=r"would need about .* GiB .* available"):
+        tissue.hexagonal_patch(cols, rows)
+
+
+def test_overflowing_cells_are_refused():
+    square = [[0, 1, 2, 3]]
+    for scale in (1e155, 1e101):
+        v = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=float) * scale
+        with pytest.raises(InvalidTissueError, match="too large|beyond"):
+            tissue.Tissue.from_polygons(v, square)
+    v = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=float) * 1e40  # large but finite energy
+    assert np.isfinite(tissue.Tissue.from_polygons(v, square).energy(0.16, 3.7))
+
+
+# -- validation stays near-linear far from the origin ----------------------------------------------
+
+
+def test_coincident_vertices_are_found_far_from_the_origin():
+    t = tissue.hexagonal_patch(3, 3)
+    for offset in (1e11, 1e14, -3e12):
+        v = t.vertices + offset
+        tissue.Tissue.from_polygons(v, t.cells)  # valid, and not quadratic (Rust test: bin sizes)
+        v[5] = v[4]  # coincident far from the origin: found (the hash used to saturate)
+        with pytest.raises(InvalidTissueError):
+            tissue.Tissue.from_polygons(v, t.cells)
+
+
+def test_far_apart_pieces_are_validated():
+    a = tissue.hexagonal_patch(4, 4)
+    v, cells = a.vertices, a.cells
+    both = tissue.Tissue.from_polygons(np.vstack([v, v + 1e11]), [*cells, *[c + len(v) for c in cells]])
+    assert both.topology() == (2, 0)
+    w = np.vstack([v, v + 1e11])
+    far = next(c for c in cells if 3 not in c)
+    w[len(v) + 3] = w[len(v) + far].mean(axis=0)  # a vertex moved into another cell of the far piece
+    with pytest.raises(InvalidTissueError):
+        tissue.Tissue.from_polygons(w, [*cells, *[c + len(v) for c in cells]])
+
+
+# -- unclear or missing errors: each a TissueError naming the argument -----------------------------
+
+
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda t: t.t1(2**70), "edge"),
+        (lambda t: t.t1(-1), "edge"),
+        (lambda t: t.t1(10**6), "out of range"),
+        (lambda t: t.classify_edge(0, fixed=[10**6]), "fixed entry 1000000 out of range"),
+        (lambda t: t.t1(0, fixed=[2**70]), "fixed"),
+        (lambda t: t.t1(0, fixed=[-3]), "fixed"),
+        (lambda t: t.relax(0.16, 3.7, max_iter=2**70), "max_iter"),
+        (lambda t: t.relax(0.16, 3.7, max_iter=1.5), "max_iter"),
+        (lambda t: t.relax(0.16, 3.7, max_iter=True), "max_iter"),
+        (lambda t: t.relax(0.16, 3.7, max_iter=-1), "max_iter"),
+        (
+            lambda t: t.relax(0.16, 3.7, fixed=np.ma.masked_array(np.zeros((t.n_vertices, 2), bool), mask=True)),
+            "masked",
+        ),
+        (lambda t: tissue.Scene(t, 0.16, 3.7).solve(step=2**70), "step"),
+        (lambda t: tissue.Scene(t, 0.16, 3.7).set_group("g", [t.n_vertices]), "out of range"),
+    ],
+)
+def test_bad_arguments_are_tissue_errors(call, match):
+    t = tissue.hexagonal_patch(3, 3)
+    with pytest.raises(TissueError, match=match):
+        call(t)
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: tissue.RelaxOptions(max_iter=True),
+        lambda: tissue.RelaxOptions(max_iter=2.0),
+        lambda: tissue.RelaxOptions(max_iter=2**64),
+        lambda: tissue.T1Options(max_per_solve=False),
+        lambda: tissue.BoxOptions(max_iter=2**70),
+    ],
+)
+def test_count_options_refuse_bools_floats_and_overflow(make):
+    with pytest.raises(InvalidParameterError):
+        make()
+
+
+def test_nan_displacement_is_refused():
+    t = tissue.hexagonal_patch(3, 3)
+    s = tissue.Scene(t, 0.16, 3.7)
+    s.set_group("g", [0, 1])
+    for dx, dy in ((np.nan, 0.0), (0.0, np.inf)):
+        with pytest.raises(InvalidParameterError, match="finite"):
+            s.move_group("g", dx, dy)
+
+
+def test_masked_vertices_are_refused():
+    t = tissue.hexagonal_patch(2, 2)
+    v = np.ma.masked_array(t.vertices, mask=np.zeros_like(t.vertices, bool))
+    v.mask[0, 0] = True
+    with pytest.raises(InvalidTissueError, match="masked"):
+        tissue.Tissue.from_polygons(v, t.cells)
+    with pytest.raises(InvalidTissueError, match="masked"):
+        t.vertices = v
+
+
+def test_huge_image_shifts_are_refused():
+    t = tissue.hexagonal_periodic(2, 2)
+    v, cells = t.vertices, t.cells
+    images = [np.zeros((len(c), 2), np.int64) for c in cells]
+    images[0][0] = (2**40, 0)
+    with pytest.raises(InvalidTissueError, match="image"):
+        tissue.from_periodic_polygons(v, cells, images, t.periodic_box())
+
+
+# -- typos: answered with the nearest valid name ---------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "call, nearest",
+    [
+        (lambda: tissue.uniaxial_stretch(lenght=8), "'length'"),
+        (lambda: tissue.uniaxial_stretch(progres=True), "'progress'"),
+        (lambda: tissue.Scene(tissue.hexagonal_strip(4, 2), 0.16, 3.7, tole=1e-8), "'tol'"),
+        (lambda: tissue.Scene(tissue.hexagonal_strip(4, 2), 0.16, 3.7, d_T=0.1), "'d_t'"),
+        (lambda: tissue.hexagonal_strip(4, 2).relax(0.16, 3.7, solvr="fire"), "'solver'"),
+        (
+            lambda: tissue.RelaxOptions(max_iters=10) if False else tissue.params.relax_options(max_iters=10),
+            "'max_iter'",
+        ),
+        (lambda: tissue.tensile.stretch_run({"lenght": 8}), "'length'"),
+        (lambda: tissue.disorder.sample_run({"n_cell": 8}), "'n_cells'"),
+        (lambda: tissue.periodic_uniaxial(col=4), "'cols'"),
+    ],
+)
+def test_an_unknown_keyword_names_the_nearest_valid_one(call, nearest):
+    with pytest.raises(InvalidParameterError, match=f"unknown .*did you mean {nearest}"):
+        call()
+
+
+def test_an_unknown_keyword_far_from_any_lists_the_valid_ones():
+    with pytest.raises(InvalidParameterError, match="the valid ones are .*solver.*tol"):
+        tissue.hexagonal_strip(4, 2).relax(0.16, 3.7, zzz=1)

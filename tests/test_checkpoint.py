@@ -4,11 +4,13 @@ and contradictory options are refused with a clear error."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
 import subprocess
 import sys
+import textwrap
 import threading
 import time
 from pathlib import Path
@@ -17,8 +19,13 @@ import numpy as np
 import pytest
 
 import tissue
+from conftest import ENV
+from tissue.errors import (
+    CheckpointError,
+    InvalidParameterError,
+    RunInterrupted,
+)
 from tissue.io import checkpoints as checkpoint
-from tissue.errors import InvalidParameterError, RunInterrupted
 from tissue.tensile import CURVE_COLUMNS, uniaxial_stretch
 
 # A short strip that rearranges from stretch ~1.45 on: a few seconds per run.
@@ -98,13 +105,37 @@ def test_sigint_mid_solve_rolls_back_to_the_last_step(reference, tmp_path):
 
 
 def _cli(out: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "tissue", "stretch", "--length", "12", "--width", "4", "--step", "0.002",
-            "--max-stretch", "1.9", "--grip", "clamp", "--snapshots", "1.3,1.6,1.8", "--no-figures", "--quiet", "--out", str(out), *extra]
+    return [
+        sys.executable,
+        "-m",
+        "tissue",
+        "stretch",
+        "--length",
+        "12",
+        "--width",
+        "4",
+        "--step",
+        "0.002",
+        "--max-stretch",
+        "1.9",
+        "--grip",
+        "clamp",
+        "--snapshots",
+        "1.3,1.6,1.8",
+        "--no-figures",
+        "--quiet",
+        "--out",
+        str(out),
+        *extra,
+    ]
 
 
 def _outputs(out: Path) -> dict[str, bytes]:
-    files = {p.relative_to(out).as_posix(): p.read_bytes() for p in sorted(out.rglob("*"))
-             if p.is_file() and p.name != tissue.io.atomic.LOCK_NAME}  # the lock holds the pid: not a result
+    files = {
+        p.relative_to(out).as_posix(): p.read_bytes()
+        for p in sorted(out.rglob("*"))
+        if p.is_file() and p.name != tissue.io.atomic.LOCK_NAME
+    }  # the lock holds the pid: not a result
     summary = json.loads(files.pop("summary.json"))
     for k in NOT_RESULTS:
         summary.pop(k, None)
@@ -123,10 +154,8 @@ def test_sigkill_then_resume_is_bitwise(tmp_path):
     try:
         while step < 380 and time.monotonic() < deadline and proc.poll() is None:
             time.sleep(0.05)
-            try:
+            with contextlib.suppress(tissue.CheckpointError):  # not written yet
                 step = checkpoint.read(ck, "stretch")[0]["step"]
-            except tissue.CheckpointError:
-                pass  # not written yet
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait()
@@ -211,8 +240,26 @@ def test_sigkill_of_an_ensemble_then_resume_gives_the_same_table(tmp_path):
     from tissue import sweep
 
     def cmd(out: Path, *extra: str) -> list[str]:
-        return [sys.executable, "-m", "tissue", "ensemble", "--samples", "6", "--cells", "60", "--aspect", "2",
-                "--step", "0.005", "--workers", "1", "--quiet", "--out", str(out), *extra]
+        return [
+            sys.executable,
+            "-m",
+            "tissue",
+            "ensemble",
+            "--samples",
+            "6",
+            "--cells",
+            "60",
+            "--aspect",
+            "2",
+            "--step",
+            "0.005",
+            "--workers",
+            "1",
+            "--quiet",
+            "--out",
+            str(out),
+            *extra,
+        ]
 
     ref, killed = tmp_path / "ref.csv", tmp_path / "killed.csv"
     subprocess.run(cmd(ref), check=True, timeout=600)
@@ -231,8 +278,10 @@ def test_sigkill_of_an_ensemble_then_resume_gives_the_same_table(tmp_path):
     subprocess.run(cmd(killed, "--resume"), check=True, timeout=600)
 
     def results(path: Path) -> list[dict]:
-        return [{k: repr(v) for k, v in r.items() if k not in ("seconds", "wall_seconds")}  # repr: nan == nan
-                for r in sweep.read_csv(path).rows]
+        return [
+            {k: repr(v) for k, v in r.items() if k not in ("seconds", "wall_seconds")}  # repr: nan == nan
+            for r in sweep.read_csv(path).rows
+        ]
 
     assert results(killed) == results(ref)
 
@@ -256,3 +305,70 @@ def test_newton_with_stability_resumes_bit_for_bit(tmp_path):
     for c in whole.curve:
         assert whole.curve[c].tobytes() == resumed.curve[c].tobytes(), c
     assert whole.final.vertices.tobytes() == resumed.final.vertices.tobytes()
+
+
+# -- interrupts and damaged state ------------------------------------------------------------------
+
+
+def test_damaged_checkpoint_headers_are_checkpoint_errors(tmp_path):
+    ck = tmp_path / "ck.npz"
+    tissue.uniaxial_stretch(length=4.0, width=2.0, step=0.05, max_stretch=1.1, checkpoint=ck)
+    data = ck.read_bytes()
+    for where in (b"{'descr'", b"'shape'"):  # the .npy header's dict: tokenize / syntax errors
+        at = data.find(where)
+        if at < 0:
+            continue
+        bad = bytearray(data)
+        bad[at : at + 3] = b'("\x00'
+        ck.write_bytes(bytes(bad))
+        with pytest.raises(CheckpointError):
+            tissue.io.checkpoints.read(ck, "stretch")
+    with pytest.raises(CheckpointError, match="folder"):
+        tissue.io.checkpoints.read(tmp_path, "stretch")
+
+
+def test_ctrl_c_stops_a_loop_of_tensile_tests():
+    """Ctrl-C used to return an interrupted result and let the loop go on; now the run raises
+    RunInterrupted (a KeyboardInterrupt) with the partial result attached."""
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            textwrap.dedent("""
+        import tissue
+        n = 0
+        try:
+            for i in range(1000):
+                tissue.uniaxial_stretch(length=6.0, width=3.0, step=0.002, max_stretch=1.6,
+                                        progress=lambda rec: print("step", flush=True) if rec["step"] == 1 else None)
+                n += 1
+        except tissue.errors.RunInterrupted as exc:
+            print("stopped after", n, "runs; partial steps", exc.result.summary["steps"], flush=True)
+    """),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
+    assert p.stdout.readline().strip() == "step"
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 0, err
+    assert "stopped after 0 runs" in out
+
+
+def test_run_interrupted_is_a_keyboard_interrupt():
+    assert issubclass(RunInterrupted, KeyboardInterrupt)
+
+
+def test_a_scene_state_is_refused_for_another_tissue_with_the_same_keys():
+    """Two builds of one strip have the same vertex keys, so a key check alone accepted the
+    state of either for the other; the state now carries the tissue's fingerprint."""
+    a, b = tissue.hexagonal_strip(6.0, 3.0), tissue.hexagonal_strip(6.0, 3.0)
+    b.vertices = b.vertices * 1.01
+    scene = tissue.Scene(a, tissue.params.vertex_model(0.16, 3.7))
+    state = scene.to_state()
+    tissue.Scene.from_state(state, a)
+    with pytest.raises(tissue.InvalidTissueError, match="saved with another tissue"):
+        tissue.Scene.from_state(state, b)

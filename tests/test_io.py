@@ -8,8 +8,11 @@ meshio with its per-cell fields.
 from __future__ import annotations
 
 import dataclasses
+import errno
+import hashlib
 import json
 import os
+import subprocess
 import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -21,9 +24,16 @@ import pytest
 from hypothesis import given, settings
 
 import tissue
-from conftest import CHI, KAPPA, random_tissues
+from conftest import CHI, KAPPA, python_child, random_tissues
 from tissue import io
-from tissue.errors import InvalidParameterError, InvalidTissueError
+from tissue.errors import (
+    InvalidParameterError,
+    InvalidTissueError,
+    StorageError,
+    TissueFileNotFoundError,
+)
+from tissue.io import atomic
+from tissue.io import snapshots as snap_io
 
 SNAPSHOT_SUFFIXES = (".npz", ".h5", ".hdf5")
 
@@ -32,8 +42,9 @@ SNAPSHOT_SUFFIXES = (".npz", ".h5", ".hdf5")
 def run() -> tissue.StretchResult:
     # About 0.1 s: 28 cells, three snapshots, a few T1s after stretch 1.36 (clamped grips:
     # in the default sliding ones this strip has none before 1.4).
-    return tissue.uniaxial_stretch(length=8, width=4, step=0.01, max_stretch=1.6, grip="clamp",
-                                   snapshot_stretches=(1.0, 1.2, 1.4))
+    return tissue.uniaxial_stretch(
+        length=8, width=4, step=0.01, max_stretch=1.6, grip="clamp", snapshot_stretches=(1.0, 1.2, 1.4)
+    )
 
 
 def sample_events(n: int = 3) -> dict[str, np.ndarray]:
@@ -68,8 +79,15 @@ def topology_changing_frames() -> list[dict]:
     frames.append({"stretch": 1.1, "step": 5, "tissue": t.copy(), "rearranged": np.arange(t.n_cells) % 2 == 0})
     bulk = next(e for e in range(t.n_edges) if t.classify_edge(e) == "bulk")
     t.t1(bulk)
-    frames.append({"stretch": 1.25, "step": 9, "tissue": t.copy(), "cell_stress": t.cell_stress(KAPPA, CHI),
-                   "rearranged": np.ones(t.n_cells, dtype=bool)})
+    frames.append(
+        {
+            "stretch": 1.25,
+            "step": 9,
+            "tissue": t.copy(),
+            "cell_stress": t.cell_stress(KAPPA, CHI),
+            "rearranged": np.ones(t.n_cells, dtype=bool),
+        }
+    )
     assert frames[0]["tissue"].n_vertices != frames[1]["tissue"].n_vertices
     assert not np.array_equal(frames[1]["tissue"].side_counts(), frames[2]["tissue"].side_counts())
     return frames
@@ -81,15 +99,34 @@ def topology_changing_frames() -> list[dict]:
 @pytest.mark.parametrize("suffix", SNAPSHOT_SUFFIXES)
 def test_snapshot_round_trip_with_every_field(tmp_path, run, suffix):
     snap = run.snapshots[-1]
-    meta = {"stretch": snap["stretch"], "step": snap["step"], "kappa": np.float64(0.16), "n": np.int64(3),
-            "grid": np.arange(3), "note": "ü"}
-    path = io.save(tmp_path / f"snap{suffix}", snap["tissue"], cell_stress=snap["cell_stress"], meta=meta,
-                   events=run.events, rearranged=snap["rearranged"])
+    meta = {
+        "stretch": snap["stretch"],
+        "step": snap["step"],
+        "kappa": np.float64(0.16),
+        "n": np.int64(3),
+        "grid": np.arange(3),
+        "note": "ü",
+    }
+    path = io.save(
+        tmp_path / f"snap{suffix}",
+        snap["tissue"],
+        cell_stress=snap["cell_stress"],
+        meta=meta,
+        events=run.events,
+        rearranged=snap["rearranged"],
+    )
     t, extra = io.load_snapshot(path)
     same_tissue(t, snap["tissue"])
     np.testing.assert_array_equal(extra["cell_stress"], snap["cell_stress"])
     np.testing.assert_array_equal(extra["rearranged"], snap["rearranged"])
-    assert extra["meta"] == {"stretch": snap["stretch"], "step": snap["step"], "kappa": 0.16, "n": 3, "grid": [0, 1, 2], "note": "ü"}
+    assert extra["meta"] == {
+        "stretch": snap["stretch"],
+        "step": snap["step"],
+        "kappa": 0.16,
+        "n": 3,
+        "grid": [0, 1, 2],
+        "note": "ü",
+    }
     same_events(extra["events"], run.events)
     same_tissue(tissue.load(path), snap["tissue"])
 
@@ -115,7 +152,9 @@ def test_random_tissues_round_trip_bit_exact_in_both_formats(t):
 
 def test_hdf5_snapshot_layout(tmp_path, strip):
     """The documented layout, read with plain h5py."""
-    path = io.save(tmp_path / "s.h5", strip, cell_stress=strip.cell_stress(KAPPA, CHI), meta={"a": 1}, events=sample_events())
+    path = io.save(
+        tmp_path / "s.h5", strip, cell_stress=strip.cell_stress(KAPPA, CHI), meta={"a": 1}, events=sample_events()
+    )
     with h5py.File(path, "r") as f:
         assert f.attrs["format"] == "tissue-snapshot" and f.attrs["version"] == io.VERSION
         assert json.loads(f.attrs["meta"]) == {"a": 1}
@@ -202,7 +241,9 @@ def _bad_h5_offsets(tmp, strip):
 
 
 def _bad_h5_attr_traj(tmp, t, **attrs):
-    p = io.write_trajectory(tmp / "t.h5", [{"stretch": 1.0, "step": 0, "tissue": t}, {"stretch": 1.1, "step": 1, "tissue": t}])
+    p = io.write_trajectory(
+        tmp / "t.h5", [{"stretch": 1.0, "step": 0, "tissue": t}, {"stretch": 1.1, "step": 1, "tissue": t}]
+    )
     with h5py.File(p, "a") as f:
         for k, v in attrs.items():
             f.attrs[k] = v
@@ -222,37 +263,95 @@ def _clockwise_cell(tmp, strip):
 
 
 BAD_FILES = {
-    "truncated npz": (lambda tmp, t: _truncate(io.save(tmp / "s.npz", t)), r"not a readable tissue (file|snapshot) \(\.npz; truncated or corrupt\?\)"),
-    "truncated h5": (lambda tmp, t: _truncate(io.save(tmp / "s.h5", t, cell_stress=t.cell_stress(KAPPA, CHI))),
-                     r"does not match the SHA-256 checksum written with it \(truncated or corrupt file\)"),
-    "truncated trajectory": (lambda tmp, t: _truncate(io.write_trajectory(tmp / "t.h5", [{"stretch": 1.0, "step": 0, "tissue": t}] * 3), 0.8),
-                             r"does not match the SHA-256 checksum written with it \(truncated or corrupt file\)"),
-    "random bytes": (lambda tmp, t: _write(tmp / "r.npz", np.random.default_rng(0).bytes(4096)),
-                     r"neither \.npz \(zip\) nor HDF5 \(a binary file starting with b'"),
-    "text file": (lambda tmp, t: _write(tmp / "t.h5", b"vertices,cells\n0,1\n"), r"neither \.npz \(zip\) nor HDF5 \(a text file starting with b'vertices"),
+    "truncated npz": (
+        lambda tmp, t: _truncate(io.save(tmp / "s.npz", t)),
+        r"not a readable tissue (file|snapshot) \(\.npz; truncated or corrupt\?\)",
+    ),
+    "truncated h5": (
+        lambda tmp, t: _truncate(io.save(tmp / "s.h5", t, cell_stress=t.cell_stress(KAPPA, CHI))),
+        r"does not match the SHA-256 checksum written with it \(truncated or corrupt file\)",
+    ),
+    "truncated trajectory": (
+        lambda tmp, t: _truncate(
+            io.write_trajectory(tmp / "t.h5", [{"stretch": 1.0, "step": 0, "tissue": t}] * 3), 0.8
+        ),
+        r"does not match the SHA-256 checksum written with it \(truncated or corrupt file\)",
+    ),
+    "random bytes": (
+        lambda tmp, t: _write(tmp / "r.npz", np.random.default_rng(0).bytes(4096)),
+        r"neither \.npz \(zip\) nor HDF5 \(a binary file starting with b'",
+    ),
+    "text file": (
+        lambda tmp, t: _write(tmp / "t.h5", b"vertices,cells\n0,1\n"),
+        r"neither \.npz \(zip\) nor HDF5 \(a text file starting with b'vertices",
+    ),
     "empty file": (lambda tmp, t: _write(tmp / "e.npz", b""), r"neither \.npz \(zip\) nor HDF5 \(an empty file\)"),
     "h5 without format": (_bad_h5_no_format, r"is an HDF5 file but not a tissue file \(no 'format' attribute\)"),
-    "h5 foreign format": (lambda tmp, t: _bad_h5_attr(tmp, t, format="mesh"), r"has format 'mesh'; expected 'tissue-snapshot'"),
-    "h5 newer version": (lambda tmp, t: _bad_h5_attr(tmp, t, version=io.VERSION + 1), rf"snapshot version {io.VERSION + 1}; this tissue reads up to {io.VERSION}"),
-    "npz newer version": (lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), version=np.array(io.VERSION + 1)),
-                          rf"snapshot version {io.VERSION + 1}; this tissue reads up to {io.VERSION}"),
-    "npz version not an integer": (lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), version=np.array("one")), r"snapshot version must be an integer, got 'one'"),
-    "trajectory newer version": (lambda tmp, t: _bad_h5_attr_traj(tmp, t, version=io.TRAJECTORY_VERSION + 1),
-                                 rf"trajectory version {io.TRAJECTORY_VERSION + 1}; this tissue reads up to"),
-    "npz without format": (lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), format=None), r"not a tissue snapshot \(no format='tissue-snapshot' field\)"),
-    "npz missing field": (lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), cell_vertices=None), r"lacks the field 'cell_vertices'"),
-    "npz inconsistent offsets": (lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), cell_offsets=np.array([0, 3, 2, 9])),
-                                 r"cell_offsets is inconsistent with cell_vertices: it decreases at cell 1 \(cell_offsets\[1\] = 3 > cell_offsets\[2\] = 2\)"),
-    "npz offsets past the end": (lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), cell_offsets=t._core.cells_csr()[0].astype(np.int64) + 1),
-                                 r"cell_offsets is inconsistent with cell_vertices: it starts at 1, not 0"),
-    "h5 inconsistent offsets": (_bad_h5_offsets, r"cell_offsets is inconsistent with cell_vertices: it decreases at cell 3"),
-    "npz offsets short of the end": (lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), cell_offsets=t._core.cells_csr()[0][:-1].astype(np.int64)),
-                                     r"cell_offsets is inconsistent with cell_vertices: it ends at \d+ but cell_vertices has \d+ entries"),
-    "npz float indices": (lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), cell_vertices=np.zeros(5)), r"cell_vertices must be a 1-D integer array"),
-    "npz stress shape": (lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), cell_stress=np.zeros((1, 2, 2))), r"cell_stress must be a \(\d+, 2, 2\) float array"),
-    "npz bad meta": (lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), meta=np.array("{not json")), r"meta is not valid JSON"),
+    "h5 foreign format": (
+        lambda tmp, t: _bad_h5_attr(tmp, t, format="mesh"),
+        r"has format 'mesh'; expected 'tissue-snapshot'",
+    ),
+    "h5 newer version": (
+        lambda tmp, t: _bad_h5_attr(tmp, t, version=io.VERSION + 1),
+        rf"snapshot version {io.VERSION + 1}; this tissue reads up to {io.VERSION}",
+    ),
+    "npz newer version": (
+        lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), version=np.array(io.VERSION + 1)),
+        rf"snapshot version {io.VERSION + 1}; this tissue reads up to {io.VERSION}",
+    ),
+    "npz version not an integer": (
+        lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), version=np.array("one")),
+        r"snapshot version must be an integer, got 'one'",
+    ),
+    "trajectory newer version": (
+        lambda tmp, t: _bad_h5_attr_traj(tmp, t, version=io.TRAJECTORY_VERSION + 1),
+        rf"trajectory version {io.TRAJECTORY_VERSION + 1}; this tissue reads up to",
+    ),
+    "npz without format": (
+        lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), format=None),
+        r"not a tissue snapshot \(no format='tissue-snapshot' field\)",
+    ),
+    "npz missing field": (
+        lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), cell_vertices=None),
+        r"lacks the field 'cell_vertices'",
+    ),
+    "npz inconsistent offsets": (
+        lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), cell_offsets=np.array([0, 3, 2, 9])),
+        r"cell_offsets is inconsistent with cell_vertices: it decreases at cell 1 \(cell_offsets\[1\] = 3 > cell_offsets\[2\] = 2\)",
+    ),
+    "npz offsets past the end": (
+        lambda tmp, t: _rewrite_npz(
+            io.save(tmp / "s.npz", t), cell_offsets=t._core.cells_csr()[0].astype(np.int64) + 1
+        ),
+        r"cell_offsets is inconsistent with cell_vertices: it starts at 1, not 0",
+    ),
+    "h5 inconsistent offsets": (
+        _bad_h5_offsets,
+        r"cell_offsets is inconsistent with cell_vertices: it decreases at cell 3",
+    ),
+    "npz offsets short of the end": (
+        lambda tmp, t: _rewrite_npz(
+            io.save(tmp / "s.npz", t), cell_offsets=t._core.cells_csr()[0][:-1].astype(np.int64)
+        ),
+        r"cell_offsets is inconsistent with cell_vertices: it ends at \d+ but cell_vertices has \d+ entries",
+    ),
+    "npz float indices": (
+        lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), cell_vertices=np.zeros(5)),
+        r"cell_vertices must be a 1-D integer array",
+    ),
+    "npz stress shape": (
+        lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), cell_stress=np.zeros((1, 2, 2))),
+        r"cell_stress must be a \(\d+, 2, 2\) float array",
+    ),
+    "npz bad meta": (
+        lambda tmp, t: _rewrite_npz(io.save(tmp / "s.npz", t), meta=np.array("{not json")),
+        r"meta is not valid JSON",
+    ),
     "npz clockwise cell": (_clockwise_cell, r"s\.npz: .*cell 2"),
-    "trajectory frame count": (lambda tmp, t: _bad_h5_attr_traj(tmp, t, n_frames=5), r"n_frames = 5 but the file holds 2 frames \(incomplete write\?\)"),
+    "trajectory frame count": (
+        lambda tmp, t: _bad_h5_attr_traj(tmp, t, n_frames=5),
+        r"n_frames = 5 but the file holds 2 frames \(incomplete write\?\)",
+    ),
 }
 
 
@@ -403,7 +502,12 @@ def test_tensile_run_exported_to_vtk_reads_back_with_its_fields(tmp_path, run):
         assert vtu.is_file() and vtu.suffix == ".vtu"
         check_vtu(vtu, snap)
     assert any(s["rearranged"].any() for s in run.snapshots)
-    assert sorted(p.name for p in pvd.parent.iterdir()) == ["run.pvd", "run_000000.vtu", "run_000001.vtu", "run_000002.vtu"]
+    assert sorted(p.name for p in pvd.parent.iterdir()) == [
+        "run.pvd",
+        "run_000000.vtu",
+        "run_000001.vtu",
+        "run_000002.vtu",
+    ]
 
 
 def test_vtk_export_of_a_trajectory_file_with_changing_topology(tmp_path):
@@ -419,7 +523,7 @@ def test_vtk_export_of_a_trajectory_file_with_changing_topology(tmp_path):
 
 def test_vtk_export_of_one_tissue(tmp_path):
     t = tissue.voronoi_tissue(30, 2.0, seed=3)  # mixed side counts
-    (ts, vtu), = parse_pvd(io.export_vtk(tmp_path / "one.pvd", t))
+    ((ts, vtu),) = parse_pvd(io.export_vtk(tmp_path / "one.pvd", t))
     assert ts == 1.0
     check_vtu(vtu, {"tissue": t})
     assert len(meshio.read(vtu).cells) > 1
@@ -457,12 +561,15 @@ def test_periodic_snapshots_keep_the_box_and_images(tmp_path, suffix):
     assert periodic.periodic_box(traj[0]["tissue"]) == periodic.periodic_box(t)
 
 
-@pytest.mark.parametrize("damage, message", [
-    ("no images", "needs both"),
-    ("images shape", "corner_images must be"),
-    ("box shape", "periodic_box must be"),
-    ("wrong image", "twin|tile|area|shift|cover"),
-])
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        ("no images", "needs both"),
+        ("images shape", "corner_images must be"),
+        ("box shape", "periodic_box must be"),
+        ("wrong image", "twin|tile|area|shift|cover"),
+    ],
+)
 def test_bad_periodic_fields_are_refused(tmp_path, damage, message):
     t = _sheared_periodic()
     path = io.save(tmp_path / "p.npz", t)
@@ -481,15 +588,20 @@ def test_bad_periodic_fields_are_refused(tmp_path, damage, message):
         io.load(path)
 
 
-@pytest.mark.parametrize("damage, message", [
-    ("drop a frame", "n_frames = 3 but the file holds 2"),
-    ("drop stretch", "lacks the 'stretch' attribute"),
-    ("newer version", "version"),
-    ("frame not a tissue", "cell_offsets"),
-])
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        ("drop a frame", "n_frames = 3 but the file holds 2"),
+        ("drop stretch", "lacks the 'stretch' attribute"),
+        ("newer version", "version"),
+        ("frame not a tissue", "cell_offsets"),
+    ],
+)
 def test_bad_npz_trajectories_are_refused(tmp_path, damage, message):
     t = tissue.hexagonal_patch(3, 3)
-    path = io.write_trajectory(tmp_path / "t.npz", [{"stretch": 1.0 + i / 10, "step": i, "tissue": t} for i in range(3)])
+    path = io.write_trajectory(
+        tmp_path / "t.npz", [{"stretch": 1.0 + i / 10, "step": i, "tissue": t} for i in range(3)]
+    )
     with np.load(path) as z:
         data = {k: z[k] for k in z.files}
     if damage == "drop a frame":
@@ -503,3 +615,170 @@ def test_bad_npz_trajectories_are_refused(tmp_path, damage, message):
     np.savez(path, **data)
     with pytest.raises(InvalidTissueError, match=message):
         io.read_trajectory(path)
+
+
+# -- damaged HDF5 files: refused in bounded time ---------------------------------------------------
+
+
+@pytest.fixture()
+def sealed_h5(tmp_path) -> Path:
+    t = tissue.hexagonal_patch(3, 2)
+    return tissue.io.save(tmp_path / "snap.h5", t, cell_stress=t.cell_stress(0.16, 3.7), meta={"stretch": 1.0})
+
+
+def test_hdf5_is_sealed_with_its_checksum_and_datasets_carry_fletcher32(sealed_h5):
+    data = sealed_h5.read_bytes()
+    assert data.startswith(snap_io._SEAL_MAGIC)
+    assert data[snap_io._USERBLOCK : snap_io._USERBLOCK + 8] == snap_io._HDF5_SIGNATURE
+    digest = data[len(snap_io._SEAL_MAGIC) : len(snap_io._SEAL_MAGIC) + 64].decode()
+    assert digest == hashlib.sha256(data[snap_io._SEAL_LEN :]).hexdigest()
+    with h5py.File(sealed_h5) as f:
+        assert f.userblock_size == snap_io._USERBLOCK
+        assert f["vertices"].fletcher32 and f["cell_stress"].fletcher32
+    assert tissue.load(sealed_h5).n_cells == 6
+
+
+def test_the_hanging_mutation_is_refused(sealed_h5, tmp_path):
+    """Zeroing 16 bytes just after the format string's heap entry hung h5py at 100 % CPU;
+    in a subprocess, so that a regression fails by timeout instead of hanging the suite."""
+    data = bytearray(sealed_h5.read_bytes())
+    at = data.find(b"tissue-snapshot", snap_io._USERBLOCK)
+    assert at > 0
+    data[at + 16 : at + 32] = bytes(16)
+    bad = tmp_path / "bad.h5"
+    bad.write_bytes(bytes(data))
+    r = python_child(
+        f"""
+        import tissue
+        try:
+            tissue.load({str(bad)!r})
+        except tissue.InvalidTissueError as exc:
+            print("refused:", exc)
+    """,
+        timeout=60,
+    )
+    assert r.returncode == 0 and "refused:" in r.stdout and "checksum" in r.stdout, r.stderr
+
+
+def test_every_single_byte_mutation_of_an_h5_snapshot_is_refused(sealed_h5, tmp_path):
+    """Before: ~12 % of single-byte mutations loaded with changed content. Now every byte the
+    digest covers (everything but the unused tail of the user block) is checked."""
+    data = sealed_h5.read_bytes()
+    rng = np.random.default_rng(14)
+    positions = sorted({*rng.integers(0, len(data), 150).tolist(), *range(0, snap_io._SEAL_LEN, 7)})
+    bad = tmp_path / "m.h5"
+    original = tissue.load(sealed_h5)
+    for i in positions:
+        m = bytearray(data)
+        m[i] ^= 0x5A
+        bad.write_bytes(bytes(m))
+        if i < len(snap_io._SEAL_MAGIC):
+            # A damaged magic makes it a file with a foreign user block: read unchecked, and
+            # its content (every byte after the seal) is intact.
+            assert np.array_equal(tissue.load(bad).vertices, original.vertices)
+            continue
+        with pytest.raises(InvalidTissueError):
+            tissue.load(bad)
+
+
+def test_unsealed_hdf5_of_older_versions_still_loads(tmp_path):
+    t = tissue.hexagonal_patch(2, 2)
+    path = tmp_path / "old.h5"
+    offsets, flat = t._core.cells_csr()
+    with h5py.File(path, "w") as f:  # the layout written before the seal
+        f.attrs["format"], f.attrs["version"] = "tissue-snapshot", 1
+        f["vertices"], f["cell_offsets"], f["cell_vertices"] = (
+            t.vertices,
+            offsets.astype(np.int64),
+            flat.astype(np.int64),
+        )
+    assert np.array_equal(tissue.load(path).vertices, t.vertices)
+
+
+def test_trajectory_hdf5_is_sealed_too(tmp_path):
+    t = tissue.hexagonal_patch(2, 2)
+    path = tissue.io.write_trajectory(tmp_path / "run.h5", [{"stretch": 1.0, "step": 0, "tissue": t}])
+    data = bytearray(path.read_bytes())
+    assert data.startswith(snap_io._SEAL_MAGIC)
+    assert tissue.io.read_trajectory(path)[0]["tissue"].n_cells == 4
+    data[-40] ^= 1
+    path.write_bytes(bytes(data))
+    with pytest.raises(InvalidTissueError, match="checksum"):
+        tissue.io.read_trajectory(path)
+
+
+def test_file_errors_say_what_is_wrong(tmp_path, sealed_h5):
+    with pytest.raises(InvalidParameterError, match="is a folder"):
+        tissue.load(tmp_path)
+    with pytest.raises(TissueFileNotFoundError, match="no such tissue file"):
+        tissue.load(tmp_path / "missing.npz")
+    assert issubclass(TissueFileNotFoundError, FileNotFoundError)
+    with pytest.raises(InvalidParameterError, match="frame must be 0 or -1"):
+        tissue.load(sealed_h5, frame=3)
+    npz = tissue.io.save(tmp_path / "s.npz", tissue.hexagonal_patch(2, 2))
+    with pytest.raises(InvalidParameterError, match="frame"):
+        tissue.load(npz, frame=1)
+
+
+# -- a full disk: one clear error, the old file kept, a clean exit ---------------------------------
+
+
+def test_full_disk_keeps_the_old_file_and_raises_one_storage_error(tmp_path, monkeypatch):
+    t = tissue.hexagonal_patch(2, 2)
+    for name in ("s.h5", "s.npz"):
+        path = tissue.io.save(tmp_path / name, t)
+        before = path.read_bytes()
+
+        def full(*args, **kwargs):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+        with monkeypatch.context() as m:
+            m.setattr(atomic, "write_bytes", full)
+            m.setattr(snap_io, "write_bytes", full)
+            m.setattr(np, "savez_compressed", full)
+            with pytest.raises(StorageError, match="No space left.*previous file is kept") as exc:
+                tissue.io.save(path, tissue.hexagonal_patch(3, 3))
+        assert exc.value.errno == errno.ENOSPC and isinstance(exc.value, OSError)
+        assert path.read_bytes() == before
+        assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []  # no temporary left
+
+
+def test_full_disk_h5_save_exits_cleanly(tmp_path):
+    """It used to segfault at exit after the HDF5 library wrote to a full disk. A real small
+    tmpfs when we may mount one, else ENOSPC from the write."""
+    mnt = tmp_path / "tiny"
+    mnt.mkdir()
+    mounted = (
+        os.geteuid() == 0
+        and subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)], capture_output=True
+        ).returncode
+        == 0
+    )
+    try:
+        code = f"""
+            import errno, tissue
+            from tissue.io import snapshots
+            if not {mounted}:
+                def full(*a, **k):
+                    raise OSError(errno.ENOSPC, "No space left on device")
+                snapshots.write_bytes = full
+            try:
+                tissue.io.save({str(mnt / "big.h5")!r}, tissue.hexagonal_patch(60, 60))
+            except tissue.StorageError as exc:
+                print("refused:", exc)
+        """
+        r = python_child(code, timeout=120)
+    finally:
+        if mounted:
+            subprocess.run(["umount", str(mnt)], check=False)
+    assert r.returncode == 0, (r.returncode, r.stderr)
+    assert "refused:" in r.stdout and "No space left" in r.stdout
+
+
+def test_save_with_its_arguments_swapped_says_so(tmp_path):
+    t = tissue.hexagonal_patch(2, 2)
+    with pytest.raises(tissue.InvalidParameterError, match="the path comes first"):
+        tissue.save(t, tmp_path / "t.npz")
+    with pytest.raises(tissue.InvalidParameterError, match="path must be a str or os.PathLike"):
+        tissue.save(3, t)

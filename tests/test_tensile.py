@@ -12,8 +12,11 @@ import numpy as np
 import pytest
 
 import tissue
-from tissue import theory
+from tissue import sweep, theory
 from tissue.cli import main
+from tissue.errors import (
+    InvalidParameterError,
+)
 from tissue.tensile import StretchConfig, uniaxial_stretch
 
 # A short strip in clamped grips: on a strip this short the sliding grips' plateau is 27 % above
@@ -160,7 +163,21 @@ def test_cli_refuses_bad_options_with_one_line(args, words):
 
 
 def test_cli_stretch_and_theory(tmp_path):
-    r = _cli("stretch", "--length", "8", "--width", "4", "--step", "0.01", "--max-stretch", "1.6", "--out", str(tmp_path), "--quiet", "--no-figures")
+    r = _cli(
+        "stretch",
+        "--length",
+        "8",
+        "--width",
+        "4",
+        "--step",
+        "0.01",
+        "--max-stretch",
+        "1.6",
+        "--out",
+        str(tmp_path),
+        "--quiet",
+        "--no-figures",
+    )
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "summary.json").exists() and (tmp_path / "curve.csv").exists()
     r = _cli("theory", "--chi", "3.7", "--kappa", "0.16", "--d-t", "0.1")
@@ -174,9 +191,13 @@ def test_default_run_is_byte_identical_to_the_recorded_one(tmp_path):
     change a bit. A deliberate change of the physics or the default solver updates the file
     (and says so in its commit)."""
     assert main(["stretch", "--out", str(tmp_path), "--quiet", "--no-figures", "--snapshots", "1.5"]) == 0
-    recorded = dict(line.split()[::-1] for line in (Path(__file__).parent / "data" / "default_run.sha256").read_text().splitlines())
+    recorded = dict(
+        line.split()[::-1] for line in (Path(__file__).parent / "data" / "default_run.sha256").read_text().splitlines()
+    )
     for name, digest in recorded.items():
-        assert hashlib.sha256((tmp_path / name).read_bytes()).hexdigest() == digest, f"{name} differs from the recorded run"
+        assert hashlib.sha256((tmp_path / name).read_bytes()).hexdigest() == digest, (
+            f"{name} differs from the recorded run"
+        )
 
 
 # ------------------------------------------------------------------ the mode from the shape
@@ -190,10 +211,10 @@ def _deformed_strip(shape: str) -> tissue.Tissue:
     x, y = v[:, 0], v[:, 1]
     yc = 0.5 * (y.max() + y.min())
     if shape == "neck":
-        v[:, 1] = yc + (y - yc) * (1 - 0.5 * np.exp(-((x - 20) / 3) ** 2))
+        v[:, 1] = yc + (y - yc) * (1 - 0.5 * np.exp(-(((x - 20) / 3) ** 2)))
     else:
         s = (x - 20) + 0.8 * (y - yc)  # an oblique coordinate across the band
-        v[:, 1] = yc + (y - yc) * (1 - 0.45 * np.exp(-(s / 3) ** 2)) - 2.5 * np.tanh(s / 3)
+        v[:, 1] = yc + (y - yc) * (1 - 0.45 * np.exp(-((s / 3) ** 2))) - 2.5 * np.tanh(s / 3)
     t.vertices = v
     return t
 
@@ -225,3 +246,54 @@ def test_localization_symmetry_is_high_for_a_neck_and_low_for_one_oblique_band()
         sym = measure.localization_symmetry(t0, t)
         assert (sym > 0.9) if expected == "neck" else (sym < 0.5), (expected, sym)
     assert np.isnan(measure.localization_symmetry(t0, t0.copy()))
+
+
+def test_tensile_test_refuses_tissues_it_cannot_grip():
+    a = tissue.hexagonal_patch(3, 2)
+    v, cells = a.vertices, a.cells
+    two = tissue.Tissue.from_polygons(np.vstack([v, v + [100.0, 0.0]]), [*cells, *[c + len(v) for c in cells]])
+    with pytest.raises(InvalidParameterError, match="2 pieces"):
+        tissue.uniaxial_stretch(tissue=two)
+    with pytest.raises(InvalidParameterError, match="periodic"):
+        tissue.uniaxial_stretch(tissue=tissue.hexagonal_periodic(4, 4))
+
+
+# -- the result: a short repr, tables as DataFrames, cell fields as xarray -------------------------
+
+
+def test_result_reprs_are_a_few_lines(tiny_run):
+    text = repr(tiny_run)
+    assert len(text) < 600 and len(text.splitlines()) <= 6, text
+    assert f"{tiny_run.summary['n_cells']} cells" in text and "lambda_T" in text
+    box = tissue.periodic_uniaxial(4, 4, step=0.02, max_stretch=1.1)
+    assert len(repr(box)) < 400 and "4 x 4 lattice" in repr(box)
+    table = sweep.SweepTable([{"a": i, "status": "ok"} for i in range(3)])
+    assert repr(table) == "SweepTable(3 rows: 3 ok, 0 failed; 2 columns: a, status)"
+    modes = tissue.stability.lowest_modes(tissue.hexagonal_patch(3, 3), 0.16, 3.7, k=2)
+    assert len(repr(modes)) < 200
+
+
+def test_tables_as_dataframes(tiny_run):
+    pd = pytest.importorskip("pandas")
+    curve = tiny_run.curve_frame()
+    assert list(curve.columns) == list(tiny_run.curve) and len(curve) == len(tiny_run.curve["step"])
+    assert np.array_equal(curve["stress"].to_numpy(), tiny_run.curve["stress"])
+    ev = tiny_run.events_frame()
+    assert len(ev) == len(tiny_run.events["step"]) and isinstance(ev["kind"].dtype, pd.CategoricalDtype)
+    table = sweep.SweepTable([{"chi": 3.6, "s_T": 0.05, "status": "ok"}, {"chi": 3.7, "s_T": None, "status": "failed"}])
+    df = table.to_pandas()
+    assert list(df.columns) == table.columns and np.isnan(df["s_T"][1])
+    box = tissue.periodic_uniaxial(4, 4, step=0.02, max_stretch=1.1).to_frame()
+    assert {"stretch", "stress", "sigma_xx", "t1_count"} <= set(box.columns)
+
+
+def test_cell_fields_as_an_xarray_dataset(tiny_run):
+    pytest.importorskip("xarray")
+    ds = tiny_run.cell_dataset()
+    assert dict(ds.sizes) == {"stretch": len(tiny_run.snapshots), "cell": tiny_run.initial.n_cells}
+    assert np.allclose(
+        ds["sigma_xx"].sel(stretch=tiny_run.snapshots[1]["stretch"]), tiny_run.snapshots[1]["cell_stress"][:, 0, 0]
+    )
+    assert ds["sigma_xx"].attrs["units"] == "K_A A0" and list(ds["step"].values) == [
+        s["step"] for s in tiny_run.snapshots
+    ]

@@ -12,11 +12,16 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, reject, settings, strategies as st
+from hypothesis import HealthCheck, assume, given, reject, settings
+from hypothesis import strategies as st
 
 import tissue
 from conftest import CHI, KAPPA, hex_patches, perturbed, random_tissues
-from tissue.errors import InternalError
+from tissue.errors import (
+    InternalError,
+    InvalidParameterError,
+    TopologyError,
+)
 
 T1_KINDS = ("bulk", "boundary_edge", "boundary_end")
 # A T1 on the new edge undoes a T1: the squeezed-out boundary cell comes back, and vice versa.
@@ -363,8 +368,15 @@ def stretched_strip():
                 d = t.vertices[b] - t.vertices[a]
                 new_edges.append((np.linalg.norm(d), np.degrees(np.arctan2(abs(d[1]), abs(d[0])))))
         seen = s.n_events
-        steps.append({"step": step, "report": rep, "problem": problem, "new_edges": new_edges,
-                      "connected": s.connected("left", "right")})
+        steps.append(
+            {
+                "step": step,
+                "report": rep,
+                "problem": problem,
+                "new_edges": new_edges,
+                "connected": s.connected("left", "right"),
+            }
+        )
         if not steps[-1]["connected"]:
             break
     return t, s, steps
@@ -407,11 +419,11 @@ def test_no_t1_flip_flop_under_stretch(stretched_strip):
         last[pair] = step
     ruptures = ev["step"][ev["kind"] == "rupture"]
     breaking = ruptures.min() if len(ruptures) else np.inf
-    for st in steps:
-        for length, angle in st["new_edges"]:
+    for rec in steps:
+        for length, angle in rec["new_edges"]:
             assert length > 1.5 * D_T
-            if st["step"] < breaking:
-                assert angle < 30, f"step {st['step']}: new edge at {angle:.0f} deg to the load"
+            if rec["step"] < breaking:
+                assert angle < 30, f"step {rec['step']}: new edge at {angle:.0f} deg to the load"
 
 
 def triangle_in_pentagons() -> tissue.Tissue:
@@ -509,7 +521,6 @@ def test_a_flip_flop_becomes_a_fourfold_vertex(n_cells, aspect, seed, where):
     assert degree.max() <= 4
 
 
-
 @pytest.mark.parametrize("mode", ["sequential", "simultaneous"])
 def test_two_adjacent_short_edges(mode):
     """Two short edges sharing a vertex share cells, so transforming one changes the other's
@@ -520,8 +531,8 @@ def test_two_adjacent_short_edges(mode):
     t.relax(KAPPA, CHI)
     interior = ~t.boundary_vertices()
     E = t.edges()
-    v = next(i for i in range(t.n_vertices) if all(interior[E[(E == i).any(1)]].ravel()))
-    pair = np.flatnonzero((E == v).any(1))[:2]
+    v = next(i for i in range(t.n_vertices) if all(interior[E[(i == E).any(1)]].ravel()))
+    pair = np.flatnonzero((v == E).any(1))[:2]
     x = t.vertices
     for k in pair:
         w = E[k][0] if E[k][1] == v else E[k][1]
@@ -672,8 +683,12 @@ def random_tissue(rng: np.random.Generator) -> tissue.Tissue:
     if rng.random() < 0.5:
         t = tissue.hexagonal_patch(int(rng.integers(1, 8)), int(rng.integers(1, 8)))
         return perturbed(t, rng.uniform(0, 0.12), int(rng.integers(2**31)))
-    return tissue.voronoi_tissue(int(rng.integers(4, 81)), float(rng.choice([1.0, 2.0, 3.0, 4.0])),
-                                 seed=int(rng.integers(2**31)), lloyd=int(rng.integers(0, 3)))
+    return tissue.voronoi_tissue(
+        int(rng.integers(4, 81)),
+        float(rng.choice([1.0, 2.0, 3.0, 4.0])),
+        seed=int(rng.integers(2**31)),
+        lloyd=int(rng.integers(0, 3)),
+    )
 
 
 @pytest.mark.slow
@@ -725,3 +740,19 @@ def test_ten_thousand_random_transitions(request):
             except InternalError as exc:  # a Rust panic: always a bug
                 pytest.fail(f"panic after {done} transitions: {exc}")
     assert solves > 100 and scene_events > 100
+
+
+def _bulk_edge(t: tissue.Tissue) -> int:
+    return next(e for e in range(t.n_edges) if t.classify_edge(e) == "bulk")
+
+
+def test_t1_that_would_fold_the_tissue_is_refused_and_undone():
+    t = tissue.hexagonal_patch(4, 4)
+    before = (t.vertices.copy(), [c.copy() for c in t.cells])
+    with pytest.raises(TopologyError, match="unchanged"):
+        t.t1(_bulk_edge(t), new_length=10)
+    assert np.array_equal(t.vertices, before[0]) and all(np.array_equal(a, b) for a, b in zip(t.cells, before[1]))
+    with pytest.raises(InvalidParameterError, match="new_length"):
+        t.t1(_bulk_edge(t), new_length=1e-12)
+    assert t.t1(_bulk_edge(t), new_length=0.15)["kind"] == "bulk"
+    t.check_planar()

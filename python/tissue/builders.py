@@ -13,7 +13,15 @@ from scipy.spatial import Voronoi
 
 from . import _core
 from ._tissue import Tissue
-from ._validate import as_cells, as_vertices, check_lattice_memory, check_parameter, checked_keywords, even_int, positive_int
+from ._validate import (
+    as_cells,
+    as_vertices,
+    check_lattice_memory,
+    check_parameter,
+    checked_keywords,
+    int_at_least,
+    positive_int,
+)
 from .errors import InvalidParameterError, InvalidTissueError
 
 
@@ -56,13 +64,15 @@ def voronoi_tissue(n_cells: int, aspect: float = 1.0, seed: int = 0, lloyd: int 
     rng = np.random.default_rng(seed)
     seeds = rng.random((n, 2)) * [length, width]
     for it in range(lloyd + 1):
-        mirrored = np.concatenate([
-            seeds,
-            np.c_[-seeds[:, 0], seeds[:, 1]],
-            np.c_[2 * length - seeds[:, 0], seeds[:, 1]],
-            np.c_[seeds[:, 0], -seeds[:, 1]],
-            np.c_[seeds[:, 0], 2 * width - seeds[:, 1]],
-        ])
+        mirrored = np.concatenate(
+            [
+                seeds,
+                np.c_[-seeds[:, 0], seeds[:, 1]],
+                np.c_[2 * length - seeds[:, 0], seeds[:, 1]],
+                np.c_[seeds[:, 0], -seeds[:, 1]],
+                np.c_[seeds[:, 0], 2 * width - seeds[:, 1]],
+            ]
+        )
         vor = Voronoi(mirrored)
         polys = []
         for i in range(n):
@@ -108,7 +118,9 @@ def from_periodic_polygons(vertices: Any, cells: Any, images: Any, box: tuple[fl
     for c, img in enumerate(imgs):
         for shift in img:
             if max(abs(shift[0]), abs(shift[1])) > 2**20:
-                raise InvalidTissueError(f"cell {c} has corner image {shift}: image shifts must be within +-{2**20} boxes")
+                raise InvalidTissueError(
+                    f"cell {c} has corner image {shift}: image shifts must be within +-{2**20} boxes"
+                )
     try:
         lx, ly = (float(x) for x in box)
     except (TypeError, ValueError):
@@ -122,8 +134,8 @@ def hexagonal_periodic(cols: int = 4, rows: int = 4) -> Tissue:
     orientation (two edges of every cell perpendicular to x, odd rows shifted by half a cell),
     on the box (cols sqrt(3) d, rows 1.5 d), d the unit hexagon's edge. ``rows`` must be even,
     ``cols`` >= 2."""
-    cols = even_int("cols", cols)
-    rows = even_int("rows", rows, even=True)
+    cols = int_at_least("cols", cols, 2)
+    rows = int_at_least("rows", rows, 2, even=True)
     check_lattice_memory("periodic lattice", cols, rows)
     return Tissue(_core.Tissue.hexagonal_periodic(cols, rows))
 
@@ -133,7 +145,7 @@ def hexagonal_periodic_rotated(cols: int = 6, rows: int = 2) -> Tissue:
     """The same lattice turned by 90 degrees, two edges of every cell *parallel* to x (the
     rearranged, armchair-along-x lattice of Sec 4.1.3): ``cols`` columns along x (even),
     ``rows`` >= 2 cells per column, box (cols 1.5 d, rows sqrt(3) d)."""
-    cols = even_int("cols", cols, even=True)
-    rows = even_int("rows", rows)
+    cols = int_at_least("cols", cols, 2, even=True)
+    rows = int_at_least("rows", rows, 2)
     check_lattice_memory("rotated periodic lattice", cols, rows)
     return Tissue(_core.Tissue.hexagonal_periodic_rotated(cols, rows))

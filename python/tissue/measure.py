@@ -133,8 +133,14 @@ def neck_mode(t: Tissue, margin: float = 2.0) -> dict[str, Any]:
         mode = "none"
     else:
         mode = "antisymmetric" if ratio > SHEAR_OFFSET else "symmetric"
-    return {"mode": mode, "depth": depth, "width": w_far, "offset": offset, "offset_ratio": ratio,
-            "neck_x": float(x[np.argmin(w)])}
+    return {
+        "mode": mode,
+        "depth": depth,
+        "width": w_far,
+        "offset": offset,
+        "offset_ratio": ratio,
+        "neck_x": float(x[np.argmin(w)]),
+    }
 
 
 def localization_symmetry(initial: Tissue, current: Tissue, neighbours: int = 12) -> float:
@@ -183,7 +189,7 @@ def mean_width(t: Tissue) -> float:
 def interior_cells(t: Tissue) -> np.ndarray:
     """(C,) bool: cells none of whose vertices lies on a free boundary."""
     bd = t.boundary_vertices()
-    offsets, flat = t._core.cells_csr()
+    offsets, flat = t.cells_csr()
     on = np.add.reduceat(bd[flat].astype(np.int64), offsets[:-1]) if len(flat) else np.zeros(0, np.int64)
     return on == 0
 
@@ -251,8 +257,8 @@ def cells_along_axes(t: Tissue) -> tuple[int, int]:
     if box is None:
         raise InvalidParameterError("cells_along_axes needs a periodic tissue")
     lbox = np.asarray(box)
-    offsets, pts = t._core.cell_polygons()
-    _, cedges = t._core.cell_edges_csr()
+    offsets, pts = t.cell_polygons_csr()
+    _, cedges = t.cell_edges_csr()
     n = len(offsets) - 1
     # Where each edge is used: (cell, midpoint of that edge in the cell's unwrapped frame).
     uses: dict[int, list[tuple[int, np.ndarray]]] = {}

@@ -21,8 +21,23 @@ from ._core import SOLVER_NAMES, BoxOptions, RelaxOptions, T1Options, VertexMode
 from ._validate import check_keywords
 from .errors import InvalidParameterError
 
-__all__ = ["BoxOptions", "DEFAULT_RELAX", "DEFAULT_T1", "D_T", "PAPER_KAPPA", "PAPER_CHI", "DISORDER_CHI", "RelaxOptions", "T1Options", "VertexModel", "SOLVERS", "T1_MODES",
-           "vertex_model", "relax_options", "t1_options"]
+__all__ = [
+    "BoxOptions",
+    "DEFAULT_RELAX",
+    "DEFAULT_T1",
+    "D_T",
+    "PAPER_KAPPA",
+    "PAPER_CHI",
+    "DISORDER_CHI",
+    "RelaxOptions",
+    "T1Options",
+    "VertexModel",
+    "SOLVERS",
+    "T1_MODES",
+    "vertex_model",
+    "relax_options",
+    "t1_options",
+]
 
 #: The core's defaults, for every layer that needs one (a default is written once, in the core).
 DEFAULT_RELAX: RelaxOptions = RelaxOptions()
@@ -36,6 +51,15 @@ PAPER_CHI: float = 3.7
 DISORDER_CHI: float = 3.5
 #: Relaxation solvers (docs/performance.md has the measurements that chose the default).
 SOLVERS: tuple[str, ...] = tuple(SOLVER_NAMES)
+
+# The binding's docstring (rust/tissue-py/src/params.rs) predates Newton; this is the one
+# help(tissue.RelaxOptions) shows, with every solver of SOLVERS.
+RelaxOptions.__doc__ = """How to relax: ``solver`` "fire" (FIRE, Bitzek et al. 2006; the default), "euler" (forward
+Euler on Eq 3), "lbfgs" (limited-memory BFGS with an Armijo line search) or "newton" (modified
+Newton on the analytic Hessian, docs/newton.md); converged when max |F| over free degrees of
+freedom < ``tol`` (K_A A0^(3/2)), after at most ``max_iter`` iterations; ``dt`` is the time step
+(Euler) or initial step (FIRE, dt_max = 10 dt), in gamma / (K_A A0). A setting left None takes
+the core's default (:data:`DEFAULT_RELAX`)."""
 #: How the short edges found after one relaxation are transformed (docs/topology.md).
 T1_MODES: tuple[str, ...] = ("sequential", "simultaneous")
 
@@ -55,7 +79,9 @@ def vertex_model(model: Any, chi: Any = None) -> VertexModel:
             raise InvalidParameterError("give either a VertexModel or kappa and chi, not a VertexModel and chi")
         return model
     if chi is None:
-        raise InvalidParameterError(f"a vertex model needs kappa and chi (or a tissue.VertexModel), got kappa={model!r} alone")
+        raise InvalidParameterError(
+            f"a vertex model needs kappa and chi (or a tissue.VertexModel), got kappa={model!r} alone"
+        )
     return _build(VertexModel, "vertex model", {"kappa": model, "chi": chi})
 
 

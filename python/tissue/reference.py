@@ -27,7 +27,7 @@ class NumpyVertexModel:
     @classmethod
     def from_tissue(cls, tissue) -> NumpyVertexModel:
         """The model on ``tissue``'s cells (its current topology)."""
-        offsets, flat = tissue._core.cells_csr()
+        offsets, flat = tissue.cells_csr()
         return cls(offsets, flat, tissue.n_vertices)
 
     def geometry(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -53,7 +53,9 @@ class NumpyVertexModel:
         d1, d2 = r - rp, r - rn
         dp = d1 / np.linalg.norm(d1, axis=1)[:, None] + d2 / np.linalg.norm(d2, axis=1)[:, None]
         g = pressure[:, None] * da + tension[:, None] * dp
-        return -np.column_stack([
-            np.bincount(self.v, g[:, 0], self.n_vertices),
-            np.bincount(self.v, g[:, 1], self.n_vertices),
-        ])
+        return -np.column_stack(
+            [
+                np.bincount(self.v, g[:, 0], self.n_vertices),
+                np.bincount(self.v, g[:, 1], self.n_vertices),
+            ]
+        )

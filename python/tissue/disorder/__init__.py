@@ -15,8 +15,8 @@ Rules and thresholds, and the numbers that chose them, are in docs/disorder.md. 
 in sqrt(A0), stresses in K_A A0 (tension positive).
 """
 
+from ..grips import grip_coverage
 from ..measure import cell_length, cell_width, defect_statistics, mean_width
-from ..tensile import grip_coverage
 from .analysis import (
     BIFURCATION_DROP,
     CATASTROPHIC_STRETCH,
@@ -43,11 +43,36 @@ from .runs import SAMPLE_DEFAULTS, ensemble, ordered_run, sample_key, sample_run
 from .store import load_run, save_run
 
 __all__ = [
-    "BIFURCATION_DROP", "CATASTROPHIC_STRETCH", "MODES", "NECK_MIN_BINS", "NECK_WIDTH_FRACTION",
-    "PROPAGATION_SKIP", "SAMPLE_DEFAULTS", "THREAD_CELLS",
-    "analyse", "analyse_curve", "bifurcation", "cell_length", "cell_width", "classify_failure",
-    "count_necks", "defect_statistics", "ensemble", "failure_mode", "grip_coverage", "load_run",
-    "mean_width", "neck_position", "necked_regions", "nominal_stress", "ordered_run",
-    "propagation_stress", "sample_key", "sample_run", "save_run",
-    "thread_stretch", "voronoi_strip", "width_profile",
+    "BIFURCATION_DROP",
+    "CATASTROPHIC_STRETCH",
+    "MODES",
+    "NECK_MIN_BINS",
+    "NECK_WIDTH_FRACTION",
+    "PROPAGATION_SKIP",
+    "SAMPLE_DEFAULTS",
+    "THREAD_CELLS",
+    "analyse",
+    "analyse_curve",
+    "bifurcation",
+    "cell_length",
+    "cell_width",
+    "classify_failure",
+    "count_necks",
+    "defect_statistics",
+    "ensemble",
+    "failure_mode",
+    "grip_coverage",
+    "load_run",
+    "mean_width",
+    "neck_position",
+    "necked_regions",
+    "nominal_stress",
+    "ordered_run",
+    "propagation_stress",
+    "sample_key",
+    "sample_run",
+    "save_run",
+    "thread_stretch",
+    "voronoi_strip",
+    "width_profile",
 ]

@@ -91,14 +91,16 @@ def folder_lock(folder: str | os.PathLike) -> Iterator[Path]:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / LOCK_NAME
-    fh = open(path, "a+")
+    fh = open(path, "a+")  # noqa: SIM115 (held, locked, for the caller's with block; closed below)
     try:
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             fh.seek(0)
             owner = fh.read().strip() or "?"
-            raise InvalidParameterError(f"{folder} is in use by another run (pid {owner}): wait for it or choose another --out") from None
+            raise InvalidParameterError(
+                f"{folder} is in use by another run (pid {owner}): wait for it or choose another --out"
+            ) from None
         fh.seek(0)
         fh.truncate()
         fh.write(f"{os.getpid()}\n")

@@ -34,17 +34,22 @@ N_EVENTS = 100
 #: Samples: the paper's default strip and disordered strips (N, L/W, seed at chi 3.5) on seeds
 #: no other study uses.
 DEFAULT = {"name": "default"}
-DISORDERED = [{"name": f"N{n}_a{a:g}_s{s}", "n_cells": n, "aspect": a, "seed": s}
-              for n, a in ((150, 3.0), (150, 1.0), (300, 2.0), (300, 4.0))
-              for s in range(9000, 9005)]
+DISORDERED = [
+    {"name": f"N{n}_a{a:g}_s{s}", "n_cells": n, "aspect": a, "seed": s}
+    for n, a in ((150, 3.0), (150, 1.0), (300, 2.0), (300, 4.0))
+    for s in range(9000, 9005)
+]
 
 #: Settings: (label, uniaxial_stretch keywords).
 FLOW_TOLS = (1e-2, 1e-3, 1e-4)
 SETTINGS: list[tuple[str, dict[str, Any]]] = (
     [(f"flow {p:g}", {"solver": "flow", "path_tol": p}) for p in FLOW_TOLS]
     + [("flow 1e-3 half step", {"solver": "flow", "path_tol": 1e-3, "half_step": True})]
-    + [("fire", {"solver": "fire", "tol": 1e-7}), ("newton", {"solver": "newton", "tol": 1e-7}),
-       ("lbfgs", {"solver": "lbfgs", "tol": 1e-7})]
+    + [
+        ("fire", {"solver": "fire", "tol": 1e-7}),
+        ("newton", {"solver": "newton", "tol": 1e-7}),
+        ("lbfgs", {"solver": "lbfgs", "tol": 1e-7}),
+    ]
 )
 
 
@@ -67,14 +72,21 @@ def run_one(sample: dict[str, Any], setting: dict[str, Any]) -> dict[str, Any]:
     s, a = r.summary, analyse_curve(r)
     ev = r.events
     n = min(N_EVENTS, len(ev["kind"]))
-    cells = np.stack([ev[f"C{i}"][:n] for i in range(1, 5)], axis=1) if n else np.zeros((0, 4), int)
+    cells = np.stack([ev[f"cell_{i}"][:n] for i in range(1, 5)], axis=1) if n else np.zeros((0, 4), int)
     events = [[str(ev["kind"][i]), *sorted(int(c) for c in cells[i])] for i in range(n)]
     return {
         "failure_stretch": float(s.get("failure_stretch", math.nan)) if s.get("ruptured") else math.nan,
-        "mode": a["mode"], "lambda_T": float(s["lambda_T"]), "s_T": float(s["s_T"]),
-        "s_star": float(s["s_star"]), "lambda_N": float(s["lambda_N"]),
-        "lambda_end": a["lambda_end"], "stopped": s.get("stopped"), "events": events,
-        "n_events": int(len(ev["kind"])), "wall_seconds": wall, "steps": int(s["steps"]),
+        "mode": a["mode"],
+        "lambda_T": float(s["lambda_T"]),
+        "s_T": float(s["s_T"]),
+        "s_star": float(s["s_star"]),
+        "lambda_N": float(s["lambda_N"]),
+        "lambda_end": a["lambda_end"],
+        "stopped": s.get("stopped"),
+        "events": events,
+        "n_events": int(len(ev["kind"])),
+        "wall_seconds": wall,
+        "steps": int(s["steps"]),
     }
 
 
@@ -101,9 +113,12 @@ def study(samples: Iterable[dict[str, Any]], settings: list[tuple[str, dict[str,
             row.update(sample=sample["name"], setting=label)
             with out.open("a") as f:
                 f.write(json.dumps(row) + "\n")
-            print(f"{sample['name']:>16} {label:>20}: failure {row.get('failure_stretch', math.nan):.3f} "
-                  f"{row.get('mode', '-'):>12} s_T {row.get('s_T', math.nan):.4f} "
-                  f"({row.get('wall_seconds', math.nan):.0f} s)", flush=True)
+            print(
+                f"{sample['name']:>16} {label:>20}: failure {row.get('failure_stretch', math.nan):.3f} "
+                f"{row.get('mode', '-'):>12} s_T {row.get('s_T', math.nan):.4f} "
+                f"({row.get('wall_seconds', math.nan):.0f} s)",
+                flush=True,
+            )
 
 
 def same_events(a: list, b: list) -> int:
@@ -121,8 +136,10 @@ def report(path: Path, reference: str = f"flow {FLOW_TOLS[-1]:g}") -> str:
     rows = journal(path)
     samples = sorted({s for s, _ in rows}, key=lambda s: (s != "default", s))
     labels = [label for label, _ in SETTINGS if any(k[1] == label for k in rows)]
-    lines = ["| sample | setting | failure | mode | s_T | s_* | lambda_N | same events | wall s |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| sample | setting | failure | mode | s_T | s_* | lambda_N | same events | wall s |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for s in samples:
         ref = rows.get((s, reference))
         for label in labels:
@@ -133,9 +150,11 @@ def report(path: Path, reference: str = f"flow {FLOW_TOLS[-1]:g}") -> str:
                 lines.append(f"| {s} | {label} | {r['error'][:60]} | | | | | | |")
                 continue
             same = same_events(r["events"], ref["events"]) if ref and "events" in ref else -1
-            lines.append(f"| {s} | {label} | {r['failure_stretch']:.3f} | {r['mode']} | {r['s_T']:.4f} | "
-                         f"{r['s_star']:.4f} | {r['lambda_N']:.3f} | {same}/{min(N_EVENTS, r['n_events'])} | "
-                         f"{r['wall_seconds']:.0f} |")
+            lines.append(
+                f"| {s} | {label} | {r['failure_stretch']:.3f} | {r['mode']} | {r['s_T']:.4f} | "
+                f"{r['s_star']:.4f} | {r['lambda_N']:.3f} | {same}/{min(N_EVENTS, r['n_events'])} | "
+                f"{r['wall_seconds']:.0f} |"
+            )
     return "\n".join(lines)
 
 

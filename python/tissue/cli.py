@@ -38,7 +38,21 @@ def _stretch_parser(sub) -> None:
     p.add_argument(
         "--max-stretch", type=float, default=d.max_stretch, help="stop at this stretch if the strip has not broken"
     )
-    p.add_argument("--solver", choices=SOLVERS, default=d.solver, help="relaxation solver")
+    p.add_argument(
+        "--solver",
+        choices=SOLVERS,
+        default=d.solver,
+        help="relaxation solver (flow: the overdamped flow itself, the reference path, docs/flow.md)",
+    )
+    p.add_argument(
+        "--path-tol", type=float, default=d.path_tol, help="the flow's local error per step, sqrt(A0) (default 1e-3)"
+    )
+    p.add_argument(
+        "--rate",
+        type=float,
+        default=d.rate,
+        help="stretch rate d(lambda)/dt in K_A A0/gamma with --solver flow (default: quasi-static)",
+    )
     p.add_argument("--tol", type=float, default=d.tol, help="convergence: max |F| over free vertices")
     p.add_argument("--max-iter", type=int, default=d.max_iter, help="solver iteration limit per relaxation")
     p.add_argument(
@@ -52,7 +66,12 @@ def _stretch_parser(sub) -> None:
         "--t1-mode", choices=T1_MODES, default=d.t1_mode, help="transform short edges one at a time or all at once"
     )
     p.add_argument("--new-length-factor", type=float, default=d.new_length_factor, help="new T1 edge length / d_T")
-    p.add_argument("--predictor", choices=PREDICTORS, default=d.predictor, help="initial guess for each step")
+    p.add_argument(
+        "--predictor",
+        choices=PREDICTORS,
+        default=d.predictor,
+        help="initial guess for each step (default: secant; none at a finite --rate)",
+    )
     p.add_argument(
         "--stability",
         action="store_true",
@@ -348,6 +367,8 @@ def run_stretch(args: argparse.Namespace) -> int:
             max_stretch=args.max_stretch,
             solver=args.solver,
             tol=args.tol,
+            path_tol=args.path_tol,
+            rate=args.rate,
             max_iter=args.max_iter,
             grip=args.grip,
             t1_mode=args.t1_mode,

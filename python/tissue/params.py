@@ -52,14 +52,6 @@ DISORDER_CHI: float = 3.5
 #: Relaxation solvers (docs/performance.md has the measurements that chose the default).
 SOLVERS: tuple[str, ...] = tuple(SOLVER_NAMES)
 
-# The binding's docstring (rust/tissue-py/src/params.rs) predates Newton; this is the one
-# help(tissue.RelaxOptions) shows, with every solver of SOLVERS.
-RelaxOptions.__doc__ = """How to relax: ``solver`` "fire" (FIRE, Bitzek et al. 2006; the default), "euler" (forward
-Euler on Eq 3), "lbfgs" (limited-memory BFGS with an Armijo line search) or "newton" (modified
-Newton on the analytic Hessian, docs/newton.md); converged when max |F| over free degrees of
-freedom < ``tol`` (K_A A0^(3/2)), after at most ``max_iter`` iterations; ``dt`` is the time step
-(Euler) or initial step (FIRE, dt_max = 10 dt), in gamma / (K_A A0). A setting left None takes
-the core's default (:data:`DEFAULT_RELAX`)."""
 #: How the short edges found after one relaxation are transformed (docs/topology.md).
 T1_MODES: tuple[str, ...] = ("sequential", "simultaneous")
 

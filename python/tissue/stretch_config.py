@@ -30,7 +30,9 @@ from .params import (
 #: vertices (four_fold, resolve; docs/topology.md) are logged but not counted.
 T1_KINDS = ("bulk", "boundary_edge", "boundary_end", "rupture")
 #: The initial guess of each loading step (docs/tensile.md): the secant through the last two
-#: equilibria, the affine stretch of the last one, or the last one as it is.
+#: equilibria, the affine stretch of the last one, or the last one as it is (the grip moved
+#: alone). A finite loading rate moves the grip alone: its dynamics starts from where the
+#: last window ended.
 PREDICTORS = ("secant", "affine", "none")
 
 
@@ -48,11 +50,17 @@ class StretchConfig:
     solver: str = DEFAULT_RELAX.solver
     tol: float = 1e-7
     dt: float | None = None
+    #: The flow's local error per step (solver="flow", sqrt(A0)); None: the core's 1e-3.
+    path_tol: float | None = None
+    #: The stretch rate d(lambda)/dt in K_A A0 / gamma (solver="flow"): between loading steps
+    #: the overdamped flow runs for step / rate instead of to equilibrium. None: quasi-static.
+    rate: float | None = None
     max_iter: int = 2_000_000
     grip: str = "slide"
     t1_mode: str = DEFAULT_T1.mode
     new_length_factor: float = DEFAULT_T1.new_length_factor
-    predictor: str = "secant"
+    #: None: "secant" for quasi-static steps, "none" at a finite rate.
+    predictor: str | None = None
     snapshot_stretches: tuple[float, ...] = (1.0, 1.3, 1.5, 1.7, 1.9, 2.1)
     #: Record the lowest eigenvalue of the stiffness (the Hessian over the free degrees of
     #: freedom) and the mirror symmetry of its mode after every step (tissue.stability).
@@ -65,8 +73,28 @@ class StretchConfig:
 
     @property
     def relax_options(self) -> RelaxOptions:
-        """How every loading step is relaxed."""
-        return RelaxOptions(solver=self.solver, tol=self.tol, max_iter=self.max_iter, dt=self.dt)
+        """How every loading step is relaxed (at a finite rate: for step / rate)."""
+        duration = None if self.rate is None else self.step / self.rate
+        return RelaxOptions(
+            solver=self.solver,
+            tol=self.tol,
+            max_iter=self.max_iter,
+            dt=self.dt,
+            path_tol=self.path_tol,
+            duration=duration,
+        )
+
+    @property
+    def start_options(self) -> RelaxOptions:
+        """How the strip is relaxed before loading: to equilibrium, with the run's solver."""
+        return RelaxOptions(solver=self.solver, tol=self.tol, max_iter=self.max_iter, path_tol=self.path_tol)
+
+    @property
+    def step_predictor(self) -> str:
+        """The predictor in effect (see :data:`PREDICTORS`)."""
+        if self.predictor is not None:
+            return self.predictor
+        return "secant" if self.rate is None else "none"
 
     @property
     def t1_options(self) -> T1Options:
@@ -93,7 +121,21 @@ class StretchConfig:
             and self.max_stretch > 1 + self.step
         ):
             raise InvalidParameterError(f"max-stretch must exceed 1 + step = {1 + self.step}, got {self.max_stretch!r}")
+        if self.rate is not None:
+            positive("rate")
+            if self.solver != "flow":
+                raise InvalidParameterError(
+                    f"a loading rate needs the flow's physical time (solver='flow'), got solver={self.solver!r}"
+                )
+            if self.predictor not in (None, "none"):
+                raise InvalidParameterError(
+                    f"at a finite rate the grip moves alone (predictor 'none'), got predictor={self.predictor!r}"
+                )
+        if self.path_tol is not None:
+            positive("path_tol")
         for name, allowed in (("solver", SOLVERS), ("grip", GRIPS), ("t1_mode", T1_MODES), ("predictor", PREDICTORS)):
+            if name == "predictor" and self.predictor is None:
+                continue
             if getattr(self, name) not in allowed:
                 raise InvalidParameterError(
                     f"{name.replace('_', '-')} must be one of {', '.join(allowed)}; got {getattr(self, name)!r}"

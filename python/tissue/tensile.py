@@ -51,7 +51,6 @@ from .grips import GRIP_DEPTH, GRIPS, MAX_GRIP_STEPS, grip_coverage, grip_vertic
 from .io import checkpoints
 from .io.run_folder import FRAME_SOURCES, FrameWriter, StretchResult, load_frames, load_run, load_run_config
 from .measure import cell_length, centroids, local_stretch, width_profile
-from .params import RelaxOptions
 from .scene import Scene
 from .stretch_config import PREDICTORS, T1_KINDS, StretchConfig
 
@@ -331,7 +330,7 @@ class _Run:
         self.cfg = cfg
         t = hexagonal_strip(cfg.length, cfg.width) if tissue is None else tissue.copy()
         wall0 = time.perf_counter()
-        relax = RelaxOptions(solver=cfg.solver, tol=cfg.tol, max_iter=cfg.max_iter)
+        relax = cfg.start_options
         if tissue is None:
             # The built strip's unit hexagons relax free to their stress-free size; its ends,
             # two columns of vertices, stay flat (to 2e-4).
@@ -404,12 +403,13 @@ class _Run:
         step = s.step + 1
         stretch = 1.0 + step * cfg.step
         x_now = t.vertices
-        if cfg.predictor == "secant" and s.x_prev is not None:
+        predictor = cfg.step_predictor
+        if predictor == "secant" and s.x_prev is not None:
             # Linear extrapolation of the last two equilibria (grips included: they move
             # by exactly du per step).
             t.vertices = 2 * x_now - s.x_prev
         else:
-            if cfg.predictor in ("affine", "secant"):
+            if predictor in ("affine", "secant"):
                 _affine_predict(scene, t, self.geometry["x_min"], 1.0 + (step - 1) * cfg.step, stretch)
             scene.move_group("right", cfg.step * self.geometry["L0"])
         rep = scene.solve(step, stretch)  # also refuses a folded equilibrium (NumericalError)
@@ -592,6 +592,10 @@ class _Run:
             initial_length=float(g["L0"]),
             initial_width=float(g["W0"]),
             event_counts=s.scene.event_counts(),
+            # The path after the first cascade depends on these (docs/flow.md).
+            solver=cfg.solver,
+            path_tol=cfg.relax_options.path_tol,
+            rate=cfg.rate,
             parameters=dataclasses.asdict(cfg),
         )
         if self.resumed_at:

@@ -46,12 +46,15 @@ impl PyVertexModel {
     }
 }
 
-/// Relaxation: solver "fire" (Bitzek et al. 2006), "euler" (forward Euler on Eq 3), "lbfgs",
-/// "newton" (modified Newton on the analytic Hessian) or "flow" (the overdamped flow of Eq 3,
-/// implicit with local-error control: the reference path); converged when max |F| over free
-/// degrees of freedom < tol (K_A A0^(3/2)); dt is the time step (Euler) or initial step (FIRE,
-/// dt_max = 10 dt), in gamma / (K_A A0); path_tol is the flow's local error per step
-/// (sqrt(A0)) and duration how long it runs (None: to equilibrium).
+/// How to relax: `solver` "fire" (FIRE, Bitzek et al. 2006; the default), "euler" (forward
+/// Euler on Eq 3), "lbfgs" (limited-memory BFGS with an Armijo line search), "newton" (modified
+/// Newton on the analytic Hessian, docs/newton.md) or "flow" (the overdamped flow of Eq 3
+/// itself, implicit with local-error control: the reference path, docs/flow.md); converged
+/// when max |F| over free degrees of freedom < `tol` (K_A A0^(3/2)), after at most `max_iter`
+/// iterations; `dt` is the time step (Euler) or initial step (FIRE, dt_max = 10 dt), in
+/// gamma / (K_A A0); `path_tol` is the flow's local error per step (sqrt(A0), default 1e-3)
+/// and `duration` how long it runs (gamma / K_A A0; None: to equilibrium). A setting left None
+/// takes the core's default.
 #[pyclass(name = "RelaxOptions", module = "tissue._core", frozen, eq)]
 #[derive(Clone, PartialEq)]
 pub struct PyRelaxOptions {

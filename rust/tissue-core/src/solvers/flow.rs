@@ -54,8 +54,6 @@ pub(super) struct Flow {
     max_dt: f64,
     /// Integrate this long (infinite: to equilibrium).
     duration: f64,
-    /// The relaxation's equilibrium tolerance on max |F|.
-    tol: f64,
     /// Next step size and the time integrated so far.
     h: f64,
     time: f64,
@@ -74,12 +72,11 @@ pub(super) struct Flow {
 }
 
 impl Flow {
-    pub(super) fn new(path_tol: f64, max_dt: f64, duration: f64, tol: f64) -> Self {
+    pub(super) fn new(path_tol: f64, max_dt: f64, duration: f64) -> Self {
         Self {
             path_tol,
             max_dt,
             duration,
-            tol,
             h: H_START.min(max_dt),
             time: 0.0,
             steps: 0,

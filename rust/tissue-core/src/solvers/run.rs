@@ -110,7 +110,7 @@ pub fn relax_positions(
     let mask = constraints.free_mask(mesh);
     let mut geo = CellGeometry::default();
     let mut f = vec![Vec2::zeros(); n];
-    let mut stepper = Stepper::new(&opts.solver, n, opts.tol);
+    let mut stepper = Stepper::new(&opts.solver, n);
     let mut it = 0usize;
     // Watch bookkeeping: gap to the threshold at the last scan, displacement since.
     let (mut gap, mut moved) = (f64::NEG_INFINITY, 0.0);
@@ -183,7 +183,7 @@ enum Stepper {
 }
 
 impl Stepper {
-    fn new(solver: &Solver, n_vertices: usize, tol: f64) -> Self {
+    fn new(solver: &Solver, n_vertices: usize) -> Self {
         match *solver {
             Solver::Euler { dt } => Stepper::Euler(Euler { dt }),
             Solver::Fire(p) => Stepper::Fire(Fire::new(p, n_vertices)),
@@ -198,7 +198,7 @@ impl Stepper {
                 path_tol,
                 max_dt,
                 duration,
-            } => Stepper::Flow(Box::new(Flow::new(path_tol, max_dt, duration, tol))),
+            } => Stepper::Flow(Box::new(Flow::new(path_tol, max_dt, duration))),
         }
     }
 

@@ -22,6 +22,7 @@ pub mod error;
 pub mod geometry;
 pub mod graph;
 pub mod hessian;
+pub mod keys;
 pub mod mesh;
 pub mod periodic_uniaxial;
 pub mod scene;

@@ -20,6 +20,7 @@
 //! polygons, and the validation of that input), `navigate` (loops, degrees, accessors, the
 //! mesh cache, positions), `invariants`, `planar` (planarity) and `periodic` (images).
 
+mod compile;
 mod construct;
 mod invariants;
 mod navigate;
@@ -29,19 +30,15 @@ mod planar;
 use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
 
-use slotmap::{new_key_type, SlotMap};
+use slotmap::SlotMap;
 
 use crate::geometry::Vec2;
 use crate::mesh::Mesh;
 
+pub(crate) use crate::keys::{shift_add, shift_neg};
+pub use crate::keys::{shift_offset, CellKey, HalfEdgeKey, Shift, VertexKey};
 pub use construct::{COINCIDENT_TOL, MAX_CELL_SIZE, MAX_COORDINATE};
 pub use invariants::TopologySummary;
-
-new_key_type! {
-    pub struct VertexKey;
-    pub struct HalfEdgeKey;
-    pub struct CellKey;
-}
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Vertex {
@@ -60,25 +57,6 @@ pub struct HalfEdge {
     pub cell: Option<CellKey>,
     /// Image shift of a periodic tissue (dest image - origin image); always [0, 0] otherwise.
     pub shift: Shift,
-}
-
-/// Integer image shift of a half-edge in units of the periodic box.
-pub type Shift = [i32; 2];
-
-#[inline]
-pub(crate) fn shift_add(a: Shift, b: Shift) -> Shift {
-    [a[0] + b[0], a[1] + b[1]]
-}
-
-#[inline]
-pub(crate) fn shift_neg(a: Shift) -> Shift {
-    [-a[0], -a[1]]
-}
-
-/// S L (componentwise).
-#[inline]
-pub fn shift_offset(s: Shift, l: Vec2) -> Vec2 {
-    Vec2::new(f64::from(s[0]) * l.x, f64::from(s[1]) * l.y)
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]

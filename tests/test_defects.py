@@ -12,6 +12,7 @@ import pytest
 
 import tissue
 from tissue import defects, disorder
+from tissue.disorder.build import BUILD_METHODS
 from tissue.measure import centroids
 from tissue.tensile import uniaxial_stretch
 
@@ -364,3 +365,58 @@ def test_full_size_disordered_bifurcation_below_ordered():
     s_T = table.column("s_T")
     assert (s_T < ordered["s_T"]).all()
     assert np.nanmedian(table.column("s_star")) == pytest.approx(ordered["s_star"], rel=0.4)
+
+
+# --------------------------------------------------------------------------- every strip builds (issue #27)
+
+
+def _assert_built(t, n):
+    t.check()
+    t.check_planar()
+    assert t.n_cells == n
+    b = t.provenance["build"]
+    assert b["method"] in [m for m, _, _ in BUILD_METHODS]
+    assert b["cells_removed"] == 0 and b["edges_merged"] == 0 and b["n_cells"] == n
+    assert (b["method"] == "plain") == (b["plain_error"] == "")
+    return b
+
+
+def test_an_inverted_cell_at_the_grip_builds_gently():
+    """N = 150, L/W = 3, seed 3103: a cluster of small cells (areas 0.06-0.1) at the right
+    grip; in the plain relaxation one (cell 67) is squeezed past the grip line and inverts
+    (InvertedCellError). Relaxed with simultaneous T1s from the same tessellation it builds,
+    says so in its provenance, and gives the same tissue every time."""
+    a = disorder.voronoi_strip(150, 3, 3103)
+    b = _assert_built(a, 150)
+    assert b["method"] == "simultaneous" and b["plain_error"].startswith("plain: InvertedCellError")
+    again = disorder.voronoi_strip(150, 3, 3103)
+    np.testing.assert_array_equal(a.vertices, again.vertices)
+    assert [list(c) for c in a.cells] == [list(c) for c in again.cells]
+    assert again.provenance == a.provenance
+    assert a.copy().provenance == a.provenance
+
+
+def test_strips_on_untuned_seeds_build():
+    """32 builds on seeds the project never tuned to (N = 150, every L/W 1-4 and chi 3.4-3.7,
+    seeds 3000-3001): each builds, valid, with its provenance; the landed ensembles' strips are
+    built as before (the plain relaxation, bit for bit: docs/disorder.md)."""
+    for a in (1, 2, 3, 4):
+        for chi in (3.4, 3.5, 3.6, 3.7):
+            for s in (3000, 3001):
+                _assert_built(disorder.voronoi_strip(150, a, s, chi=chi), 150)
+    assert disorder.voronoi_strip(300, 3, 1).provenance["build"]["method"] == "plain"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n, aspect, seed, error", [(300, 1, 3012, "TopologyError"), (300, 4, 3043, "ConvergenceError")])
+def test_a_stopped_plain_relaxation_builds_gently(n, aspect, seed, error):
+    """N = 300, L/W = 1, seed 3012: a boundary flip-flop at the tip of a notch next to the right
+    grip (a cell squeezed out of the boundary and back, 20,000 transitions); N = 300, L/W = 4,
+    seed 3043: an edge from a gripped corner (degree 2) to a free vertex past the left grip
+    line shrinks to zero, which no rule transforms (ConvergenceError). Both build with
+    simultaneous T1s and are stretched to rupture or stretch 3 without a stop."""
+    t = disorder.voronoi_strip(n, aspect, seed)
+    b = _assert_built(t, n)
+    assert b["method"] == "simultaneous" and b["plain_error"].startswith(f"plain: {error}")
+    r = uniaxial_stretch(tissue=t, kappa=0.16, chi=3.5, step=0.001, max_stretch=3.0)
+    assert not r.summary["stopped"]

@@ -6,6 +6,7 @@ in K_A A0 (tension positive). ``kappa = K_P / (K_A A0)`` and ``chi = P0 / sqrt(A
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from io import BytesIO
 from typing import Any
@@ -31,14 +32,19 @@ class Tissue:
     Cells are counterclockwise polygons sharing vertices and edges; the outside of the tissue is
     explicit, so free boundaries, holes and several pieces are all valid. Vertex and cell order
     are those of construction (``from_polygons`` keeps the input order).
+
+    ``provenance`` is a dict of how a builder made the tissue (e.g. ``"build"``: what
+    :func:`tissue.disorder.voronoi_strip` did to the tessellation); empty unless a builder says
+    so, kept by :meth:`copy`, not saved with the tissue.
     """
 
-    __slots__ = ("_core",)
+    __slots__ = ("_core", "provenance")
 
     def __init__(self, core: _core.Tissue):
         if not isinstance(core, _core.Tissue):
             raise TypeError("use Tissue.from_polygons(...) or a builder such as tissue.hexagonal_strip()")
         self._core = core
+        self.provenance: dict[str, Any] = {}
 
     # -- construction ----------------------------------------------------------------------
 
@@ -139,8 +145,10 @@ class Tissue:
         return cls.from_polygons(xy[used], [remap[c] for c in cells])
 
     def copy(self) -> Tissue:
-        """An independent copy (the graph and positions)."""
-        return Tissue(self._core.copy())
+        """An independent copy (the graph, positions and provenance)."""
+        t = Tissue(self._core.copy())
+        t.provenance = copy.deepcopy(self.provenance)
+        return t
 
     def to_state(self) -> bytes:
         """The exact internal state (the graph slot for slot), for checkpoints: a tissue

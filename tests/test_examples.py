@@ -88,6 +88,26 @@ def test_ensemble_shapes_quick_stops_no_sample(tmp_path):
     assert summary["samples"] == 16 and summary["stopped"] == 0 and len(summary["conditions"]) == 16
 
 
+def test_disorder_build_sweep_quick_fails_nothing_and_resumes(tmp_path):
+    """Issue #27's sweep in small: 16 builds (N = 150, every L/W and chi, seed 3000) and their
+    stretches to 1.05, none failed; run again, it reads its CSVs and computes nothing new."""
+    args = ("disorder_build_sweep.py", "--sizes", "150", "--scale", "0.01", "--stretch", "1", "--max-stretch", "1.05",
+            "--data", str(tmp_path))
+    p = run(*args)
+    assert "builds: 0 of 16 failed" in p.stdout and "stretches: 0 of 16 failed" in p.stdout
+    first = (tmp_path / "builds.csv").read_text()
+    assert len(first.strip().splitlines()) == 17
+    run(*args)
+    assert (tmp_path / "builds.csv").read_text() == first
+
+
+@pytest.mark.slow
+def test_disorder_build_sweep_256_builds_fail_none(tmp_path):
+    """256 builds on untuned seeds (N = 150: 10 seeds, N = 300: 6 seeds, each L/W and chi)."""
+    p = run("disorder_build_sweep.py", "--sizes", "150,300", "--scale", "0.1", "--data", str(tmp_path))
+    assert "builds: 0 of 256 failed" in p.stdout
+
+
 def test_ensemble_cli_resumes(tmp_path):
     """`tissue ensemble` writes one row per sample and a second call computes nothing new."""
     out = tmp_path / "e.csv"

@@ -38,7 +38,8 @@ SEEDS = {150: 96, 300: 64, 600: 20, 1000: 8}
 ASPECTS = (1.0, 2.0, 3.0, 4.0)
 CHIS = (3.4, 3.5, 3.6, 3.7)
 KEY = ("n_cells", "aspect", "chi", "seed")
-BUILD_COLUMNS = KEY + ("status", "error", "seconds", "n_cells_built", "n_vertices", "method", "plain_error")
+BUILD_COLUMNS = KEY + ("status", "error", "seconds", "n_cells_built", "n_vertices", "method", "plain_error",
+                         "cells_removed", "edges_removed")
 STRETCH_COLUMNS = KEY + ("status", "error", "seconds", "s_T", "lambda_T", "mode", "failure_stretch", "steps")
 
 
@@ -67,7 +68,8 @@ def build_one(p: dict[str, Any]) -> dict[str, Any]:
         return {"status": error_kind(exc), "error": str(exc)[:300], "seconds": time.perf_counter() - t0}
     build = (getattr(t, "provenance", None) or {}).get("build", {})
     return {"status": "ok", "error": "", "seconds": time.perf_counter() - t0, "n_cells_built": t.n_cells,
-            "n_vertices": t.n_vertices, "method": build.get("method", ""), "plain_error": build.get("plain_error", "")}
+            "n_vertices": t.n_vertices, "method": build.get("method", ""), "plain_error": build.get("plain_error", "")[:300],
+            "cells_removed": build.get("cells_removed", ""), "edges_removed": build.get("edges_removed", "")}
 
 
 def stretch_one(p: dict[str, Any], max_stretch: float) -> dict[str, Any]:
@@ -132,7 +134,8 @@ def main() -> None:
     if not args.no_builds:
         rows = journal(args.data / "builds.csv", BUILD_COLUMNS, todo, build_one, "build")
         summary["builds"] = failures(rows)
-        summary["builds"]["regularised"] = sum(r["status"] == "ok" and r.get("method") not in (None, "", "plain") for r in rows)
+        summary["builds"]["methods"] = dict(Counter(r.get("method") or "?" for r in rows if r["status"] == "ok"))
+        summary["builds"]["cells_removed"] = sum(int(r.get("cells_removed") or 0) for r in rows if r["status"] == "ok")
     if args.stretch:
         sizes = tuple(int(x) for x in args.stretch_n.split(",") if x)
         todo_s = [p for p in todo if p["n_cells"] in sizes and p["seed"] < args.first_seed + args.stretch]
@@ -145,7 +148,7 @@ def main() -> None:
     for what in ("builds", "stretches"):
         if what in summary:
             s = summary[what]
-            print(f"{what}: {s['failed']} of {s['runs']} failed {s['by_kind']}")
+            print(f"{what}: {s['failed']} of {s['runs']} failed {s['by_kind']}" + (f" methods {s['methods']}" if "methods" in s else ""))
     if math.isfinite(summary["wall_seconds"]):
         print(f"{summary['wall_seconds']:.0f} s")
 

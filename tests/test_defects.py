@@ -373,10 +373,10 @@ def test_full_size_disordered_bifurcation_below_ordered():
 def _assert_built(t, n):
     t.check()
     t.check_planar()
-    assert t.n_cells == n
     b = t.provenance["build"]
     assert b["method"] in [m for m, _, _ in BUILD_METHODS]
-    assert b["cells_removed"] == 0 and b["edges_merged"] == 0 and b["n_cells"] == n
+    assert b["n_cells"] == t.n_cells == n - b["cells_removed"]
+    assert (b["cells_removed"] > 0) == (b["method"] == "regularised")
     assert (b["method"] == "plain") == (b["plain_error"] == "")
     return b
 
@@ -394,6 +394,19 @@ def test_an_inverted_cell_at_the_grip_builds_gently():
     assert [list(c) for c in a.cells] == [list(c) for c in again.cells]
     assert again.provenance == a.provenance
     assert a.copy().provenance == a.provenance
+
+
+@pytest.mark.parametrize("chi, method", [(3.5, "simultaneous"), (3.6, "regularised")])
+def test_tiny_cells_at_a_grip_face_are_merged_where_they_stop_the_build(chi, method):
+    """N = 150, L/W = 3, seed 3086: two cells of area 0.017 and 0.008 side by side on the left
+    grip face; one inverts in the plain relaxation, and at chi = 3.6 in the simultaneous one
+    too. The regularised build merges both (into one neighbour: 148 cells, 4 edges fewer) and
+    relaxes."""
+    t = disorder.voronoi_strip(150, 3, 3086, chi=chi)
+    b = _assert_built(t, 150)
+    assert b["method"] == method and b["plain_error"].startswith("plain: InvertedCellError")
+    if method == "regularised":
+        assert (b["cells_removed"], b["edges_removed"], t.n_cells) == (2, 4, 148)
 
 
 def test_strips_on_untuned_seeds_build():

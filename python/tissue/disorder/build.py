@@ -18,6 +18,10 @@ END_TOL = 1e-9
 #: Transitions one solve of the build may make (its raw tessellation relaxes through long
 #: T1 cascades).
 BUILD_MAX_T1 = 20_000
+#: The "regularised" build merges cells smaller than this (A0) into a neighbour: the
+#: stopped builds' culprits are cells of 0.008-0.1 at a grip face (about 1 % of a Poisson
+#: Voronoi tessellation's cells are below 0.15).
+REGULARISE_AREA = 0.15
 #: How the build relaxes the tessellation in its grips, in order, as (name, T1 mode, smallest
 #: cell area kept): "plain" (the tessellation as it is, the shortest short edge transformed
 #: first, then relax: every strip of the landed ensembles) and, only where the relaxation
@@ -30,12 +34,8 @@ BUILD_MAX_T1 = 20_000
 BUILD_METHODS: tuple[tuple[str, str, float], ...] = (
     ("plain", "sequential", 0.0),
     ("simultaneous", "simultaneous", 0.0),
-    ("regularised", "simultaneous", 0.15),
+    ("regularised", "simultaneous", REGULARISE_AREA),
 )
-#: The "regularised" build merges cells smaller than this (A0) into a neighbour: the
-#: stopped builds' culprits are cells of 0.008-0.1 at a grip face (about 1 % of a Poisson
-#: Voronoi tessellation's cells are below 0.15).
-REGULARISE_AREA = 0.15
 #: The errors with which a relaxation stops on a tessellation (a runaway cascade or flip-flop,
 #: a stall, an inverted or folded cell); anything else is a bug and is raised.
 _STOPS = (TopologyError, ConvergenceError, NumericalError)
@@ -67,8 +67,8 @@ def voronoi_strip(
     3 sqrt(A0) and a grip holds only part of them. The grips of :func:`tissue.uniaxial_stretch`
     then hold the whole of each end (:func:`grip_coverage`).
 
-    About 1 in 250 tessellations stops the plain relaxation (a flip-flop, a stall or an
-    inverted cell at a grip, docs/disorder.md, "Every strip builds"); those are relaxed again
+    About 1 in 400 tessellations stops the plain relaxation (6 of 2,598 untuned seeds: a
+    flip-flop, a stall or an inverted cell at a grip, docs/disorder.md, "Every strip builds"); those are relaxed again
     from the same tessellation by the next of :data:`BUILD_METHODS`. ``t.provenance["build"]``
     says how the strip was made: ``method``, ``plain_error`` (why the plain relaxation stopped,
     "" if it did not), ``cells_removed`` (merged into a neighbour) and ``edges_removed`` before
@@ -102,8 +102,9 @@ def _merge_small_cells(t: Tissue, min_area: float) -> tuple[Tissue, int, int]:
     """A copy of the (unrelaxed) tissue ``t`` in which every cell smaller than ``min_area`` is
     merged into the neighbour it shares its longest edge with (of those that share one edge
     only with it), smallest cell first (a merged cell is measured again), and every vertex left
-    between only two cells inside the tissue is removed (its two edges become one). Returns (tissue, cells removed, edges removed: the
-    shared edges and those joined at the removed vertices)."""
+    between only two cells inside the tissue is removed (its two edges become one). Returns
+    (tissue, cells removed, edges removed: the shared edges and those joined at the removed
+    vertices)."""
     v = t.vertices
     cells = [list(map(int, c)) for c in t.cells]
     removed = merged = 0

@@ -77,9 +77,12 @@ def run_one(sample: dict[str, Any], setting: dict[str, Any]) -> dict[str, Any]:
     return {
         "failure_stretch": float(s.get("failure_stretch", math.nan)) if s.get("ruptured") else math.nan,
         "mode": a["mode"],
-        "lambda_T": float(s["lambda_T"]),
-        "s_T": float(s["s_T"]),
-        "s_star": float(s["s_star"]),
+        # The bifurcation as the disorder analysis finds it (the load drop, docs/disorder.md):
+        # the tensile summary's lambda_T is the first T1, which a disordered strip makes early.
+        "lambda_T": float(a["lambda_T"]),
+        "s_T": float(a["s_T"]),
+        "s_star": float(a["s_star"]),
+        "lambda_T_first_t1": float(s["lambda_T"]),
         "lambda_N": float(s["lambda_N"]),
         "lambda_end": a["lambda_end"],
         "stopped": s.get("stopped"),

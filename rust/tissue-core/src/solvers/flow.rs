@@ -25,7 +25,7 @@ use crate::mesh::Mesh;
 
 use super::newton::Newton;
 use super::run::Problem;
-use super::vectors::{dot, masked_residual};
+use super::vectors::{dot, masked_residual, max_diff};
 
 /// First step of a relaxation where the forces do not give one (the controller grows it by
 /// up to 5x per step).
@@ -63,9 +63,15 @@ pub(super) struct Flow {
     lin: Newton,
     /// The shift 1/h of the factorization `lin` holds, if any.
     shift: Option<f64>,
+    /// The implicit step's iterate, its masked forces and energy.
     x: Vec<Vec2>,
-    trial: Vec<Vec2>,
     f_x: Vec<Vec2>,
+    e_x: f64,
+    /// Step doubling's single step and half-way point (buffers kept between steps).
+    full: Vec<Vec2>,
+    mid: Vec<Vec2>,
+    f_mid: Vec<Vec2>,
+    trial: Vec<Vec2>,
     g: Vec<Vec2>,
     d: Vec<Vec2>,
     geo: CellGeometry,
@@ -83,8 +89,12 @@ impl Flow {
             lin: Newton::default(),
             shift: None,
             x: Vec::new(),
-            trial: Vec::new(),
             f_x: Vec::new(),
+            e_x: 0.0,
+            full: Vec::new(),
+            mid: Vec::new(),
+            f_mid: Vec::new(),
+            trial: Vec::new(),
             g: Vec::new(),
             d: Vec::new(),
             geo: CellGeometry::default(),
@@ -125,11 +135,7 @@ impl Flow {
             let h = self.h.min(self.duration - self.time);
             match self.doubled_step(pb, pos, f, e0, h) {
                 Some(err) if err <= self.path_tol => {
-                    let moved = pos
-                        .iter()
-                        .zip(&self.x)
-                        .map(|(a, b)| (b - a).norm())
-                        .fold(0.0, f64::max);
+                    let moved = max_diff(pos, &self.x);
                     pos.copy_from_slice(&self.x);
                     // The last step of a timed run ends exactly at `duration`.
                     self.time = if h == self.duration - self.time {
@@ -175,15 +181,18 @@ impl Flow {
         h: f64,
     ) -> Option<f64> {
         self.implicit_step(pb, pos, f, e0, h)?;
-        let full = self.x.clone();
+        std::mem::swap(&mut self.full, &mut self.x);
         self.implicit_step(pb, pos, f, e0, 0.5 * h)?;
-        let mid = self.x.clone();
-        let mut f_mid = vec![Vec2::zeros(); mid.len()];
-        pb.model.forces(pb.mesh, &mid, &mut self.geo, &mut f_mid);
-        masked_residual(&mut f_mid, pb.mask);
-        let e_mid = pb.model.energy_of(&self.geo);
-        self.implicit_step(pb, &mid, &f_mid, e_mid, 0.5 * h)?;
-        Some(max_diff(&self.x, &full))
+        // The half step ends with its forces and energy at x (implicit_step keeps them), and
+        // its buffers are lent to the second half.
+        let mut mid = std::mem::take(&mut self.mid);
+        let mut f_mid = std::mem::take(&mut self.f_mid);
+        std::mem::swap(&mut mid, &mut self.x);
+        std::mem::swap(&mut f_mid, &mut self.f_x);
+        let done = self.implicit_step(pb, &mid, &f_mid, self.e_x, 0.5 * h);
+        (self.mid, self.f_mid) = (mid, f_mid);
+        done?;
+        Some(max_diff(&self.x, &self.full))
     }
 
     /// Backward Euler from `x0` (forces `f0`, energy `e0`) with step `h` into `self.x`, or
@@ -204,6 +213,7 @@ impl Flow {
         self.g.resize(n, Vec2::zeros());
         self.d.resize(n, Vec2::zeros());
         let mut phi = e0;
+        self.e_x = e0;
         // Solved to the accuracy the step needs, after at least one Newton iteration, so a
         // state within h |F| < path_tol of equilibrium still moves towards it (and the forces
         // fall as (I + hH)^-1 F per step until the loop's tol is met).
@@ -244,6 +254,7 @@ impl Flow {
             pb.model
                 .forces(pb.mesh, &self.x, &mut self.geo, &mut self.f_x);
             masked_residual(&mut self.f_x, pb.mask);
+            self.e_x = pb.model.energy_of(&self.geo);
         }
         None
     }
@@ -292,11 +303,4 @@ impl Flow {
         }
         None
     }
-}
-
-fn max_diff(a: &[Vec2], b: &[Vec2]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(p, q)| (p - q).norm())
-        .fold(0.0, f64::max)
 }

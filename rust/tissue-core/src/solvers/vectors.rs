@@ -63,3 +63,11 @@ pub(super) fn max_over(
 pub(super) fn dot(a: &[Vec2], b: &[Vec2]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x.dot(y)).sum()
 }
+
+/// The largest vertex distance between two position sets.
+pub(super) fn max_diff(a: &[Vec2], b: &[Vec2]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| (p - q).norm())
+        .fold(0.0, f64::max)
+}

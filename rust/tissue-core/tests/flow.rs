@@ -50,13 +50,16 @@ fn euler_for(t: &mut Tissue, dt: f64, steps: usize) {
 #[test]
 fn the_trajectory_converges_to_the_exact_flow() {
     let time = 3.0;
-    // Euler's error is O(dt): 1e-4 and 5e-5 bracket the exact flow well below the flow's.
+    // Forward Euler at dt 1e-4 and 5e-5, Richardson-extrapolated (2 fine - coarse): its O(dt)
+    // error cancels, leaving O(dt^2), far below the flow's; the two Euler runs' own difference
+    // (the fine run's error, ~dt) says how far below.
     let mut fine = start();
     euler_for(&mut fine, 5e-5, 60_000);
     let mut coarse = start();
     euler_for(&mut coarse, 1e-4, 30_000);
-    let reference = fine.positions();
-    let euler_err = max_diff(&coarse.positions(), &reference);
+    let (fine, coarse) = (fine.positions(), coarse.positions());
+    let reference: Vec<Vec2> = fine.iter().zip(&coarse).map(|(f, c)| 2.0 * f - c).collect();
+    let euler_err = max_diff(&fine, &reference);
     assert!(euler_err < 1e-4, "Euler reference error {euler_err:e}");
 
     let mut errors = Vec::new();
@@ -73,15 +76,16 @@ fn the_trajectory_converges_to_the_exact_flow() {
         assert_eq!(r.time, time, "a timed flow ends exactly at its duration");
         errors.push(max_diff(&t.positions(), &reference));
     }
-    // Each tenfold cut of path_tol cuts the error: backward Euler with the local error per
-    // step held to path_tol takes steps ~ sqrt(path_tol), so the global error goes as
-    // ~ path_tol^(1/2) once the steps are error-limited (measured 1.8x, 2.4x, 3.0x per
-    // decade from 1e-2 to 1e-5); 13x over the three decades, down to 5e-5 of a cell length.
+    // Each tenfold cut of path_tol cuts the error: TR-BDF2 with the local error per step
+    // (~h^3) held to path_tol takes steps ~ path_tol^(1/3), so the global error goes as
+    // ~ path_tol^(2/3) once the steps are error-limited: measured 8.1e-5, 5.6e-5, 2.1e-5,
+    // 6.1e-6 from 1e-2 to 1e-5 (1.5x, 2.7x, 3.4x per decade, 13x over the three; backward
+    // Euler with step doubling gave 6.9e-4 ... 5.3e-5, docs/flow.md).
     for w in errors.windows(2) {
-        assert!(w[1] < w[0] / 1.5, "errors {errors:?}");
+        assert!(w[1] < w[0] / 1.3, "errors {errors:?}");
     }
-    assert!(errors[3] < errors[0] / 8.0, "errors {errors:?}");
-    assert!(errors[3] < 1e-4, "errors {errors:?}");
+    assert!(errors[3] < errors[0] / 10.0, "errors {errors:?}");
+    assert!(errors[0] < 2e-4 && errors[3] < 1e-5, "errors {errors:?}");
 }
 
 #[test]

@@ -2,21 +2,23 @@
 //! reference path between transitions (docs/flow.md). Time is in units of gamma / (K_A A0)
 //! (gamma = 1, as for forward Euler).
 //!
-//! Each step is backward Euler: from x_n, x = x_n + h F(x), which is the minimiser of the
-//! proximal energy Phi(x) = E(x) + |x - x_n|^2 / (2h) that the flow reaches (the minimizing
-//! movement of the gradient flow). It is found by Newton on Phi with the analytic Hessian,
-//! H + I/h over the free DOFs, and a backtracking Armijo search on Phi, so every accepted step
-//! lowers the energy: E(x) <= E(x_n) - |x - x_n|^2 / (2h). H + I/h is positive definite
-//! whenever h < 1 / |lambda_min(H)|: a factorization that fails means the step outruns the
+//! Each step is TR-BDF2 (Bank et al. 1985; Hosea & Shampine 1996): a trapezoidal stage to
+//! t + gamma h, then a BDF2 stage to t + h, gamma = 2 - sqrt 2; second order and L-stable, so
+//! a stiff mode is damped, not reflected. Both stages solve x = c + d h F(x) (d = gamma / 2)
+//! about their own center c, which is the minimiser of the proximal energy
+//! Phi(x) = E(x) + |x - c|^2 / (2 d h) (a minimizing movement). It is found by Newton on Phi
+//! with the analytic Hessian, H + I/(d h) over the free DOFs, the same matrix for both stages,
+//! and a backtracking Armijo search on Phi; a step that would raise the energy is retried
+//! smaller, so the energy never rises along the flow. H + I/(d h) is positive definite
+//! whenever d h < 1 / |lambda_min(H)|: a factorization that fails means the step outruns the
 //! flow's own rate of leaving a saddle, and the step is retried smaller.
 //!
-//! Local error by step doubling: one step of h against two of h/2, whose difference estimates
-//! the error of the single step (and is small for a stiff mode that both damp out, where the
-//! explicit estimate (h/2)|F(x) - F(x_n)| would be pessimistic by h lambda / 2); the two halves'
-//! result is kept. A step is accepted when the estimate (max over vertices, sqrt(A0)) is below
-//! `path_tol`, and the next step is h 0.9 sqrt(path_tol/err), between 0.2 h and 5 h, at most
-//! `max_dt`. Close to equilibrium the error vanishes, h grows, and the last approach is
-//! Newton's.
+//! Local error from the embedded third-order pair, filtered by (I + d h H)^-1 so that a stiff
+//! mode that both damp out does not inflate it. A step is accepted when the estimate (max
+//! over vertices, sqrt(A0)) is below `path_tol`, and the next step is
+//! h 0.9 (path_tol/err)^(1/3), between 0.2 h and 5 h, at most `max_dt`. To equilibrium (the
+//! quasi-static step) the error is that of the path, not of its timing (`path_error`). Close
+//! to equilibrium the error vanishes, h grows, and the last approach is Newton's.
 
 use crate::energy::{CellGeometry, VertexModel};
 use crate::geometry::Vec2;
@@ -30,6 +32,16 @@ use super::vectors::{dot, masked_residual, max_diff};
 /// First step of a relaxation where the forces do not give one (the controller grows it by
 /// up to 5x per step).
 const H_START: f64 = 1e-2;
+/// TR-BDF2's constants: gamma = 2 - sqrt 2, d = gamma / 2, w = sqrt 2 / 4; the BDF2 stage's
+/// center weight w / d = (1 + sqrt 2) / 2; the error weights b^ - b of the embedded pair,
+/// ((1 - 4w) / 3, 1 / 3, -2d / 3).
+const TR_D: f64 = 1.0 - std::f64::consts::FRAC_1_SQRT_2;
+const TR_W_OVER_D: f64 = 0.5 + std::f64::consts::FRAC_1_SQRT_2;
+const TR_E0: f64 = (1.0 - std::f64::consts::SQRT_2) / 3.0;
+const TR_E1: f64 = 1.0 / 3.0;
+const TR_E2: f64 = -2.0 * TR_D / 3.0;
+/// Local error ~ h^3: the controller's exponent.
+const ERROR_EXPONENT: f64 = 1.0 / 3.0;
 /// Newton iterations per implicit step before the step is retried smaller.
 const MAX_NEWTON: usize = 20;
 /// Tries per step (each a smaller h) before the flow gives up.
@@ -59,16 +71,16 @@ pub(super) struct Flow {
     time: f64,
     /// Accepted steps (for the error message).
     steps: usize,
-    /// The factorization of H + I/h (its symbolic part shared with Newton's cache).
+    /// The factorization of H + I/(d h) (its symbolic part shared with Newton's cache).
     lin: Newton,
-    /// The shift 1/h of the factorization `lin` holds, if any.
+    /// The shift 1/(d h) of the factorization `lin` holds, if any.
     shift: Option<f64>,
-    /// The implicit step's iterate, its masked forces and energy.
+    /// A stage's iterate, its masked forces and energy.
     x: Vec<Vec2>,
     f_x: Vec<Vec2>,
     e_x: f64,
-    /// Step doubling's single step and half-way point (buffers kept between steps).
-    full: Vec<Vec2>,
+    /// A stage's center, the first stage's result and its forces (buffers kept between steps).
+    center: Vec<Vec2>,
     mid: Vec<Vec2>,
     f_mid: Vec<Vec2>,
     trial: Vec<Vec2>,
@@ -91,7 +103,7 @@ impl Flow {
             x: Vec::new(),
             f_x: Vec::new(),
             e_x: 0.0,
-            full: Vec::new(),
+            center: Vec::new(),
             mid: Vec::new(),
             f_mid: Vec::new(),
             trial: Vec::new(),
@@ -133,7 +145,7 @@ impl Flow {
         }
         for _ in 0..MAX_TRIES {
             let h = self.h.min(self.duration - self.time);
-            match self.doubled_step(pb, pos, f, e0, h) {
+            match self.tr_bdf2_step(pb, pos, f, e0, h) {
                 Some(err) if err <= self.path_tol => {
                     let moved = max_diff(pos, &self.x);
                     pos.copy_from_slice(&self.x);
@@ -145,7 +157,8 @@ impl Flow {
                     };
                     self.steps += 1;
                     let grow = if err > 0.0 {
-                        (SAFETY * (self.path_tol / err).sqrt()).clamp(SHRINK_MIN, GROW_MAX)
+                        (SAFETY * (self.path_tol / err).powf(ERROR_EXPONENT))
+                            .clamp(SHRINK_MIN, GROW_MAX)
                     } else {
                         GROW_MAX
                     };
@@ -154,7 +167,8 @@ impl Flow {
                     return Ok(moved);
                 }
                 Some(err) => {
-                    self.h = h * (SAFETY * (self.path_tol / err).sqrt()).max(SHRINK_MIN);
+                    self.h =
+                        h * (SAFETY * (self.path_tol / err).powf(ERROR_EXPONENT)).max(SHRINK_MIN);
                 }
                 None => self.h = h * 0.25,
             }
@@ -169,10 +183,13 @@ impl Flow {
         ))
     }
 
-    /// Step doubling: one backward-Euler step of `h` from `pos` and two of h/2; the two
-    /// halves' result in `self.x`, and the local error estimate |x_(h/2,h/2) - x_h| (max over
-    /// vertices), or `None` if a step did not converge.
-    fn doubled_step(
+    /// One TR-BDF2 step of `h` from `pos` (forces `f`, energy `e0`; Bank et al. 1985, Hosea &
+    /// Shampine 1996): a trapezoidal stage to t + gamma h, then BDF2 to t + h. Both stages are
+    /// implicit with the same matrix H + I/(d h), d = gamma/2, and each is a minimizing movement
+    /// about its own center. The result in `self.x`; returns the local error estimate (max over
+    /// vertices, sqrt(A0); to equilibrium: of the path, `path_error`), infinite if the step
+    /// would raise the energy, or `None` if a stage did not converge.
+    fn tr_bdf2_step(
         &mut self,
         pb: &Problem,
         pos: &[Vec2],
@@ -180,29 +197,58 @@ impl Flow {
         e0: f64,
         h: f64,
     ) -> Option<f64> {
-        self.implicit_step(pb, pos, f, e0, h)?;
-        std::mem::swap(&mut self.full, &mut self.x);
-        self.implicit_step(pb, pos, f, e0, 0.5 * h)?;
-        // The half step ends with its forces and energy at x (implicit_step keeps them), and
-        // its buffers are lent to the second half.
-        let mut mid = std::mem::take(&mut self.mid);
-        let mut f_mid = std::mem::take(&mut self.f_mid);
+        let dh = TR_D * h;
+        // Stage 1, y_g = y_n + dh (F(y_n) + F(y_g)): the proximal point about y_n + dh F(y_n).
+        let mut c = std::mem::take(&mut self.center);
+        c.clear();
+        c.extend(pos.iter().zip(f).map(|(x, g)| x + dh * g));
+        let stage1 = self.proximal_solve(pb, pos, f, e0, &c, dh);
+        let (mut mid, mut f_mid) = (
+            std::mem::take(&mut self.mid),
+            std::mem::take(&mut self.f_mid),
+        );
         std::mem::swap(&mut mid, &mut self.x);
         std::mem::swap(&mut f_mid, &mut self.f_x);
-        let done = self.implicit_step(pb, &mid, &f_mid, self.e_x, 0.5 * h);
-        (self.mid, self.f_mid) = (mid, f_mid);
-        done?;
-        Some(max_diff(&self.x, &self.full))
+        let e_mid = self.e_x;
+        // Stage 2, y = y_n + (w/d) (y_g - y_n) + dh F(y) (BDF2 through y_n, y_g, y), from y_g.
+        let stage2 = stage1.and_then(|()| {
+            c.clear();
+            c.extend(pos.iter().zip(&mid).map(|(x, g)| x + TR_W_OVER_D * (g - x)));
+            self.proximal_solve(pb, &mid, &f_mid, e_mid, &c, dh)
+        });
+        let estimate = stage2.and_then(|()| {
+            // h (b^ - b).(F_n, F_g, F) of the embedded third-order pair, filtered by
+            // (I + dh H)^-1 = (H + I/dh)^-1 / dh so that a stiff mode's estimate is not
+            // inflated (Hosea & Shampine).
+            for (((e, a), b), c3) in c.iter_mut().zip(f).zip(&f_mid).zip(&self.f_x) {
+                *e = h * (TR_E0 * a + TR_E1 * b + TR_E2 * c3);
+            }
+            self.trial.resize(pos.len(), Vec2::zeros());
+            self.lin.solve_factored(&c, &mut self.trial).then_some(())?;
+            self.trial.iter_mut().for_each(|e| *e /= dh);
+            if !(self.e_x <= e0 + 1e-12 * e0.abs().max(1e-300)) {
+                return Some(f64::INFINITY);
+            }
+            Some(if self.duration.is_infinite() {
+                path_error(pos, &self.x, &self.trial)
+            } else {
+                self.trial.iter().map(|e| e.norm()).fold(0.0, f64::max)
+            })
+        });
+        (self.center, self.mid, self.f_mid) = (c, mid, f_mid);
+        estimate
     }
 
-    /// Backward Euler from `x0` (forces `f0`, energy `e0`) with step `h` into `self.x`, or
+    /// The minimiser of Phi(x) = E(x) + |x - c|^2 / (2h) (x = c + h F(x)) reached by Newton
+    /// on Phi from `x0` (forces `f0`, energy `e0`), into `self.x` with its forces and energy;
     /// `None` if Newton did not converge (the caller retries with a smaller h).
-    fn implicit_step(
+    fn proximal_solve(
         &mut self,
         pb: &Problem,
         x0: &[Vec2],
         f0: &[Vec2],
         e0: f64,
+        c: &[Vec2],
         h: f64,
     ) -> Option<()> {
         let n = x0.len();
@@ -210,10 +256,11 @@ impl Flow {
         self.x.extend_from_slice(x0);
         self.f_x.clear();
         self.f_x.extend_from_slice(f0);
+        self.e_x = e0;
         self.g.resize(n, Vec2::zeros());
         self.d.resize(n, Vec2::zeros());
-        let mut phi = e0;
-        self.e_x = e0;
+        let dist2: f64 = x0.iter().zip(c).map(|(y, a)| (y - a).norm_squared()).sum();
+        let mut phi = e0 + 0.5 * dist2 / h;
         // Solved to the accuracy the step needs, after at least one Newton iteration, so a
         // state within h |F| < path_tol of equilibrium still moves towards it (and the forces
         // fall as (I + hH)^-1 F per step until the loop's tol is met).
@@ -222,8 +269,8 @@ impl Flow {
         let mut factored = self.shift == Some(1.0 / h);
         let mut last = f64::INFINITY;
         for k in 0..MAX_NEWTON {
-            // -grad Phi = F(x) - (x - x0) / h (held components: F is masked, x = x0 there).
-            for ((g, (x, a)), fx) in self.g.iter_mut().zip(self.x.iter().zip(x0)).zip(&self.f_x) {
+            // -grad Phi = F(x) - (x - c) / h (held components: F is masked, x = c there).
+            for ((g, (x, a)), fx) in self.g.iter_mut().zip(self.x.iter().zip(c)).zip(&self.f_x) {
                 *g = fx - (x - a) / h;
             }
             let gmax = self.g.iter().map(|g| g.norm()).fold(0.0, f64::max);
@@ -250,7 +297,7 @@ impl Flow {
             if !self.lin.solve_factored(&self.g, &mut self.d) {
                 return None;
             }
-            phi = self.line_search(pb, x0, phi, h)?;
+            phi = self.line_search(pb, c, phi, h)?;
             pb.model
                 .forces(pb.mesh, &self.x, &mut self.geo, &mut self.f_x);
             masked_residual(&mut self.f_x, pb.mask);
@@ -262,7 +309,7 @@ impl Flow {
     /// Backtracking Armijo search on Phi along `self.d` from `self.x` (Phi = `phi`); moves
     /// `self.x` and returns the new Phi, or `None` if no step lowers it without inverting a
     /// cell.
-    fn line_search(&mut self, pb: &Problem, x0: &[Vec2], phi: f64, h: f64) -> Option<f64> {
+    fn line_search(&mut self, pb: &Problem, c: &[Vec2], phi: f64, h: f64) -> Option<f64> {
         let (mesh, model): (&Mesh, &VertexModel) = (pb.mesh, pb.model);
         let dmax = self.d.iter().map(|v| v.norm()).fold(0.0, f64::max);
         let slope = -dot(&self.g, &self.d);
@@ -290,7 +337,7 @@ impl Flow {
             let dist2: f64 = self
                 .trial
                 .iter()
-                .zip(x0)
+                .zip(c)
                 .map(|(y, a)| (y - a).norm_squared())
                 .sum();
             let value = model.energy_of(&self.geo) + 0.5 * dist2 / h;
@@ -303,4 +350,24 @@ impl Flow {
         }
         None
     }
+}
+
+/// The local error `err` of the step x0 -> x as a deviation of the path, not of its timing:
+/// its component along the step (x - x0, over all vertices) removed, max over vertices. A
+/// quasi-static relaxation ends where the flow's path ends, which the time taken along the
+/// path does not change; relaxing along one slow mode, a step's error is almost all along the
+/// path (docs/flow.md, "Path, not time").
+fn path_error(x0: &[Vec2], x: &[Vec2], err: &[Vec2]) -> f64 {
+    let (mut along, mut norm2) = (0.0, 0.0);
+    for ((a, b), e) in x0.iter().zip(x).zip(err) {
+        let u = b - a;
+        along += e.dot(&u);
+        norm2 += u.norm_squared();
+    }
+    let k = if norm2 > 0.0 { along / norm2 } else { 0.0 };
+    x0.iter()
+        .zip(x)
+        .zip(err)
+        .map(|((a, b), e)| (e - k * (b - a)).norm())
+        .fold(0.0, f64::max)
 }

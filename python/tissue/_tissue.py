@@ -156,6 +156,19 @@ class Tissue:
         t.provenance = copy.deepcopy(self.provenance)
         return t
 
+    def __copy__(self) -> Tissue:
+        # A Tissue is mutable: a "shallow" copy sharing the graph would move with the original.
+        return self.copy()
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> Tissue:
+        t = Tissue(self._core.copy())
+        t.provenance = copy.deepcopy(self.provenance, memo)
+        return t
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # Pickled as its exact state (to_state): unpickled, it continues a run bit for bit.
+        return (_restore_tissue, (self.to_state(), self.provenance))
+
     def to_state(self) -> bytes:
         """The exact internal state (the graph slot for slot), for checkpoints: a tissue
         restored by :meth:`from_state` continues a run bit for bit, which one rebuilt from its
@@ -480,3 +493,10 @@ def _aspect(t: Tissue) -> float:
     pts = np.concatenate(t.cell_polygons()) if t.n_cells else t.vertices
     w, h = np.ptp(pts, axis=0)
     return float(np.clip(h / w if w > 0 else 1.0, 0.05, 1.5))
+
+
+def _restore_tissue(state: bytes, provenance: dict[str, Any]) -> Tissue:
+    """A pickled Tissue (:meth:`Tissue.__reduce__`)."""
+    t = Tissue.from_state(state)
+    t.provenance = provenance
+    return t

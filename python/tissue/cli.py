@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
 from pathlib import Path
 
@@ -230,6 +231,8 @@ def _export_parser(sub) -> None:
 def run_animate(args: argparse.Namespace) -> int:
     """`tissue animate`: returns the exit code (0 ok, 2 bad input)."""
     try:
+        if args.out is not None:
+            io.run_folder.refuse_run_file(args.out, "--out")
         frames = load_frames(args.run, args.source)
         path = plotting.animate(args.run, args.out, frames=frames, fps=args.fps, dpi=args.dpi, every=args.every)
     except TissueError as exc:
@@ -244,6 +247,10 @@ def run_export(args: argparse.Namespace) -> int:
     if args.vtk is None and args.trajectory is None:
         return _fail("nothing to export: give --vtk [OUT] and/or --trajectory FILE")
     try:
+        if args.trajectory is not None:
+            io.run_folder.refuse_run_file(args.trajectory, "--trajectory")
+        if args.vtk not in (None, True):
+            io.run_folder.refuse_run_file(args.vtk, "--vtk")
         result = load_run(args.run)
         frames = load_frames(args.run, args.source)
         if not frames:
@@ -349,9 +356,16 @@ def _check_out(out: Path) -> str | None:
     return None
 
 
+#: Exit codes of `tissue stretch`: how a run ended (README, docs/robustness.md). A signal ends
+#: it with 128 + its number, as a shell reports it: 130 Ctrl-C (SIGINT), 143 SIGTERM, 129 SIGHUP;
+#: each after writing the checkpoint and the partial results.
+EXIT_DONE, EXIT_STOPPED, EXIT_BAD_INPUT = 0, 1, 2
+
+
 def run_stretch(args: argparse.Namespace) -> int:
     """`tissue stretch`: returns the exit code (0 ok, 1 stopped early by a solver or topology
-    error, 2 bad input, a failed start or --out in use by another run, 130 interrupted)."""
+    error, partial results written; 2 bad input or --out in use by another run; 128 + the
+    signal's number when Ctrl-C, SIGTERM or SIGHUP stopped it: 130, 143, 129)."""
     try:
         snaps = tuple(float(s) for s in args.snapshots.split(",") if s.strip())
     except ValueError:
@@ -394,24 +408,21 @@ def run_stretch(args: argparse.Namespace) -> int:
         return _fail(str(exc))
 
 
-#: What `tissue stretch` writes into --out (besides checkpoint.npz and the lock): a fresh run
-#: removes these first, so no file of an earlier run sits beside this run's results.
-_STRETCH_OUTPUTS = (
-    "curve.csv",
-    "events.csv",
-    "summary.json",
-    "snapshots/stretch_*.npz",
-    "fig2_necking.*",
-    "fig3_slip_lines.*",
-)
-
-
 def _stretch_in(args: argparse.Namespace, cfg: StretchConfig) -> int:
     """`tissue stretch` holding the lock of --out."""
     ckpt = args.out / "checkpoint.npz"
     resume = args.resume and ckpt.exists()
     if args.resume and not resume:
         if (args.out / "summary.json").exists():
+            try:
+                differ = io.run_folder.config_differences(io.run_folder.load_run_config(args.out), cfg)
+            except TissueError as exc:
+                return _fail(f"--resume: {exc}")
+            if differ:
+                return _fail(
+                    f"--resume: the run in {args.out} has finished with other parameters: {differ}; "
+                    "resume with the same parameters, or drop --resume to start afresh"
+                )
             print(
                 f"tissue: the run in {args.out} has finished (summary.json, no checkpoint): nothing to resume",
                 file=sys.stderr,
@@ -420,10 +431,10 @@ def _stretch_in(args: argparse.Namespace, cfg: StretchConfig) -> int:
         print(f"tissue: no checkpoint in {args.out}; starting afresh", file=sys.stderr)
     elif not args.resume and ckpt.exists():
         return _fail(f"{ckpt} holds an unfinished run: add --resume to continue it, or delete the file to start afresh")
-    if not resume:
-        for pattern in _STRETCH_OUTPUTS:
-            for old in args.out.glob(pattern):
-                old.unlink()
+    if resume:
+        io.run_folder.remove_temporaries(args.out)  # what a kill -9 left half-written
+    else:
+        io.run_folder.clear_run(args.out)  # one run per folder: nothing of an earlier one stays
     try:
         frames = None if args.frames_every is None else args.out / "frames"
         result = uniaxial_stretch(
@@ -438,12 +449,13 @@ def _stretch_in(args: argparse.Namespace, cfg: StretchConfig) -> int:
     except RunInterrupted as exc:
         result = exc.result
         result.write(args.out)
+        name = signal.Signals(exc.signal).name if exc.signal in signal.Signals.__members__.values() else exc.signal
         print(
-            f"tissue: interrupted at stretch {result.curve['stretch'][-1]:.4f}; partial results in {args.out}/, "
-            "continue with the same command and --resume",
+            f"tissue: interrupted ({name}) at stretch {result.curve['stretch'][-1]:.4f}; partial results in "
+            f"{args.out}/, continue with the same command and --resume",
             file=sys.stderr,
         )
-        return 130
+        return 128 + int(exc.signal)
     except TissueError as exc:
         return _fail(f"the run stopped: {exc}")
     result.write(args.out)

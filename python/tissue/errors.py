@@ -128,10 +128,34 @@ def busy_aware(cls: type) -> type:
 
 
 class RunInterrupted(KeyboardInterrupt):
-    """Ctrl-C stopped a long run (e.g. :func:`tissue.uniaxial_stretch`). It is a
-    KeyboardInterrupt, so a loop over runs stops too; ``result`` holds what was computed up
-    to the last completed step (its checkpoint, if any, is written)."""
+    """Ctrl-C, SIGTERM or SIGHUP stopped a long run (e.g. :func:`tissue.uniaxial_stretch`).
+    It is a KeyboardInterrupt, so a loop over runs stops too; ``result`` holds what was
+    computed up to the last completed step (its checkpoint, if any, is written) and
+    ``signal`` the number of the signal that stopped it (``signal.SIGINT`` for Ctrl-C)."""
 
-    def __init__(self, message: str, result: Any = None):
+    def __init__(self, message: str, result: Any = None, signal: int = 2):
         super().__init__(message)
         self.result = result
+        self.signal = signal
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (str(self), self.result, self.signal))
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP (what a batch scheduler sends, what a closed terminal sends) arrived
+    while a run was going: raised by the handlers :func:`tissue.uniaxial_stretch` and
+    ``tissue stretch`` install for the run, so that the run ends as on Ctrl-C (checkpoint,
+    partial results, :class:`RunInterrupted`). ``signal`` is its number."""
+
+    def __init__(self, signal: int):
+        super().__init__(f"terminated by signal {signal}")
+        self.signal = signal
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.signal,))
+
+
+class TissueWarning(UserWarning):
+    """Something went wrong that lost nothing computed, e.g. a checkpoint that could not be
+    written (a full disk) while the run itself went on."""

@@ -51,7 +51,12 @@ class Scene:
     the next; "simultaneous" transforms all short edges that share no cell at once
     (docs/topology.md).
 
-    The scene borrows its tissue: it acts on ``self.tissue`` in place.
+    The scene acts on ``self.tissue`` in place, and on no other: the attribute cannot be
+    reassigned (build a new Scene for another tissue). Its groups and constraints name that
+    tissue's vertices and follow them through every transition; a vertex a transition made
+    outside the scene (e.g. :meth:`Tissue.t1`) merged away is a TopologyError naming the group,
+    never a silent relabelling. A Scene pickles and copies (``copy.deepcopy`` copies its tissue
+    with it, bit for bit; ``copy.copy`` is a second scene on the same tissue).
     """
 
     def __init__(
@@ -66,12 +71,33 @@ class Scene:
     ):
         if not isinstance(tissue, Tissue):
             raise InvalidParameterError(f"tissue must be a tissue.Tissue, got {type(tissue).__name__}")
-        self.tissue = tissue
+        self._tissue = tissue
         check_keywords("Scene()", settings, sorted(T1_SETTINGS | settings_of(RelaxOptions)))
         t1_settings = {k: settings.pop(k) for k in list(settings) if k in T1_SETTINGS}
         self._core = _core.Scene(
-            vertex_model(kappa, chi), relax_options(relax, name="relax", **settings), t1_options(t1, **t1_settings)
+            tissue._core,
+            vertex_model(kappa, chi),
+            relax_options(relax, name="relax", **settings),
+            t1_options(t1, **t1_settings),
         )
+
+    @property
+    def tissue(self) -> Tissue:
+        """The tissue this scene acts on (fixed for the scene's life)."""
+        return self._tissue
+
+    @tissue.setter
+    def tissue(self, value: Any) -> None:
+        raise InvalidParameterError(
+            "the tissue of a Scene cannot be swapped (its groups and constraints name that tissue's "
+            "vertices): build a new Scene(tissue, ...) for another tissue"
+        )
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (_restore_scene, (self.to_state(), self._tissue))
+
+    def __copy__(self) -> Scene:
+        return Scene.from_state(self.to_state(), self._tissue)
 
     @property
     def model(self) -> VertexModel:
@@ -109,7 +135,7 @@ class Scene:
         """The exact scene state (constraints, groups, event log, solver and T1 settings) for
         checkpoints; save it together with ``self.tissue.to_state()``. It carries a fingerprint
         of the tissue in its present state, and :meth:`from_state` refuses any other."""
-        return self._core.to_state(self.tissue._core)
+        return self._core.to_state()
 
     @classmethod
     def from_state(cls, state: bytes, tissue: Tissue) -> Scene:
@@ -121,13 +147,14 @@ class Scene:
             raise InvalidParameterError(f"state must be bytes, got {type(state).__name__}")
         self = cls.__new__(cls)
         self._core = _core.Scene.from_state(bytes(state), tissue._core)
-        self.tissue = tissue
+        self._tissue = tissue
         return self
 
     # -- grips -----------------------------------------------------------------------------
 
     def set_group(self, name: str, vertices: Sequence[int] | np.ndarray) -> None:
         """Name a set of vertices (indices into ``tissue.vertices``), e.g. a grip."""
+        name = _group_name(name)
         if np.ma.is_masked(vertices):
             raise InvalidParameterError(f"group {name!r} is a masked array with masked entries; give plain indices")
         idx = np.asarray(vertices)
@@ -139,28 +166,28 @@ class Scene:
             raise InvalidParameterError(
                 f"group {name!r} has vertex index {idx.max()} out of range ({self.tissue.n_vertices} vertices)"
             )
-        self._core.set_group(self.tissue._core, name, [int(i) for i in idx])
+        self._core.set_group(name, [int(i) for i in idx])
 
     def group(self, name: str) -> np.ndarray:
         """Current vertex indices of a group (indices shift when vertices are removed)."""
-        return np.asarray(self._core.group(self.tissue._core, name), dtype=np.int64)
+        return np.asarray(self._core.group(_group_name(name)), dtype=np.int64)
 
     def fix_group(self, name: str, x: bool = True, y: bool = True) -> None:
         """Hold a group's x and/or y coordinates during relaxation."""
-        self._core.fix_group(name, bool(x), bool(y))
+        self._core.fix_group(_group_name(name), bool(x), bool(y))
 
     def move_group(self, name: str, dx: float, dy: float = 0.0) -> None:
         """Rigidly translate a group (displacement control)."""
-        self._core.move_group(self.tissue._core, name, finite("dx", dx), finite("dy", dy))
+        self._core.move_group(_group_name(name), finite("dx", dx), finite("dy", dy))
 
     def reaction(self, name: str) -> np.ndarray:
         """(2,) force the surroundings exert on a group to hold it: sum of -F over its vertices
         (K_A A0^(3/2)). At equilibrium this is the load the grip carries."""
-        return np.array(self._core.reaction(self.tissue._core, name))
+        return np.array(self._core.reaction(_group_name(name)))
 
     def connected(self, a: str, b: str) -> bool:
         """Whether groups ``a`` and ``b`` are still joined by tissue (False after rupture)."""
-        return self._core.connected(self.tissue._core, a, b)
+        return self._core.connected(_group_name(a), _group_name(b))
 
     # -- solving ---------------------------------------------------------------------------
 
@@ -171,11 +198,11 @@ class Scene:
         (crossing edges, overlaps: the energy does not see them; :meth:`Tissue.check_planar`)."""
         if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or not -(2**63) <= step < 2**63:
             raise InvalidParameterError(f"step must be a 64-bit integer, got {step!r}")
-        return self._core.solve(self.tissue._core, int(step), float(load))
+        return self._core.solve(int(step), float(load))
 
     def energy(self) -> float:
         """Total energy of Eq (2), in K_A A0^2."""
-        return self._core.energy(self.tissue._core)
+        return self._core.energy()
 
     @property
     def n_events(self) -> int:
@@ -201,4 +228,16 @@ class Scene:
 
     def short_edges(self, d_t: float | None = None) -> np.ndarray:
         """Indices of edges shorter than ``d_t`` (default: the scene's), shortest first."""
-        return self._core.short_edges(self.tissue._core, self.d_t if d_t is None else float(d_t))
+        return self._core.short_edges(self.d_t if d_t is None else finite("d_t", d_t))
+
+
+def _group_name(name: Any) -> str:
+    """A group's name: a string, or InvalidParameterError."""
+    if not isinstance(name, str):
+        raise InvalidParameterError(f"a group name must be a string, got {name!r}")
+    return name
+
+
+def _restore_scene(state: bytes, tissue: Tissue) -> Scene:
+    """A pickled Scene (:meth:`Scene.__reduce__`): its exact state, on its unpickled tissue."""
+    return Scene.from_state(state, tissue)

@@ -24,6 +24,7 @@ the result and its folder :class:`StretchResult` (``tissue.io.run_folder``).
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
 import datetime
@@ -31,9 +32,12 @@ import inspect
 import math
 import os
 import platform
+import signal
 import sys
+import threading
 import time
-from collections.abc import Callable, Mapping
+import warnings
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -46,9 +50,20 @@ from ._progress import Progress
 from ._tissue import Tissue
 from ._validate import check_keywords
 from .builders import hexagonal_strip
-from .errors import CheckpointError, ConvergenceError, InvalidParameterError, RunInterrupted, TheoryError, TissueError
+from .errors import (
+    CheckpointError,
+    ConvergenceError,
+    InvalidParameterError,
+    RunInterrupted,
+    StorageError,
+    Terminated,
+    TheoryError,
+    TissueError,
+    TissueWarning,
+)
 from .grips import GRIP_DEPTH, GRIPS, MAX_GRIP_STEPS, grip_coverage, grip_vertices, relax_in_grips
 from .io import checkpoints
+from .io.atomic import check_writable, file_lock, folder_lock
 from .io.run_folder import FRAME_SOURCES, FrameWriter, StretchResult, load_frames, load_run, load_run_config
 from .measure import cell_length, centroids, local_stretch, width_profile
 from .scene import Scene
@@ -163,14 +178,55 @@ def uniaxial_stretch(
             raise InvalidParameterError("resume=True needs checkpoint=<the file to resume from>")
         if tissue is not None:
             raise InvalidParameterError("resume=True takes the tissue from the checkpoint; do not also pass tissue=")
-        run = _Run.load(checkpoint, cfg)
-    else:
-        run = _Run.start(cfg, tissue)
-    writer = None if frames is None else FrameWriter(Path(frames), frame_steps, cfg, fresh=not resume)
-    result = run.go(progress, None if checkpoint is None else Path(checkpoint), float(checkpoint_every), writer)
+    with contextlib.ExitStack() as held:
+        if checkpoint is not None:
+            # Refused before any work: a place the checkpoint cannot be written, or that
+            # another run (this process or another, the command line's included) writes.
+            checkpoint = Path(checkpoint)
+            check_writable(checkpoint, "checkpoint")
+            held.enter_context(file_lock(checkpoint))
+        if frames is not None:
+            held.enter_context(folder_lock(frames))
+        run = _Run.load(checkpoint, cfg) if resume else _Run.start(cfg, tissue)
+        writer = None if frames is None else FrameWriter(Path(frames), frame_steps, cfg, fresh=not resume)
+        with signals_as_interrupts():
+            result = run.go(progress, checkpoint, float(checkpoint_every), writer)
     if result.summary["interrupted"]:
-        raise RunInterrupted(f"tensile test interrupted at stretch {result.curve['stretch'][-1]:.4f}", result)
+        sig = result.summary.get("signal", signal.SIGINT)
+        how = "" if sig == signal.SIGINT else f" by {signal.Signals(sig).name}"
+        raise RunInterrupted(
+            f"tensile test interrupted{how} at stretch {result.curve['stretch'][-1]:.4f}", result, signal=sig
+        )
     return result
+
+
+@contextlib.contextmanager
+def signals_as_interrupts() -> Iterator[None]:
+    """While the block runs in the main thread, SIGTERM and SIGHUP (a batch scheduler's stop, a
+    closed terminal) raise :class:`tissue.errors.Terminated`, a KeyboardInterrupt, so that a run
+    ends as on Ctrl-C: rolled back to its last completed step, checkpoint and partial results
+    kept. Only signals left at their default are taken over (a handler of the user's, or an
+    ignored SIGHUP under nohup, stays); a second signal while the run winds up is held back
+    until the block ends."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending: list[int] = []
+
+    def handler(signum: int, frame: Any) -> None:
+        pending.append(signum)
+        if len(pending) == 1:
+            raise Terminated(signum)
+
+    old = {}
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        if signal.getsignal(sig) == signal.SIG_DFL:
+            old[sig] = signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
 
 
 def _check_strip(tissue: Any) -> None:
@@ -331,10 +387,17 @@ class _Run:
         t = hexagonal_strip(cfg.length, cfg.width) if tissue is None else tissue.copy()
         wall0 = time.perf_counter()
         relax = cfg.start_options
+        self.start_error = None
         if tissue is None:
             # The built strip's unit hexagons relax free to their stress-free size; its ends,
             # two columns of vertices, stay flat (to 2e-4).
-            t.relax(cfg.model, options=relax)
+            try:
+                t.relax(cfg.model, options=relax)
+            except TissueError as exc:
+                # A run that stops before its first loading step is a stopped run like any
+                # other (summary["stopped"], exit 1); its tissue is the strip as built.
+                self.start_error = f"{type(exc).__name__} at step 0 (relaxing the unloaded strip): {exc}"
+                t = hexagonal_strip(cfg.length, cfg.width)
             left, right = grip_vertices(t)
         else:
             # Any other tissue is gripped as it is given and relaxed in its grips: relaxed free,
@@ -343,8 +406,13 @@ class _Run:
             # edge to zero (N = 1000, L/W = 1, seed 1), and a relaxation without T1s never
             # converges then. Grip transitions change who is gripped: the groups come back.
             left, right = grip_vertices(t)
-            held = relax_in_grips(t, cfg.model, left, right, relax, t1=cfg.t1_options)
-            left, right = held.group("left"), held.group("right")
+            try:
+                held = relax_in_grips(t, cfg.model, left, right, relax, t1=cfg.t1_options)
+                left, right = held.group("left"), held.group("right")
+            except TissueError as exc:
+                self.start_error = f"{type(exc).__name__} at step 0 (relaxing the tissue in its grips): {exc}"
+                t = tissue.copy()
+                left, right = grip_vertices(t)
         self.initial = t.copy()
         x = t.vertices
         x_min, x_max = float(x[:, 0].min()), float(x[:, 0].max())
@@ -475,12 +543,14 @@ class _Run:
         """Load step by step to rupture or max_stretch; Ctrl-C or a solver error stops early
         with everything computed so far, rolled back to the last completed step."""
         wall0 = time.perf_counter()
+        if getattr(self, "start_error", None):  # stopped before the first loading step
+            return self._result(False, self.start_error, self.elapsed + time.perf_counter() - wall0)
         bar = None
         if progress is True and not self.finished:
             bar = Progress(self.n_steps, initial=self.state.step, unit="step", desc="stretch")
         clean = self.state.capture()
         last_save = time.monotonic()
-        interrupted, stopped = False, None
+        interrupted, stopped, signum = False, None, signal.SIGINT
         try:
             if frames is not None:
                 self._write_frame(frames)  # step 0, or the step a resumed run starts from
@@ -494,14 +564,21 @@ class _Run:
                 elif callable(progress):
                     progress(rec)
                 if checkpoint is not None and time.monotonic() - last_save >= every:
-                    self._save(checkpoint, clean, wall0)
+                    self._save_or_warn(checkpoint, clean, wall0)
                     last_save = time.monotonic()
-        except KeyboardInterrupt:
-            interrupted = True
+        except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM / SIGHUP (signals_as_interrupts)
+            interrupted, signum = True, getattr(exc, "signal", signal.SIGINT)
         except TissueError as exc:
             # Keep everything computed so far; the caller sees why the run stopped.
             step, stretch = self.state.step + 1, 1.0 + (self.state.step + 1) * self.cfg.step
             stopped = f"{type(exc).__name__} at step {step} (stretch {stretch:.4f}): {exc}"
+        except BaseException:
+            # Not ours (e.g. a time budget a user's signal handler raises): the run's state up to
+            # its last completed step goes into the checkpoint, the exception on unchanged.
+            self.state.restore(clean)
+            if checkpoint is not None:
+                self._save_or_warn(checkpoint, clean, wall0)
+            raise
         finally:
             if bar is not None:
                 bar.close()
@@ -510,8 +587,11 @@ class _Run:
         if frames is not None and not interrupted:
             self._write_frame(frames, last=True)  # the run ends here: its last step is a frame
         if checkpoint is not None:
-            self._save(checkpoint, clean, wall0)
-        return self._result(interrupted, stopped, self.elapsed + time.perf_counter() - wall0)
+            self._save_or_warn(checkpoint, clean, wall0)  # a full disk here loses no result
+        result = self._result(interrupted, stopped, self.elapsed + time.perf_counter() - wall0)
+        if interrupted:
+            result.summary["signal"] = int(signum)
+        return result
 
     def _write_frame(self, frames: FrameWriter, last: bool = False) -> None:
         """The frame of the last completed step, if one falls on it (or ``last``)."""
@@ -519,6 +599,16 @@ class _Run:
         frames.write(s.step, s.rows["stretch"][-1], s.rows["stress"][-1], s.tissue, s.rearranged, last=last)
 
     # -- checkpoints -----------------------------------------------------------------------
+
+    def _save_or_warn(self, path: Path, clean: _Capture, wall0: float) -> None:
+        """:meth:`_save`; a file system that refuses it (a full disk) is a TissueWarning, not
+        the end of a run whose results are in memory (the next checkpoint tries again)."""
+        try:
+            self._save(path, clean, wall0)
+        except StorageError as exc:
+            warnings.warn(
+                f"checkpoint not written ({exc}); the run goes on, its results are kept", TissueWarning, stacklevel=2
+            )
 
     def _save(self, path: Path, clean: _Capture, wall0: float) -> None:
         meta, arrays, blobs = self.state.save(clean, self._frozen_state)

@@ -1,8 +1,7 @@
 """`UniaxialBox`: the engine's uniaxial loading of a periodic box (docs/periodic.md), acting
 on a periodic `Tissue` in place: Lx imposed, Ly relaxed to zero transverse stress, with T1s.
 
-A thin wrapper, as :class:`tissue.Scene` is for the scene: it borrows its tissue and hands it
-to the engine at every call; the experiment built on it is :func:`tissue.periodic_uniaxial`.
+A thin wrapper, as :class:`tissue.Scene` is for the scene: it holds the one tissue it acts on; the experiment built on it is :func:`tissue.periodic_uniaxial`.
 """
 
 from __future__ import annotations
@@ -25,8 +24,17 @@ class UniaxialBox:
     def __init__(self, tissue: Tissue, model: VertexModel, relax: RelaxOptions, t1: T1Options | None, box: BoxOptions):
         if not isinstance(tissue, Tissue):
             raise InvalidParameterError(f"tissue must be a tissue.Tissue, got {type(tissue).__name__}")
-        self.tissue = tissue
+        self._tissue = tissue
         self._core = _core.PeriodicUniaxial(tissue._core, model, relax, t1, box)
+
+    @property
+    def tissue(self) -> Tissue:
+        """The periodic tissue the test acts on (fixed for its life)."""
+        return self._tissue
+
+    @tissue.setter
+    def tissue(self, value: Any) -> None:
+        raise InvalidParameterError("the tissue of a UniaxialBox cannot be swapped: build a new one for another tissue")
 
     @property
     def box0(self) -> tuple[float, float]:
@@ -37,7 +45,7 @@ class UniaxialBox:
         """Impose Lx = ``lam`` Lx0 and relax Ly to zero transverse stress, with T1s: a dict of
         ``box`` (Lx, Ly), ``stress_sum`` (2 x 2, sum_i a_i sigma_i), ``energy``,
         ``transitions``, ``solves``, ``iterations``. ``step`` labels the step's events."""
-        return self._core.stretch_to(self.tissue._core, float(lam), int(step))
+        return self._core.stretch_to(float(lam), int(step))
 
     def events(self) -> dict[str, Any]:
         """The transitions so far, as columns (the scene's event log; ``load`` is the stretch)."""

@@ -82,29 +82,85 @@ def json_default(o: Any) -> Any:
 LOCK_NAME = ".tissue.lock"
 
 
-@contextlib.contextmanager
-def folder_lock(folder: str | os.PathLike) -> Iterator[Path]:
-    """Hold an exclusive lock on ``folder`` (``fcntl.flock`` of ``folder/.tissue.lock``, which
-    holds the owner's pid) for the ``with`` block: a second run into the same folder gets an
-    InvalidParameterError naming the pid that holds it, instead of the two runs deleting each
-    other's temporary files. The lock dies with the process (kill -9 included); the file stays."""
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / LOCK_NAME
-    fh = open(path, "a+")  # noqa: SIM115 (held, locked, for the caller's with block; closed below)
+def check_writable(path: str | os.PathLike, what: str) -> None:
+    """Refuse, before any work, a file that could not be written later: ``path`` a folder, or
+    in a folder that cannot be created or written (InvalidParameterError, StorageError)."""
+    path = Path(path)
+    if path.is_dir():
+        raise InvalidParameterError(f"{what} {path} is a folder; give a file name (e.g. {path / 'checkpoint.npz'})")
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.probe.")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise StorageError(exc.errno, f"{what} {path} cannot be written: {exc.strerror or exc}") from None
+
+
+@contextlib.contextmanager
+def _locked(path: Path, busy: str) -> Iterator[Path]:
+    """Hold ``fcntl.flock`` on the lock file ``path`` (which holds the owner's pid) for the
+    ``with`` block; InvalidParameterError ``busy`` (with the owner's pid) if another holds it.
+    The file is removed on the way out, so no lock naming a finished process stays behind (a
+    kill -9 leaves it, unlocked: the next run takes it over)."""
+    while True:
+        try:
+            fh = open(path, "a+")  # noqa: SIM115 (held, locked, for the caller's with block; closed below)
+        except OSError as exc:
+            raise StorageError(exc.errno, f"cannot create the lock {path}: {exc.strerror or exc}") from None
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             fh.seek(0)
             owner = fh.read().strip() or "?"
-            raise InvalidParameterError(
-                f"{folder} is in use by another run (pid {owner}): wait for it or choose another --out"
-            ) from None
+            fh.close()
+            raise InvalidParameterError(busy.format(pid=owner)) from None
+        try:
+            same = os.fstat(fh.fileno()).st_ino == os.stat(path).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        fh.close()  # the holder before us removed the file as we opened it: take the new one
+    try:
         fh.seek(0)
         fh.truncate()
         fh.write(f"{os.getpid()}\n")
         fh.flush()
         yield path
     finally:
+        with contextlib.suppress(OSError):
+            path.unlink()  # while still locked: nobody can be holding the file we remove
         fh.close()  # closing releases the lock
+
+
+@contextlib.contextmanager
+def folder_lock(folder: str | os.PathLike) -> Iterator[Path]:
+    """Hold an exclusive lock on ``folder`` (``fcntl.flock`` of ``folder/.tissue.lock``, which
+    holds the owner's pid) for the ``with`` block: a second run into the same folder gets an
+    InvalidParameterError naming the pid that holds it, instead of the two runs deleting each
+    other's temporary files. The lock dies with the process (kill -9 included), and the file
+    is removed when the block ends."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise StorageError(exc.errno, f"cannot create the folder {folder}: {exc.strerror or exc}") from None
+    with _locked(
+        folder / LOCK_NAME, f"{folder} is in use by another run (pid {{pid}}): wait for it or choose another --out"
+    ) as path:
+        yield path
+
+
+@contextlib.contextmanager
+def file_lock(path: str | os.PathLike) -> Iterator[Path]:
+    """Hold an exclusive lock on the file ``path`` (a checkpoint) for the ``with`` block, in the
+    lock file ``.NAME-lock`` beside it: two runs resuming one checkpoint, from Python or from
+    ``tissue stretch`` (which takes it too), cannot both write it; the second gets an
+    InvalidParameterError naming the first's pid."""
+    path = Path(path)
+    with _locked(
+        path.parent / f".{path.name}-lock",
+        f"{path} is in use by another run (pid {{pid}}): wait for it, or give this run another checkpoint",
+    ) as lock:
+        yield lock

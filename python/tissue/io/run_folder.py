@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -153,7 +154,7 @@ class StretchResult:
                 out / "snapshots" / f"stretch_{snap['stretch']:.3f}.npz", snap, stress_at.get(snap["step"]), params
             )
             written.add(path.name)
-        for old in (out / "snapshots").glob("stretch_*.npz"):  # an earlier run's, which load_run would mix in
+        for old in run_files(out / "snapshots", "stretch_*.npz"):  # an earlier run's, which load_run would mix in
             if old.name not in written:
                 old.unlink()
         model = self.config.model
@@ -196,6 +197,8 @@ class FrameWriter:
         self.params = dataclasses.asdict(cfg)
         self.written = -1  # the step of the last frame written
         folder.mkdir(parents=True, exist_ok=True)
+        for tmp in folder.glob(".step_*"):  # what a write killed half-way left behind
+            tmp.unlink(missing_ok=True)
         if fresh:  # an earlier run's frames would mix with this one's
             for old in folder.glob("step_*.npz"):
                 old.unlink()
@@ -215,6 +218,84 @@ class FrameWriter:
             "rearranged": rearranged,
         }
         save_frame(self.folder / f"step_{step:06d}.npz", frame, stress, self.params)
+
+
+#: What a tensile run's folder holds (docs/formats.md, "A run's folder"), as glob patterns
+#: relative to it: the results, the tissues, the frames, the figures, the checkpoint, and what
+#: `tissue animate` and `tissue export` write there by default. One folder holds one run: a fresh
+#: run removes every one of these (:func:`clear_run`) before it writes anything, and no command
+#: writes its own output over one of the run's files (:func:`refuse_run_file`).
+RUN_FILES = (
+    "curve.csv",
+    "events.csv",
+    "summary.json",
+    "initial.npz",
+    "final.npz",
+    "checkpoint.npz",
+    "snapshots/stretch_*.npz",
+    "frames/step_*.npz",
+    "fig2_necking.*",
+    "fig3_slip_lines.*",
+    "necking.gif",
+    "necking.mp4",
+    "vtk/run.pvd",
+    "vtk/run_*.vtu",
+)
+#: The run's own data: what the results are read from, never a command's output.
+_RUN_DATA = ("curve.csv", "events.csv", "summary.json", "initial.npz", "final.npz", "checkpoint.npz")
+_RUN_DATA_DIRS = ("snapshots", "frames")
+
+
+def is_temporary(path: Path) -> bool:
+    """Whether ``path`` is a hidden file: an atomic write's temporary (``.NAME.XXXX``, which a
+    kill -9 can leave behind) or a lock, never a frame or snapshot of the run."""
+    return path.name.startswith(".")
+
+
+def run_files(folder: Path, pattern: str) -> list[Path]:
+    """The files of ``folder`` matching ``pattern``, hidden temporaries left out, sorted."""
+    return sorted(p for p in folder.glob(pattern) if not is_temporary(p) and p.is_file())
+
+
+def remove_temporaries(folder: str | Path) -> None:
+    """Delete the atomic-write temporaries a killed run left in a run folder (``.NAME.*`` beside
+    each kind of file, in the folder and in snapshots/, frames/, vtk/); locks are kept."""
+    folder = Path(folder)
+    for sub in (folder, *(folder / d for d in (*_RUN_DATA_DIRS, "vtk"))):
+        if sub.is_dir():
+            for p in sub.glob(".*"):
+                if p.is_file() and not p.name.endswith("lock"):
+                    p.unlink(missing_ok=True)
+
+
+def clear_run(folder: str | Path) -> None:
+    """Remove every file an earlier run left in its folder (:data:`RUN_FILES`, their
+    temporaries, and snapshots/, frames/, vtk/ once empty); files of the user's own stay."""
+    folder = Path(folder)
+    remove_temporaries(folder)
+    for pattern in RUN_FILES:
+        for p in folder.glob(pattern):
+            if p.is_file():
+                p.unlink(missing_ok=True)
+    for sub in (*_RUN_DATA_DIRS, "vtk"):
+        d = folder / sub
+        if d.is_dir() and not any(d.iterdir()):
+            d.rmdir()
+
+
+def refuse_run_file(path: str | os.PathLike, what: str) -> None:
+    """InvalidParameterError if ``path`` (an output about to be written) is one of the files a
+    tensile run's folder reads its results from: curve, events, summary, the initial and final
+    tissues, the checkpoint, a snapshot or frame."""
+    p = Path(path).resolve()
+    parent = p.parent
+    is_run = (parent / "summary.json").is_file() or (parent / "checkpoint.npz").is_file()
+    if is_run and p.name in _RUN_DATA:
+        raise InvalidParameterError(f"{what} {path} is a file of the tensile run in {parent}: choose another name")
+    if parent.name in _RUN_DATA_DIRS and p.suffix == ".npz":
+        raise InvalidParameterError(
+            f"{what} {path} is in the {parent.name}/ folder of a tensile run: choose another name"
+        )
 
 
 #: Where a run's folder keeps tissues (:func:`load_frames`): the dense frames of ``frames=``
@@ -310,6 +391,15 @@ def _read_frame(path: Path, run_dir: Path, cache: dict[str, Any]) -> dict[str, A
     }
 
 
+def config_differences(saved: StretchConfig, asked: StretchConfig) -> str:
+    """The parameters in which ``asked`` differs from ``saved`` (a run's recorded
+    configuration), as "name saved (asked value)" joined by "; "; empty when they agree."""
+    have, want = dataclasses.asdict(saved), dataclasses.asdict(asked)
+    return "; ".join(
+        f"{k.replace('_', '-')} {have.get(k)!r} (asked {v!r})" for k, v in want.items() if have.get(k) != v
+    )
+
+
 def load_run_config(run_dir: str | Path) -> StretchConfig:
     """The StretchConfig of the run in ``run_dir`` (its summary.json)."""
     path = Path(run_dir) / "summary.json"
@@ -335,8 +425,8 @@ def load_frames(run_dir: str | Path, source: str = "auto") -> list[dict[str, Any
     if not run_dir.is_dir():
         raise InvalidParameterError(f"{run_dir} is not a folder (expected the --out folder of a tensile run)")
     if source == "auto":
-        source = "frames" if any((run_dir / "frames").glob("*.npz")) else "snapshots"
-    files = sorted((run_dir / source).glob("*.npz"))
+        source = "frames" if run_files(run_dir / "frames", "*.npz") else "snapshots"
+    files = run_files(run_dir / source, "*.npz")
     cache: dict[str, Any] = {}
     frames = [_read_frame(f, run_dir, cache) for f in files]
     return sorted(frames, key=lambda fr: (fr["step"], fr["stretch"]))

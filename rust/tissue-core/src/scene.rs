@@ -335,6 +335,20 @@ impl Scene {
         Ok(())
     }
 
+    /// The rule of every method that acts on the tissue through the scene's vertices: the
+    /// tissue still has every one of them. Groups and constraints follow the scene's own
+    /// transitions; only a transition made outside the scene (`Tissue::transition` on the same
+    /// tissue) can remove one, and then the scene says so instead of acting on a vertex that
+    /// is gone.
+    fn check_current(&self, tissue: &Tissue) -> Result<()> {
+        self.check_keys(tissue).map_err(|e| {
+            CoreError::Topology(format!(
+                "the tissue changed under this scene: {e} (a transition made outside the scene, e.g. \
+                 Tissue.t1, removed it); name the group again (Scene.set_group) or build a new Scene"
+            ))
+        })
+    }
+
     /// Name a set of vertices (dense indices of the current mesh), e.g. a grip.
     pub fn set_group(&mut self, tissue: &Tissue, name: &str, vertices: &[usize]) -> Result<()> {
         let keys = &tissue.mesh().vertex_keys;
@@ -363,6 +377,7 @@ impl Scene {
 
     /// Group members as dense indices of the current mesh.
     pub fn group_indices(&self, tissue: &Tissue, name: &str) -> Result<Vec<usize>> {
+        self.check_current(tissue)?;
         let idx = &tissue.mesh().vertex_index;
         Ok(self.group(name)?.iter().map(|&k| idx[k] as usize).collect())
     }
@@ -378,6 +393,7 @@ impl Scene {
 
     /// Rigidly translate a group (the displacement-controlled load).
     pub fn move_group(&self, tissue: &mut Tissue, name: &str, d: Vec2) -> Result<()> {
+        self.check_current(tissue)?;
         for &k in self.group(name)? {
             let p = tissue.vertex(k).pos;
             tissue.set_position(k, p + d);
@@ -388,6 +404,7 @@ impl Scene {
     /// Force the surroundings exert on a group to hold it in place: sum of -F over its
     /// vertices (F the internal vertex force). Zero for a group that carries no load.
     pub fn group_reaction(&self, tissue: &Tissue, name: &str) -> Result<Vec2> {
+        self.check_current(tissue)?;
         let f = self.forces(tissue);
         let idx = &tissue.mesh().vertex_index;
         Ok(self.group(name)?.iter().map(|&k| -f[idx[k] as usize]).sum())
@@ -432,7 +449,7 @@ impl Scene {
         load: f64,
         interrupt: &mut dyn FnMut() -> bool,
     ) -> Result<SolveReport> {
-        self.check_keys(tissue)?;
+        self.check_current(tissue)?;
         self.this_solve = SolveMemory::labelled(step, load);
         let rep = self.relax_with_transitions(tissue, interrupt)?;
         tissue

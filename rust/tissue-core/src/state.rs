@@ -12,10 +12,10 @@
 //! and then the graph's invariants, so a truncated or foreign file is an error, not a panic.
 
 use bincode::Options;
-use serde::{de::DeserializeOwned, Serialize};
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
 use crate::error::{CoreError, Result};
-use crate::graph::Tissue;
+use crate::graph::{Cell, HalfEdge, Tissue, Vacated, Vertex};
 use crate::scene::Scene;
 
 const MAGIC: &[u8; 8] = b"TISSUEst";
@@ -75,6 +75,43 @@ fn decode<T: DeserializeOwned>(kind: Kind, bytes: &[u8]) -> Result<T> {
         .map_err(|e| bad(format!("{e} (truncated or corrupted)")))
 }
 
+/// A slotmap slot as slotmap's own serde writes it.
+#[derive(Serialize, Deserialize)]
+struct WireSlot<T> {
+    value: Option<T>,
+    version: u32,
+}
+
+/// A [`Tissue`] as its serde derive writes it, with the slots of its slotmaps in the open.
+#[derive(Serialize, Deserialize)]
+struct WireTissue {
+    vertices: Vec<WireSlot<Vertex>>,
+    halfedges: Vec<WireSlot<HalfEdge>>,
+    cells: Vec<WireSlot<Cell>>,
+    periodic_box: Option<crate::Vec2>,
+    #[serde(default)]
+    vacated: Vacated,
+}
+
+/// Take back, in the slots a restore will fill and free again (`restore_reuse_order`: the
+/// `n` highest vacant slots, the slotmap's free list after loading), the two versions that
+/// round trip adds, so that a restored tissue is the saved one to the last bit, vacant slots
+/// included: `from_state(to_state(t)).to_state() == t.to_state()` (a pickled tissue is the
+/// same bytes).
+fn undo_reuse_bump<T>(slots: &mut [WireSlot<T>], n: usize) {
+    let vacant = slots
+        .iter_mut()
+        .skip(1) // the sentinel
+        .rev()
+        .filter(|s| s.value.is_none())
+        .take(n);
+    for s in vacant {
+        if s.version >= 2 {
+            s.version -= 2;
+        }
+    }
+}
+
 impl Tissue {
     /// The whole graph as bytes, slot for slot (see the module doc).
     pub fn to_state(&self) -> Vec<u8> {
@@ -83,7 +120,17 @@ impl Tissue {
 
     /// The tissue saved by [`Tissue::to_state`], after checking its invariants.
     pub fn from_state(bytes: &[u8]) -> Result<Tissue> {
-        let mut t: Tissue = decode(Kind::Tissue, bytes)?;
+        let mut wire: WireTissue = decode(Kind::Tissue, bytes)?;
+        undo_reuse_bump(&mut wire.vertices, wire.vacated.vertices.len());
+        undo_reuse_bump(&mut wire.halfedges, wire.vacated.halfedges.len());
+        let body = codec(u64::MAX)
+            .serialize(&wire)
+            .expect("in-memory serialization of plain data cannot fail");
+        let mut t: Tissue = codec(body.len() as u64).deserialize(&body).map_err(|e| {
+            CoreError::InvalidTissue(format!(
+                "not a saved tissue state: {e} (truncated or corrupted)"
+            ))
+        })?;
         t.check_topology()?;
         t.restore_reuse_order();
         if let Some((v, _)) = t

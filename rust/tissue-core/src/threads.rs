@@ -6,22 +6,29 @@
 
 /// Build the global pool with `n` threads (`n >= 1`) if it does not exist yet; returns the
 /// number of threads the pool has after the call, which differs from `n` when it was already
-/// built.
-pub fn set_num_threads(n: usize) -> usize {
-    // build_global fails only when the pool exists already; the size returned then tells.
-    let _ = rayon::ThreadPoolBuilder::new()
+/// built. Starting the threads can fail (a memory or process limit): that is an error naming
+/// the cause, never a panic, and leaves no pool (a later call may try a smaller one).
+pub fn set_num_threads(n: usize) -> Result<usize, String> {
+    match rayon::ThreadPoolBuilder::new()
         .num_threads(n.max(1))
-        .build_global();
-    rayon::current_num_threads()
+        .build_global()
+    {
+        Ok(()) => Ok(rayon::current_num_threads()),
+        // The pool exists: its size answers (rayon says so only in the message).
+        Err(e) if e.to_string().contains("already been initialized") => {
+            Ok(rayon::current_num_threads())
+        }
+        Err(e) => Err(format!("could not start {n} engine threads: {e}")),
+    }
 }
 
 #[cfg(test)]
 mod tests {
     #[test]
     fn the_pool_is_sized_once() {
-        let first = super::set_num_threads(2);
+        let first = super::set_num_threads(2).unwrap();
         // Whatever built it first (this call or another test's parallel loop), a second call
         // cannot resize it and says so by its answer.
-        assert_eq!(super::set_num_threads(first + 1), first);
+        assert_eq!(super::set_num_threads(first + 1).unwrap(), first);
     }
 }

@@ -162,6 +162,9 @@ fn a_restored_tissue_reuses_vacated_slots_in_the_live_order() {
         t.collapse_edge(new_edges[order[0]]).unwrap();
         t.collapse_edge(new_edges[order[1]]).unwrap();
         let mut restored = Tissue::from_state(&t.to_state()).unwrap();
+        // The restored tissue is the saved one to the last byte, vacant slots included (a
+        // pickled tissue, a checkpoint restored twice).
+        assert_eq!(restored.to_state(), t.to_state());
         for s in [&mut t, &mut restored] {
             let v = centres[0];
             let p = s.vertex(v).pos;

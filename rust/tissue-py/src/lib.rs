@@ -2,8 +2,8 @@
 //! Python-facing argument checking (shapes, dtypes) is done in `python/tissue/`; the core
 //! validates everything else and its errors become `tissue.errors` exceptions.
 //!
-//! One style throughout: engine objects (`Scene`, `PeriodicUniaxial`) borrow the `Tissue` they
-//! act on as an argument of each call, and parameters travel as small immutable objects
+//! One style throughout: engine objects (`Scene`, `PeriodicUniaxial`) hold the one `Tissue` they
+//! act on (given when they are built: never another), and parameters travel as small immutable objects
 //! (`VertexModel`, `RelaxOptions`, `T1Options`, `BoxOptions`) whose defaults are the core's.
 
 mod convert;
@@ -16,9 +16,19 @@ mod tissue;
 use pyo3::prelude::*;
 
 /// Build rayon's global thread pool with `n` threads unless it exists; returns its size.
+/// Threads that cannot be started are a `ThreadPoolError`.
 #[pyfunction]
-fn set_num_threads(n: usize) -> usize {
-    tissue_core::threads::set_num_threads(n)
+fn set_num_threads(py: Python<'_>, n: usize) -> PyResult<usize> {
+    errors::guard(|| Ok(tissue_core::threads::set_num_threads(n)))?.map_err(|msg| {
+        match py
+            .import("tissue.errors")
+            .and_then(|m| m.getattr("ThreadPoolError"))
+            .and_then(|c| c.call1((msg.clone(),)))
+        {
+            Ok(exc) => PyErr::from_value(exc),
+            Err(e) => e,
+        }
+    })
 }
 
 /// (cols, rows) of the hexagonal strip of `length` x `width` (tissue_core::builders).
@@ -29,6 +39,7 @@ fn strip_shape(length: f64, width: f64) -> PyResult<(usize, usize)> {
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    errors::quiet_panics();
     m.add_class::<tissue::PyTissue>()?;
     m.add_class::<params::PyVertexModel>()?;
     m.add_class::<params::PyRelaxOptions>()?;

@@ -14,27 +14,39 @@ use tissue_core::scene::Scene;
 #[pyclass(name = "PeriodicUniaxial", module = "tissue._core")]
 pub struct PyPeriodicUniaxial {
     inner: PeriodicUniaxial,
+    /// The tissue the test acts on, and no other.
+    tissue: Py<PyTissue>,
 }
 
 #[pymethods]
 impl PyPeriodicUniaxial {
     /// Relaxes `tissue` (periodic) and its box in place to the stress-free reference; the test
-    /// then acts on that tissue, given again to each `stretch_to`.
+    /// then acts on that tissue, which it holds.
     #[new]
     #[pyo3(signature = (tissue, model, relax, t1, r#box))]
     fn new(
         py: Python<'_>,
-        mut tissue: PyRefMut<'_, PyTissue>,
+        tissue: Py<PyTissue>,
         model: PyVertexModel,
         relax: PyRelaxOptions,
         t1: Option<PyT1Options>,
         r#box: PyBoxOptions,
     ) -> PyResult<Self> {
-        let t = &mut tissue.inner;
-        interruptible(py, |_| {
-            let scene = Scene::new(model.inner, relax.inner, t1.map(|o| o.inner))?;
-            PeriodicUniaxial::new(t, scene, r#box.inner).map(|inner| Self { inner })
-        })
+        let inner = {
+            let mut held = tissue.bind(py).try_borrow_mut()?;
+            let t = &mut held.inner;
+            interruptible(py, |_| {
+                let scene = Scene::new(model.inner, relax.inner, t1.map(|o| o.inner))?;
+                PeriodicUniaxial::new(t, scene, r#box.inner)
+            })?
+        };
+        Ok(Self { inner, tissue })
+    }
+
+    /// The tissue the test acts on.
+    #[getter]
+    fn tissue(&self, py: Python<'_>) -> Py<PyTissue> {
+        self.tissue.clone_ref(py)
     }
 
     /// (Lx0, Ly0) of the relaxed reference box.
@@ -43,16 +55,16 @@ impl PyPeriodicUniaxial {
         (self.inner.box0.x, self.inner.box0.y)
     }
 
-    /// Impose Lx = lam Lx0 on `tissue` (the one the test was built on) and relax Ly to zero
-    /// transverse stress, with T1s; returns a dict with box, stress_sum (2x2), energy,
-    /// transitions, solves, iterations. `step` labels the events.
+    /// Impose Lx = lam Lx0 on the test's tissue and relax Ly to zero transverse stress, with
+    /// T1s; returns a dict with box, stress_sum (2x2), energy, transitions, solves, iterations.
+    /// `step` labels the events.
     fn stretch_to<'py>(
         &mut self,
         py: Python<'py>,
-        mut tissue: PyRefMut<'_, PyTissue>,
         lam: f64,
         step: i64,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let mut tissue = self.tissue.bind(py).try_borrow_mut()?;
         let (inner, t) = (&mut self.inner, &mut tissue.inner);
         let st = interruptible(py, |poll| inner.stretch_to(t, lam, step, poll))?;
         let d = PyDict::new(py);

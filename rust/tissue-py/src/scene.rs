@@ -1,4 +1,7 @@
 //! `tissue._core.Scene`: conversion wrappers around `tissue_core::scene::Scene`.
+//!
+//! The scene holds the one tissue it acts on (given to the constructor, or to `from_state`):
+//! its groups and constraints name that tissue's vertices, so it is never handed another.
 
 use std::collections::BTreeMap;
 
@@ -16,74 +19,90 @@ use tissue_core::Vec2;
 #[pyclass(name = "Scene", module = "tissue._core")]
 pub struct PyScene {
     inner: Scene,
+    tissue: Py<PyTissue>,
 }
 
 #[pymethods]
 impl PyScene {
-    /// A scene with the energy `model`, relaxation `relax` and T1 transitions `t1` (None: off).
+    /// A scene on `tissue` with the energy `model`, relaxation `relax` and T1 transitions `t1`
+    /// (None: off).
     #[new]
-    #[pyo3(signature = (model, relax, t1))]
-    fn new(model: PyVertexModel, relax: PyRelaxOptions, t1: Option<PyT1Options>) -> PyResult<Self> {
+    #[pyo3(signature = (tissue, model, relax, t1))]
+    fn new(
+        tissue: Py<PyTissue>,
+        model: PyVertexModel,
+        relax: PyRelaxOptions,
+        t1: Option<PyT1Options>,
+    ) -> PyResult<Self> {
         guard(|| Scene::new(model.inner, relax.inner, t1.map(|t| t.inner)))
-            .map(|inner| Self { inner })
+            .map(|inner| Self { inner, tissue })
     }
 
-    /// The exact scene state as bytes, with the fingerprint of `tissue`, the tissue it acts on
-    /// (checkpoints; tissue_core::state).
-    fn to_state<'py>(&self, py: Python<'py>, tissue: PyRef<'_, PyTissue>) -> Bound<'py, PyBytes> {
-        PyBytes::new(py, &self.inner.to_state(&tissue.inner))
+    /// The tissue the scene acts on.
+    #[getter]
+    fn tissue(&self, py: Python<'_>) -> Py<PyTissue> {
+        self.tissue.clone_ref(py)
     }
 
-    /// A scene saved by `to_state`, checked against the tissue restored with it.
+    /// The exact scene state as bytes, with the fingerprint of its tissue (checkpoints;
+    /// tissue_core::state).
+    fn to_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        let t = self.tissue.bind(py).try_borrow()?;
+        let state = guard(|| Ok(self.inner.to_state(&t.inner)))?;
+        Ok(PyBytes::new(py, &state))
+    }
+
+    /// A scene saved by `to_state`, on `tissue`, the tissue restored with it (checked).
     #[staticmethod]
-    fn from_state(state: &[u8], tissue: PyRef<'_, PyTissue>) -> PyResult<Self> {
-        guard(|| Scene::from_state(state, &tissue.inner)).map(|inner| Self { inner })
+    fn from_state(py: Python<'_>, state: &[u8], tissue: Py<PyTissue>) -> PyResult<Self> {
+        let inner = {
+            let t = tissue.bind(py).try_borrow()?;
+            guard(|| Scene::from_state(state, &t.inner))?
+        };
+        Ok(Self { inner, tissue })
     }
 
-    fn set_group(
-        &mut self,
-        tissue: PyRef<'_, PyTissue>,
-        name: &str,
-        vertices: Vec<usize>,
-    ) -> PyResult<()> {
-        guard(|| self.inner.set_group(&tissue.inner, name, &vertices))
+    fn set_group(&mut self, py: Python<'_>, name: &str, vertices: Vec<usize>) -> PyResult<()> {
+        let t = self.tissue.bind(py).try_borrow()?;
+        guard(|| self.inner.set_group(&t.inner, name, &vertices))
     }
 
-    fn group(&self, tissue: PyRef<'_, PyTissue>, name: &str) -> PyResult<Vec<usize>> {
-        guard(|| self.inner.group_indices(&tissue.inner, name))
+    fn group(&self, py: Python<'_>, name: &str) -> PyResult<Vec<usize>> {
+        let t = self.tissue.bind(py).try_borrow()?;
+        guard(|| self.inner.group_indices(&t.inner, name))
     }
 
-    fn fix_group(&mut self, name: &str, x: bool, y: bool) -> PyResult<()> {
-        guard(|| self.inner.fix_group(name, x, y))
-    }
-
-    fn move_group(
-        &self,
-        mut tissue: PyRefMut<'_, PyTissue>,
-        name: &str,
-        dx: f64,
-        dy: f64,
-    ) -> PyResult<()> {
+    fn fix_group(&mut self, py: Python<'_>, name: &str, x: bool, y: bool) -> PyResult<()> {
+        let t = self.tissue.bind(py).try_borrow()?;
         guard(|| {
-            self.inner
-                .move_group(&mut tissue.inner, name, Vec2::new(dx, dy))
+            // Checked against the tissue as every other call on the group's vertices.
+            self.inner.group_indices(&t.inner, name)?;
+            self.inner.fix_group(name, x, y)
         })
     }
 
-    fn reaction(&self, tissue: PyRef<'_, PyTissue>, name: &str) -> PyResult<(f64, f64)> {
+    fn move_group(&self, py: Python<'_>, name: &str, dx: f64, dy: f64) -> PyResult<()> {
+        let mut t = self.tissue.bind(py).try_borrow_mut()?;
+        guard(|| self.inner.move_group(&mut t.inner, name, Vec2::new(dx, dy)))
+    }
+
+    fn reaction(&self, py: Python<'_>, name: &str) -> PyResult<(f64, f64)> {
+        let t = self.tissue.bind(py).try_borrow()?;
         guard(|| {
             self.inner
-                .group_reaction(&tissue.inner, name)
+                .group_reaction(&t.inner, name)
                 .map(|f| (f.x, f.y))
         })
     }
 
-    fn connected(&self, tissue: PyRef<'_, PyTissue>, a: &str, b: &str) -> PyResult<bool> {
-        guard(|| self.inner.groups_connected(&tissue.inner, a, b))
+    fn connected(&self, py: Python<'_>, a: &str, b: &str) -> PyResult<bool> {
+        let t = self.tissue.bind(py).try_borrow()?;
+        guard(|| self.inner.groups_connected(&t.inner, a, b))
     }
 
-    fn energy(&self, tissue: PyRef<'_, PyTissue>) -> PyResult<f64> {
-        guard(|| Ok(self.inner.energy(&tissue.inner)))
+    fn energy(&self, py: Python<'_>) -> PyResult<f64> {
+        let t = self.tissue.bind(py).try_borrow()?;
+        guard(|| Ok(self.inner.energy(&t.inner)))
     }
 
     /// Quasi-static solve (or a timed flow); `step` and `load` label the events logged. Returns a
@@ -91,10 +110,10 @@ impl PyScene {
     fn solve<'py>(
         &mut self,
         py: Python<'py>,
-        mut tissue: PyRefMut<'_, PyTissue>,
         step: i64,
         load: f64,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let mut tissue = self.tissue.bind(py).try_borrow_mut()?;
         let scene = &mut self.inner;
         let t = &mut tissue.inner;
         let rep = interruptible(py, |poll| scene.solve(t, step, load, poll))?;
@@ -156,16 +175,14 @@ impl PyScene {
         self.inner.events.clear();
     }
 
-    fn short_edges<'py>(
-        &self,
-        py: Python<'py>,
-        tissue: PyRef<'_, PyTissue>,
-        d_t: f64,
-    ) -> Bound<'py, PyArray1<i64>> {
-        Scene::short_edges(&tissue.inner, d_t)
-            .into_iter()
-            .map(|(_, e)| e as i64)
-            .collect::<Vec<_>>()
-            .into_pyarray(py)
+    fn short_edges<'py>(&self, py: Python<'py>, d_t: f64) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let t = self.tissue.bind(py).try_borrow()?;
+        let edges = guard(|| {
+            Ok(Scene::short_edges(&t.inner, d_t)
+                .into_iter()
+                .map(|(_, e)| e as i64)
+                .collect::<Vec<_>>())
+        })?;
+        Ok(edges.into_pyarray(py))
     }
 }

@@ -46,11 +46,24 @@ fn held_set(t: &Tissue, fixed: Option<&[usize]>) -> Result<HashSet<VertexKey>, C
         .collect()
 }
 
+/// (offsets, flat indices) of a CSR list (cells' vertices or edges).
+type CsrIndices<'py> = (Bound<'py, PyArray1<u32>>, Bound<'py, PyArray1<u32>>);
+/// (offsets, points) of a CSR list of points (cells' polygons).
+type CsrPoints<'py> = (Bound<'py, PyArray1<u32>>, Bound<'py, PyArray2<f64>>);
+
 /// A vertex-model tissue (the core graph). Use `tissue.Tissue`, which wraps this.
 #[pyclass(name = "Tissue", module = "tissue._core")]
 #[derive(Clone)]
 pub struct PyTissue {
     pub(crate) inner: Tissue,
+}
+
+impl PyTissue {
+    fn geometry(&self) -> CellGeometry {
+        let mut g = CellGeometry::default();
+        g.update(self.inner.mesh(), &self.inner.positions());
+        g
+    }
 }
 
 #[pymethods]
@@ -105,8 +118,8 @@ impl PyTissue {
     }
 
     /// (Lx, Ly) of a periodic tissue, else None.
-    fn periodic_box(&self) -> Option<(f64, f64)> {
-        self.inner.periodic_box().map(|l| (l.x, l.y))
+    fn periodic_box(&self) -> PyResult<Option<(f64, f64)>> {
+        guard(|| Ok(self.inner.periodic_box().map(|l| (l.x, l.y))))
     }
 
     #[pyo3(signature = (lx, ly, affine=true))]
@@ -114,59 +127,64 @@ impl PyTissue {
         guard(|| self.inner.set_box(Vec2::new(lx, ly), affine))
     }
 
-    fn rebase_images(&mut self) {
-        self.inner.rebase_images();
+    fn rebase_images(&mut self) -> PyResult<()> {
+        guard(|| {
+            self.inner.rebase_images();
+            Ok(())
+        })
     }
 
     /// (E, 2) edge vectors r_dest - r_origin (+ S L if periodic), edges as in `edges()`.
-    fn edge_vectors<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        let (m, pos) = (self.inner.mesh(), self.inner.positions());
-        let v: Vec<Vec2> = (0..m.edges.len()).map(|e| m.edge_vector(e, &pos)).collect();
-        from_vec2(py, &v)
+    fn edge_vectors<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let v: Vec<Vec2> = guard(|| {
+            let (m, pos) = (self.inner.mesh(), self.inner.positions());
+            Ok((0..m.edges.len()).map(|e| m.edge_vector(e, &pos)).collect())
+        })?;
+        Ok(from_vec2(py, &v))
     }
 
     /// (E, 2) integer image shifts of the edges (zeros if not periodic).
-    fn edge_shifts<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i32>> {
-        let m = self.inner.mesh();
-        match &m.periodic {
-            Some(p) => Array2::from_shape_fn((m.edges.len(), 2), |(i, j)| p.edge_shift[i][j]),
-            None => Array2::zeros((m.edges.len(), 2)),
-        }
-        .into_pyarray(py)
+    fn edge_shifts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i32>>> {
+        let a = guard(|| {
+            let m = self.inner.mesh();
+            Ok(match &m.periodic {
+                Some(p) => Array2::from_shape_fn((m.edges.len(), 2), |(i, j)| p.edge_shift[i][j]),
+                None => Array2::zeros((m.edges.len(), 2)),
+            })
+        })?;
+        Ok(a.into_pyarray(py))
     }
 
     /// (offsets, (sum of sides, 2) corners): cell c's polygon is corners[offsets[c]:offsets[c+1]],
     /// unwrapped on a periodic tissue (from the stored position of its first vertex).
-    fn cell_polygons<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (Bound<'py, PyArray1<u32>>, Bound<'py, PyArray2<f64>>) {
-        let (m, pos) = (self.inner.mesh(), self.inner.positions());
-        let pts: Vec<Vec2> = (0..m.n_cells())
-            .flat_map(|c| m.cell_polygon(c, &pos))
-            .collect();
-        (m.cell_offsets.clone().into_pyarray(py), from_vec2(py, &pts))
+    fn cell_polygons<'py>(&self, py: Python<'py>) -> PyResult<CsrPoints<'py>> {
+        let (offsets, pts) = guard(|| {
+            let (m, pos) = (self.inner.mesh(), self.inner.positions());
+            let pts: Vec<Vec2> = (0..m.n_cells())
+                .flat_map(|c| m.cell_polygon(c, &pos))
+                .collect();
+            Ok((m.cell_offsets.clone(), pts))
+        })?;
+        Ok((offsets.into_pyarray(py), from_vec2(py, &pts)))
     }
 
     /// (offsets, flat edge indices): the edge leaving each corner of each cell.
-    fn cell_edges_csr<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (Bound<'py, PyArray1<u32>>, Bound<'py, PyArray1<u32>>) {
-        let m = self.inner.mesh();
-        (
-            m.cell_offsets.clone().into_pyarray(py),
-            m.cell_edges.clone().into_pyarray(py),
-        )
+    fn cell_edges_csr<'py>(&self, py: Python<'py>) -> PyResult<CsrIndices<'py>> {
+        let (o, e) = guard(|| {
+            let m = self.inner.mesh();
+            Ok((m.cell_offsets.clone(), m.cell_edges.clone()))
+        })?;
+        Ok((o.into_pyarray(py), e.into_pyarray(py)))
     }
 
-    fn copy(&self) -> Self {
-        self.clone()
+    fn copy(&self) -> PyResult<Self> {
+        guard(|| Ok(self.clone()))
     }
 
     /// The exact graph state as bytes (checkpoints; tissue_core::state).
-    fn to_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        PyBytes::new(py, &self.inner.to_state())
+    fn to_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        let state = guard(|| Ok(self.inner.to_state()))?;
+        Ok(PyBytes::new(py, &state))
     }
 
     #[staticmethod]
@@ -175,20 +193,21 @@ impl PyTissue {
     }
 
     #[getter]
-    fn n_vertices(&self) -> usize {
-        self.inner.n_vertices()
+    fn n_vertices(&self) -> PyResult<usize> {
+        guard(|| Ok(self.inner.n_vertices()))
     }
     #[getter]
-    fn n_cells(&self) -> usize {
-        self.inner.n_cells()
+    fn n_cells(&self) -> PyResult<usize> {
+        guard(|| Ok(self.inner.n_cells()))
     }
     #[getter]
-    fn n_edges(&self) -> usize {
-        self.inner.n_edges()
+    fn n_edges(&self) -> PyResult<usize> {
+        guard(|| Ok(self.inner.n_edges()))
     }
 
-    fn vertices<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        from_vec2(py, &self.inner.positions())
+    fn vertices<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let v = guard(|| Ok(self.inner.positions()))?;
+        Ok(from_vec2(py, &v))
     }
 
     fn set_vertices(&mut self, vertices: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
@@ -201,54 +220,55 @@ impl PyTissue {
     }
 
     /// (offsets, flat vertex indices): cell c is flat[offsets[c]:offsets[c+1]].
-    fn cells_csr<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (Bound<'py, PyArray1<u32>>, Bound<'py, PyArray1<u32>>) {
-        let m = self.inner.mesh();
-        (
-            m.cell_offsets.clone().into_pyarray(py),
-            m.cell_vertices.clone().into_pyarray(py),
-        )
+    fn cells_csr<'py>(&self, py: Python<'py>) -> PyResult<CsrIndices<'py>> {
+        let (o, v) = guard(|| {
+            let m = self.inner.mesh();
+            Ok((m.cell_offsets.clone(), m.cell_vertices.clone()))
+        })?;
+        Ok((o.into_pyarray(py), v.into_pyarray(py)))
     }
 
     /// (E, 2) vertex indices of every edge.
-    fn edges<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<u32>> {
-        let e = &self.inner.mesh().edges;
-        Array2::from_shape_fn((e.len(), 2), |(i, j)| e[i][j]).into_pyarray(py)
+    fn edges<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<u32>>> {
+        let a = guard(|| {
+            let e = &self.inner.mesh().edges;
+            Ok(Array2::from_shape_fn((e.len(), 2), |(i, j)| e[i][j]))
+        })?;
+        Ok(a.into_pyarray(py))
     }
 
     /// (E, 2) left and right cell of every edge as oriented in `edges()`, -1 for the outside.
-    fn edge_cells<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
-        let m = self.inner.mesh();
-        let outside = m.n_cells() as u32;
-        let cell = |c: u32| if c == outside { -1 } else { i64::from(c) };
-        Array2::from_shape_fn((m.edge_cells.len(), 2), |(i, j)| cell(m.edge_cells[i][j]))
-            .into_pyarray(py)
+    fn edge_cells<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
+        let a = guard(|| {
+            let m = self.inner.mesh();
+            let outside = m.n_cells() as u32;
+            let cell = |c: u32| if c == outside { -1 } else { i64::from(c) };
+            Ok(Array2::from_shape_fn((m.edge_cells.len(), 2), |(i, j)| {
+                cell(m.edge_cells[i][j])
+            }))
+        })?;
+        Ok(a.into_pyarray(py))
     }
 
-    fn boundary_vertices<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
-        self.inner.mesh().on_boundary.clone().into_pyarray(py)
+    fn boundary_vertices<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<bool>>> {
+        let b = guard(|| Ok(self.inner.mesh().on_boundary.clone()))?;
+        Ok(b.into_pyarray(py))
     }
 
-    fn areas<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        let mut g = CellGeometry::default();
-        g.update(self.inner.mesh(), &self.inner.positions());
-        g.area.into_pyarray(py)
+    fn areas<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let g = guard(|| Ok(self.geometry()))?;
+        Ok(g.area.into_pyarray(py))
     }
 
-    fn perimeters<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        let mut g = CellGeometry::default();
-        g.update(self.inner.mesh(), &self.inner.positions());
-        g.perimeter.into_pyarray(py)
+    fn perimeters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let g = guard(|| Ok(self.geometry()))?;
+        Ok(g.perimeter.into_pyarray(py))
     }
 
     /// (C, 2) area centroids of the cells (of the unwrapped polygons if periodic).
-    fn centroids<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        from_vec2(
-            py,
-            &self.inner.mesh().cell_centroids(&self.inner.positions()),
-        )
+    fn centroids<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let c = guard(|| Ok(self.inner.mesh().cell_centroids(&self.inner.positions())))?;
+        Ok(from_vec2(py, &c))
     }
 
     /// Total energy, Eq (2), in K_A A0^2.
@@ -417,9 +437,11 @@ impl PyTissue {
     }
 
     /// (pieces, holes).
-    fn topology(&self) -> (usize, usize) {
-        let s = self.inner.topology_summary();
-        (s.pieces, s.holes)
+    fn topology(&self) -> PyResult<(usize, usize)> {
+        guard(|| {
+            let s = self.inner.topology_summary();
+            Ok((s.pieces, s.holes))
+        })
     }
 
     /// Relax to equilibrium under `model` with `options`; `fixed` is a (V, 2) bool array (True
@@ -432,13 +454,24 @@ impl PyTissue {
         options: PyRelaxOptions,
         fixed: Option<PyReadonlyArray2<'_, bool>>,
     ) -> PyResult<(usize, f64)> {
-        let fixed: Option<Vec<[bool; 2]>> = fixed.map(|a| {
-            a.as_array()
-                .rows()
-                .into_iter()
-                .map(|r| [r[0], r[1]])
-                .collect()
-        });
+        let fixed: Option<Vec<[bool; 2]>> = match fixed {
+            Some(a) if a.as_array().ncols() != 2 => {
+                return Err(crate::errors::to_pyerr(CoreError::InvalidParameter(
+                    format!(
+                        "fixed must be a (V, 2) bool array, got {} columns",
+                        a.as_array().ncols()
+                    ),
+                )))
+            }
+            Some(a) => Some(
+                a.as_array()
+                    .rows()
+                    .into_iter()
+                    .map(|r| [r[0], r[1]])
+                    .collect(),
+            ),
+            None => None,
+        };
         let inner = &mut self.inner;
         interruptible(py, |poll| {
             let mut cons = Constraints::new();

@@ -277,11 +277,15 @@ def test_the_python_api_takes_the_same_lock_as_the_cli(tmp_path):
     assert not list(tmp_path.glob(".*lock")), "no lock of a finished process stays"
 
 
-@pytest.mark.parametrize("argv", [["--chi", "3.7"], ["--chi", "3.7", "--max-iter", "3"]], ids=["done", "stopped"])
+@pytest.mark.parametrize(
+    "argv",
+    [["--chi", "3.7"], ["--chi", "3.7", "--max-iter", "3"], ["--chi", "4.5"]],
+    ids=["done", "stopped", "chi-4.5"],
+)
 def test_no_lock_file_stays_after_a_run(tmp_path, cli, argv):
     out = tmp_path / "run"
     rc, err = cli("stretch", *ARGS, *argv, "--out", str(out), "--quiet", "--no-figures")
-    assert rc in (0, 1), err
+    assert rc == (0 if argv == ["--chi", "3.7"] else 1), err  # 1: stopped, partial results (README)
     assert not [p for p in out.rglob(".*") if "lock" in p.name]
     if rc == 1:
         assert (out / "summary.json").is_file() and json.loads((out / "summary.json").read_text())["stopped"]
@@ -370,3 +374,29 @@ def test_no_panic_text_reaches_stderr():
 
 
 _ = (os, Path)
+
+
+# -- class 5: numbers at the edges ------------------------------------------------------------
+
+
+@pytest.mark.parametrize("step", ["1e-300", "1e-320", "1e-7"])
+def test_work_that_cannot_finish_is_refused_with_the_estimate(cli, tmp_path, step):
+    """Regression: --step 1e-300 ran forever (1 + k 1e-300 == 1), 1e-7 meant 2.5e7 steps with no
+    word, 1e-320 ended in an OverflowError traceback."""
+    rc, err = cli("stretch", "--step", step, "--out", str(tmp_path / "run"), "--quiet")
+    assert rc == 2 and "loading steps" in err and "larger step" in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_closed_pipe_is_no_traceback():
+    """Regression: `tissue theory | true` printed a BrokenPipeError traceback."""
+    p = subprocess.run(
+        f"{sys.executable} -m tissue theory | true", shell=True, capture_output=True, text=True, env=ENV, timeout=120
+    )
+    assert "Traceback" not in p.stderr and "BrokenPipe" not in p.stderr, p.stderr
+
+
+@pytest.mark.parametrize("bad", [-1, 0, True, 1.5])
+def test_snapshot_every_is_a_count(bad):
+    """Regression: snapshot_every=-1 silently kept every step."""
+    with pytest.raises(tissue.InvalidParameterError, match="snapshot_every"):
+        tissue.periodic_uniaxial(4, 4, snapshot_every=bad)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import signal
 import sys
 from pathlib import Path
@@ -560,7 +561,27 @@ def main(argv: list[str] | None = None) -> int:
         "animate": run_animate,
         "export": run_export,
     }
-    return commands[args.command](args)
+    try:
+        rc = commands[args.command](args)
+        sys.stdout.flush()  # here, where a closed pipe is handled, not at interpreter exit
+        return rc
+    except BrokenPipeError:
+        # The reader went away (`tissue theory | head`): nothing more to say, and nobody to say
+        # it to; stdout is pointed at /dev/null so that Python's own flush at exit is quiet too.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
+    except KeyboardInterrupt:  # Ctrl-C outside a run's own handling (imports, set-up)
+        print("tissue: interrupted", file=sys.stderr)
+        return 130
+    except TissueError as exc:
+        return _fail(str(exc))
+    except OSError as exc:
+        return _fail(f"{exc.filename or ''}: {exc.strerror or exc}" if exc.filename else str(exc))
+    except Exception as exc:  # a bug: one line, not a traceback (TISSUE_DEBUG=1 shows it)
+        if os.environ.get("TISSUE_DEBUG"):
+            raise
+        return _fail(f"unexpected {type(exc).__name__}: {exc} (a bug in tissue: please report it with the command)")
 
 
 if __name__ == "__main__":

@@ -205,6 +205,10 @@ def periodic_uniaxial(
     ``stability`` records the lowest eigenvalue of the stiffness at every step
     (:func:`tissue.stability.lowest_modes`).
     """
+    if snapshot_every is not None and (
+        isinstance(snapshot_every, bool) or not isinstance(snapshot_every, (int, np.integer)) or snapshot_every < 1
+    ):
+        raise InvalidParameterError(f"snapshot_every must be None or a positive integer, got {snapshot_every!r}")
     model = vertex_model(kappa, chi)
     t1_opts = T1Options(d_t=d_t, new_length_factor=new_length_factor, mode=t1_mode) if t1 else None
     t = hexagonal_periodic_rotated(cols, rows) if rotated else hexagonal_periodic(cols, rows)

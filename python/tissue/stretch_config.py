@@ -36,6 +36,11 @@ T1_KINDS = ("bulk", "boundary_edge", "boundary_end", "rupture")
 PREDICTORS = ("secant", "affine", "none")
 
 
+#: The most loading steps a tensile test is allowed (500 times the paper's 2,000): a step so
+#: small that more are needed is refused with the estimate (docs/robustness.md).
+MAX_STEPS = 1_000_000
+
+
 @dataclass(frozen=True)
 class StretchConfig:
     """Parameters of a tensile test (paper defaults). Lengths in sqrt(A0)."""
@@ -121,6 +126,17 @@ class StretchConfig:
             and self.max_stretch > 1 + self.step
         ):
             raise InvalidParameterError(f"max-stretch must exceed 1 + step = {1 + self.step}, got {self.max_stretch!r}")
+        steps = (self.max_stretch - 1.0) / self.step
+        if 1.0 + self.step == 1.0 or not math.isfinite(steps) or steps > MAX_STEPS:
+            # Work that cannot finish (1 + k step == 1 in doubles), or would take far longer
+            # than anyone means, refused with the estimate before it starts.
+            estimate = (
+                f"{steps:.3g} loading steps" if math.isfinite(steps) else "more loading steps than can be counted"
+            )
+            raise InvalidParameterError(
+                f"step {self.step!r} to max-stretch {self.max_stretch} means {estimate} (at most {MAX_STEPS:.0e}: "
+                f"~{MAX_STEPS * 0.05 / 3600:.0f} h at 50 ms a step); choose a larger step"
+            )
         if self.rate is not None:
             positive("rate")
             if self.solver != "flow":

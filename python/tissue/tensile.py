@@ -30,6 +30,7 @@ import dataclasses
 import datetime
 import inspect
 import math
+import multiprocessing
 import os
 import platform
 import signal
@@ -205,10 +206,13 @@ def signals_as_interrupts() -> Iterator[None]:
     """While the block runs in the main thread, SIGTERM and SIGHUP (a batch scheduler's stop, a
     closed terminal) raise :class:`tissue.errors.Terminated`, a KeyboardInterrupt, so that a run
     ends as on Ctrl-C: rolled back to its last completed step, checkpoint and partial results
-    kept. Only signals left at their default are taken over (a handler of the user's, or an
+    kept. In the main process only (a pool's workers keep the default). Only signals left at
+    their default are taken over (a handler of the user's, or an
     ignored SIGHUP under nohup, stays); a second signal while the run winds up is held back
     until the block ends."""
-    if threading.current_thread() is not threading.main_thread():
+    if threading.current_thread() is not threading.main_thread() or multiprocessing.parent_process() is not None:
+        # Not in another thread, nor in a pool's worker process: a pool stops its workers
+        # with SIGTERM and must see them go.
         yield
         return
     pending: list[int] = []

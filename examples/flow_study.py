@@ -42,15 +42,17 @@ DISORDERED = [
 
 #: Settings: (label, uniaxial_stretch keywords).
 FLOW_TOLS = (1e-2, 1e-3, 1e-4)
-SETTINGS: list[tuple[str, dict[str, Any]]] = (
-    [(f"flow {p:g}", {"solver": "flow", "path_tol": p}) for p in FLOW_TOLS]
-    + [("flow 1e-3 half step", {"solver": "flow", "path_tol": 1e-3, "half_step": True})]
-    + [
-        ("fire", {"solver": "fire", "tol": 1e-7}),
-        ("newton", {"solver": "newton", "tol": 1e-7}),
-        ("lbfgs", {"solver": "lbfgs", "tol": 1e-7}),
-    ]
-)
+#: In the order they are run: every sample gets a setting before the next setting starts, so
+#: an interrupted study has whole columns (the finest flow, the slowest, last).
+SETTINGS: list[tuple[str, dict[str, Any]]] = [
+    ("flow 0.01", {"solver": "flow", "path_tol": 1e-2}),
+    ("flow 0.001", {"solver": "flow", "path_tol": 1e-3}),
+    ("fire", {"solver": "fire", "tol": 1e-7}),
+    ("newton", {"solver": "newton", "tol": 1e-7}),
+    ("lbfgs", {"solver": "lbfgs", "tol": 1e-7}),
+    ("flow 1e-3 half step", {"solver": "flow", "path_tol": 1e-3, "half_step": True}),
+    ("flow 0.0001", {"solver": "flow", "path_tol": 1e-4}),
+]
 
 
 def build(sample: dict[str, Any]) -> tuple[tissue.Tissue | None, dict[str, Any]]:
@@ -105,8 +107,9 @@ def journal(path: Path) -> dict[tuple[str, str], dict[str, Any]]:
 def study(samples: Iterable[dict[str, Any]], settings: list[tuple[str, dict[str, Any]]], out: Path) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     done = journal(out)
-    for sample in samples:
-        for label, setting in settings:
+    samples = list(samples)
+    for label, setting in settings:
+        for sample in samples:
             if (sample["name"], label) in done:
                 continue
             try:
@@ -134,8 +137,8 @@ def same_events(a: list, b: list) -> int:
     return k
 
 
-def report(path: Path, reference: str = f"flow {FLOW_TOLS[-1]:g}") -> str:
-    """Markdown tables: each run against the finest flow of its sample."""
+def report(path: Path) -> str:
+    """Markdown tables: each run against the finest flow of its sample (its reference)."""
     rows = journal(path)
     samples = sorted({s for s, _ in rows}, key=lambda s: (s != "default", s))
     labels = [label for label, _ in SETTINGS if any(k[1] == label for k in rows)]
@@ -144,7 +147,7 @@ def report(path: Path, reference: str = f"flow {FLOW_TOLS[-1]:g}") -> str:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for s in samples:
-        ref = rows.get((s, reference))
+        ref = next((rows[(s, f"flow {p:g}")] for p in sorted(FLOW_TOLS) if (s, f"flow {p:g}") in rows), None)
         for label in labels:
             r = rows.get((s, label))
             if r is None:
@@ -175,7 +178,7 @@ def main() -> None:
         samples = [{"name": "N60_a2_s9000", "n_cells": 60, "aspect": 2.0, "seed": 9000}]
         settings = [s for s in SETTINGS if s[0] in ("flow 0.01", "flow 0.001", "fire")]
         study(samples, settings, args.out)
-        print(report(args.out, reference="flow 0.001"))
+        print(report(args.out))
         return
     samples = {"default": [DEFAULT], "disordered": DISORDERED, "all": [DEFAULT, *DISORDERED]}[args.samples]
     study(samples, SETTINGS, args.out)

@@ -10,6 +10,7 @@ the same command skips what is done.
     python examples/flow_study.py                       # the study (hours on 2 cores)
     python examples/flow_study.py --quick               # two small strips, a few settings
     python examples/flow_study.py --report              # the tables from the journal
+    python examples/flow_study.py --spread              # what is chaotic: 20 perturbed starts
 """
 
 from __future__ import annotations
@@ -55,12 +56,27 @@ SETTINGS: list[tuple[str, dict[str, Any]]] = [
 ]
 
 
+#: What is chaotic: every vertex of the built strip moved by a uniform random vector of this
+#: size (sqrt(A0)), :data:`N_PERTURBED` times each, on the reference path.
+PERTURBATIONS = (1e-9, 1e-6)
+N_PERTURBED = 20
+SPREAD_SAMPLES = [DEFAULT, DISORDERED[0], DISORDERED[5]]
+SPREAD_SETTING = ("flow 0.01", {"solver": "flow", "path_tol": 1e-2})
+
+
 def build(sample: dict[str, Any]) -> tuple[tissue.Tissue | None, dict[str, Any]]:
-    """The sample's tissue (None: the default strip) and its stretch parameters."""
-    if sample["name"] == "default":
-        return None, {}
-    t = voronoi_strip(sample["n_cells"], sample["aspect"], sample["seed"], 0, kappa=0.16, chi=3.5)
-    return t, {"chi": 3.5, "max_stretch": 3.0}
+    """The sample's tissue (None: the default strip, unless perturbed) and its stretch
+    parameters; ``sample["perturb"] = (size, seed)`` moves every vertex by up to ``size``."""
+    if sample["name"].startswith("default"):
+        t, params = (tissue.hexagonal_strip(30.0, 10.0) if "perturb" in sample else None), {}
+    else:
+        t = voronoi_strip(sample["n_cells"], sample["aspect"], sample["seed"], 0, kappa=0.16, chi=3.5)
+        params = {"chi": 3.5, "max_stretch": 3.0}
+    if "perturb" in sample and t is not None:
+        size, seed = sample["perturb"]
+        rng = np.random.default_rng(seed)
+        t.vertices = t.vertices + rng.uniform(-size, size, size=t.vertices.shape)
+    return t, params
 
 
 def run_one(sample: dict[str, Any], setting: dict[str, Any]) -> dict[str, Any]:
@@ -164,21 +180,72 @@ def report(path: Path) -> str:
     return "\n".join(lines)
 
 
+def spread_report(path: Path) -> str:
+    """Markdown: per sample and perturbation size, the distribution of each answer."""
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for (name, _), row in journal(path).items():
+        base, rest = name.split("+")
+        groups.setdefault((base, rest.split("#")[0]), []).append(row)
+    lines = [
+        "| sample | perturbation | runs | failure: median [min, max] (sd) | modes | s_T [min, max] | "
+        "lambda_T [min, max] | s_* [min, max] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+
+    def span(rows: list[dict[str, Any]], key: str, fmt: str = ".4f") -> str:
+        v = np.array([r[key] for r in rows if key in r], float)
+        v = v[np.isfinite(v)]
+        return f"[{v.min():{fmt}}, {v.max():{fmt}}]" if len(v) else "-"
+
+    for (base, size), rows in sorted(groups.items()):
+        ok = [r for r in rows if "error" not in r]
+        fail = np.array([r["failure_stretch"] for r in ok], float)
+        fail = fail[np.isfinite(fail)]
+        modes: dict[str, int] = {}
+        for r in ok:
+            modes[r["mode"]] = modes.get(r["mode"], 0) + 1
+        f = (
+            f"{np.median(fail):.3f} [{fail.min():.3f}, {fail.max():.3f}] ({fail.std():.3f})"
+            if len(fail)
+            else "not reached"
+        )
+        lines.append(
+            f"| {base} | {size} | {len(ok)}/{len(rows)} | {f} | "
+            f"{', '.join(f'{k} {v}' for k, v in sorted(modes.items()))} | {span(ok, 's_T')} | "
+            f"{span(ok, 'lambda_T', '.3f')} | {span(ok, 's_star')} |"
+        )
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", type=Path, default=Path("results/flow_study.jsonl"))
     ap.add_argument("--quick", action="store_true", help="two small strips, flow at two tolerances and FIRE")
     ap.add_argument("--report", action="store_true", help="print the tables from the journal and stop")
     ap.add_argument("--samples", default="all", help="'default', 'disordered' or 'all'")
+    ap.add_argument("--spread", action="store_true", help="perturbed starts on the reference path (flow_spread.jsonl)")
     args = ap.parse_args()
     if args.report:
         print(report(args.out))
+        spread = args.out.with_name("flow_spread.jsonl")
+        if spread.exists():
+            print("\n" + spread_report(spread))
         return
     if args.quick:
         samples = [{"name": "N60_a2_s9000", "n_cells": 60, "aspect": 2.0, "seed": 9000}]
         settings = [s for s in SETTINGS if s[0] in ("flow 0.01", "flow 0.001", "fire")]
         study(samples, settings, args.out)
         print(report(args.out))
+        return
+    if args.spread:
+        perturbed = [
+            {**base, "name": f"{base['name']}+{size:g}#{k}", "perturb": (size, k)}
+            for size in PERTURBATIONS
+            for base in SPREAD_SAMPLES
+            for k in range(N_PERTURBED)
+        ]
+        study(perturbed, [SPREAD_SETTING], args.out.with_name("flow_spread.jsonl"))
+        print(spread_report(args.out.with_name("flow_spread.jsonl")))
         return
     samples = {"default": [DEFAULT], "disordered": DISORDERED, "all": [DEFAULT, *DISORDERED]}[args.samples]
     study(samples, SETTINGS, args.out)

@@ -157,6 +157,22 @@ def test_disorder_build_sweep_quick_fails_nothing_and_resumes(tmp_path):
     assert (tmp_path / "builds.csv").read_text() == first
 
 
+def test_flow_study_quick_converges_and_resumes(tmp_path):
+    """Issue #21's study in small: a disordered 60-cell strip stretched on the flow at path_tol
+    1e-2 and 1e-3 makes the same transitions between the same cells in the same order (the
+    reference converged), FIRE's row is there beside them, and a rerun computes nothing new."""
+    out = tmp_path / "flow.jsonl"
+    p = run("flow_study.py", "--quick", "--out", str(out))
+    rows = {r.split("|")[2].strip(): r for r in p.stdout.splitlines() if r.startswith("| N60")}
+    assert set(rows) == {"flow 0.01", "flow 0.001", "fire"}, p.stdout
+    same = rows["flow 0.01"].split("|")[8].strip()
+    shared, n = (int(k) for k in same.split("/"))
+    assert n > 10 and shared == n, rows["flow 0.01"]
+    first = out.read_text()
+    run("flow_study.py", "--quick", "--out", str(out))
+    assert out.read_text() == first
+
+
 @pytest.mark.slow
 def test_disorder_build_sweep_256_builds_fail_none(tmp_path):
     """256 builds on untuned seeds (N = 150: 10 seeds, N = 300: 6 seeds, each L/W and chi)."""

@@ -70,6 +70,8 @@ def figure(rows: list[dict[str, Any]], path: Path, title: str) -> None:
         elif qs is not None:
             ax.text(0.03, 0.95, "quasi-static: not reached", transform=ax.transAxes, va="top", fontsize=9)
         ax.set_xscale("log")
+        if key != "failure_stretch":
+            ax.set_yscale("log")  # the overstress spans decades
         ax.set_xlabel(r"stretch rate $R$ ($K_A A_0/\gamma$)")
         ax.set_ylabel(label)
     axes[0].legend(frameon=False)

@@ -60,7 +60,7 @@ SETTINGS: list[tuple[str, dict[str, Any]]] = [
 #: size (sqrt(A0)), :data:`N_PERTURBED` times each, on the reference path.
 PERTURBATIONS = (1e-9, 1e-6)
 N_PERTURBED = 20
-SPREAD_SAMPLES = [DEFAULT, DISORDERED[0], DISORDERED[5]]
+SPREAD_SAMPLES = [DISORDERED[0], DISORDERED[5], DEFAULT]
 SPREAD_SETTING = ("flow 0.01", {"solver": "flow", "path_tol": 1e-2})
 
 
@@ -240,8 +240,8 @@ def main() -> None:
     if args.spread:
         perturbed = [
             {**base, "name": f"{base['name']}+{size:g}#{k}", "perturb": (size, k)}
-            for size in PERTURBATIONS
             for base in SPREAD_SAMPLES
+            for size in PERTURBATIONS
             for k in range(N_PERTURBED)
         ]
         study(perturbed, [SPREAD_SETTING], args.out.with_name("flow_spread.jsonl"))

@@ -297,3 +297,63 @@ def test_cell_fields_as_an_xarray_dataset(tiny_run):
     assert ds["sigma_xx"].attrs["units"] == "K_A A0" and list(ds["step"].values) == [
         s["step"] for s in tiny_run.snapshots
     ]
+
+
+def _curve(stress, frac, t1):
+    n = len(stress)
+    return {
+        "stretch": 1.0 + 0.01 * np.arange(n),
+        "stress": np.asarray(stress, float),
+        "rearranged_fraction": np.asarray(frac, float),
+        "t1_count": np.asarray(t1),
+    }
+
+
+# Elastic rise to a peak (index 5), the plateau's sawtooth while the neck spreads (fraction
+# 0.1 -> 0.95 -> 1.0 at index 14, the last cascade), then stiffening to a maximum (index 19) and
+# the rupture (index 20).
+STRESS = [0, 1, 2, 3, 4, 5, 2, 2.4, 2, 2.4, 2, 2.4, 2.2, 2.4, 1.6, 2, 3, 4, 5, 6, 0]
+FRAC = [0] * 6 + [0.1, 0.2, 0.4, 0.6, 0.8, 0.9, 0.95, 0.95] + [1.0] * 7
+T1 = [0] * 6 + [2, 4, 8, 12, 16, 18, 19, 19] + [21] * 6 + [25]
+
+
+def test_stages_follow_the_curve_where_t1s_stop_and_the_stress_leaves_the_plateau():
+    """Propagation ends where the neck has spanned the strip (the fraction reaches its top, the
+    last cascade), not where it first passes 0.9 (index 11, the sawtooth still going)."""
+    st = tissue.tensile.analyse(_curve(STRESS, FRAC, T1), ruptured=True)["stages"]
+    assert st == {
+        "elastic": [1.0, 1.05],
+        "propagation": [1.05, pytest.approx(1.14)],
+        "stiffening": [pytest.approx(1.14), pytest.approx(1.19)],
+        "failure": [pytest.approx(1.19), pytest.approx(1.20)],
+    }
+
+
+def test_a_run_that_did_not_break_has_no_failure_stage():
+    st = tissue.tensile.analyse(_curve(STRESS[:-1], FRAC[:-1], T1[:-1]), ruptured=False)["stages"]
+    assert set(st) == {"elastic", "propagation", "stiffening"} and st["stiffening"][1] == pytest.approx(1.19)
+    # Stopped while the neck spread: no stiffening either.
+    st = tissue.tensile.analyse(_curve(STRESS[:12], FRAC[:12], T1[:12]), ruptured=False)["stages"]
+    assert set(st) == {"elastic", "propagation"} and st["propagation"][1] == pytest.approx(1.11)
+
+
+def test_stages_of_the_summary_and_its_table_agree_for_an_unbroken_run(tmp_path):
+    from tissue.cli import format_summary
+
+    r = uniaxial_stretch(length=6, width=3, step=0.02, max_stretch=1.6, snapshot_stretches=())
+    assert not r.summary["ruptured"] and "failure" not in r.summary["stages"]
+    assert "failure not reached" in format_summary(r.summary)
+    ax = tissue.plotting.stress_curve(tissue.plotting.figure().subplots(), r)
+    assert "failure" not in {t.get_text() for t in ax.texts}
+
+
+def test_chi_above_chi_star_names_the_cause():
+    """A hexagonal strip at chi >= chi* (3.7224) cannot be relaxed as a solid: the error says
+    so and points to `tissue theory`, not to a smaller loading step."""
+    from tissue.errors import ConvergenceError, NumericalError
+
+    with pytest.raises((NumericalError, ConvergenceError)) as info:
+        uniaxial_stretch(length=6, width=3, chi=4.5, step=0.02, max_stretch=1.2)
+    msg = str(info.value)
+    assert "chi = 4.5 >= chi* = 3.7224" in msg and "tissue theory --chi 4.5" in msg
+    assert "smaller loading step" not in msg

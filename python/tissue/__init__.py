@@ -10,7 +10,7 @@ from typing import Any
 
 from . import defects, disorder, errors, io, measure, params, periodic, stability, sweep, tensile, theory, threads
 from ._core import __version__
-from ._tissue import Tissue
+from ._tissue import Relaxation, Tissue
 from .builders import (
     from_periodic_polygons,
     hexagonal_patch,
@@ -58,6 +58,7 @@ __all__ = [
     "threads",
     "set_num_threads",
     "Tissue",
+    "Relaxation",
     "Scene",
     "VertexModel",
     "RelaxOptions",

@@ -9,7 +9,7 @@ from __future__ import annotations
 import copy
 from collections.abc import Sequence
 from io import BytesIO
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -23,6 +23,15 @@ from .params import RelaxOptions, VertexModel, relax_options, vertex_model
 
 #: Largest coordinate magnitude a tissue accepts, sqrt(A0) (the core's).
 MAX_COORDINATE: float = _core.MAX_COORDINATE
+
+
+class Relaxation(NamedTuple):
+    """What :meth:`Tissue.relax` returns: the solver's ``iterations`` and the ``residual``, the
+    max |F| over free degrees of freedom at the end (K_A A0^(3/2), below the tolerance). A tuple,
+    so ``iterations, residual = t.relax(...)`` works; printed with its names."""
+
+    iterations: int
+    residual: float
 
 
 @busy_aware
@@ -385,8 +394,9 @@ class Tissue:
         options: RelaxOptions | None = None,
         fixed: Any = None,
         **settings: Any,
-    ) -> tuple[int, float]:
-        """Relax in place to mechanical equilibrium; returns (iterations, residual).
+    ) -> Relaxation:
+        """Relax in place to mechanical equilibrium; returns a :class:`Relaxation`, the named
+        tuple (iterations, residual).
 
         ``options`` is a :class:`tissue.RelaxOptions`, or give its settings as keywords:
         ``solver`` ``"fire"`` (Bitzek et al. 2006, the default), ``"euler"`` (forward Euler on
@@ -407,7 +417,7 @@ class Tissue:
                     f"fixed must be a ({self.n_vertices}, 2) bool array, got {fixed.dtype} {fixed.shape}"
                 )
             fixed = np.ascontiguousarray(fixed)
-        return self._core.relax(model, opts, fixed)
+        return Relaxation(*self._core.relax(model, opts, fixed))
 
     # -- drawing (matplotlib, imported on first use) ----------------------------------------
 

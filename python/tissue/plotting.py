@@ -31,6 +31,8 @@ from matplotlib.cm import ScalarMappable
 from matplotlib.collections import PolyCollection
 from matplotlib.colors import Normalize, TwoSlopeNorm
 from matplotlib.figure import Figure
+from matplotlib.font_manager import FontProperties
+from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 from PIL import Image
 
 from . import theory
@@ -42,6 +44,12 @@ from .params import D_T
 from .tensile import StretchResult, load_frames, load_run
 
 STAGE_COLOURS = {"elastic": "#dbe9f6", "propagation": "#fde0c5", "stiffening": "#d9f0d3", "failure": "#f4cccc"}
+
+#: The one font scale of the figures, points: ``text`` for axis labels, titles and labels in the
+#: panels, ``small`` for tick labels, legends and stage names, ``letter`` for panel letters.
+#: Movies use the same scale times :data:`MOVIE_FONT_SCALE` (they are seen smaller).
+FONT = {"text": 8.0, "small": 7.0, "letter": 9.0}
+MOVIE_FONT_SCALE = 1.5
 
 
 class ShownFigure(Figure):
@@ -115,7 +123,54 @@ def draw_tissue(
 def panel_letter(ax: Axes, letter: str) -> None:
     """Write "(a)", "(b)", ... above the top left corner of ``ax`` (its left-hand title, clear
     of the tick labels and of a centred title)."""
-    ax.set_title(f"({letter})", loc="left", fontsize=10, fontweight="bold")
+    ax.set_title(f"({letter})", loc="left", fontsize=FONT["letter"], fontweight="bold")
+
+
+def style_axes(ax: Axes, scale: float = 1.0) -> Axes:
+    """Put ``ax``'s axis labels and tick labels on the font scale (:data:`FONT`, times
+    ``scale``); returns ``ax``."""
+    ax.tick_params(labelsize=FONT["small"] * scale)
+    ax.xaxis.label.set_fontsize(FONT["text"] * scale)
+    ax.yaxis.label.set_fontsize(FONT["text"] * scale)
+    return ax
+
+
+def style_colorbar(cb: Any, label: str, scale: float = 1.0) -> Any:
+    """Label a colourbar and put its text on the font scale; returns it."""
+    cb.set_label(label, fontsize=FONT["text"] * scale)
+    cb.ax.tick_params(labelsize=FONT["small"] * scale)
+    return cb
+
+
+def bar_length(span: float) -> float:
+    """A round length (1, 2 or 5 times a power of ten) of at most a sixth of ``span``: the
+    length of a scale bar on a drawing ``span`` wide."""
+    target = max(span / 6.0, 1e-12)
+    power = 10.0 ** np.floor(np.log10(target))
+    return float(max(m * power for m in (1.0, 2.0, 5.0) if m * power <= target))
+
+
+#: Room kept under a tissue for its scale bar, sqrt(A0).
+BAR_ROOM = 1.6
+
+
+def scale_bar(ax: Axes, length: float, *, loc: str = "lower right", scale: float = 1.0) -> AnchoredSizeBar:
+    """Draw a scale bar ``length`` sqrt(A0) long on a tissue panel (data units, equal aspect),
+    labelled with its length; keep :data:`BAR_ROOM` under the tissue for it. Returns the artist."""
+    bar = AnchoredSizeBar(
+        ax.transData,
+        length,
+        f"{length:g} $\\sqrt{{A_0}}$",
+        loc,
+        pad=0.1,
+        borderpad=0.2,
+        sep=2,
+        frameon=False,
+        size_vertical=0.15,
+        fontproperties=FontProperties(size=FONT["small"] * scale),
+    )
+    ax.add_artist(bar)
+    return bar
 
 
 def stress_curve(
@@ -126,65 +181,134 @@ def stress_curve(
     theory: bool = True,
     label: str | None = None,
     mark: tuple[float, ...] = (),
+    scale: float = 1.0,
 ) -> Axes:
-    """Nominal stress s against stretch lambda, with the stages of Fig 2b shaded and named, the
-    theory's s_T and s_* as lines and the measured s_T marked; ``mark`` adds a dot on the curve
-    at each of these stretches (e.g. the snapshots of a figure). Returns ``ax``."""
+    """Nominal stress s against stretch lambda, with the stages the run reached shaded and
+    named (their boundaries are the summary's, read off this curve), the theory's s_T and s_* as
+    lines, the measured s_T marked and, if the strip broke, the rupture; ``mark`` adds a dot on
+    the curve at each of these stretches (e.g. the snapshots of a figure). The axes run a little
+    past the rupture and below s = 0, so the drop to zero shows. ``scale`` multiplies the font
+    scale (movies). Returns ``ax``."""
     c, sm = result.curve, result.summary
+    lam, stress = np.asarray(c["stretch"]), np.asarray(c["stress"])
+    broke = bool(sm.get("ruptured"))
+    lam_end = float(lam[-1])
+    x_hi = lam_end + (0.04 * (lam_end - 1.0) if broke else 0.0)
+    if x_hi <= 1.0:
+        x_hi = 1.0 + 1e-3
     if stages:
         for name, (a, b) in sm.get("stages", {}).items():
+            b = x_hi if name == "failure" else b  # the broken strip: failure to the edge
+            a, b = max(a, 1.0), min(b, x_hi)
+            if b <= a:
+                continue
             ax.axvspan(a, b, color=STAGE_COLOURS[name], zorder=0, lw=0)
-            ax.text(0.5 * (a + b), 0.02, name, transform=ax.get_xaxis_transform(), ha="center", va="bottom", fontsize=7)
-    ax.plot(c["stretch"], c["stress"], color="C3", lw=1.2, label=label or "vertex simulation")
+            narrow = (b - a) / (x_hi - 1.0) < 0.12
+            ax.text(
+                0.5 * (a + b),
+                0.03,
+                name,
+                transform=ax.get_xaxis_transform(),
+                ha="center",
+                va="bottom",
+                rotation=90 if narrow else 0,
+                fontsize=FONT["small"] * scale,
+                clip_on=True,
+            )
+    ax.plot(lam, stress, color="C3", lw=1.2, label=label or "vertex simulation")
     th = sm.get("theory", {})
     if theory and "s_star" in th:
         ax.axhline(th["s_T"], color="0.3", ls=":", lw=0.8, label=f"theory $s_T$ = {th['s_T']:.4f}")
         ax.axhline(th["s_star"], color="0.3", ls="--", lw=0.8, label=f"theory $s_*$ = {th['s_star']:.4f}")
     if np.isfinite(sm.get("s_T", np.nan)):
         ax.plot([sm["lambda_T"]], [sm["s_T"]], "v", color="k", ms=5, label=f"measured $s_T$ = {sm['s_T']:.4f}")
+    if broke:
+        ax.plot([lam_end, x_hi], [0.0, 0.0], color="C3", lw=1.2)  # a broken strip carries nothing
+        ax.plot([lam_end], [0.0], "x", color="k", ms=6, mew=1.2, zorder=6, label=rf"rupture, $\lambda$ = {lam_end:.3f}")
     if mark:
-        s_at = np.interp(mark, c["stretch"], c["stress"])
+        s_at = np.interp(mark, lam, stress)
         ax.plot(mark, s_at, "o", ms=4, mfc="white", mec="k", mew=0.8, zorder=5, label="snapshots in (a)")
-    ax.set_xlim(1.0, float(c["stretch"][-1]))
-    ax.set_ylim(bottom=min(0.0, float(np.min(c["stress"]))))
+    top = max(float(np.max(stress)), float(th.get("s_T", 0.0)) if theory else 0.0)
+    ax.set_xlim(1.0, x_hi)
+    ax.set_ylim(min(-0.04 * top, float(np.min(stress)) - 0.04 * top), 1.08 * top if top > 0 else None)
+    ax.axhline(0.0, color="0.5", lw=0.5, zorder=1)
     ax.set_xlabel(r"stretch $\lambda$")
     ax.set_ylabel(r"nominal stress $s$ ($K_A A_0$)")
-    ax.legend(fontsize=7, loc="upper left", framealpha=0.9, edgecolor="none")
+    style_axes(ax, scale)
+    ax.legend(fontsize=FONT["small"] * scale, loc="best", framealpha=0.9, edgecolor="none")
     return ax
+
+
+def _extent(t: Tissue) -> tuple[np.ndarray, np.ndarray]:
+    """The (x, y) lower and upper corners of a tissue's drawing."""
+    poly = np.concatenate(t.cell_polygons())
+    return poly.min(axis=0), poly.max(axis=0)
+
+
+def _snapshot_columns(heights: Sequence[float], x_span: float, width_in: float, max_in: float) -> int:
+    """How many columns of snapshots fit panel (a): the fewest (the largest drawing) whose
+    rows, each as tall as its tallest snapshot at the common length scale, stack to at most
+    ``max_in`` inches; long strips give one column, square ones several."""
+    n = len(heights)
+    for cols in range(1, n + 1):
+        per_in = width_in / cols / x_span
+        rows = [max(heights[r : r + cols]) * per_in for r in range(0, n, cols)]
+        if sum(rows) <= max_in:
+            return cols
+    return max(n, 1)
 
 
 def fig2(result: StretchResult, path: str | Path | None = None, n_snapshots: int = 6) -> Figure:
     """Fig 2: (a) snapshots coloured by the uniaxial Cauchy stress sigma_xx, on one length
-    scale, and (b) the stress-stretch curve with its four stages, the snapshots marked on it.
+    scale (a scale bar in the first), and (b) the stress-stretch curve with the stages the run
+    reached, the snapshots marked on it. A long strip's snapshots stack in one column, a
+    squarer strip's fill a grid, so panel (a) stays about as tall as it is wide or less.
     Returns the Figure; also written to ``path`` if given."""
     snaps = result.snapshots[:n_snapshots]
-    # Row heights from the strips' own extents (same x scale, equal aspect): no white bands.
-    boxes = [np.ptp(np.concatenate(s["tissue"].cell_polygons()), axis=0) for s in snaps]
-    xmin = min((s["tissue"].vertices[:, 0].min() for s in snaps), default=0.0) - 0.5
-    xmax = max((s["tissue"].vertices[:, 0].max() for s in snaps), default=1.0) + 0.5
-    width_in = 5.6  # the drawing width of the snapshots, inches
-    heights = [max(0.25, width_in * (b[1] + 0.6) / (xmax - xmin)) for b in boxes]
+    boxes = [_extent(s["tissue"]) for s in snaps] or [(np.zeros(2), np.ones(2))]
+    xmin = min(lo[0] for lo, _ in boxes) - 0.5
+    xmax = max(hi[0] for _, hi in boxes) + 0.5
+    x_span = xmax - xmin
+    # Each row's drawing height (data units): the tissue, a margin, the first one's scale bar.
+    ylims = [(lo[1] - 0.3 - (BAR_ROOM if i == 0 else 0.0), hi[1] + 0.3) for i, (lo, hi) in enumerate(boxes)]
+    heights = [b - a for a, b in ylims]
+    width_in = 5.8  # the drawing width of panel (a), inches
+    cols = _snapshot_columns(heights, x_span, width_in, max_in=6.0)
+    per_in = width_in / cols / x_span
+    rows = [max(heights[r : r + cols]) * per_in for r in range(0, len(heights), cols)]
     curve_in = 3.0
-    fig = figure(figsize=(7.0, sum(heights) + curve_in + 0.9), layout="constrained")
-    gs = fig.add_gridspec(len(snaps) + 1, 2, width_ratios=[40, 1], height_ratios=[*heights, curve_in])
+    titles = cols > 1  # a grid names each snapshot above it; a column, at its left
+    row_in = [h + (0.18 if titles else 0.0) for h in rows]
+    fig = figure(figsize=(7.0, sum(row_in) + curve_in + 0.9), layout="constrained")
+    gs = fig.add_gridspec(
+        len(rows) + 1, cols + 1, width_ratios=[40 / cols] * cols + [1], height_ratios=[*row_in, curve_in]
+    )
     sxx = np.concatenate([s["cell_stress"][:, 0, 0] for s in snaps]) if snaps else np.zeros(1)
     # sigma_xx is tension almost everywhere: a sequential map from 0, not a diverging one
     # (which would show the stress-free strip as compression).
     norm = Normalize(vmin=min(0.0, float(np.percentile(sxx, 1))), vmax=float(np.percentile(sxx, 99)) or 1.0)
     pc = None
     for i, s in enumerate(snaps):
-        ax = fig.add_subplot(gs[i, 0])
+        r, k = divmod(i, cols)
+        ax = fig.add_subplot(gs[r, k])
         pc = draw_tissue(ax, s["tissue"], s["cell_stress"][:, 0, 0], cmap="viridis", norm=norm, linewidth=0.2)
+        # Every row spans the tallest snapshot of the row, centred on its own tissue.
+        mid, half = 0.5 * sum(ylims[i]), 0.5 * rows[r] / per_in
+        lo_y = ylims[i][0] if i == 0 else mid - half
         ax.set_xlim(xmin, xmax)
-        ax.text(
-            -0.01, 0.5, rf"$\lambda$ = {s['stretch']:.2f}", transform=ax.transAxes, ha="right", va="center", fontsize=8
-        )
+        ax.set_ylim(lo_y, lo_y + 2 * half)
+        ax.set_axis_off()
+        label = rf"$\lambda$ = {s['stretch']:.2f}"
+        if titles:
+            ax.set_title(label, fontsize=FONT["text"], pad=2)
+        else:
+            ax.text(-0.01, 0.5, label, transform=ax.transAxes, ha="right", va="center", fontsize=FONT["text"])
         if i == 0:
             panel_letter(ax, "a")
+            scale_bar(ax, bar_length(x_span))
     if pc is not None:
-        cb = fig.colorbar(pc, cax=fig.add_subplot(gs[: len(snaps), 1]))
-        cb.set_label(r"$\sigma_{xx}$ ($K_A A_0$)", fontsize=8)
-        cb.ax.tick_params(labelsize=7)
+        cb = fig.colorbar(pc, cax=fig.add_subplot(gs[: len(rows), cols]))
+        style_colorbar(cb, r"$\sigma_{xx}$ ($K_A A_0$)")
     ax = fig.add_subplot(gs[-1, :])
     stress_curve(ax, result, mark=tuple(s["stretch"] for s in snaps))
     panel_letter(ax, "b")
@@ -192,7 +316,7 @@ def fig2(result: StretchResult, path: str | Path | None = None, n_snapshots: int
     fig.suptitle(
         f"Uniaxial stretching: L = {p.length:g}, W = {p.width:g} ($\\sqrt{{A_0}}$), $\\kappa$ = {p.kappa:g}, "
         f"$\\chi$ = {p.chi:g}, $d_T$ = {p.d_t:g}",
-        fontsize=9,
+        fontsize=FONT["letter"],
     )
     if path is not None:
         save(fig, path)
@@ -202,8 +326,9 @@ def fig2(result: StretchResult, path: str | Path | None = None, n_snapshots: int
 def fig3(result: StretchResult, path: str | Path | None = None) -> Figure:
     """Fig 3: during neck propagation, (a) the cells that changed neighbours, coloured by the
     stretch at which they first did (which shows the slip lines of the front), and (b) the
-    shear stress tau = sigma_xy, localised at the front (a diverging map: its sign matters).
-    Returns the Figure; also written to ``path`` if given."""
+    shear stress tau = sigma_xy, localised at the front (a diverging map: its sign matters),
+    both at the stretch named in their titles, with a scale bar. A long strip's panels stack,
+    a squarer one's sit side by side. Returns the Figure; also written to ``path`` if given."""
     snaps = [s for s in result.snapshots if s["rearranged"].any()] or result.snapshots[-1:]
     if not snaps:  # a run saved without snapshots: its final tissue
         t = result.final
@@ -226,27 +351,42 @@ def fig3(result: StretchResult, path: str | Path | None = None) -> Figure:
             c = ev[f"cell_{k}"][i]
             if c >= 0:
                 first[c] = ev["stretch"][i]
-    fig = figure(figsize=(7.0, 4.6), layout="constrained")
-    axes = fig.subplots(2, 1)
+    lo, hi = _extent(s["tissue"])
+    xlim = (lo[0] - 0.5, hi[0] + 0.5)
+    ylim = (lo[1] - 0.3 - BAR_ROOM, hi[1] + 0.3)
+    span = (xlim[1] - xlim[0]) / (ylim[1] - ylim[0])
+    stacked = span > 2.5
+    if stacked:  # drawings 6 inches wide, a title line each
+        fig = figure(figsize=(7.0, 2 * (6.0 / span + 0.35) + 0.15), layout="constrained")
+        axes = fig.subplots(2, 1)
+    else:
+        fig = figure(figsize=(7.0, 2.9 / span + 0.6), layout="constrained")
+        axes = fig.subplots(1, 2)
+    lam = rf"$\lambda$ = {s['stretch']:.2f}"
     ax = axes[0]
     have = np.isfinite(first)
     plasma = colormaps["plasma"].with_extremes(bad="#eeeeee")  # cells that kept their neighbours: grey
-    lo, hi = (np.nanmin(first), np.nanmax(first)) if have.any() else (1.0, 2.0)
-    pc = draw_tissue(ax, s["tissue"], first, cmap=plasma, norm=Normalize(lo, hi), linewidth=0.2)
+    lo_c, hi_c = (np.nanmin(first), np.nanmax(first)) if have.any() else (1.0, 2.0)
+    pc = draw_tissue(ax, s["tissue"], first, cmap=plasma, norm=Normalize(lo_c, hi_c), linewidth=0.2)
     if have.any():
         cb = fig.colorbar(pc, ax=ax, fraction=0.03, pad=0.01)
-        cb.set_label(r"$\lambda$ at first T1", fontsize=8)
-        cb.ax.tick_params(labelsize=7)
-    ax.set_title(rf"cells that changed neighbours (grey: none), $\lambda$ = {s['stretch']:.2f}", fontsize=9)
+        style_colorbar(cb, r"$\lambda$ at first T1")
+    sep = ", " if stacked else "\n"  # side by side, a title has half the width
+    ax.set_title(f"cells that changed neighbours (grey: none){sep}{lam}", fontsize=FONT["text"])
     panel_letter(ax, "a")
     ax = axes[1]
     tau = s["cell_stress"][:, 0, 1]
     lim = float(np.abs(tau).max()) or 1.0
     pc = draw_tissue(ax, s["tissue"], tau, cmap="RdBu_r", norm=TwoSlopeNorm(0.0, -lim, lim), linewidth=0.2)
     cb = fig.colorbar(pc, ax=ax, fraction=0.03, pad=0.01)
-    cb.set_label(r"$\tau = \sigma_{xy}$ ($K_A A_0$)", fontsize=8)
-    ax.set_title("shear stress", fontsize=9)
+    style_colorbar(cb, r"$\tau = \sigma_{xy}$ ($K_A A_0$)")
+    ax.set_title(rf"shear stress $\tau${sep}{lam}", fontsize=FONT["text"])
     panel_letter(ax, "b")
+    for ax in axes:
+        ax.set_xlim(*xlim)
+        ax.set_ylim(*ylim)
+        ax.set_axis_off()
+        scale_bar(ax, bar_length(xlim[1] - xlim[0]))
     if path is not None:
         save(fig, path)
     return fig
@@ -348,10 +488,22 @@ def _stage_at(stages: dict, lam: float) -> str:
 
 def _movie_layout(frames: Sequence[dict]) -> tuple[tuple[float, float], tuple[float, float], bool]:
     """The tissue's fixed view over the whole movie (x range, y range) and whether the curve
-    goes beside it (a compact tissue) or under it (a long strip, wider than 2.5 x its height)."""
+    goes beside it (a compact tissue) or under it (a long strip, wider than 2.5 x its height);
+    room for the scale bar under the tissue."""
     lo = np.min([fr["tissue"].vertices.min(axis=0) for fr in frames], axis=0) - 0.5
     hi = np.max([fr["tissue"].vertices.max(axis=0) for fr in frames], axis=0) + 0.5
+    lo[1] -= BAR_ROOM
     return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1])), (hi[0] - lo[0]) <= 2.5 * (hi[1] - lo[1])
+
+
+def movie_vmax(result: StretchResult, frames: Sequence[dict]) -> float:
+    """The top of a movie's sigma_xx scale: the 99th percentile of sigma_xx over the frames up
+    to the start of the stiffening stage (all of them if the run never stiffened), so the neck
+    stands out while it forms and propagates instead of the stiffened strip's last frames
+    setting a scale on which the neck is dark."""
+    stiff = result.summary.get("stages", {}).get("stiffening", [np.inf])[0]
+    early = [fr for fr in frames if fr["stretch"] <= stiff] or list(frames)
+    return float(np.percentile(np.concatenate([fr["cell_stress"][:, 0, 0] for fr in early]), 99))
 
 
 def movie_frames(
@@ -364,10 +516,13 @@ def movie_frames(
 ):
     """The images of :func:`animate`, one (H, W, 3) uint8 array per frame, as a generator.
 
-    Each image shows the tissue coloured by sigma_xx (viridis from 0 to ``vmax``, the 99th
-    percentile of sigma_xx over every frame by default, the same for the whole movie) and the
-    stress-stretch curve with a marker at the frame's stretch; the title gives the stretch, the
-    nominal stress and the stage. The curve goes beside the tissue, or under it for a long strip.
+    Each image shows the tissue coloured by sigma_xx (viridis from 0 to ``vmax``, the same for
+    the whole movie: by default the 99th percentile of sigma_xx over the frames before the
+    stiffening stage, so the neck stands out while it forms and propagates; the stiffened strip
+    runs past it, the colourbar's arrow) and the stress-stretch curve with a marker at the
+    frame's stretch; the title gives the stretch, the nominal stress and the stage. The curve
+    goes beside the tissue, or under it for a long strip. Text is on the figures' font scale
+    times :data:`MOVIE_FONT_SCALE`, so it reads at 80 dpi.
     """
     if isinstance(run, (str, os.PathLike)):
         run_dir = Path(run)
@@ -386,41 +541,44 @@ def movie_frames(
             "(run it with tissue stretch --frames-every 0.02, or frames= in Python)"
         )
     frames = frames[::every] + ([frames[-1]] if (len(frames) - 1) % every else [])
-    if vmax is None:
-        sxx = np.concatenate([fr["cell_stress"][:, 0, 0] for fr in frames])
-        vmax = float(np.percentile(sxx, 99))
-    if not (np.isfinite(vmax) and vmax > 0):
-        vmax = 1.0
-    norm = Normalize(vmin=0.0, vmax=vmax)
+    norm = Normalize(vmin=0.0, vmax=movie_vmax(result, frames) if vmax is None else vmax)
+    if not (np.isfinite(norm.vmax) and norm.vmax > 0):
+        norm.vmax = 1.0
     xlim, ylim, beside = _movie_layout(frames)
     span = (xlim[1] - xlim[0]) / (ylim[1] - ylim[0])
+    k = MOVIE_FONT_SCALE
     if beside:
-        fig = figure(figsize=(9.0, 3.6), dpi=dpi, layout="constrained")
+        fig = figure(figsize=(7.5, 3.2), dpi=dpi, layout="constrained")
         ax_t, ax_c = fig.subplots(1, 2, width_ratios=[1.2, 1.0])
     else:
-        width = 8.0
-        fig = figure(figsize=(width, 3.2 + 0.9 * width / span), dpi=dpi, layout="constrained")
+        width = 7.0
+        fig = figure(figsize=(width, 2.9 + 0.9 * width / span), dpi=dpi, layout="constrained")
         ax_t, ax_c = fig.subplots(2, 1, height_ratios=[max(0.25, 1.0 / span) * 3.0, 1.0])
     canvas = FigureCanvasAgg(fig)
     cb = fig.colorbar(
-        ScalarMappable(norm=norm, cmap="viridis"), ax=ax_t, fraction=0.04, pad=0.01, shrink=0.9 if beside else 1.0
+        ScalarMappable(norm=norm, cmap="viridis"),
+        ax=ax_t,
+        fraction=0.04,
+        pad=0.01,
+        shrink=0.9 if beside else 1.0,
+        extend="max",
     )
-    cb.set_label(r"$\sigma_{xx}$ ($K_A A_0$)", fontsize=8)
-    cb.ax.tick_params(labelsize=7)
-    stress_curve(ax_c, result, theory=False)
+    style_colorbar(cb, r"$\sigma_{xx}$ ($K_A A_0$)", k)
+    stress_curve(ax_c, result, theory=False, scale=k)
     ax_c.get_legend().remove()
-    ax_c.tick_params(labelsize=7)
     curve = result.curve
-    (marker,) = ax_c.plot([], [], "o", color="k", ms=6, zorder=5)
-    title = fig.suptitle("", fontsize=9)
+    (marker,) = ax_c.plot([], [], "o", color="k", ms=7, zorder=7)
+    title = fig.suptitle("", fontsize=FONT["text"] * k)
     stages = result.summary.get("stages", {})
-    pc = None
+    pc = bar = None
     for fr in frames:
         if pc is not None:
             pc.remove()
         pc = draw_tissue(ax_t, fr["tissue"], fr["cell_stress"][:, 0, 0], cmap="viridis", norm=norm, linewidth=0.2)
         ax_t.set_xlim(*xlim)
         ax_t.set_ylim(*ylim)
+        if bar is None:
+            bar = scale_bar(ax_t, bar_length(xlim[1] - xlim[0]), scale=k)
         i = int(np.clip(fr["step"], 0, len(curve["stretch"]) - 1))
         lam, s = float(curve["stretch"][i]), float(curve["stress"][i])
         s = 0.0 if abs(s) < 5e-5 else s  # no "-0.0000" after rupture

@@ -46,11 +46,20 @@ from ._progress import Progress
 from ._tissue import Tissue
 from ._validate import check_keywords
 from .builders import hexagonal_strip
-from .errors import CheckpointError, ConvergenceError, InvalidParameterError, RunInterrupted, TheoryError, TissueError
+from .errors import (
+    CheckpointError,
+    ConvergenceError,
+    InvalidParameterError,
+    NumericalError,
+    RunInterrupted,
+    TheoryError,
+    TissueError,
+)
 from .grips import GRIP_DEPTH, GRIPS, MAX_GRIP_STEPS, grip_coverage, grip_vertices, relax_in_grips
 from .io import checkpoints
 from .io.run_folder import FRAME_SOURCES, FrameWriter, StretchResult, load_frames, load_run, load_run_config
 from .measure import cell_length, centroids, local_stretch, width_profile
+from .params import PAPER_CHI
 from .scene import Scene
 from .stretch_config import PREDICTORS, T1_KINDS, StretchConfig
 
@@ -165,7 +174,10 @@ def uniaxial_stretch(
             raise InvalidParameterError("resume=True takes the tissue from the checkpoint; do not also pass tissue=")
         run = _Run.load(checkpoint, cfg)
     else:
-        run = _Run.start(cfg, tissue)
+        try:
+            run = _Run.start(cfg, tissue)
+        except (NumericalError, ConvergenceError) as exc:
+            raise with_cause(exc, cfg, hexagonal=tissue is None) from exc
     writer = None if frames is None else FrameWriter(Path(frames), frame_steps, cfg, fresh=not resume)
     result = run.go(progress, None if checkpoint is None else Path(checkpoint), float(checkpoint_every), writer)
     if result.summary["interrupted"]:
@@ -323,11 +335,13 @@ class _Run:
     elapsed: float  # wall seconds spent before this process took over
     resumed_at: list[int]
     _states: dict[int, bytes]  # id of a tissue that never changes -> its saved state
+    hexagonal: bool = False  # the default hexagonal strip (known from the start, not from a checkpoint)
 
     @classmethod
     def start(cls, cfg: StretchConfig, tissue: Tissue | None) -> _Run:
         self = cls()
         self.cfg = cfg
+        self.hexagonal = tissue is None
         t = hexagonal_strip(cfg.length, cfg.width) if tissue is None else tissue.copy()
         wall0 = time.perf_counter()
         relax = cfg.start_options
@@ -501,6 +515,7 @@ class _Run:
         except TissueError as exc:
             # Keep everything computed so far; the caller sees why the run stopped.
             step, stretch = self.state.step + 1, 1.0 + (self.state.step + 1) * self.cfg.step
+            exc = with_cause(exc, self.cfg, self.hexagonal)
             stopped = f"{type(exc).__name__} at step {step} (stretch {stretch:.4f}): {exc}"
         finally:
             if bar is not None:
@@ -580,7 +595,7 @@ class _Run:
     def _result(self, interrupted: bool, stopped: str | None, wall: float) -> StretchResult:
         cfg, g, s = self.cfg, self.geometry, self.state
         curve = {c: np.asarray(v) for c, v in s.rows.items()}
-        summary = analyse(curve)
+        summary = analyse(curve, ruptured=s.ruptured)
         summary.update(
             failure_stretch=1.0 + s.step * cfg.step if s.ruptured else float("nan"),
             ruptured=s.ruptured,
@@ -608,6 +623,36 @@ class _Run:
         # The scene's load is the stretch.
         events = {("stretch" if k == "load" else k): v for k, v in s.scene.events().items()}
         return StretchResult(cfg, curve, events, s.snapshots, summary, self.initial, s.tissue, s.rearranged)
+
+
+#: The engine's general advice on a fold, which a known physical cause replaces.
+_FOLD_ADVICE = "; a smaller loading step or a more regular tissue may avoid it"
+
+
+def physical_cause(cfg: StretchConfig) -> str | None:
+    """Why a tensile test of the hexagonal strip with these parameters cannot stretch as a
+    solid, where the theory says (else None): chi >= chi*, the perimeter of the unit-area regular
+    hexagon (docs/theory.md, Eq 8)."""
+    if cfg.chi < theory.CHI_STAR:
+        return None
+    return (
+        f"chi = {cfg.chi:g} >= chi* = {theory.CHI_STAR:.4f}: the hexagons' preferred perimeter is at least "
+        "that of the regular hexagon of unit area, so the stress-free lattice has zero or negative uniaxial "
+        "modulus and the strip has no elastic branch to stretch along (`tissue theory --chi "
+        f"{cfg.chi:g}` says the same); the paper's ordered strips take chi = {PAPER_CHI:g} < chi*"
+    )
+
+
+def with_cause(exc: TissueError, cfg: StretchConfig, hexagonal: bool = True) -> TissueError:
+    """``exc`` (a solver or numerical error of a tensile test), its message led by the physical
+    cause (:func:`physical_cause`) when there is one and the tissue is the hexagonal strip; the
+    same exception type, with the same attributes."""
+    cause = physical_cause(cfg) if hexagonal else None
+    if cause is None or not isinstance(exc, (NumericalError, ConvergenceError)):
+        return exc
+    new = copy.copy(exc)
+    new.args = (f"{cause}. The engine: {str(exc).replace(_FOLD_ADVICE, '')}",)
+    return new
 
 
 def provenance() -> dict[str, Any]:
@@ -705,16 +750,18 @@ def _affine_predict(scene: Scene, t: Tissue, x_left: float, lam_old: float, lam_
     t.vertices = x
 
 
-def analyse(curve: dict[str, np.ndarray]) -> dict[str, Any]:
+def analyse(curve: dict[str, np.ndarray], ruptured: bool = False) -> dict[str, Any]:
     """Necking numbers from a stress-stretch curve (docs/tensile.md):
 
     - lambda_T, s_T: the peak before the first T1 (the bifurcation);
-    - s_star: mean stress over the middle half (in stretch) of the propagation stage; the mean
-      over a window fixed in stretch, rather than a window picked by cell counts, is insensitive
-      to the sawtooth of individual T1s (docs/tensile.md);
-    - stages: elastic [1, lambda_T], propagation [lambda_T, first stretch with rearranged
-      fraction >= 0.9], stiffening [that, stretch of the stress maximum after it], failure
-      [that maximum, end].
+    - s_star: mean stress over the middle half (in stretch) of [lambda_T, the first stretch with
+      rearranged fraction >= 0.9]; the mean over a window fixed in stretch, rather than a window
+      picked by cell counts, is insensitive to the sawtooth of individual T1s (docs/tensile.md);
+    - stages, only those the run reached: elastic [1, lambda_T]; propagation [lambda_T, the
+      stretch at which the neck has spanned the strip: the rearranged fraction, once past 0.9,
+      reaches the largest value it takes before the stress maximum (the T1 sawtooth stops and the
+      stress leaves the plateau)]; stiffening [that, the stress maximum after it, or the end of a
+      run that did not break]; failure [that maximum, rupture], only if ``ruptured``.
     """
     lam, s, n_t1, frac = curve["stretch"], curve["stress"], curve["t1_count"], curve["rearranged_fraction"]
     out: dict[str, Any] = {}
@@ -731,14 +778,22 @@ def analyse(curve: dict[str, np.ndarray]) -> dict[str, Any]:
     a, b = lam[i_peak] + 0.25 * (lam_end - lam[i_peak]), lam[i_peak] + 0.75 * (lam_end - lam[i_peak])
     plateau = (lam >= a) & (lam <= b) & (np.arange(len(lam)) > i_t)
     out["s_star"] = float(np.mean(s[plateau])) if plateau.sum() >= 3 else float("nan")
+    last = len(lam) - 1
     if len(spans):
-        i_span = int(spans[0])
+        i90 = int(spans[0])
+        # A broken strip: the stress maximum after the neck spans starts the failure; a strip
+        # that did not break (max_stretch, a stopped run) is still stiffening at its end.
+        i_max = i90 + int(np.argmax(s[i90:last])) if ruptured and last > i90 else last
+        i_span = i90 + int(np.argmax(frac[i90 : i_max + 1] >= frac[i90 : i_max + 1].max()))
         stages["propagation"] = [float(lam[i_peak]), float(lam[i_span])]
-        i_max = i_span + int(np.argmax(s[i_span:]))
-        stages["stiffening"] = [float(lam[i_span]), float(lam[i_max])]
-        stages["failure"] = [float(lam[i_max]), float(lam[-1])]
+        if i_max > i_span:
+            stages["stiffening"] = [float(lam[i_span]), float(lam[i_max])]
+        if ruptured:
+            stages["failure"] = [float(lam[i_max]), float(lam[last])]
     else:
-        stages["propagation"] = [float(lam[i_peak]), float(lam[-1])]
+        stages["propagation"] = [float(lam[i_peak]), float(lam[last])]
+        if ruptured:  # broke while the neck propagated
+            stages["failure"] = [float(lam[last]), float(lam[last])]
     out["stages"] = stages
     return out
 

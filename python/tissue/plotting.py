@@ -150,13 +150,16 @@ def bar_length(span: float) -> float:
     return float(max(m * power for m in (1.0, 2.0, 5.0) if m * power <= target))
 
 
-#: Room kept under a tissue for its scale bar, sqrt(A0).
-BAR_ROOM = 1.6
+def bar_room(span: float, width_in: float, scale: float = 1.0) -> float:
+    """The room, sqrt(A0), to keep under a tissue drawn ``span`` sqrt(A0) wide on ``width_in``
+    inches for its scale bar and label (:func:`scale_bar` at font scale ``scale``): the label's
+    line, the gap and the bar, about 1.7 times the label's size in points."""
+    return 1.7 * FONT["small"] * scale / 72.0 * span / width_in
 
 
 def scale_bar(ax: Axes, length: float, *, loc: str = "lower right", scale: float = 1.0) -> AnchoredSizeBar:
     """Draw a scale bar ``length`` sqrt(A0) long on a tissue panel (data units, equal aspect),
-    labelled with its length; keep :data:`BAR_ROOM` under the tissue for it. Returns the artist."""
+    labelled with its length; keep :func:`bar_room` under the tissue for it. Returns the artist."""
     bar = AnchoredSizeBar(
         ax.transData,
         length,
@@ -270,10 +273,11 @@ def fig2(result: StretchResult, path: str | Path | None = None, n_snapshots: int
     xmax = max(hi[0] for _, hi in boxes) + 0.5
     x_span = xmax - xmin
     # Each row's drawing height (data units): the tissue, a margin, the first one's scale bar.
-    ylims = [(lo[1] - 0.3 - (BAR_ROOM if i == 0 else 0.0), hi[1] + 0.3) for i, (lo, hi) in enumerate(boxes)]
-    heights = [b - a for a, b in ylims]
     width_in = 5.8  # the drawing width of panel (a), inches
-    cols = _snapshot_columns(heights, x_span, width_in, max_in=6.0)
+    ylims = [(lo[1] - 0.3, hi[1] + 0.3) for lo, hi in boxes]
+    cols = _snapshot_columns([b - a for a, b in ylims], x_span, width_in, max_in=6.0)
+    ylims[0] = (ylims[0][0] - bar_room(x_span, width_in / cols), ylims[0][1])
+    heights = [b - a for a, b in ylims]
     per_in = width_in / cols / x_span
     rows = [max(heights[r : r + cols]) * per_in for r in range(0, len(heights), cols)]
     curve_in = 3.0
@@ -353,14 +357,15 @@ def fig3(result: StretchResult, path: str | Path | None = None) -> Figure:
                 first[c] = ev["stretch"][i]
     lo, hi = _extent(s["tissue"])
     xlim = (lo[0] - 0.5, hi[0] + 0.5)
-    ylim = (lo[1] - 0.3 - BAR_ROOM, hi[1] + 0.3)
+    stacked = (xlim[1] - xlim[0]) / (hi[1] - lo[1] + 0.6) > 2.5
+    width_in = 6.0 if stacked else 2.9  # each drawing's width, inches
+    ylim = (lo[1] - 0.3 - bar_room(xlim[1] - xlim[0], width_in), hi[1] + 0.3)
     span = (xlim[1] - xlim[0]) / (ylim[1] - ylim[0])
-    stacked = span > 2.5
     if stacked:  # drawings 6 inches wide, a title line each
-        fig = figure(figsize=(7.0, 2 * (6.0 / span + 0.35) + 0.15), layout="constrained")
+        fig = figure(figsize=(7.0, 2 * (width_in / span + 0.35) + 0.15), layout="constrained")
         axes = fig.subplots(2, 1)
     else:
-        fig = figure(figsize=(7.0, 2.9 / span + 0.6), layout="constrained")
+        fig = figure(figsize=(7.0, width_in / span + 0.6), layout="constrained")
         axes = fig.subplots(1, 2)
     lam = rf"$\lambda$ = {s['stretch']:.2f}"
     ax = axes[0]
@@ -492,8 +497,9 @@ def _movie_layout(frames: Sequence[dict]) -> tuple[tuple[float, float], tuple[fl
     room for the scale bar under the tissue."""
     lo = np.min([fr["tissue"].vertices.min(axis=0) for fr in frames], axis=0) - 0.5
     hi = np.max([fr["tissue"].vertices.max(axis=0) for fr in frames], axis=0) + 0.5
-    lo[1] -= BAR_ROOM
-    return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1])), (hi[0] - lo[0]) <= 2.5 * (hi[1] - lo[1])
+    beside = (hi[0] - lo[0]) <= 2.5 * (hi[1] - lo[1])
+    lo[1] -= bar_room(hi[0] - lo[0], 3.6 if beside else 6.0, MOVIE_FONT_SCALE)
+    return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1])), beside
 
 
 def movie_vmax(result: StretchResult, frames: Sequence[dict]) -> float:

@@ -184,3 +184,13 @@ def test_movie_text_is_on_the_movie_font_scale(tiny_run):
     sizes = {t.get_fontsize() for t in _texts(images.gi_frame.f_locals["fig"])}
     assert min(sizes) >= plotting.FONT["small"] * plotting.MOVIE_FONT_SCALE, sizes
     images.close()
+
+
+def test_constitutive_legend_leaves_s_T_and_its_label_in_view():
+    from tissue import plotting
+
+    ax = plotting.constitutive(0.16, 3.7)
+    ax.figure.draw_without_rendering()
+    legend = ax.get_legend().get_window_extent()
+    (label,) = [t for t in ax.texts if t.get_text() == "$s_T$"]
+    assert not legend.overlaps(label.get_window_extent())

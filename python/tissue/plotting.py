@@ -460,7 +460,7 @@ def constitutive(
             ax.annotate(
                 name, (x, 0.0), xytext=(dx, 3), textcoords="offset points", fontsize=9, ha="left" if dx > 0 else "right"
             )
-        ax.annotate(r"$s_T$", (lam_t, pred.s_T), xytext=(4, 2), textcoords="offset points", fontsize=9)
+        ax.annotate(r"$s_T$", (lam_t, pred.s_T), xytext=(5, 0), textcoords="offset points", fontsize=9, va="center")
     title = rf"$\kappa$={kappa:g}, $\chi$={chi:g}, $d_T$={d_t:g}"
     if reason is not None:  # first clause of the reason; the full text is in the exception
         title += "\nno necking prediction: " + reason.split(":")[0]
@@ -469,6 +469,10 @@ def constitutive(
     ax.set_xlabel(r"stretch $\lambda$")
     ax.set_ylabel(r"nominal stress $s$ ($K_A A_0$)")
     ax.set_title(title, fontsize=10)
+    # Room above the curves for the legend, clear of s_T and its label.
+    top = float(max(np.max(s_el), np.max(s_po)))
+    if np.isfinite(top) and top > 0:
+        ax.set_ylim(top=1.35 * top)
     ax.legend(fontsize=8, loc="upper left")
     return ax
 

@@ -6,6 +6,10 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
+# cargo in the environment maturin built the extension in, so that nothing here makes the next
+# set-up rebuild it (scripts/cargo-env.sh); the core's test build reuses the extension's release
+# artefacts of every dependency (the same features, rust/tissue-core/Cargo.toml).
+source scripts/cargo-env.sh
 cargo fmt --all --check
 cargo clippy --release --all-targets --quiet -- -D warnings
 cargo test -p tissue-core --release --quiet

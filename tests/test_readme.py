@@ -137,8 +137,8 @@ def fake_project(tmp_path: Path, fail: bool = False) -> Path:
 
 def run_setup(root: Path, *args: str) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PYO3_", "VIRTUAL_ENV"))}
-    # `import tissue` and `import maturin` are the fake python's: this test's own interpreter
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "python"), *sys.path])
+    # The fake python is this test's interpreter, with its path: it imports tissue and maturin.
+    env["PYTHONPATH"] = os.pathsep.join(sys.path)
     return subprocess.run(
         ["bash", str(root / "scripts" / "setup.sh"), *args], capture_output=True, text=True, env=env, timeout=120
     )

@@ -35,7 +35,16 @@ fi
 # The environment maturin builds the extension in, which cargo in scripts/test.sh shares so
 # that its builds do not invalidate this one (scripts/cargo-env.sh).
 source scripts/cargo-env.sh
-step .venv/bin/maturin develop --release --extras dev || fail "maturin could not build or install the extension"
+# The dependencies are installed again only when pyproject.toml changed (pip's check of them
+# alone takes 10 s); otherwise maturin only builds the extension into python/tissue/.
+stamp=.venv/.setup-pyproject.toml
+install=()
+if cmp -s pyproject.toml "$stamp" && .venv/bin/python -c "import tissue" 2>/dev/null; then
+    install=(--skip-install)
+fi
+step .venv/bin/maturin develop --release --extras dev "${install[@]}" ||
+    fail "maturin could not build or install the extension"
+cp pyproject.toml "$stamp"
 .venv/bin/python -c "import tissue" >>"$log" 2>&1 || fail "tissue does not import"
 compiled=$(grep -c "^ *Compiling " "$log" || true)
 built="extension up to date"

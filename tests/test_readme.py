@@ -118,6 +118,7 @@ def fake_project(tmp_path: Path, fail: bool = False) -> Path:
     (tmp_path / "scripts").mkdir()
     for name in ("setup.sh", "cargo-env.sh"):
         (tmp_path / "scripts" / name).write_text((ROOT / "scripts" / name).read_text())
+    (tmp_path / "pyproject.toml").write_text((ROOT / "pyproject.toml").read_text())
     bin_ = tmp_path / ".venv" / "bin"
     bin_.mkdir(parents=True)
     python = bin_ / "python"
@@ -127,6 +128,7 @@ def fake_project(tmp_path: Path, fail: bool = False) -> Path:
     maturin = bin_ / "maturin"
     maturin.write_text(
         "#!/bin/sh\n"
+        'echo "maturin $*"\n'
         'i=0; while [ $i -lt 250 ]; do echo "Collecting package-$i"; i=$((i+1)); done\n'
         "echo '   Compiling tissue-py v0.1.0'\n" + ("echo 'error: linking failed' >&2; exit 101\n" if fail else "")
     )
@@ -152,10 +154,11 @@ def test_setup_prints_one_line_and_logs_the_rest(tmp_path):
     assert len(lines) == 1 and lines[0].startswith("setup: tissue 0.1.0 in .venv, extension built"), p.stdout
     assert p.stderr == ""
     log = (root / ".venv" / "setup.log").read_text()
-    assert log.count("Collecting package-") == 250
-    # -v shows everything as it comes.
+    assert log.count("Collecting package-") == 250 and "--skip-install" not in log
+    # -v shows everything as it comes; with pyproject.toml unchanged, pip is not asked again.
     p = run_setup(root, "-v")
     assert p.returncode == 0 and p.stdout.count("Collecting package-") == 250
+    assert "maturin develop --release --extras dev --skip-install" in p.stdout
 
 
 def test_setup_failure_says_where_and_shows_the_end_of_the_log(tmp_path):

@@ -3,7 +3,7 @@
 //! time), the energy never rises along it, it ends at the equilibrium the other solvers find
 //! for a unique minimum, and its options are checked.
 
-mod common;
+use crate::common;
 
 use common::perturbed_patch;
 use tissue_core::{relax, Constraints, CoreError, RelaxOptions, Solver, Tissue, Vec2, VertexModel};

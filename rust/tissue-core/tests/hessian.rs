@@ -5,7 +5,7 @@
 //! FD agreement is measured as max |H - H_fd| / max |H| over all 2V x 2V entries (entries
 //! outside the sparsity pattern included, where H is zero).
 
-mod common;
+use crate::common;
 
 use common::{forces, perturb, perturbed_patch, Rng};
 use tissue_core::builders::{hexagonal_patch, hexagonal_periodic, unit_hexagon_edge};

@@ -2,7 +2,7 @@
 //! clamped and periodic tissues; quadratic convergence; the same T1 transitions as FIRE in a
 //! stretched strip; indefinite starts; bitwise independence of the thread count; options.
 
-mod common;
+use crate::common;
 
 use common::{perturb, perturbed_patch, Rng};
 use nalgebra::{DMatrix, SymmetricEigen};

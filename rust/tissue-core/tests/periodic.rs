@@ -2,7 +2,7 @@
 //! differences, Eq (5) = Eq (6) on unwrapped cells, the torus invariants after random T1
 //! sequences, image rebasing, and the uniaxial box against Eqs (17)-(18).
 
-mod common;
+use crate::common;
 
 use common::{fd_error, forces, perturb, Rng};
 use tissue_core::builders::{hexagonal_periodic, hexagonal_periodic_rotated, unit_hexagon_edge};

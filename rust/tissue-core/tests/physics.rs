@@ -1,7 +1,7 @@
 //! Physics checks of the core: forces against finite differences, Eq (5) = Eq (6), the
 //! virial identity, the stress-free state of Eq (8), determinism across thread counts.
 
-mod common;
+use crate::common;
 
 use common::{fd_error, forces, perturbed_patch, Rng};
 use tissue_core::stress::external_virial;

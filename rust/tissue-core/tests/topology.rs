@@ -2,7 +2,7 @@
 //! counts of C1..C4, who borders whom, counts of vertices, edges, cells and pieces, `check`),
 //! each refusal for its error, and random T1 sequences for the invariants.
 
-mod common;
+use crate::common;
 
 use common::{perturbed_patch, polygons};
 use proptest::prelude::*;

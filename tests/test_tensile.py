@@ -348,12 +348,11 @@ def test_stages_of_the_summary_and_its_table_agree_for_an_unbroken_run(tmp_path)
 
 
 def test_chi_above_chi_star_names_the_cause():
-    """A hexagonal strip at chi >= chi* (3.7224) cannot be relaxed as a solid: the error says
-    so and points to `tissue theory`, not to a smaller loading step."""
-    from tissue.errors import ConvergenceError, NumericalError
-
-    with pytest.raises((NumericalError, ConvergenceError)) as info:
-        uniaxial_stretch(length=6, width=3, chi=4.5, step=0.02, max_stretch=1.2)
-    msg = str(info.value)
+    """A hexagonal strip at chi >= chi* (3.7224) cannot be relaxed as a solid: the run stops at
+    step 0 (a stopped run: partial results, exit 1 from the CLI), and why says so and points to
+    `tissue theory`, not to a smaller loading step."""
+    r = uniaxial_stretch(length=6, width=3, chi=4.5, step=0.02, max_stretch=1.2)
+    msg = r.summary["stopped"]
+    assert msg.startswith(("NumericalError at step 0", "ConvergenceError at step 0")), msg
     assert "chi = 4.5 >= chi* = 3.7224" in msg and "tissue theory --chi 4.5" in msg
     assert "smaller loading step" not in msg

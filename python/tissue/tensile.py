@@ -409,7 +409,9 @@ class _Run:
                 t.relax(cfg.model, options=relax)
             except TissueError as exc:
                 # A run that stops before its first loading step is a stopped run like any
-                # other (summary["stopped"], exit 1); its tissue is the strip as built.
+                # other (summary["stopped"], exit 1); its tissue is the strip as built. The
+                # message leads with the physical cause where there is one (chi >= chi*).
+                exc = with_cause(exc, cfg, hexagonal=True)
                 self.start_error = f"{type(exc).__name__} at step 0 (relaxing the unloaded strip): {exc}"
                 t = hexagonal_strip(cfg.length, cfg.width)
             left, right = grip_vertices(t)

@@ -3,9 +3,10 @@ lambda_T, s_* and the failure stretch against the stretch rate R = d(lambda)/dt,
 K_A A0 / gamma, over several decades, beside the quasi-static test (R -> 0) on the same strip.
 
 Between loading steps the overdamped flow runs for step / R instead of to equilibrium, so a
-fast pull carries a viscous overstress and the strip has less time to rearrange. Runs are
-journalled one JSON line each in ``--out`` (default results/rate_study.jsonl): re-running the
-same command skips what is done; the figure is drawn from the journal.
+fast pull carries a viscous overstress and the strip has less time to rearrange. The runs go
+through the sweep runner (tissue.sweep, a process pool) into ``--out`` (default
+results/rate_study.csv): re-running the same command computes only what is missing; the
+figure is drawn from the table.
 
     python examples/rate_study.py                 # the default strip, R = 1e-1 ... 1e-5
     python examples/rate_study.py --quick         # a 12 x 6 strip, three rates
@@ -14,9 +15,7 @@ same command skips what is done; the figure is drawn from the journal.
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import time
 from pathlib import Path
 from typing import Any
 
@@ -26,21 +25,19 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 import tissue
+from tissue import sweep
 from tissue.disorder.analysis import analyse_curve
 
 #: The flow's path tolerance for every run (the quasi-static reference's too).
 PATH_TOL = 1e-2
 
 
-def run_one(length: float, width: float, rate: float | None, max_stretch: float) -> dict[str, Any]:
-    """One tensile test on the flow at ``rate`` (None: quasi-static); the numbers compared."""
-    t0 = time.perf_counter()
-    r = tissue.uniaxial_stretch(
-        length=length, width=width, solver="flow", path_tol=PATH_TOL, rate=rate, max_stretch=max_stretch
-    )
+def run_one(p: dict[str, Any]) -> dict[str, Any]:
+    """One tensile test on the flow at ``p["rate"]`` (None: quasi-static) of the strip
+    ``p["length"]`` x ``p["width"]``; the numbers compared."""
+    r = tissue.uniaxial_stretch(solver="flow", path_tol=PATH_TOL, **p)
     s, a = r.summary, analyse_curve(r)
     return {
-        "rate": rate,
         "lambda_T": float(s["lambda_T"]),
         "s_T": float(s["s_T"]),
         "s_star": float(a["s_star"]),
@@ -48,7 +45,6 @@ def run_one(length: float, width: float, rate: float | None, max_stretch: float)
         "failure_stretch": float(s["failure_stretch"]) if s.get("ruptured") else math.nan,
         "mode": a["mode"],
         "n_events": len(r.events["kind"]),
-        "wall_seconds": time.perf_counter() - t0,
     }
 
 
@@ -82,38 +78,32 @@ def figure(rows: list[dict[str, Any]], path: Path, title: str) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", type=Path, default=Path("results/rate_study.jsonl"))
+    ap.add_argument("--out", type=Path, default=Path("results/rate_study.csv"))
     ap.add_argument("--quick", action="store_true", help="a 12 x 6 strip at three rates")
     ap.add_argument("--rates", type=float, nargs="+", default=None)
+    ap.add_argument("--workers", type=int, default=None, help="processes (default: the cores)")
     args = ap.parse_args()
     if args.quick:
         length, width, rates, max_stretch = 12.0, 6.0, [1e-1, 1e-2, 1e-3], 3.0
     else:
         length, width, rates, max_stretch = 30.0, 10.0, [1e-1, 1e-2, 1e-3, 1e-4, 1e-5], 3.5
-    rates = args.rates or rates
+    params = [
+        {"length": length, "width": width, "max_stretch": max_stretch, "rate": rate}
+        for rate in [None, *(args.rates or rates)]
+    ]
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    key = f"L{length:g}_W{width:g}"
-    done = {}
-    if args.out.exists():
-        for line in args.out.read_text().splitlines():
-            row = json.loads(line)
-            done[(row["strip"], row["rate"])] = row
-    for rate in [None, *rates]:
-        if (key, rate) in done:
+    table = sweep.run(run_one, params, out=args.out, workers=args.workers)
+    for row in table.rows:
+        rate = row["rate"] if row["rate"] is not None else "quasi-static"
+        if row["status"] != "ok":
+            print(f"R {rate:>12}: {row['error']}")
             continue
-        row = {"strip": key, **run_one(length, width, rate, max_stretch)}
-        done[(key, rate)] = row
-        with args.out.open("a") as f:
-            f.write(json.dumps(row) + "\n")
         print(
-            f"R {rate if rate is not None else 'quasi-static':>12}: s_T {row['s_T']:.4f} "
-            f"lambda_T {row['lambda_T']:.3f} s_* {row['s_star']:.4f} failure {row['failure_stretch']:.3f} "
-            f"{row['mode']} ({row['wall_seconds']:.0f} s)",
-            flush=True,
+            f"R {rate:>12}: s_T {row['s_T']:.4f} lambda_T {row['lambda_T']:.3f} s_* {row['s_star']:.4f} "
+            f"failure {row['failure_stretch']:.3f} {row['mode']} ({row['seconds']:.0f} s)"
         )
-    rows = [r for (k, _), r in done.items() if k == key]
     png = args.out.with_suffix(".png")
-    figure(rows, png, f"strip L = {length:g}, W = {width:g}: the tensile test against the loading rate")
+    figure(table.ok, png, f"strip L = {length:g}, W = {width:g}: the tensile test against the loading rate")
     print(f"figure: {png}")
 
 

@@ -177,9 +177,11 @@ def test_rate_study_quick_approaches_the_quasi_static_test(tmp_path):
     """Issue #21's loading rate in small: on a 12 x 6 strip the bifurcation stress carries a
     viscous overstress that falls with the rate towards the quasi-static test's (measured 1.36,
     0.31, 0.070 at R = 1e-1, 1e-2, 1e-3 against 0.048), and the figure is drawn."""
-    out = tmp_path / "rate.jsonl"
+    out = tmp_path / "rate.csv"
     run("rate_study.py", "--quick", "--out", str(out))
-    rows = {r["rate"]: r for r in map(json.loads, out.read_text().splitlines())}
+    from tissue import sweep
+
+    rows = {r["rate"]: r for r in sweep.read_csv(out).ok}
     assert set(rows) == {None, 1e-1, 1e-2, 1e-3}
     s_t = [rows[r]["s_T"] for r in (1e-1, 1e-2, 1e-3, None)]
     assert all(a > b for a, b in zip(s_t, s_t[1:], strict=False)), s_t

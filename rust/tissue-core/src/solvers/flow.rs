@@ -223,12 +223,12 @@ impl Flow {
             for (((e, a), b), c3) in c.iter_mut().zip(f).zip(&f_mid).zip(&self.f_x) {
                 *e = h * (TR_E0 * a + TR_E1 * b + TR_E2 * c3);
             }
+            if !(self.e_x <= e0 + 1e-12 * e0.abs().max(1e-300)) {
+                return Some(f64::INFINITY); // rejected before the estimate's solve
+            }
             self.trial.resize(pos.len(), Vec2::zeros());
             self.lin.solve_factored(&c, &mut self.trial).then_some(())?;
             self.trial.iter_mut().for_each(|e| *e /= dh);
-            if !(self.e_x <= e0 + 1e-12 * e0.abs().max(1e-300)) {
-                return Some(f64::INFINITY);
-            }
             Some(if self.duration.is_infinite() {
                 path_error(pos, &self.x, &self.trial)
             } else {
@@ -259,8 +259,7 @@ impl Flow {
         self.e_x = e0;
         self.g.resize(n, Vec2::zeros());
         self.d.resize(n, Vec2::zeros());
-        let dist2: f64 = x0.iter().zip(c).map(|(y, a)| (y - a).norm_squared()).sum();
-        let mut phi = e0 + 0.5 * dist2 / h;
+        let mut phi = e0 + 0.5 * dist2(x0, c) / h;
         // Solved to the accuracy the step needs, after at least one Newton iteration, so a
         // state within h |F| < path_tol of equilibrium still moves towards it (and the forces
         // fall as (I + hH)^-1 F per step until the loop's tol is met).
@@ -334,13 +333,7 @@ impl Flow {
                 *y = x + t * d;
             }
             self.geo.update(mesh, &self.trial);
-            let dist2: f64 = self
-                .trial
-                .iter()
-                .zip(c)
-                .map(|(y, a)| (y - a).norm_squared())
-                .sum();
-            let value = model.energy_of(&self.geo) + 0.5 * dist2 / h;
+            let value = model.energy_of(&self.geo) + 0.5 * dist2(&self.trial, c) / h;
             let positive = self.geo.area.iter().all(|&a| a > 0.0);
             if positive && value <= phi + ARMIJO * t * slope + slack {
                 std::mem::swap(&mut self.x, &mut self.trial);
@@ -350,6 +343,11 @@ impl Flow {
         }
         None
     }
+}
+
+/// |x - c|^2 over all vertices, left to right: Phi's proximal term.
+fn dist2(x: &[Vec2], c: &[Vec2]) -> f64 {
+    x.iter().zip(c).map(|(y, a)| (y - a).norm_squared()).sum()
 }
 
 /// The local error `err` of the step x0 -> x as a deviation of the path, not of its timing:

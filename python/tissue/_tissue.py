@@ -123,15 +123,35 @@ class Tissue:
             "edge": pd.DataFrame(
                 {"srce": srce, "trgt": trgt, "face": face}, index=pd.RangeIndex(len(srce), name="edge")
             ),
-            "face": pd.DataFrame({"area": self.areas()}, index=pd.RangeIndex(self.n_cells, name="face")),
+            "face": pd.DataFrame(
+                {"area": self.areas(), **self._tyssue_face_columns()}, index=pd.RangeIndex(self.n_cells, name="face")
+            ),
         }
+
+    #: tyssue's per-face columns of the planar vertex model (``tyssue.config.dynamics``'s
+    #: quasistatic_plane_spec) for this package's per-cell parameters.
+    TYSSUE_COLUMNS = {
+        "area_stiffness": "area_elasticity",
+        "area0": "prefered_area",
+        "kappa": "perimeter_elasticity",
+        "chi": "prefered_perimeter",
+    }
+
+    def _tyssue_face_columns(self) -> dict[str, np.ndarray]:
+        """The cells' own parameters as tyssue face columns (only those some cell has; NaN
+        where a cell takes the model's)."""
+        return {self.TYSSUE_COLUMNS[n]: a for n, a in self.own_cell_parameters().items()}
 
     @classmethod
     def from_tyssue(cls, sheet: Any) -> Tissue:
         """A tissue from a 2D tyssue ``Sheet`` (or anything with its ``vert_df`` (x, y),
         ``edge_df`` (srce, trgt, face) and ``face_df``): one cell per face in ``face_df``
         order, its corners chained from the face's half-edges and made counterclockwise;
-        vertices in ``vert_df`` order (unused ones dropped). Raises InvalidTissueError for a
+        vertices in ``vert_df`` order (unused ones dropped). tyssue's per-face
+        ``area_elasticity``, ``prefered_area``, ``perimeter_elasticity`` and
+        ``prefered_perimeter`` columns, where present, become the cells' own parameters
+        (:meth:`set_cell_parameters`; in the reference cell's units, NaN for a cell that takes
+        the model's), and :meth:`tyssue_datasets` writes them back. Raises InvalidTissueError for a
         face whose edges are not one loop, and whatever :meth:`from_polygons` refuses."""
         vert, edge, face = sheet.vert_df, sheet.edge_df, sheet.face_df
         vpos = {k: i for i, k in enumerate(vert.index)}
@@ -148,7 +168,11 @@ class Tissue:
         used = np.unique(np.concatenate(cells)) if cells else np.zeros(0, dtype=int)
         remap = np.full(len(xy), -1, dtype=np.int64)
         remap[used] = np.arange(len(used))
-        return cls.from_polygons(xy[used], [remap[c] for c in cells])
+        t = cls.from_polygons(xy[used], [remap[c] for c in cells])
+        own = {n: face[col].to_numpy(dtype=float) for n, col in cls.TYSSUE_COLUMNS.items() if col in face.columns}
+        if own:
+            t.set_own_cell_parameters(own)
+        return t
 
     def copy(self) -> Tissue:
         """An independent copy (the graph, positions and provenance)."""
@@ -325,6 +349,86 @@ class Tissue:
     def _fixed_list(self, fixed: Sequence[int] | None) -> list[int] | None:
         return None if fixed is None else index_list("fixed", fixed, self.n_vertices, "vertices")
 
+    # -- per-cell mechanics (docs/heterogeneity.md) ---------------------------------------
+
+    #: The per-cell parameters, in the order of the core's table.
+    CELL_PARAMETERS = ("area_stiffness", "area0", "kappa", "chi")
+
+    def set_cell_parameters(
+        self, *, area_stiffness: Any = None, area0: Any = None, kappa: Any = None, chi: Any = None
+    ) -> None:
+        """Give cells their own mechanics, so that the energy is
+        E = sum_i [k_i / 2 (a_i - a0_i)^2 + kappa_i / 2 (p_i - chi_i)^2] (Eq 2 per cell, in the
+        reference cell's units): ``area_stiffness`` k_i = K_A,i / K_A, ``area0`` a0_i = A0,i / A0,
+        ``kappa`` kappa_i = K_P,i / (K_A A0), ``chi`` chi_i = P0,i / sqrt(A0).
+
+        Each is a number (every cell) or an array of one value per cell in cell order; any
+        subset may be given, the others are left as they are. A parameter never set per cell
+        comes from the model each computation is given (k = a0 = 1 and its kappa, chi), and
+        values equal to the model's give its results bit for bit. Every energy, force, Hessian,
+        stress (Eqs 5-7), relaxation, stability analysis, tensile and periodic test uses them.
+        Cells keep their values through T1s, ruptures and merges (no transition creates or
+        deletes a cell). Saved by :meth:`to_state`, :func:`tissue.save` and the VTK export.
+        Bad values (non-finite, negative, a zero ``area0``, a wrong length) raise
+        InvalidParameterError naming the cell, and then nothing is changed.
+        :meth:`clear_cell_parameters` returns parameters to the model's."""
+        given = {"area_stiffness": area_stiffness, "area0": area0, "kappa": kappa, "chi": chi}
+        arrays = {}
+        for name, value in given.items():
+            if value is None:
+                continue
+            a = _cell_values(name, value, self.n_cells)
+            bad = ~np.isfinite(a) | (a < 0) | ((a == 0) if name == "area0" else False)
+            if bad.any():
+                c = int(np.flatnonzero(bad)[0])
+                need = "> 0" if name == "area0" else ">= 0"
+                raise InvalidParameterError(f"cell {c}: {name} must be finite and {need}, got {a[c]}")
+            arrays[name] = a
+        for name, a in arrays.items():
+            self._core.set_cell_param(self.CELL_PARAMETERS.index(name), a)
+
+    def clear_cell_parameters(self, *names: str) -> None:
+        """Return the named per-cell parameters (all four if none are named) to the model's."""
+        for name in names or self.CELL_PARAMETERS:
+            if name not in self.CELL_PARAMETERS:
+                raise InvalidParameterError(f"no cell parameter {name!r}; the parameters are {self.CELL_PARAMETERS}")
+            self._core.set_cell_param(self.CELL_PARAMETERS.index(name), None)
+
+    def cell_parameters(
+        self, kappa: float | VertexModel | None = None, chi: float | None = None
+    ) -> dict[str, np.ndarray]:
+        """Every cell's ``area_stiffness``, ``area0``, ``kappa`` and ``chi`` as (C,) arrays.
+        Where a cell has no value of its own, k and a0 are 1, and kappa and chi are the model's
+        if one is given (a VertexModel, or kappa and chi), NaN otherwise."""
+        table = self._core.cell_params()
+        out = dict(zip(self.CELL_PARAMETERS, table))
+        for name in ("area_stiffness", "area0"):
+            out[name] = np.where(np.isnan(out[name]), 1.0, out[name])
+        if kappa is not None:
+            m = vertex_model(kappa, chi)
+            out["kappa"] = np.where(np.isnan(out["kappa"]), m.kappa, out["kappa"])
+            out["chi"] = np.where(np.isnan(out["chi"]), m.chi, out["chi"])
+        return out
+
+    def own_cell_parameters(self) -> dict[str, np.ndarray]:
+        """The parameters some cell has of its own, as (C,) arrays with NaN where a cell takes
+        the model's (what files store); empty for a tissue of the scalar model."""
+        table = self._core.cell_params()
+        return {n: a for n, a in zip(self.CELL_PARAMETERS, table) if not np.isnan(a).all()}
+
+    def set_own_cell_parameters(self, params: dict[str, Any]) -> None:
+        """Restore what :meth:`own_cell_parameters` gave: each (C,) array, NaN where a cell
+        takes the model's."""
+        for name, values in params.items():
+            if name not in self.CELL_PARAMETERS:
+                raise InvalidParameterError(f"no cell parameter {name!r}; the parameters are {self.CELL_PARAMETERS}")
+            # NaN: that cell takes the model's; the core refuses any other bad value by cell.
+            self._core.set_cell_param(self.CELL_PARAMETERS.index(name), _cell_values(name, values, self.n_cells))
+
+    def cell_energies(self, kappa: float | VertexModel, chi: float | None = None) -> np.ndarray:
+        """(C,) each cell's energy e_i (its own parameters where it has them), K_A A0^2."""
+        return self._core.cell_energies(vertex_model(kappa, chi))
+
     # -- mechanics (Eqs 2, 3, 5-7) ---------------------------------------------------------
     # Each takes a tissue.VertexModel, or its kappa and chi as two numbers.
 
@@ -471,6 +575,21 @@ class Tissue:
     def __repr__(self) -> str:
         pieces, holes = self.topology()
         return f"Tissue({self.n_cells} cells, {self.n_vertices} vertices, {self.n_edges} edges, {pieces} piece(s), {holes} hole(s))"
+
+
+def _cell_values(name: str, value: Any, n: int) -> np.ndarray:
+    """A number or one value per cell, as a (n,) float array (InvalidParameterError otherwise)."""
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(
+            f"{name} must be a number or one number per cell, got {type(value).__name__}"
+        ) from None
+    if a.ndim == 0:
+        return np.full(n, float(a))
+    if a.shape != (n,):
+        raise InvalidParameterError(f"{name} has shape {a.shape} but the tissue has {n} cells: give ({n},) values")
+    return np.ascontiguousarray(a)
 
 
 def _aspect(t: Tissue) -> float:

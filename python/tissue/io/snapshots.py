@@ -14,6 +14,10 @@ field              shape      meaning
 ``cell_vertices``  (sum n_c,) counterclockwise vertex indices of every cell
 ``cell_stress``    (C, 2, 2)  optional: Eq (6) stress, K_A A0 (tension positive)
 ``rearranged``     (C,)       optional: bool, the cell has changed neighbours
+``cell_<param>``   (C,)       optional: a per-cell parameter (``cell_area_stiffness``,
+                              ``cell_area0``, ``cell_kappa``, ``cell_chi``), NaN where the cell
+                              takes the model's; written when some cell has its own
+                              (docs/heterogeneity.md)
 ``meta``           ()         optional: JSON text (parameters, stretch, step, ...)
 ``events/<col>``   (N,)       optional: the transition log, one equal-length array per column
 ``periodic_box``   (2,)       periodic tissues only: the box (Lx, Ly), sqrt(A0)
@@ -44,7 +48,7 @@ import numpy as np
 
 from .._tissue import Tissue
 from ..builders import from_periodic_polygons
-from ..errors import InvalidParameterError, InvalidTissueError, TissueFileNotFoundError
+from ..errors import InvalidParameterError, InvalidTissueError, TissueError, TissueFileNotFoundError
 from .atomic import atomic_write, json_default, write_bytes
 
 FORMAT = "tissue-snapshot"
@@ -64,6 +68,8 @@ _USERBLOCK = 512
 _image_names = itertools.count()
 _REQUIRED = ("vertices", "cell_offsets", "cell_vertices")
 _PER_CELL = ("cell_stress", "rearranged")
+#: Per-cell parameter fields: ``cell_<name>`` for each of Tissue.CELL_PARAMETERS.
+_PARAM_FIELDS = tuple(f"cell_{name}" for name in Tissue.CELL_PARAMETERS)
 _PERIODIC = ("periodic_box", "corner_images")
 
 
@@ -108,6 +114,8 @@ def _snapshot_fields(tissue: Tissue, cell_stress: Any, rearranged: Any, where: s
         if r.shape != (n,) or not (r.dtype == bool or np.issubdtype(r.dtype, np.integer)):
             raise InvalidParameterError(f"{where}rearranged must be a ({n},) bool array, got {r.dtype} {r.shape}")
         out["rearranged"] = r.astype(bool)
+    for name, values in tissue.own_cell_parameters().items():
+        out[f"cell_{name}"] = values
     return out
 
 
@@ -372,6 +380,20 @@ def _build(where: str, data: Mapping[str, np.ndarray]) -> tuple[Tissue, dict[str
         if r.shape != (n_cells,) or r.dtype != bool:
             raise InvalidTissueError(f"{where}: rearranged must be a ({n_cells},) bool array, got {r.dtype} {r.shape}")
         extra["rearranged"] = r
+    own = {}
+    for field in _PARAM_FIELDS:
+        if field in data:
+            a = np.asarray(data[field])
+            if a.shape != (n_cells,) or a.dtype.kind != "f":
+                raise InvalidTissueError(
+                    f"{where}: {field} must be a ({n_cells},) float array, got {a.dtype} {a.shape}"
+                )
+            own[field.removeprefix("cell_")] = a
+    if own:
+        try:
+            tissue.set_own_cell_parameters(own)
+        except TissueError as exc:
+            raise InvalidTissueError(f"{where}: {exc}") from None
     return tissue, extra
 
 
@@ -444,7 +466,7 @@ def _h5_attrs(obj: Any) -> dict[str, Any]:
 def _h5_fields(group: Any) -> dict[str, np.ndarray]:
     return {
         k: group[k][()]
-        for k in (*_REQUIRED, *_PER_CELL, *_PERIODIC)
+        for k in (*_REQUIRED, *_PER_CELL, *_PARAM_FIELDS, *_PERIODIC)
         if k in group and isinstance(group[k], h5py.Dataset)
     }
 

@@ -34,7 +34,9 @@ def vtk_mesh(tissue: Tissue, cell_stress: np.ndarray | None = None, rearranged: 
     """One tissue as a ``meshio.Mesh``: points (V, 3) with z = 0; cells as ``"polygon"``
     blocks, one per run of consecutive cells with the same side count, so the VTK cell order is
     the tissue's cell order; cell_data ``area``, ``perimeter``, ``side_count`` and, if given,
-    ``sigma_xx``, ``sigma_xy``, ``sigma_yy`` and ``rearranged`` (uint8)."""
+    ``sigma_xx``, ``sigma_xy``, ``sigma_yy`` and ``rearranged`` (uint8); and, for a tissue
+    whose cells have their own mechanics, ``area_stiffness``, ``area0``, ``kappa`` and ``chi``
+    (the first two 1 where a cell takes the model's, the last two NaN there)."""
     fields = _snapshot_fields(tissue, cell_stress, rearranged)
     v, off, flat = fields["vertices"], fields["cell_offsets"], fields["cell_vertices"]
     points = np.column_stack([v, np.zeros(len(v))])
@@ -56,6 +58,8 @@ def vtk_mesh(tissue: Tissue, cell_stress: np.ndarray | None = None, rearranged: 
         per_cell.update(sigma_xx=s[:, 0, 0], sigma_xy=s[:, 0, 1], sigma_yy=s[:, 1, 1])
     if "rearranged" in fields:
         per_cell["rearranged"] = fields["rearranged"].astype(np.uint8)
+    if tissue.own_cell_parameters():
+        per_cell.update(tissue.cell_parameters())
     cell_data = {name: [np.ascontiguousarray(arr[a:b]) for a, b in zip(starts, ends)] for name, arr in per_cell.items()}
     return meshio.Mesh(points, blocks, cell_data=cell_data)
 

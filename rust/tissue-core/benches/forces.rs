@@ -1,5 +1,6 @@
 //! Force-pass benchmark: `VertexModel::forces` on hexagonal patches of ~1e3 .. 1e6 cells,
-//! with 1 and 2 rayon threads.
+//! with 1 and 2 rayon threads, for a tissue of the scalar model (`threads/N`) and for one whose
+//! cells have their own k and chi (`per_cell_threads/N`, crate::cell_params).
 //!
 //!     cargo bench -p tissue-core --bench forces            # full run (~1-2 min on 2 cores)
 //!     cargo bench -p tissue-core --bench forces -- --test  # smoke test: one pass per case
@@ -51,6 +52,7 @@ impl XorShift {
 }
 
 struct Row {
+    per_cell: bool,
     cells: usize,
     vertices: usize,
     threads: usize,
@@ -99,8 +101,15 @@ struct Case {
 }
 
 impl Case {
-    fn new(model: &VertexModel, cols: usize, rows: usize) -> Case {
-        let tissue = hexagonal_patch(cols, rows).expect("hexagonal patch");
+    fn new(model: &VertexModel, cols: usize, rows: usize, per_cell: bool) -> Case {
+        let mut tissue = hexagonal_patch(cols, rows).expect("hexagonal patch");
+        if per_cell {
+            let n = tissue.n_cells();
+            let k: Vec<Option<f64>> = (0..n).map(|c| Some(1.0 + 0.1 * (c % 7) as f64)).collect();
+            let chi: Vec<Option<f64>> = (0..n).map(|c| Some(3.6 + 0.02 * (c % 5) as f64)).collect();
+            tissue.set_cell_param(0, Some(&k)).expect("k");
+            tissue.set_cell_param(3, Some(&chi)).expect("chi");
+        }
         let mesh = tissue.mesh();
         assert_eq!(mesh.n_cells(), cols * rows);
         assert_eq!(mesh.n_vertices(), patch_vertices(cols, rows));
@@ -147,7 +156,7 @@ fn bench_forces(c: &mut Criterion, rows: &mut Vec<Row>) {
     for (cols, rows_) in SHAPES {
         let cells = cols * rows_;
         let nv = patch_vertices(cols, rows_);
-        let mut case: Option<Case> = None;
+        let mut cases: [Option<Case>; 2] = [None, None];
 
         let (sample_size, warm_up, measurement) = sampling(cells);
         let mut group = c.benchmark_group(format!("forces_{cells}cells"));
@@ -157,19 +166,28 @@ fn bench_forces(c: &mut Criterion, rows: &mut Vec<Row>) {
             .warm_up_time(warm_up)
             .measurement_time(measurement);
 
-        for threads in THREADS {
+        for (per_cell, threads) in [false, true]
+            .into_iter()
+            .flat_map(|p| THREADS.map(|t| (p, t)))
+        {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
                 .expect("rayon pool");
             let mut calls = Vec::new();
-            group.bench_function(BenchmarkId::new("threads", threads), |b| {
+            let id = if per_cell {
+                "per_cell_threads"
+            } else {
+                "threads"
+            };
+            group.bench_function(BenchmarkId::new(id, threads), |b| {
                 let Case {
                     tissue,
                     pos,
                     geo,
                     out,
-                } = case.get_or_insert_with(|| Case::new(&model, cols, rows_));
+                } = cases[usize::from(per_cell)]
+                    .get_or_insert_with(|| Case::new(&model, cols, rows_, per_cell));
                 let mesh = tissue.mesh();
                 b.iter_custom(|iters| {
                     let elapsed = pool.install(|| {
@@ -186,6 +204,7 @@ fn bench_forces(c: &mut Criterion, rows: &mut Vec<Row>) {
             });
             if !calls.is_empty() {
                 rows.push(Row {
+                    per_cell,
                     cells,
                     vertices: nv,
                     threads,
@@ -205,8 +224,8 @@ fn print_table(rows: &[Row]) {
     println!();
     println!("force pass, ns per vertex: median and fastest of criterion's samples");
     println!(
-        "{:>9}  {:>9}  {:>7}  {:>10}  {:>10}  {:>10}  {:>8}",
-        "cells", "vertices", "threads", "ns/vertex", "best ns/v", "ms/pass", "speed-up"
+        "{:>8}  {:>9}  {:>9}  {:>7}  {:>10}  {:>10}  {:>10}  {:>8}",
+        "per-cell", "cells", "vertices", "threads", "ns/vertex", "best ns/v", "ms/pass", "speed-up"
     );
     for r in rows {
         let (Some(med), Some(best)) = (r.median(), r.best()) else {
@@ -214,7 +233,7 @@ fn print_table(rows: &[Row]) {
         };
         let one = rows
             .iter()
-            .find(|o| o.cells == r.cells && o.threads == 1)
+            .find(|o| o.cells == r.cells && o.threads == 1 && o.per_cell == r.per_cell)
             .and_then(Row::median);
         let speed = match one {
             Some(t1) if r.threads != 1 => format!("{:.2}x", t1 / med),
@@ -222,7 +241,8 @@ fn print_table(rows: &[Row]) {
         };
         let nv = r.vertices as f64;
         println!(
-            "{:>9}  {:>9}  {:>7}  {:>10.2}  {:>10.2}  {:>10.4}  {:>8}",
+            "{:>8}  {:>9}  {:>9}  {:>7}  {:>10.2}  {:>10.2}  {:>10.4}  {:>8}",
+            if r.per_cell { "yes" } else { "no" },
             r.cells,
             r.vertices,
             r.threads,

@@ -1,10 +1,14 @@
-//! The vertex-model energy, Eq (2), and its analytic vertex forces, Eq (3).
+//! The vertex-model energy, Eq (2), and its analytic vertex forces, Eq (3), with each cell's
+//! own parameters where it has them (crate::cell_params: the scalar code path when no cell has).
 //!
 //! Units: energy in K_A A0^2, lengths in sqrt(A0), areas in A0. Forces are -grad E.
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use std::sync::Arc;
+
+use crate::cell_params::CellParams;
 use crate::error::{bad_param, Result};
 use crate::geometry::{perp, Vec2};
 use crate::mesh::{Mesh, Periodic};
@@ -49,13 +53,30 @@ impl VertexModel {
         self.energy_of(&geo)
     }
 
-    /// Total energy of cells whose areas and perimeters `geo` holds, summed in cell order.
+    /// Total energy of cells whose areas and perimeters `geo` holds, summed in cell order,
+    /// with the cells' own parameters of the mesh `geo` was last updated on.
     pub fn energy_of(&self, geo: &CellGeometry) -> f64 {
-        geo.area
-            .iter()
-            .zip(&geo.perimeter)
-            .map(|(&a, &p)| self.cell_energy(a, p))
-            .sum()
+        let cells = geo.area.iter().zip(&geo.perimeter);
+        match geo.params.as_deref() {
+            None => cells.map(|(&a, &p)| self.cell_energy(a, p)).sum(),
+            Some(params) => cells
+                .zip(params)
+                .map(|((&a, &p), q)| self.resolve(q).energy(a, p))
+                .sum(),
+        }
+    }
+
+    /// Each cell's energy (dense order), with its own parameters where it has them.
+    pub fn cell_energies(&self, mesh: &Mesh, pos: &[Vec2]) -> Vec<f64> {
+        let mut geo = CellGeometry::default();
+        geo.update(mesh, pos);
+        let params = mesh.cell_param_table();
+        (0..mesh.n_cells())
+            .map(|c| {
+                self.cell_model(params, c)
+                    .energy(geo.area[c], geo.perimeter[c])
+            })
+            .collect()
     }
 
     /// Forces F = -grad E into `out` (dense vertex order), Eq (3). `geo` is refreshed on the
@@ -160,7 +181,9 @@ pub struct CellGeometry {
     pub edge_len: Vec<f64>,
     /// Edge vectors d_e (periodic meshes only; empty otherwise).
     pub edge_vec: Vec<Vec2>,
-    /// P = a - 1 and T = kappa (p - chi) per cell, plus a zero slot for the outside (force
+    /// The per-cell parameters of the mesh last measured (`None`: the scalar model).
+    params: Option<Arc<Vec<CellParams>>>,
+    /// P = k (a - a0) and T = kappa (p - chi) per cell, plus a zero slot for the outside (force
     /// pass only).
     pressure: Vec<f64>,
     tension: Vec<f64>,
@@ -177,9 +200,46 @@ impl CellGeometry {
         self.update_with(mesh, pos, None);
     }
 
+    /// Each cell's line tension T = kappa (p - chi) (dense order), as the last
+    /// [`VertexModel::forces`] left it (the outside's zero slot last).
+    pub fn tension(&self) -> &[f64] {
+        &self.tension
+    }
+
     /// [`CellGeometry::update`], and with a model also each cell's pressure and tension, in
     /// the same pass over cells.
     fn update_with(&mut self, mesh: &Mesh, pos: &[Vec2], model: Option<&VertexModel>) {
+        if mesh.cell_params.is_some() || self.params.is_some() {
+            self.params.clone_from(&mesh.cell_params);
+        }
+        // Cells with their own parameters: areas and perimeters in the same pass as ever, then
+        // pressures and tensions in a pass of their own, so the scalar pass (the hot loop of a
+        // uniform tissue) is the very same code.
+        let per_cell = model.filter(|_| mesh.cell_params.is_some());
+        let model = model.filter(|_| mesh.cell_params.is_none());
+        self.measure(mesh, pos, model);
+        if let (Some(m), Some(params)) = (per_cell, mesh.cell_param_table()) {
+            self.per_cell_pressure_tension(m, params);
+        }
+    }
+
+    /// Each cell's P = k (a - a0) and T = kappa (p - chi) with its own parameters.
+    fn per_cell_pressure_tension(&mut self, m: &VertexModel, params: &[CellParams]) {
+        let n = params.len();
+        self.pressure[..n]
+            .par_iter_mut()
+            .zip(self.tension[..n].par_iter_mut())
+            .enumerate()
+            .with_min_len(PAR_MIN_LEN / 4)
+            .for_each(|(c, (pr, te))| {
+                let cm = m.resolve(&params[c]);
+                *pr = cm.pressure(self.area[c]);
+                *te = cm.tension(self.perimeter[c]);
+            });
+    }
+
+    /// Areas and perimeters, and with a model the scalar pressures and tensions.
+    fn measure(&mut self, mesh: &Mesh, pos: &[Vec2], model: Option<&VertexModel>) {
         let n = mesh.n_cells();
         self.area.resize(n, 0.0);
         self.perimeter.resize(n, 0.0);

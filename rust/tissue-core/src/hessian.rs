@@ -1,10 +1,11 @@
 //! The analytic Hessian of the total energy E = sum_i e_i, Eq (2), with respect to the vertex
 //! positions (docs/newton.md).
 //!
-//! Per cell, with area a (shoelace), perimeter p, pressure P = a - 1 and tension
-//! T = kappa (p - chi), the dense block over the cell's corners is
+//! Per cell, with area a (shoelace), perimeter p, pressure P = k (a - a0) and tension
+//! T = kappa (p - chi) (the cell's own k, a0, kappa, chi where it has them, crate::cell_params;
+//! k = a0 = 1 and the model's kappa, chi otherwise), the dense block over the cell's corners is
 //!
-//!   H_cell = ga ga^T + kappa gp gp^T + P Hess(a) + T Hess(p),
+//!   H_cell = k ga ga^T + kappa gp gp^T + P Hess(a) + T Hess(p),
 //!
 //! where ga, gp are the corner gradients of a and p (the same ones Eq (3) is made of),
 //! Hess(a) couples each corner to its two neighbours by the constant 2x2 blocks of the shoelace
@@ -325,7 +326,7 @@ impl HessianPattern {
     ) {
         out.fill(0.0);
         let (row_x, row_y) = out.split_at_mut(2 * nb);
-        let kappa = model.kappa;
+        let params = mesh.cell_param_table();
         let mut s = self.slot_offsets[v] as usize;
         for &g in
             &self.corners[self.corner_offsets[v] as usize..self.corner_offsets[v + 1] as usize]
@@ -338,20 +339,22 @@ impl HessianPattern {
             );
             let n = hi - lo;
             let k = g - lo;
-            let pressure = geo.area[c] - 1.0;
-            let tension = kappa * (geo.perimeter[c] - model.chi);
+            let cm = model.cell_model(params, c);
+            let (k_a, kappa) = (cm.k, cm.kappa);
+            let pressure = cm.pressure(geo.area[c]);
+            let tension = cm.tension(geo.perimeter[c]);
             let tk = terms[g];
             let (next, prev) = ((k + 1) % n, (k + n - 1) % n);
             let m_prev = terms[lo + prev].m;
             let cell_terms = &terms[lo..hi];
             for (l, tl) in cell_terms.iter().enumerate() {
-                // Gauss-Newton part: ga_k ga_l^T + kappa gp_k gp_l^T (kappa applied last, so block
-                // (l, k) is bitwise the transpose of block (k, l)).
+                // Gauss-Newton part: k ga_k ga_l^T + kappa gp_k gp_l^T (k and kappa applied last,
+                // so block (l, k) is bitwise the transpose of block (k, l); k = 1 is exact).
                 let mut b = [
-                    tk.ga.x * tl.ga.x + kappa * (tk.gp.x * tl.gp.x),
-                    tk.ga.x * tl.ga.y + kappa * (tk.gp.x * tl.gp.y),
-                    tk.ga.y * tl.ga.x + kappa * (tk.gp.y * tl.gp.x),
-                    tk.ga.y * tl.ga.y + kappa * (tk.gp.y * tl.gp.y),
+                    k_a * (tk.ga.x * tl.ga.x) + kappa * (tk.gp.x * tl.gp.x),
+                    k_a * (tk.ga.x * tl.ga.y) + kappa * (tk.gp.x * tl.gp.y),
+                    k_a * (tk.ga.y * tl.ga.x) + kappa * (tk.gp.y * tl.gp.x),
+                    k_a * (tk.ga.y * tl.ga.y) + kappa * (tk.gp.y * tl.gp.y),
                 ];
                 // Curvature part: P Hess(a) + T Hess(p), nonzero for l = k and its neighbours.
                 if l == k {

@@ -16,6 +16,7 @@
 //! [`solvers`] builds solvers from their names.
 
 pub mod builders;
+pub mod cell_params;
 pub mod constraints;
 pub mod energy;
 pub mod error;
@@ -32,6 +33,7 @@ pub mod stress;
 pub mod threads;
 pub mod topology;
 
+pub use cell_params::{CellModel, CellParams};
 pub use constraints::Constraints;
 pub use energy::{CellGeometry, VertexModel};
 pub use error::{CoreError, Result};

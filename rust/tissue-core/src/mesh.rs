@@ -11,6 +11,9 @@
 
 use slotmap::SecondaryMap;
 
+use std::sync::Arc;
+
+use crate::cell_params::CellParams;
 use crate::geometry::{centroid, Vec2};
 use crate::keys::{shift_offset, CellKey, HalfEdgeKey, Shift, VertexKey};
 
@@ -51,6 +54,9 @@ pub struct Mesh {
     pub on_boundary: Vec<bool>,
     /// Box and image shifts of a periodic tissue; `None` otherwise.
     pub periodic: Option<Periodic>,
+    /// Each cell's own parameters (dense cell order), `None` when no cell has any: then every
+    /// evaluation takes the scalar model's code path (crate::cell_params).
+    pub cell_params: Option<Arc<Vec<CellParams>>>,
 }
 
 impl Mesh {
@@ -112,6 +118,12 @@ impl Mesh {
         (0..self.n_cells())
             .map(|c| centroid(&self.cell_polygon(c, pos)))
             .collect()
+    }
+
+    /// The per-cell parameter table, if any cell has its own parameters.
+    #[inline]
+    pub fn cell_param_table(&self) -> Option<&[CellParams]> {
+        self.cell_params.as_deref().map(Vec::as_slice)
     }
 
     /// The periodic box, if any.

@@ -687,9 +687,7 @@ impl Scene {
             let lambda: f64 = [tr.cells[2], tr.cells[3]]
                 .into_iter()
                 .flatten()
-                .map(|c| {
-                    self.model.kappa * (geo.perimeter[mesh.cell_index[c] as usize] - self.model.chi)
-                })
+                .map(|c| geo.tension()[mesh.cell_index[c] as usize])
                 .sum();
             let margin = q.norm() - lambda;
             if best.is_none_or(|(_, _, m)| margin > m) {

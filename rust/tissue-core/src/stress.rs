@@ -2,7 +2,9 @@
 //!
 //! Sign convention: tension positive. sigma_i = (1/a_i) sum_beta r_beta (x) f_beta,i with
 //! f_beta,i = de_i/dr_beta (Eq 5); for Eq (2) this is Eq (6):
-//! sigma_i = (a_i - 1) I + kappa p_i (p_i - chi) / a_i M_i, M_i from Eq (7).
+//! sigma_i = (a_i - 1) I + kappa p_i (p_i - chi) / a_i M_i, M_i from Eq (7). A cell with its own
+//! parameters (crate::cell_params) has sigma_i = k_i (a_i - a0_i) I + kappa_i p_i (p_i - chi_i) /
+//! a_i M_i, the same derivation with its own e_i.
 //!
 //! On a periodic tissue every cell is taken as its unwrapped polygon
 //! ([`Mesh::cell_polygon`]). Then sum_i a_i sigma_i is also the box virial: at fixed scaled
@@ -13,6 +15,7 @@
 use nalgebra::Matrix2;
 use rayon::prelude::*;
 
+use crate::cell_params::CellModel;
 use crate::energy::{VertexModel, PAR_MIN_LEN};
 use crate::geometry::Vec2;
 use crate::mesh::Mesh;
@@ -38,17 +41,29 @@ pub fn shape_tensor(pts: &[Vec2]) -> (Matrix2<f64>, f64, f64) {
 }
 
 impl VertexModel {
-    /// Eq (6) for one cell.
+    /// Eq (6) for one cell of the scalar model.
     pub fn cell_stress_eq6(&self, pts: &[Vec2]) -> Matrix2<f64> {
+        self.uniform().stress_eq6(pts)
+    }
+
+    /// Eq (5) for one cell of the scalar model.
+    pub fn cell_stress_eq5(&self, pts: &[Vec2]) -> Matrix2<f64> {
+        self.uniform().stress_eq5(pts)
+    }
+}
+
+impl CellModel {
+    /// Eq (6) for one cell with these parameters.
+    pub fn stress_eq6(&self, pts: &[Vec2]) -> Matrix2<f64> {
         let (m, a, p) = shape_tensor(pts);
-        Matrix2::identity() * (a - 1.0) + m * (self.kappa * p * (p - self.chi) / a)
+        Matrix2::identity() * self.pressure(a) + m * (self.kappa * p * (p - self.chi) / a)
     }
 
     /// Eq (5) for one cell: (1/a) sum r (x) de/dr, positions taken about the first vertex.
-    pub fn cell_stress_eq5(&self, pts: &[Vec2]) -> Matrix2<f64> {
+    pub fn stress_eq5(&self, pts: &[Vec2]) -> Matrix2<f64> {
         let n = pts.len();
         let (_, a, p) = shape_tensor(pts);
-        let (pa, te) = (a - 1.0, self.kappa * (p - self.chi));
+        let (pa, te) = (self.pressure(a), self.tension(p));
         let o = pts[0];
         let mut s = Matrix2::zeros();
         for i in 0..n {
@@ -62,23 +77,33 @@ impl VertexModel {
         }
         s / a
     }
+}
 
-    /// Eq (6) for every cell, dense cell order.
+impl VertexModel {
+    /// Eq (6) for every cell, dense cell order (each with its own parameters where it has them).
     pub fn cell_stresses(&self, mesh: &Mesh, pos: &[Vec2]) -> Vec<Matrix2<f64>> {
+        let params = mesh.cell_param_table();
         (0..mesh.n_cells())
             .into_par_iter()
             .with_min_len(PAR_MIN_LEN / 4)
-            .map(|c| self.cell_stress_eq6(&mesh.cell_polygon(c, pos)))
+            .map(|c| {
+                self.cell_model(params, c)
+                    .stress_eq6(&mesh.cell_polygon(c, pos))
+            })
             .collect()
     }
 
     /// Eq (5) for every cell, dense cell order (equal to [`VertexModel::cell_stresses`] up to
     /// round-off: a check of Eq (6)).
     pub fn cell_stresses_eq5(&self, mesh: &Mesh, pos: &[Vec2]) -> Vec<Matrix2<f64>> {
+        let params = mesh.cell_param_table();
         (0..mesh.n_cells())
             .into_par_iter()
             .with_min_len(PAR_MIN_LEN / 4)
-            .map(|c| self.cell_stress_eq5(&mesh.cell_polygon(c, pos)))
+            .map(|c| {
+                self.cell_model(params, c)
+                    .stress_eq5(&mesh.cell_polygon(c, pos))
+            })
             .collect()
     }
 
@@ -91,10 +116,11 @@ impl VertexModel {
     fn stress_and_area(&self, mesh: &Mesh, pos: &[Vec2]) -> (Matrix2<f64>, f64) {
         let mut sum = Matrix2::zeros();
         let mut area = 0.0;
+        let params = mesh.cell_param_table();
         for c in 0..mesh.n_cells() {
             let pts = mesh.cell_polygon(c, pos);
             let (_, a, _) = shape_tensor(&pts);
-            sum += self.cell_stress_eq6(&pts) * a;
+            sum += self.cell_model(params, c).stress_eq6(&pts) * a;
             area += a;
         }
         (sum, area)

@@ -4,7 +4,7 @@
 use std::collections::HashSet;
 
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 
@@ -200,6 +200,38 @@ impl PyTissue {
         })
     }
 
+    /// Parameter `which` (0 area_stiffness, 1 area0, 2 kappa, 3 chi) of every cell, in cell
+    /// order, NaN for a cell that takes the model's; None returns every cell's to the model's.
+    /// Bad values are refused naming the cell.
+    #[pyo3(signature = (which, values=None))]
+    fn set_cell_param(
+        &mut self,
+        which: usize,
+        values: Option<PyReadonlyArray1<'_, f64>>,
+    ) -> PyResult<()> {
+        guard(|| {
+            let v: Option<Vec<Option<f64>>> = values.as_ref().map(|a| {
+                a.as_array()
+                    .iter()
+                    .map(|&x| (!x.is_nan()).then_some(x))
+                    .collect()
+            });
+            self.inner.set_cell_param(which, v.as_deref())
+        })
+    }
+
+    /// (4, C) the cells' own area_stiffness, area0, kappa, chi; NaN where the model's is used.
+    fn cell_params<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let p = self.inner.cell_params();
+        let mut out = Array2::from_elem((4, p.len()), f64::NAN);
+        for (c, q) in p.iter().enumerate() {
+            for (j, v) in q.as_array().into_iter().enumerate() {
+                out[(j, c)] = v.unwrap_or(f64::NAN);
+            }
+        }
+        out.into_pyarray(py)
+    }
+
     /// (offsets, flat vertex indices): cell c is flat[offsets[c]:offsets[c+1]].
     fn cells_csr<'py>(
         &self,
@@ -258,6 +290,20 @@ impl PyTissue {
                 .inner
                 .energy(self.inner.mesh(), &self.inner.positions()))
         })
+    }
+
+    /// (C,) each cell's energy e_i, with its own parameters where it has them.
+    fn cell_energies<'py>(
+        &self,
+        py: Python<'py>,
+        model: PyVertexModel,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let e = guard(|| {
+            Ok(model
+                .inner
+                .cell_energies(self.inner.mesh(), &self.inner.positions()))
+        })?;
+        Ok(e.into_pyarray(py))
     }
 
     /// (V, 2) vertex forces F = -grad E, Eq (3).

@@ -1,7 +1,11 @@
 //! The flat [`Mesh`] compiled from the graph: the snapshot the hot loops run on, made here so
 //! that the mesh module needs only the graph's keys ([`crate::keys`]), not the graph.
 
+use std::sync::Arc;
+
 use slotmap::SecondaryMap;
+
+use crate::cell_params::CellParams;
 
 use crate::mesh::{Mesh, Periodic};
 
@@ -68,6 +72,7 @@ impl Mesh {
             p.set_box(l);
             m.periodic = Some(p);
         }
+        m.cell_params = cell_param_table(t);
         m.vertex_edge_offsets.push(0);
         for &v in &m.vertex_keys {
             for h in t.outgoing(v) {
@@ -79,4 +84,12 @@ impl Mesh {
         }
         m
     }
+}
+
+/// The per-cell parameters in dense cell order, `None` if no cell has any of its own.
+pub(super) fn cell_param_table(t: &Tissue) -> Option<Arc<Vec<CellParams>>> {
+    if t.cells.values().all(|c| c.params.is_unset()) {
+        return None;
+    }
+    Some(Arc::new(t.cells.values().map(|c| c.params).collect()))
 }

@@ -5,6 +5,7 @@ use std::collections::HashMap;
 use slotmap::SlotMap;
 
 use super::{shift_neg, Cell, HalfEdge, HalfEdgeKey, Shift, Tissue, Vertex, VertexKey};
+use crate::cell_params::CellParams;
 use crate::error::{invalid, Result};
 use crate::geometry::{perimeter, signed_area, Vec2};
 
@@ -250,6 +251,7 @@ impl Tissue {
             let cell = cell.as_ref();
             let ckey = t.cells.insert(Cell {
                 halfedge: HalfEdgeKey::default(),
+                params: CellParams::default(),
             });
             let n = cell.len();
             for j in 0..n {

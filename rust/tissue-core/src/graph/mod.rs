@@ -24,6 +24,7 @@ mod compile;
 mod construct;
 mod invariants;
 mod navigate;
+mod params;
 mod periodic;
 mod planar;
 
@@ -32,6 +33,7 @@ use std::sync::OnceLock;
 
 use slotmap::SlotMap;
 
+use crate::cell_params::CellParams;
 use crate::geometry::Vec2;
 use crate::mesh::Mesh;
 
@@ -63,6 +65,8 @@ pub struct HalfEdge {
 pub struct Cell {
     /// Any half-edge of the cell's loop.
     pub halfedge: HalfEdgeKey,
+    /// The cell's own mechanics (unset: the model's); kept through every transition.
+    pub params: CellParams,
 }
 
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]

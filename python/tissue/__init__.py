@@ -8,7 +8,21 @@ tension positive).
 import importlib
 from typing import Any
 
-from . import defects, disorder, errors, io, measure, params, periodic, stability, sweep, tensile, theory, threads
+from . import (
+    defects,
+    disorder,
+    errors,
+    io,
+    measure,
+    params,
+    periodic,
+    specimens,
+    stability,
+    sweep,
+    tensile,
+    theory,
+    threads,
+)
 from ._core import __version__
 from ._tissue import Tissue
 from .builders import (
@@ -39,6 +53,7 @@ from .io import export_vtk, load, read_trajectory, save, write_trajectory
 from .params import BoxOptions, RelaxOptions, T1Options, VertexModel
 from .periodic import PeriodicResult, periodic_uniaxial
 from .scene import Scene
+from .specimens import cut_from_lattice, hexagonal_dogbone, notched_strip
 from .tensile import StretchConfig, StretchResult, load_frames, load_run, uniaxial_stretch
 from .threads import set_num_threads
 
@@ -76,6 +91,10 @@ __all__ = [
     "hexagonal_patch",
     "hexagonal_strip",
     "voronoi_tissue",
+    "specimens",
+    "hexagonal_dogbone",
+    "notched_strip",
+    "cut_from_lattice",
     "from_periodic_polygons",
     "periodic",
     "PeriodicResult",

@@ -11,10 +11,15 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
-from . import disorder, io, plotting, theory
+import numpy as np
+
+from . import disorder, io, plotting, specimens, theory
 from ._core import __version__
-from .errors import RunInterrupted, TissueError
+from ._tissue import Tissue
+from .builders import hexagonal_strip
+from .errors import InvalidParameterError, RunInterrupted, TissueError
 from .params import D_T, DISORDER_CHI, PAPER_CHI, PAPER_KAPPA
 from .scene import SOLVERS, T1_MODES
 from .tensile import FRAME_SOURCES, GRIPS, PREDICTORS, StretchConfig, load_frames, load_run, uniaxial_stretch
@@ -95,6 +100,30 @@ def _stretch_parser(sub) -> None:
     )
     p.add_argument(
         "--figure-format", default=None, choices=("png", "pdf", "svg"), help="format of the figures (default png)"
+    )
+    p.add_argument(
+        "--specimen",
+        default="strip",
+        choices=("strip", "dogbone", "notch"),
+        help="the specimen: the plain strip (--length, --width), a dog-bone (--gauge-*, --shoulder-*, "
+        "--fillet-length) or a strip with a notch in its upper edge (--length, --width, --notch-*)",
+    )
+    p.add_argument("--gauge-length", type=float, default=30.0, help="dog-bone: gauge length, sqrt(A0)")
+    p.add_argument("--gauge-width", type=float, default=10.0, help="dog-bone: gauge width, sqrt(A0)")
+    p.add_argument("--shoulder-width", type=float, default=20.0, help="dog-bone: shoulder width, sqrt(A0)")
+    p.add_argument("--shoulder-length", type=float, default=8.0, help="dog-bone: shoulder length, sqrt(A0)")
+    p.add_argument("--fillet-length", type=float, default=10.0, help="dog-bone: fillet length, sqrt(A0)")
+    p.add_argument("--notch-depth", type=float, default=2.0, help="notch: depth, sqrt(A0)")
+    p.add_argument("--notch-width", type=float, default=3.0, help="notch: width at the edge, sqrt(A0)")
+    p.add_argument("--notch-shape", default="v", choices=("v", "u", "slit"), help="notch: shape")
+    p.add_argument("--notch-position", type=float, default=0.5, help="notch: position along the strip (0-1)")
+    p.add_argument(
+        "--cell-parameters",
+        type=Path,
+        default=None,
+        metavar="FILE.csv",
+        help="per-cell mechanics: a CSV with one row per cell of the specimen (in cell order) and any of "
+        "the columns area_stiffness, area0, kappa, chi (docs/heterogeneity.md)",
     )
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--out", type=Path, default=Path("results/stretch"), help="output folder")
@@ -388,8 +417,12 @@ def run_stretch(args: argparse.Namespace) -> int:
     if (msg := _check_out(args.out)) is not None:
         return _fail(msg)
     try:
+        specimen = _specimen(args, cfg)
+    except (TissueError, OSError) as exc:
+        return _fail(str(exc))
+    try:
         with io.folder_lock(args.out):
-            return _stretch_in(args, cfg)
+            return _stretch_in(args, cfg, specimen)
     except TissueError as exc:  # the folder in use, a full disk
         return _fail(str(exc))
 
@@ -406,7 +439,66 @@ _STRETCH_OUTPUTS = (
 )
 
 
-def _stretch_in(args: argparse.Namespace, cfg: StretchConfig) -> int:
+def read_cell_parameters(path: Path, n_cells: int) -> dict[str, Any]:
+    """The per-cell parameters of a CSV file (a header naming any of area_stiffness, area0,
+    kappa, chi, and optionally a ``cell`` column, which must then be 0, 1, ... in order), one
+    row per cell. InvalidParameterError names the file and what is wrong."""
+    import csv
+
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    names = Tissue.CELL_PARAMETERS
+    header = list(rows[0]) if rows else []
+    unknown = [h for h in header if h not in (*names, "cell")]
+    if unknown or not any(h in names for h in header):
+        raise InvalidParameterError(
+            f"{path}: the columns must be some of {', '.join(names)} (and cell); got {', '.join(header) or 'none'}"
+        )
+    if len(rows) != n_cells:
+        raise InvalidParameterError(f"{path} has {len(rows)} rows but the specimen has {n_cells} cells")
+    if "cell" in header and [r["cell"].strip() for r in rows] != [str(i) for i in range(n_cells)]:
+        raise InvalidParameterError(f"{path}: the cell column must be 0, 1, ..., {n_cells - 1} in order")
+    out = {}
+    for name in (h for h in header if h in names):
+        try:
+            out[name] = np.array([float(r[name]) for r in rows])
+        except (TypeError, ValueError) as exc:
+            raise InvalidParameterError(f"{path}: column {name}: {exc}") from None
+    return out
+
+
+def _specimen(args: argparse.Namespace, cfg: StretchConfig) -> Tissue | None:
+    """The tissue `tissue stretch` tests: None for the plain strip without per-cell
+    parameters (the test builds it), else the specimen with its cells' parameters."""
+    if args.specimen == "strip" and args.cell_parameters is None:
+        return None
+    if args.resume and (args.out / "checkpoint.npz").exists():
+        return None  # the checkpoint holds the tissue
+    if args.specimen == "dogbone":
+        t = specimens.hexagonal_dogbone(
+            gauge_length=args.gauge_length,
+            gauge_width=args.gauge_width,
+            shoulder_width=args.shoulder_width,
+            shoulder_length=args.shoulder_length,
+            fillet_length=args.fillet_length,
+        )
+    elif args.specimen == "notch":
+        t = specimens.notched_strip(
+            length=cfg.length,
+            width=cfg.width,
+            depth=args.notch_depth,
+            notch_width=args.notch_width,
+            shape=args.notch_shape,
+            position=args.notch_position,
+        )
+    else:
+        t = hexagonal_strip(cfg.length, cfg.width)
+    if args.cell_parameters is not None:
+        t.set_cell_parameters(**read_cell_parameters(args.cell_parameters, t.n_cells))
+    return t
+
+
+def _stretch_in(args: argparse.Namespace, cfg: StretchConfig, specimen: Tissue | None = None) -> int:
     """`tissue stretch` holding the lock of --out."""
     ckpt = args.out / "checkpoint.npz"
     resume = args.resume and ckpt.exists()
@@ -428,6 +520,7 @@ def _stretch_in(args: argparse.Namespace, cfg: StretchConfig) -> int:
         frames = None if args.frames_every is None else args.out / "frames"
         result = uniaxial_stretch(
             cfg,
+            tissue=specimen,
             progress=not args.quiet,
             checkpoint=ckpt,
             checkpoint_every=args.checkpoint_every,

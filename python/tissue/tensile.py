@@ -107,6 +107,7 @@ CURVE_COLUMNS = (
     "iterations",
     "transitions",
     "reaction_left",
+    "gauge_stretch",
 )
 
 
@@ -372,6 +373,8 @@ class _Run:
         scene.fix_group("right", True, hold_y)
         self.x0 = centroids(t)
         self.interior = (self.x0[:, 0] > x_min + 2 * lc) & (self.x0[:, 0] < x_max - 2 * lc)
+        spec = t.provenance.get("specimen", {}) if tissue is not None else {}
+        self.geometry["gauge"] = _gauge_marks(t, self.x0, spec.get("gauge"), x_min, L0, lc)
         self.state = LoopState(
             tissue=t,
             scene=scene,
@@ -447,6 +450,7 @@ class _Run:
             "iterations": rep["iterations"],
             "transitions": rep["transitions"],
             "reaction_left": f_left[0] / g["W0"],
+            "gauge_stretch": _gauge_stretch(g["gauge"], centroids(t)),
         }
         if self.cfg.stability:
             rec.update(_stability_record(t, scene, self.cfg))
@@ -607,7 +611,86 @@ class _Run:
         _add_theory(summary, cfg)
         # The scene's load is the stretch.
         events = {("stretch" if k == "load" else k): v for k, v in s.scene.events().items()}
+        summary["gauge"] = _gauge_summary(curve, g, events, self.x0, summary.get("theory", {}))
         return StretchResult(cfg, curve, events, s.snapshots, summary, self.initial, s.tissue, s.rearranged)
+
+
+# --------------------------------------------------------------------------- the gauge
+
+
+def _gauge_marks(t: Tissue, x0: np.ndarray, gauge: Any, x_min: float, L0: float, lc: float) -> dict[str, Any]:
+    """The gauge of a test, like an extensometer's two knife edges: the cells whose relaxed
+    centroids lie within half a cell length of each of the two cross-sections x_a, x_b (a
+    specimen's ``provenance["specimen"]["gauge"]``, else the middle half of the tissue), and
+    the gauge section's relaxed length (between the marks' mean x) and area-equivalent width
+    (the area of the cells between the marks over that length)."""
+    if gauge is None:
+        xa, xb = x_min + 0.25 * L0, x_min + 0.75 * L0
+    else:
+        xa, xb = (float(v) for v in gauge)
+    cx = x0[:, 0]
+    if not xb > xa:
+        raise InvalidParameterError(f"the gauge [{xa:.3f}, {xb:.3f}] must have x_b > x_a")
+    # Half a cell length either side (or, where no cell is that close, the nearest ones).
+    marks = []
+    for x in (xa, xb):
+        d = np.abs(cx - x)
+        near = d < 0.5 * lc
+        marks.append(np.flatnonzero(near if near.any() else d < d.min() + 0.25 * lc))
+    a, b = (float(cx[m].mean()) for m in marks)
+    between = (cx >= a) & (cx <= b)
+    return {
+        "x": [xa, xb],
+        "marks_a": marks[0].tolist(),
+        "marks_b": marks[1].tolist(),
+        "length0": b - a,
+        "width0": float(t.areas()[between].sum()) / (b - a),
+    }
+
+
+def _gauge_stretch(gauge: dict[str, Any], c: np.ndarray) -> float:
+    """The distance between the gauge marks' mean x over its relaxed value."""
+    a, b = (float(c[gauge[k], 0].mean()) for k in ("marks_a", "marks_b"))
+    return (b - a) / gauge["length0"]
+
+
+def _gauge_summary(
+    curve: dict[str, np.ndarray], g: dict[str, Any], events: dict[str, np.ndarray], x0: np.ndarray, th: dict
+) -> dict[str, Any]:
+    """What the gauge saw: :func:`analyse` of its own curve (the gauge stretch, and the stress
+    on the gauge's relaxed width, s_gauge = F / W_gauge), where the first T1s happened (the
+    relaxed x of the cells of the first loading step's T1s, and whether they lie in the gauge),
+    and the gauge's s_T, lambda_T against the constitutive theory (Eq 18)."""
+    gauge = g["gauge"]
+    stress = curve["stress"] * (g["W0"] / gauge["width0"])
+    out = analyse(
+        {
+            "stretch": curve["gauge_stretch"],
+            "stress": stress,
+            "t1_count": curve["t1_count"],
+            "rearranged_fraction": curve["rearranged_fraction"],
+        }
+    )
+    out.update(x=gauge["x"], length0=gauge["length0"], width0=gauge["width0"], curve_stress=stress.tolist())
+    kinds = np.isin(events["kind"], T1_KINDS)
+    first_x = math.nan
+    in_gauge = None
+    if kinds.any():
+        first = events["step"][kinds].min()
+        at = kinds & (events["step"] == first)
+        cells = np.concatenate([events[f"cell_{i}"][at] for i in range(1, 5)])
+        cells = cells[cells >= 0]
+        if len(cells):
+            xs = x0[cells, 0]
+            first_x = float(xs.mean())
+            in_gauge = bool(((xs >= gauge["x"][0]) & (xs <= gauge["x"][1])).all())
+    out["first_t1_x"] = first_x
+    out["first_t1_in_gauge"] = in_gauge
+    out["relative_difference"] = {
+        k: (out[k] / th[k] - 1.0) if k in th and math.isfinite(out.get(k, math.nan)) else math.nan
+        for k in ("lambda_T", "s_T", "s_star")
+    }
+    return out
 
 
 def provenance() -> dict[str, Any]:

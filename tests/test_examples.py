@@ -51,6 +51,30 @@ def test_fig8_quick(tmp_path):
     assert (tmp_path / "f.png").stat().st_size > 10_000
 
 
+def test_heterogeneity_quick(tmp_path):
+    """Issue #23's studies, one small specimen of each: the dog-bone's gauge, a soft stripe
+    (whose strip bifurcates near the stripe's own Eq 18 stress), a notch."""
+    run("heterogeneity.py", "--quick", "--out", str(tmp_path))
+    res = tmp_path / "results" / "heterogeneity"
+    dog = json.loads((res / "dogbone-quick.json").read_text())
+    assert [r["specimen"] for r in dog["runs"]] == ["strip", "dogbone"]
+    stripe = json.loads((res / "stripe-quick.json").read_text())
+    (row,) = stripe["runs"]
+    assert row["first_t1_in_stripe"] is True
+    assert abs(row["s_T"] / stripe["theory_stripe"]["s_T"] - 1) < 0.1
+    assert json.loads((res / "notch-quick.json").read_text())["runs"][0]["s_T"] > 0
+    for name in ("dogbone", "stripe", "notch"):
+        assert (tmp_path / "figures" / f"heterogeneity_{name}.png").stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_heterogeneity_full(tmp_path):
+    run("heterogeneity.py", "--out", str(tmp_path))
+    stripe = json.loads((tmp_path / "results" / "heterogeneity" / "stripe.json").read_text())
+    wide = [r for r in stripe["runs"] if r["stripe_width"] >= 2]
+    assert all(abs(r["s_T"] / stripe["theory_stripe"]["s_T"] - 1) < 0.03 for r in wide)
+
+
 def test_fig6_theory(tmp_path):
     run("fig5_fig6_theory.py", "--out", str(tmp_path / "fig6.png"))
     assert (tmp_path / "fig6.png").stat().st_size > 10_000

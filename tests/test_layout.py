@@ -16,7 +16,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "python" / "tissue"
 FLOORS: dict[str, int] = {
     "tissue._core": 0, "tissue.errors": 0, "tissue._validate": 0, "tissue._progress": 0, "tissue._polygons": 0,
     "tissue._tissue": 1, "tissue.scene": 1, "tissue.uniaxial_box": 1, "tissue.builders": 1, "tissue.params": 1,
-    "tissue.threads": 1,
+    "tissue.threads": 1, "tissue.specimens": 1,
     "tissue.measure": 2, "tissue.theory": 2, "tissue.reference": 2, "tissue.stability": 2, "tissue.grips": 2,
     "tissue.stretch_config": 2,
     "tissue.io": 3,

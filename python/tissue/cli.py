@@ -7,6 +7,7 @@ help."""
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import math
 import sys
@@ -443,8 +444,6 @@ def read_cell_parameters(path: Path, n_cells: int) -> dict[str, Any]:
     """The per-cell parameters of a CSV file (a header naming any of area_stiffness, area0,
     kappa, chi, and optionally a ``cell`` column, which must then be 0, 1, ... in order), one
     row per cell. InvalidParameterError names the file and what is wrong."""
-    import csv
-
     with open(path, newline="") as fh:
         rows = list(csv.DictReader(fh))
     names = Tissue.CELL_PARAMETERS

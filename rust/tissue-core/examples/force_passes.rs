@@ -5,7 +5,7 @@
 //!         --toggle-collect='*VertexModel*forces*' \
 //!         target/release/examples/force_passes 100 100 20
 //!
-//! Arguments: cols, rows, passes.
+//! Arguments: cols, rows, passes, and `per-cell` to give every cell its own k and chi.
 
 use std::hint::black_box;
 
@@ -16,7 +16,14 @@ fn main() {
     let mut args = std::env::args().skip(1);
     let mut next = |d: usize| args.next().map_or(d, |s| s.parse().expect("a number"));
     let (cols, rows, passes) = (next(100), next(100), next(20));
-    let t = hexagonal_patch(cols, rows).expect("hexagonal patch");
+    let mut t = hexagonal_patch(cols, rows).expect("hexagonal patch");
+    if std::env::args().nth(4).as_deref() == Some("per-cell") {
+        let n = t.n_cells();
+        let k: Vec<Option<f64>> = (0..n).map(|c| Some(1.0 + 0.1 * (c % 7) as f64)).collect();
+        let chi: Vec<Option<f64>> = (0..n).map(|c| Some(3.6 + 0.02 * (c % 5) as f64)).collect();
+        t.set_cell_param(0, Some(&k)).expect("k");
+        t.set_cell_param(3, Some(&chi)).expect("chi");
+    }
     let mut pos = t.positions();
     for (i, p) in pos.iter_mut().enumerate() {
         let s = (i as f64 * 0.618_033_988_7).fract() - 0.5;

@@ -162,6 +162,39 @@ def notch_study(quick: bool) -> dict:
     return out
 
 
+def inclusion_study(quick: bool) -> dict:
+    """A stiff disc (k = 5, kappa = 0.5 against 1 and 0.16) at the middle of a strip: where the
+    first T1s happen (relative to the disc) and the stress at bifurcation."""
+    length, width, step, lam = (12.0, 5.0, 0.01, 1.7) if quick else (30.0, 10.0, 0.002, 1.62)
+    radii = (1.5,) if quick else (1.5, 3.0)
+    out: dict = {"theory": theory.necking(0.16, 3.7, 0.1).as_dict(), "runs": []}
+    for radius in radii:
+        t = tissue.hexagonal_strip(length, width)
+        c = t.centroids()
+        mid = 0.5 * (c.min(axis=0) + c.max(axis=0))
+        disc = np.hypot(*(c - mid).T) < radius
+        t.set_cell_parameters(area_stiffness=np.where(disc, 5.0, 1.0), kappa=np.where(disc, 0.5, 0.16))
+        r = run(t, step, lam)
+        ev = r.events
+        kinds = np.isin(ev["kind"], tissue.tensile.T1_KINDS)
+        dist = math.nan
+        if kinds.any():
+            at = kinds & (ev["step"] == ev["step"][kinds].min())
+            cells = np.array([int(x) for i in range(1, 5) for x in ev[f"cell_{i}"][at] if x >= 0])
+            dist = float(np.hypot(*(c[cells] - mid).T).min())
+        out["runs"].append(
+            {
+                "radius": radius,
+                "disc_cells": int(disc.sum()),
+                "s_T": r.summary["s_T"],
+                "lambda_T": r.summary["lambda_T"],
+                "first_t1_nearest_distance_to_centre": dist,
+                "first_t1_x": r.summary["gauge"]["first_t1_x"],
+            }
+        )
+    return out
+
+
 def series_prediction(f: float, chi_m: float, chi_s: float, kappa: float = 0.16) -> dict:
     """The homogeneous theory of two phases in series (a fraction f of the cells with chi_s, the
     rest chi_m), each on its own Eq (17) at the same force: the strip bifurcates when the phase
@@ -193,7 +226,7 @@ def _save(fig: Figure, name: str) -> None:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="small specimens, a minute")
-    p.add_argument("--only", choices=("dogbone", "stripe", "notch"), default=None)
+    p.add_argument("--only", choices=("dogbone", "stripe", "notch", "inclusion"), default=None)
     p.add_argument("--out", type=Path, default=ROOT, help="folder for figures/ and results/heterogeneity/")
     args = p.parse_args()
     global OUT
@@ -207,6 +240,8 @@ def main() -> None:
         (res / f"stripe{tag}.json").write_text(json.dumps(stripe_study(args.quick), indent=1, default=float))
     if args.only in (None, "notch"):
         (res / f"notch{tag}.json").write_text(json.dumps(notch_study(args.quick), indent=1, default=float))
+    if args.only in (None, "inclusion"):
+        (res / f"inclusion{tag}.json").write_text(json.dumps(inclusion_study(args.quick), indent=1, default=float))
 
 
 if __name__ == "__main__":

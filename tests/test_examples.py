@@ -63,6 +63,7 @@ def test_heterogeneity_quick(tmp_path):
     assert row["first_t1_in_stripe"] is True
     assert abs(row["s_T"] / stripe["theory_stripe"]["s_T"] - 1) < 0.1
     assert json.loads((res / "notch-quick.json").read_text())["runs"][0]["s_T"] > 0
+    assert json.loads((res / "inclusion-quick.json").read_text())["runs"][0]["disc_cells"] > 0
     for name in ("dogbone", "stripe", "notch"):
         assert (tmp_path / "figures" / f"heterogeneity_{name}.png").stat().st_size > 10_000
 

@@ -4,9 +4,7 @@
 //! (energy, forces, Hessian, stresses, a relaxation); Eq (5) = Eq (6) per cell; values survive
 //! T1s and a saved state; bad values are refused naming the cell.
 
-mod common;
-
-use common::{fd_error, forces, perturb, perturbed_patch, Rng};
+use crate::common::{fd_error, forces, perturb, perturbed_patch, Rng};
 use proptest::prelude::*;
 use tissue_core::builders::{hexagonal_periodic, hexagonal_strip, unit_hexagon_edge};
 use tissue_core::hessian::hessian_csr;

@@ -2,6 +2,7 @@
 //! was most of the release test build's time (scripts/test.sh). A file in tests/ that is not
 //! a module here would never run, so `every_test_file_is_a_module_here` fails on one.
 
+mod cell_params;
 mod common;
 mod flow;
 mod hessian;

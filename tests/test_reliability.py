@@ -301,6 +301,101 @@ def test_export_never_writes_over_the_runs_own_files(tmp_path, cli, target):
     assert before == {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
 
 
+# -- class 4: what save writes, load reads --------------------------------------------------------
+
+
+def _inverted() -> tissue.Tissue:
+    """A strip with one vertex moved by hand across its cell: a cell inverts, edges cross."""
+    t = tissue.hexagonal_strip(4, 2)
+    v = t.vertices.copy()
+    v[0] = v[5] + 3.0
+    t.vertices = v
+    return t
+
+
+def _collapsed() -> tissue.Tissue:
+    """A strip with its first cell shrunk to 1e-9 of its size: its vertices all but coincide."""
+    t = tissue.hexagonal_strip(4, 2)
+    v = t.vertices.copy()
+    c = t.cells[0]
+    v[c] = v[c].mean(0) + 1e-9 * (v[c] - v[c].mean(0))
+    t.vertices = v
+    return t
+
+
+#: Every writer of tissue files, with the reader of what it writes.
+WRITERS = {
+    "snapshot npz": (lambda p, t: tissue.io.save(p / "t.npz", t), lambda p: tissue.io.load(p / "t.npz")),
+    "snapshot h5": (lambda p, t: tissue.io.save(p / "t.h5", t), lambda p: tissue.io.load(p / "t.h5")),
+    "trajectory npz": (
+        lambda p, t: tissue.io.write_trajectory(p / "r.npz", [{"stretch": 1.0, "step": 0, "tissue": t}]),
+        lambda p: tissue.io.read_trajectory(p / "r.npz")[0]["tissue"],
+    ),
+    "trajectory h5": (
+        lambda p, t: tissue.io.write_trajectory(p / "r.h5", [{"stretch": 1.0, "step": 0, "tissue": t}]),
+        lambda p: tissue.io.read_trajectory(p / "r.h5")[0]["tissue"],
+    ),
+    "state": (
+        lambda p, t: (p / "s.bin").write_bytes(t.to_state()),
+        lambda p: tissue.Tissue.from_state((p / "s.bin").read_bytes()),
+    ),
+}
+
+
+@pytest.mark.parametrize("damage", [_inverted, _collapsed], ids=["inverted", "collapsed"])
+@pytest.mark.parametrize("writer", list(WRITERS))
+def test_a_writer_refuses_what_its_reader_would_refuse(tmp_path, writer, damage):
+    """Regression: save() wrote a tissue with an inverted cell (or vertices all but coinciding)
+    that load() then refused. Now each writer either refuses it (naming the reason, writing
+    nothing) or its reader reads back the very tissue."""
+    write, read = WRITERS[writer]
+    t = damage()
+    try:
+        write(tmp_path, t)
+    except tissue.InvalidTissueError as exc:
+        assert "cannot be written" in str(exc) and "to_state" in str(exc)
+        assert not [f for f in tmp_path.iterdir()], "a refused write left a file"
+        return
+    back = read(tmp_path)
+    assert back.to_state() == t.to_state() if writer == "state" else np.array_equal(back.vertices, t.vertices)
+
+
+@pytest.mark.parametrize("writer", list(WRITERS))
+def test_every_file_a_writer_makes_reads_back_to_the_same_tissue(tmp_path, writer):
+    """A periodic tissue with per-cell mechanics, through each writer and its reader."""
+    t = tissue.periodic.hexagonal_periodic(4, 4)
+    t.vertices = t.vertices + 0.37  # cells across the box's edges
+    t.set_cell_parameters(chi=np.linspace(3.6, 3.8, t.n_cells))
+    write, read = WRITERS[writer]
+    write(tmp_path, t)
+    back = read(tmp_path)
+    assert np.array_equal(back.vertices, t.vertices)
+    assert [list(c) for c in back.cells] == [list(c) for c in t.cells]
+    assert np.array_equal(back.areas(), t.areas()) and back.periodic_box() == t.periodic_box()
+    assert np.array_equal(back.cell_parameters()["chi"], t.cell_parameters()["chi"])
+
+
+def test_vtk_of_a_periodic_tissue_draws_each_cell_with_its_own_area(tmp_path):
+    """Regression: export_vtk of a periodic tissue drew its cells from the wrapped positions:
+    polygons spanning the box, areas down to -3 where the field said 1."""
+    import meshio
+
+    t = tissue.periodic.hexagonal_periodic(4, 4)
+    t.vertices = t.vertices + 0.37
+    tissue.io.export_vtk(tmp_path / "p.pvd", t)
+    m = meshio.read(tmp_path / "p_000000.vtu")
+    polys = [poly for block in m.cells for poly in block.data]
+    x, y = m.points[:, 0], m.points[:, 1]
+    drawn = np.array([0.5 * np.sum(x[p] * np.roll(y[p], -1) - np.roll(x[p], -1) * y[p]) for p in polys])
+    assert np.allclose(drawn, t.areas(), rtol=0, atol=1e-12)
+    field = np.concatenate(m.cell_data["area"])
+    assert np.allclose(drawn, field, rtol=0, atol=1e-12)
+    # Every point is an image of the tissue's vertex it names.
+    vertex = m.point_data["vertex"]
+    shift = (m.points[:, :2] - t.vertices[vertex]) / np.array(t.periodic_box())
+    assert np.allclose(shift, np.rint(shift), atol=1e-9)
+
+
 # -- class 7: copies are copies, and objects travel ---------------------------------------------
 
 
@@ -400,3 +495,127 @@ def test_snapshot_every_is_a_count(bad):
     """Regression: snapshot_every=-1 silently kept every step."""
     with pytest.raises(tissue.InvalidParameterError, match="snapshot_every"):
         tissue.periodic_uniaxial(4, 4, snapshot_every=bad)
+
+
+#: Calls that take numbers, each given numpy scalars where Python numbers would do.
+NUMPY_SCALARS = {
+    "hexagonal_strip": lambda: tissue.hexagonal_strip(np.int64(6), np.float32(4)),
+    "VertexModel": lambda: tissue.VertexModel(np.float32(0.16), np.float64(3.7)),
+    "RelaxOptions": lambda: tissue.RelaxOptions(tol=np.float32(1e-6), max_iter=np.int64(100), dt=np.float64(0.01)),
+    "T1Options": lambda: tissue.T1Options(d_t=np.float32(0.1), new_length_factor=np.float64(1.5)),
+    "StretchConfig": lambda: tissue.StretchConfig(length=np.int64(8), step=np.float32(0.01), chi=np.float32(3.7)),
+    "voronoi_tissue": lambda: tissue.voronoi_tissue(np.int64(30), np.float32(2), seed=np.int64(1), lloyd=np.int32(1)),
+    "set_cell_parameters": lambda: tissue.hexagonal_strip(4, 2).set_cell_parameters(chi=np.float32(3.6)),
+    "Tissue.t1": lambda: tissue.hexagonal_strip(4, 2).t1(np.int64(3), np.float64(0.2)),
+}
+
+
+@pytest.mark.parametrize("call", list(NUMPY_SCALARS))
+def test_numpy_scalars_are_taken_wherever_python_numbers_are(call):
+    NUMPY_SCALARS[call]()
+
+
+def test_a_config_of_numpy_scalars_is_plain_python_numbers():
+    """A StretchConfig given numpy scalars holds the Python numbers they stand for once
+    validated, so its summary, checkpoint and resume comparison see plain values."""
+    cfg = tissue.StretchConfig(length=np.int64(8), step=np.float32(0.01), snapshot_stretches=(np.float64(1.2),))
+    cfg = cfg.validate()
+    assert type(cfg.length) is int and type(cfg.step) is float and type(cfg.snapshot_stretches[0]) is float
+    assert cfg.step == float(np.float32(0.01))
+
+
+#: Values that are not numbers where a number belongs, which would once have been taken (a
+#: bool as 0 or 1, a string parsed) or have ended in a bare TypeError.
+NOT_NUMBERS = {
+    "hexagonal_strip bool": lambda: tissue.hexagonal_strip(True, 4),
+    "VertexModel bool": lambda: tissue.VertexModel(True, 3.7),
+    "VertexModel str": lambda: tissue.VertexModel("0.16", 3.7),
+    "VertexModel numpy bool": lambda: tissue.VertexModel(np.bool_(True), 3.7),
+    "RelaxOptions tol str": lambda: tissue.RelaxOptions(tol="1e-7"),
+    "T1Options d_t bool": lambda: tissue.T1Options(d_t=True),
+    "StretchConfig kappa bool": lambda: tissue.StretchConfig(kappa=True).validate(),
+    "StretchConfig step str": lambda: tissue.StretchConfig(step="0.01").validate(),
+    "set_cell_parameters bool": lambda: tissue.hexagonal_strip(4, 2).set_cell_parameters(chi=True),
+    "set_cell_parameters str": lambda: tissue.hexagonal_strip(4, 2).set_cell_parameters(kappa="0.2"),
+    "voronoi seed float": lambda: tissue.voronoi_tissue(30, 2, seed=1.5),
+    "voronoi lloyd bool": lambda: tissue.voronoi_tissue(30, 2, lloyd=True),
+    "voronoi_strip n_cells float": lambda: tissue.disorder.voronoi_strip(30.7, 2),
+    "move_group str": lambda: _scene_with_group().move_group("g", "1", 0),
+}
+
+
+def _scene_with_group() -> tissue.Scene:
+    s = tissue.Scene(tissue.hexagonal_strip(4, 2), KAPPA, CHI)
+    s.set_group("g", [0, 1])
+    return s
+
+
+@pytest.mark.parametrize("call", list(NOT_NUMBERS))
+def test_what_is_not_a_number_is_refused_by_name(call):
+    with pytest.raises(tissue.InvalidParameterError, match="must be"):
+        NOT_NUMBERS[call]()
+
+
+@pytest.mark.parametrize("index", [2**63, 2**64, 2**70])
+def test_an_index_past_64_bits_is_out_of_range_not_non_integer(index):
+    """Regression: a cell index of 2**63 was called "non-integer" (numpy made the list float)."""
+    v = np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]])
+    with pytest.raises(tissue.InvalidTissueError, match=f"{index} out of range"):
+        tissue.Tissue.from_polygons(v, [[0, 1, 2, index]])
+    s = tissue.Scene(tissue.hexagonal_strip(4, 2), KAPPA, CHI)
+    with pytest.raises(tissue.InvalidParameterError, match=f"{index} out of range"):
+        s.set_group("g", [0, index])
+
+
+# -- class 6: messages that point at the cause; analyses that say when they cannot tell -------
+
+
+@pytest.mark.parametrize(
+    ("change", "cause"),
+    [
+        ({"chi": 0.0}, "no stress-free hexagon"),
+        ({"d_t": 2.0}, "born below the T1 threshold"),
+        ({"d_t": 0.7}, "born below the T1 threshold"),
+        ({"new_length_factor": 50.0}, "longer than a cell is wide"),
+    ],
+    ids=["chi 0", "d_t 2", "d_t 0.7", "new_length_factor 50"],
+)
+def test_a_run_the_parameters_doom_names_the_cause_not_a_smaller_dt(change, cause):
+    """Regression: "lower dt" advice where no dt helps (and the CLI had no --dt); chi = 0 ended
+    in a ZeroDivisionError."""
+    r = tissue.uniaxial_stretch(length=8, width=4, step=0.01, max_stretch=1.6, progress=False, **change)
+    stopped = r.summary["stopped"]
+    assert stopped and cause in stopped and "dt" not in stopped.replace("d_t", ""), stopped
+
+
+def test_the_cli_has_the_dt_its_advice_names(cli, tmp_path):
+    rc, err = cli("stretch", *ARGS, "--dt", "0.02", "--out", str(tmp_path / "run"), "--quiet", "--no-figures")
+    assert rc == 0, err
+    assert json.loads((tmp_path / "run" / "summary.json").read_text())["parameters"]["dt"] == 0.02
+
+
+def test_a_first_t1_before_any_load_leaves_lambda_t_unresolved():
+    """Regression: a first T1 in the first loading step gave lambda_T = 1.0 (the unloaded strip's
+    'peak'). Now NaN, with the reason."""
+    curve = {
+        "stretch": np.array([1.0, 1.1, 1.2, 1.3]),
+        "stress": np.array([0.0, 0.02, 0.01, 0.01]),
+        "t1_count": np.array([0, 3, 5, 6]),
+        "rearranged_fraction": np.array([0.0, 0.1, 0.2, 0.3]),
+    }
+    a = tissue.tensile.analyse(curve)
+    assert np.isnan(a["lambda_T"]) and np.isnan(a["s_T"]) and "not resolved" in a["unresolved"]["lambda_T"]
+    curve["t1_count"] = np.array([0, 0, 5, 6])
+    assert tissue.tensile.analyse(curve)["lambda_T"] == 1.1
+
+
+def test_a_strip_that_only_thinned_elastically_has_no_failure_mode():
+    """Regression: a strip two cells wide, with no T1 and no rupture, was called "catastrophic"
+    (its elastic thinning reached the thread width)."""
+    from tissue.disorder.analysis import analyse_curve, failure_mode
+
+    r = tissue.uniaxial_stretch(length=10, width=2, step=0.01, max_stretch=1.3, progress=False)
+    assert r.curve["t1_count"][-1] == 0 and not r.summary["ruptured"]
+    a = analyse_curve(r)
+    assert failure_mode(r) == "none" and a["mode"] == "none" and np.isnan(a["lambda_T"])
+    assert "no T1" in a["unresolved"]

@@ -602,12 +602,13 @@ class Tissue:
 
 def _cell_values(name: str, value: Any, n: int) -> np.ndarray:
     """A number or one value per cell, as a (n,) float array (InvalidParameterError otherwise)."""
-    try:
-        a = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
+    raw = np.asarray(value) if not isinstance(value, (str, bytes)) else None
+    if raw is None or raw.dtype.kind not in "iuf":  # a bool or a string is no value of a cell
         raise InvalidParameterError(
             f"{name} must be a number or one number per cell, got {type(value).__name__}"
-        ) from None
+            + (f" of {raw.dtype}" if raw is not None and raw.ndim else "")
+        )
+    a = raw.astype(np.float64)
     if a.ndim == 0:
         return np.full(n, float(a))
     if a.shape != (n,):

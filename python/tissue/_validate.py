@@ -7,6 +7,7 @@ import difflib
 import functools
 import inspect
 import math
+import numbers
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any, TypeVar
 
@@ -36,31 +37,57 @@ def as_vertices(vertices: Any) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
+_INT64_MAX = np.iinfo(np.int64).max
+
+
+def indices_of(values: Any, describe: str, error: type[Exception] = InvalidParameterError) -> np.ndarray:
+    """A 1-d int64 array of the integer indices ``values``, or ``error`` naming the real
+    problem: not integers (floats, booleans), or an integer too large for any index (a Python
+    int past 2**63 makes numpy's array float or object, which is not a "non-integer")."""
+    try:
+        a = np.asarray(values)
+    except Exception:
+        raise error(f"{describe} is not a list of integer indices") from None
+    if a.ndim != 1:
+        raise error(f"{describe} must be a flat list of integer indices, got shape {a.shape}")
+    if a.size == 0:
+        return a.astype(np.int64)
+    if a.dtype.kind == "u" and int(a.max()) > _INT64_MAX:
+        raise error(f"{describe} has index {int(a.max())} out of range")
+    if a.dtype.kind in "iu":
+        return a.astype(np.int64)
+    items = values if isinstance(values, (list, tuple)) else a.tolist()
+    if all(isinstance(i, (int, np.integer)) and not isinstance(i, (bool, np.bool_)) for i in items):
+        big = next(int(i) for i in items if not -_INT64_MAX <= int(i) <= _INT64_MAX)
+        raise error(f"{describe} has index {big} out of range")
+    kind = "booleans" if a.dtype == bool else f"non-integer indices (dtype {a.dtype})"
+    raise error(f"{describe} has {kind}")
+
+
 def as_cells(cells: Any) -> list[list[int]]:
     """Cells as lists of vertex indices, or InvalidTissueError naming the bad cell."""
     if isinstance(cells, np.ndarray) and cells.ndim == 2:
         cells = list(cells)
     if isinstance(cells, (str, bytes)) or not isinstance(cells, (Sequence, np.ndarray)):
         raise InvalidTissueError(f"cells must be a sequence of vertex-index lists, got {type(cells).__name__}")
-    out = []
-    for c, cell in enumerate(cells):
-        try:
-            a = np.asarray(cell)
-        except Exception:
-            raise InvalidTissueError(f"cell {c} is not a list of vertex indices") from None
-        if a.ndim != 1:
-            raise InvalidTissueError(f"cell {c} must be a flat list of vertex indices, got shape {a.shape}")
-        if a.size and (a.dtype == bool or not np.issubdtype(a.dtype, np.integer)):
-            raise InvalidTissueError(f"cell {c} has non-integer vertex indices (dtype {a.dtype})")
-        out.append([int(i) for i in a])
-    return out
+    return [indices_of(cell, f"cell {c}", InvalidTissueError).tolist() for c, cell in enumerate(cells)]
+
+
+def is_real(value: Any) -> bool:
+    """Whether ``value`` is a real number: a Python or numpy int or float (or a 0-d numeric
+    array), not a bool, a string or a container that float() would also take."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    return isinstance(value, (numbers.Real, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
 
 
 def finite(name: str, value: Any) -> float:
     """A finite float of any sign (a displacement), or InvalidParameterError naming it."""
+    if not is_real(value):
+        raise InvalidParameterError(f"{name} must be a number, got {value!r}")
     try:
         v = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InvalidParameterError(f"{name} must be a number, got {value!r}") from None
     if not math.isfinite(v):
         raise InvalidParameterError(f"{name} must be finite, got {v}")
@@ -95,16 +122,23 @@ def index_list(name: str, values: Any, size: int, what: str) -> list[int]:
     return [index(f"{name} entry", v, size, what) for v in items]
 
 
+def is_int(value: Any) -> bool:
+    """Whether ``value`` is an integer (Python or numpy, or a 0-d integer array), not a bool."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    return isinstance(value, (numbers.Integral, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
 def positive_int(name: str, v: object) -> int:
     """A positive integer (not a bool), or InvalidParameterError naming it."""
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+    if not is_int(v) or v < 1:
         raise InvalidParameterError(f"{name} must be a positive integer, got {v!r}")
     return int(v)
 
 
 def int_at_least(name: str, v: object, minimum: int, even: bool = False) -> int:
     """An integer (not a bool) >= ``minimum``, and even if ``even``; or InvalidParameterError naming it."""
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < minimum or (even and v % 2):
+    if not is_int(v) or v < minimum or (even and v % 2):
         need = f"an {'even ' if even else ''}integer >= {minimum}"
         raise InvalidParameterError(f"{name} must be {need}, got {v!r}")
     return int(v)

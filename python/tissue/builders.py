@@ -56,9 +56,8 @@ def voronoi_tissue(n_cells: int, aspect: float = 1.0, seed: int = 0, lloyd: int 
     if n < 2:
         raise InvalidParameterError("n_cells must be >= 2 for a Voronoi tissue")
     aspect = check_parameter("aspect", aspect, positive=True, allow_zero=False)
-    lloyd = int(lloyd)
-    if lloyd < 0:
-        raise InvalidParameterError(f"lloyd must be >= 0, got {lloyd}")
+    lloyd = int_at_least("lloyd", lloyd, 0)
+    seed = int_at_least("seed", seed, 0)
     width = float(np.sqrt(n / aspect))
     length = aspect * width
     rng = np.random.default_rng(seed)

@@ -64,6 +64,9 @@ def _stretch_parser(sub) -> None:
     p.add_argument("--tol", type=float, default=d.tol, help="convergence: max |F| over free vertices")
     p.add_argument("--max-iter", type=int, default=d.max_iter, help="solver iteration limit per relaxation")
     p.add_argument(
+        "--dt", type=float, default=d.dt, help="FIRE's (and forward Euler's) time step (default: the solver's own)"
+    )
+    p.add_argument(
         "--grip",
         choices=GRIPS,
         default=d.grip,
@@ -415,6 +418,7 @@ def run_stretch(args: argparse.Namespace) -> int:
             path_tol=args.path_tol,
             rate=args.rate,
             max_iter=args.max_iter,
+            dt=args.dt,
             grip=args.grip,
             t1_mode=args.t1_mode,
             new_length_factor=args.new_length_factor,

@@ -14,7 +14,7 @@ import numpy as np
 
 from . import _core
 from ._tissue import Tissue
-from ._validate import check_keywords, finite, index
+from ._validate import check_keywords, finite, index, indices_of
 from .errors import InvalidParameterError, busy_aware
 from .params import (
     SOLVERS,
@@ -157,9 +157,7 @@ class Scene:
         name = _group_name(name)
         if np.ma.is_masked(vertices):
             raise InvalidParameterError(f"group {name!r} is a masked array with masked entries; give plain indices")
-        idx = np.asarray(vertices)
-        if idx.ndim != 1 or (idx.size and not np.issubdtype(idx.dtype, np.integer)):
-            raise InvalidParameterError(f"group {name!r} must be a 1-d array of vertex indices")
+        idx = indices_of(vertices, f"group {name!r}")
         if idx.size and idx.min() < 0:
             raise InvalidParameterError(f"group {name!r} has a negative vertex index {idx.min()}")
         if idx.size and idx.max() >= self.tissue.n_vertices:

@@ -7,10 +7,13 @@ can read a run's parameters back.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
-from ._validate import positive_int
+import numpy as np
+
+from ._validate import is_real, positive_int
 from .errors import InvalidParameterError
 from .grips import GRIPS
 from .params import (
@@ -113,18 +116,14 @@ class StretchConfig:
 
         def positive(name: str) -> None:
             v = getattr(self, name)
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
+            if not is_real(v) or not math.isfinite(v) or v <= 0:
                 raise InvalidParameterError(f"{name.replace('_', '-')} must be a finite number > 0, got {v!r}")
 
         for name in ("length", "width", "step"):
             positive(name)
         if self.step >= 0.2:
             raise InvalidParameterError(f"step is the displacement per step as a fraction of L; {self.step} is >= 0.2")
-        if not (
-            isinstance(self.max_stretch, (int, float))
-            and math.isfinite(self.max_stretch)
-            and self.max_stretch > 1 + self.step
-        ):
+        if not (is_real(self.max_stretch) and math.isfinite(self.max_stretch) and self.max_stretch > 1 + self.step):
             raise InvalidParameterError(f"max-stretch must exceed 1 + step = {1 + self.step}, got {self.max_stretch!r}")
         steps = (self.max_stretch - 1.0) / self.step
         if 1.0 + self.step == 1.0 or not math.isfinite(steps) or steps > MAX_STEPS:
@@ -165,9 +164,29 @@ class StretchConfig:
             raise InvalidParameterError(f"stability must be True or False, got {self.stability!r}")
         if any(not math.isfinite(s) or s < 1 for s in self.snapshot_stretches):
             raise InvalidParameterError(f"snapshot stretches must be >= 1, got {self.snapshot_stretches}")
+        for name in ("kappa", "chi", "d_t", "tol", "new_length_factor", "dt"):
+            v = getattr(self, name)
+            if not (v is None and name == "dt") and not is_real(v):
+                # The engine would take a bool as 0 or 1 and a numpy array of one value as it.
+                raise InvalidParameterError(f"{name.replace('_', '-')} must be a number, got {v!r}")
         for build in (lambda: self.model, lambda: self.relax_options, lambda: self.t1_options):
             try:
                 build()
             except TypeError as exc:  # a value of the wrong type, e.g. a string for kappa
                 raise InvalidParameterError(str(exc)) from None
-        return self
+        return self._plain()
+
+    def _plain(self) -> StretchConfig:
+        """This config with numpy scalars (np.float32(0.16), np.int64(30), ...) as the Python
+        numbers they stand for, so that summaries, checkpoints and resume comparisons see plain
+        values; ``self`` when there are none."""
+        plain = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, (np.integer, np.floating)):
+                plain[f.name] = v.item()
+            elif isinstance(v, tuple) and any(isinstance(x, (np.integer, np.floating)) for x in v):
+                plain[f.name] = tuple(float(x) for x in v)
+        if isinstance(self.max_iter, (np.integer,)):
+            plain["max_iter"] = int(self.max_iter)
+        return dataclasses.replace(self, **plain) if plain else self

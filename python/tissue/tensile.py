@@ -33,6 +33,7 @@ import math
 import multiprocessing
 import os
 import platform
+import re
 import signal
 import sys
 import threading
@@ -62,13 +63,14 @@ from .errors import (
     TheoryError,
     TissueError,
     TissueWarning,
+    TopologyError,
 )
 from .grips import GRIP_DEPTH, GRIPS, MAX_GRIP_STEPS, grip_coverage, grip_vertices, relax_in_grips
 from .io import checkpoints
 from .io.atomic import check_writable, file_lock, folder_lock
 from .io.run_folder import FRAME_SOURCES, FrameWriter, StretchResult, load_frames, load_run, load_run_config
 from .measure import cell_length, centroids, local_stretch, width_profile
-from .params import PAPER_CHI
+from .params import D_T, PAPER_CHI
 from .scene import Scene
 from .stretch_config import PREDICTORS, T1_KINDS, StretchConfig
 
@@ -408,6 +410,7 @@ class _Run:
             # two columns of vertices, stay flat (to 2e-4).
             try:
                 t.relax(cfg.model, options=relax)
+                _check_not_collapsed(t)
             except TissueError as exc:
                 # A run that stops before its first loading step is a stopped run like any
                 # other (summary["stopped"], exit 1); its tissue is the strip as built. The
@@ -426,6 +429,7 @@ class _Run:
             try:
                 held = relax_in_grips(t, cfg.model, left, right, relax, t1=cfg.t1_options)
                 left, right = held.group("left"), held.group("right")
+                _check_not_collapsed(t)
             except TissueError as exc:
                 self.start_error = f"{type(exc).__name__} at step 0 (relaxing the tissue in its grips): {exc}"
                 t = tissue.copy()
@@ -728,28 +732,92 @@ _FOLD_ADVICE = "; a smaller loading step or a more regular tissue may avoid it"
 
 def physical_cause(cfg: StretchConfig) -> str | None:
     """Why a tensile test of the hexagonal strip with these parameters cannot stretch as a
-    solid, where the theory says (else None): chi >= chi*, the perimeter of the unit-area regular
-    hexagon (docs/theory.md, Eq 8)."""
-    if cfg.chi < theory.CHI_STAR:
-        return None
-    return (
-        f"chi = {cfg.chi:g} >= chi* = {theory.CHI_STAR:.4f}: the hexagons' preferred perimeter is at least "
-        "that of the regular hexagon of unit area, so the stress-free lattice has zero or negative uniaxial "
-        "modulus and the strip has no elastic branch to stretch along (`tissue theory --chi "
-        f"{cfg.chi:g}` says the same); the paper's ordered strips take chi = {PAPER_CHI:g} < chi*"
-    )
+    solid, where the theory says (else None), checked in this order:
+
+    - no stress-free hexagon (Eqs 8-9 have no positive root: at chi = 0 the line tension
+      collapses every cell to a point);
+    - chi >= chi*, the perimeter of the unit-area regular hexagon (Eq 8): no elastic branch;
+    - d_t at least the stress-free hexagon's edge d_I (Eq 9): every edge is born below the T1
+      threshold, so transitions run before any load;
+    - a T1's new edge (new_length_factor d_t) at least two such edges long: it cannot fit."""
+    try:
+        geometry = theory.stress_free_geometry(cfg.kappa, cfg.chi)
+    except TheoryError:
+        return (
+            f"kappa = {cfg.kappa:g}, chi = {cfg.chi:g} have no stress-free hexagon (Eqs 8-9): the cells' line "
+            "tension outweighs their area stiffness and collapses them, so there is no solid to stretch; "
+            f"the paper's strips take chi = {PAPER_CHI:g}"
+        )
+    if cfg.chi >= theory.CHI_STAR:
+        return (
+            f"chi = {cfg.chi:g} >= chi* = {theory.CHI_STAR:.4f}: the hexagons' preferred perimeter is at least "
+            "that of the regular hexagon of unit area, so the stress-free lattice has zero or negative uniaxial "
+            "modulus and the strip has no elastic branch to stretch along (`tissue theory --chi "
+            f"{cfg.chi:g}` says the same); the paper's ordered strips take chi = {PAPER_CHI:g} < chi*"
+        )
+    if cfg.d_t >= geometry["d_I"]:
+        return (
+            f"d_t = {cfg.d_t:g} is at least the edge of the stress-free hexagon, d_I = {geometry['d_I']:.4f} "
+            f"(Eq 9, at chi = {cfg.chi:g}): every edge of the lattice is born below the T1 threshold, so "
+            f"transitions run before any load; the paper's d_T is {D_T:g}"
+        )
+    if cfg.new_length_factor * cfg.d_t >= 2.0 * geometry["d_I"]:
+        return _LONG_NEW_EDGE.format(cfg=cfg, new=cfg.new_length_factor * cfg.d_t, width=2.0 * geometry["d_I"])
+    return None
+
+
+#: A relaxed cell this much smaller than A0 has collapsed: no solid is left to load.
+COLLAPSED_AREA = 1e-6
+
+
+def _check_not_collapsed(t: Tissue) -> None:
+    """NumericalError if the relaxed, unloaded tissue has a collapsed cell (area below
+    :data:`COLLAPSED_AREA`): a state the energy allows (zero area and perimeter, when the
+    line tension wins) but in which no strip is left to stretch."""
+    areas = t.areas()
+    small = int(np.argmin(areas))
+    if areas[small] < COLLAPSED_AREA:
+        raise NumericalError(
+            f"the unloaded tissue relaxed to collapsed cells ({int((areas < COLLAPSED_AREA).sum())} of {t.n_cells} "
+            f"below {COLLAPSED_AREA:g} A0; cell {small} has area {areas[small]:.3g})"
+        )
+
+
+#: A T1's new edge (new_length_factor d_t) longer than a cell is wide cannot fit in the lattice.
+_LONG_NEW_EDGE = (
+    "new_length_factor x d_t = {new:g} is longer than a cell is wide ({width:.3f}, two stress-free hexagon edges): "
+    "the edge a T1 creates does not fit between its cells, which fold over it (new_length_factor "
+    "{cfg.new_length_factor:g}, d_t {cfg.d_t:g}; the default new edge is 1.5 d_t = 0.15, docs/topology.md)"
+)
+
+#: The engine's remedies (rust/tissue-core/src/solvers/run.rs, check_state), which a known
+#: physical cause replaces: no step or dt cures one.
+_ENGINE_REMEDY = re.compile(r"; the (step|state) may be [^;]*?, or the load too abrupt")
 
 
 def with_cause(exc: TissueError, cfg: StretchConfig, hexagonal: bool = True) -> TissueError:
-    """``exc`` (a solver or numerical error of a tensile test), its message led by the physical
-    cause (:func:`physical_cause`) when there is one and the tissue is the hexagonal strip; the
-    same exception type, with the same attributes."""
-    cause = physical_cause(cfg) if hexagonal else None
-    if cause is None or not isinstance(exc, (NumericalError, ConvergenceError)):
+    """``exc`` (a solver, numerical or topology error of a tensile test), its message led by
+    the physical cause when there is one (:func:`physical_cause` for the hexagonal strip; a
+    too long new T1 edge for any tissue) and the engine's remedies (a smaller step, dt) left
+    out; the same exception type, with the same attributes."""
+    if not isinstance(exc, (NumericalError, ConvergenceError, TopologyError)):
+        return exc
+    if hexagonal:
+        cause = physical_cause(cfg)
+    elif cfg.new_length_factor * cfg.d_t >= 2.0 * _MEAN_HEXAGON_EDGE:
+        cause = _LONG_NEW_EDGE.format(cfg=cfg, new=cfg.new_length_factor * cfg.d_t, width=2.0 * _MEAN_HEXAGON_EDGE)
+    else:
+        cause = None
+    if cause is None:
         return exc
     new = copy.copy(exc)
-    new.args = (f"{cause}. The engine: {str(exc).replace(_FOLD_ADVICE, '')}",)
+    engine = _ENGINE_REMEDY.sub("", str(exc).replace(_FOLD_ADVICE, ""))
+    new.args = (f"{cause}. The engine: {engine}",)
     return new
+
+
+#: The edge of the regular hexagon of unit area (sqrt(A0)): a tissue's typical edge whatever its mechanics.
+_MEAN_HEXAGON_EDGE = math.sqrt(2.0 / (3.0 * math.sqrt(3.0)))
 
 
 # --------------------------------------------------------------------------- the gauge
@@ -946,6 +1014,15 @@ def analyse(curve: dict[str, np.ndarray], ruptured: bool = False) -> dict[str, A
         return out
     i_t = int(first[0])
     i_peak = int(np.argmax(s[:i_t])) if i_t > 0 else 0
+    if i_peak == 0:
+        # The first T1s came in the initial relaxation or the first loading step: the peak
+        # before them is the unloaded strip, which says nothing of the bifurcation.
+        out.update(lambda_T=float("nan"), s_T=float("nan"), s_star=float("nan"), stages={})
+        out["unresolved"] = {
+            "lambda_T": f"the first T1s came by stretch {float(lam[i_t]):.4g} (loading step {i_t}), before any "
+            "loaded state: the bifurcation is not resolved; take a smaller step (or a larger d_t is the cause)"
+        }
+        return out
     out["lambda_T"], out["s_T"] = float(lam[i_peak]), float(s[i_peak])
     stages = {"elastic": [1.0, float(lam[i_peak])]}
     spans = np.flatnonzero(frac >= 0.9)

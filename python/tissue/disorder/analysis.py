@@ -260,15 +260,25 @@ def analyse_curve(result: Any) -> dict[str, Any]:
     """The curve-only numbers: lambda_T, s_T (:func:`bifurcation`), lambda_thread
     (:func:`thread_stretch`), lambda_end (rupture or the last stretch), s_star
     (:func:`propagation_stress` up to the thread or the end), failure_stretch (rupture, NaN if
-    none), mode. Stresses are on the area-equivalent width (:func:`nominal_stress`)."""
+    none), mode, and ``unresolved``: why lambda_T is NaN where the run cannot say ("" else).
+    Stresses are on the area-equivalent width (:func:`nominal_stress`)."""
     c = dict(result.curve)
     c["stress"] = nominal_stress(result)
     lam_thread = thread_stretch(c, cell_width(result.initial))
-    _, lam_T, s_T = bifurcation(c, until=lam_thread if math.isfinite(lam_thread) else math.inf)
+    i_T, lam_T, s_T = bifurcation(c, until=lam_thread if math.isfinite(lam_thread) else math.inf)
     ruptured = bool(result.summary.get("ruptured", False))
     lam_end = float(c["stretch"][-1]) if len(c["stretch"]) else math.nan
+    unresolved = ""
+    t1 = np.asarray(c.get("t1_count", ()))
+    if not ruptured and not (len(t1) and t1[-1] > 0) and not _drops(c, i_T):
+        # No transition, no load drop, no rupture: the strip only thinned elastically (a strip a
+        # few cells wide reaches the thread width that way). Nothing necked.
+        unresolved = (
+            "lambda_T: no T1 transition, no load drop and no rupture: the strip stretched elastically to the end"
+        )
+        lam_T = s_T = lam_thread = math.nan
     end = lam_thread if math.isfinite(lam_thread) else lam_end
-    return {
+    out = {
         "lambda_T": lam_T,
         "s_T": s_T,
         "lambda_thread": lam_thread,
@@ -276,7 +286,15 @@ def analyse_curve(result: Any) -> dict[str, Any]:
         "s_star": propagation_stress(c, lam_T, end),
         "failure_stretch": float(result.summary.get("failure_stretch", math.nan)) if ruptured else math.nan,
         "mode": classify_failure(lam_T, lam_thread, lam_end, ruptured),
+        "unresolved": unresolved,
     }
+    return out
+
+
+def _drops(curve: Mapping[str, np.ndarray], i: int, drop: float = BIFURCATION_DROP) -> bool:
+    """Whether the stress falls more than ``drop`` below its value at index ``i`` later on."""
+    s = np.asarray(curve["stress"], float)
+    return 0 <= i < len(s) - 1 and bool((s[i + 1 :] < (1.0 - drop) * s[i]).any())
 
 
 def analyse(result: Any, site: float | None = None) -> dict[str, Any]:

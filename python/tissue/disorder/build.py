@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from .._tissue import Tissue
+from .._validate import int_at_least
 from ..builders import voronoi_tissue
 from ..errors import ConvergenceError, InvalidParameterError, NumericalError, TopologyError
 from ..grips import relax_in_grips
@@ -74,11 +75,11 @@ def voronoi_strip(
     "" if it did not), ``cells_removed`` (merged into a neighbour) and ``edges_removed`` before
     the relaxation (0 and 0: the tessellation is relaxed as it is), ``n_cells`` (``n_cells``
     less ``cells_removed``) and the relaxation's transitions by kind (``transitions``)."""
+    if not isinstance(relax, (bool, np.bool_)):
+        raise InvalidParameterError(f"relax must be True or False, got {relax!r}")
     if not relax:
         return voronoi_tissue(n_cells, aspect, seed=seed, lloyd=lloyd)
-    n = int(n_cells)
-    if n < 2:
-        raise InvalidParameterError(f"n_cells must be >= 2, got {n_cells!r}")
+    n = int_at_least("n_cells", n_cells, 2)
     model = vertex_model(kappa, chi)
     raw = voronoi_tissue(n, aspect, seed=seed, lloyd=lloyd)
     errors: list[str] = []

@@ -87,8 +87,11 @@ def _meta_json(meta: Mapping | None) -> str | None:
         raise InvalidParameterError(f"meta could not be written as JSON: {exc}") from None
 
 
-def _snapshot_fields(tissue: Tissue, cell_stress: Any, rearranged: Any, where: str = "") -> dict[str, np.ndarray]:
-    """The array fields of one snapshot, checked against the tissue."""
+def _snapshot_fields(
+    tissue: Tissue, cell_stress: Any, rearranged: Any, where: str = "", readable: bool = True
+) -> dict[str, np.ndarray]:
+    """The array fields of one snapshot, checked against the tissue, and (``readable``) that
+    :func:`load` would read them back."""
     if not isinstance(tissue, Tissue):
         raise InvalidParameterError(f"{where}tissue must be a tissue.Tissue, got {type(tissue).__name__}")
     offsets, flat = tissue.cells_csr()
@@ -116,7 +119,24 @@ def _snapshot_fields(tissue: Tissue, cell_stress: Any, rearranged: Any, where: s
         out["rearranged"] = r.astype(bool)
     for name, values in tissue.own_cell_parameters().items():
         out[f"cell_{name}"] = values
+    if readable:
+        _check_readable(where, out)
     return out
+
+
+def _check_readable(where: str, fields: Mapping[str, np.ndarray]) -> None:
+    """Refuse to write what :func:`load` would refuse: the reader's own validation
+    (:func:`_build`) run on the fields about to be written, so that every file a writer makes
+    reads back. A tissue the engine holds can be invalid as a snapshot (vertices moved by hand
+    until a cell inverts, cells overlapping); its exact state, valid or not, is
+    :meth:`Tissue.to_state` (or pickle)."""
+    try:
+        _build("the snapshot", fields)
+    except InvalidTissueError as exc:
+        raise InvalidTissueError(
+            f"{where}this tissue cannot be written as a snapshot, because reading it back would fail: "
+            f"{str(exc).removeprefix('the snapshot: ')}; Tissue.to_state() or pickle keeps any state, valid or not"
+        ) from None
 
 
 def _event_columns(events: Mapping | None) -> dict[str, np.ndarray] | None:

@@ -36,9 +36,22 @@ def vtk_mesh(tissue: Tissue, cell_stress: np.ndarray | None = None, rearranged: 
     the tissue's cell order; cell_data ``area``, ``perimeter``, ``side_count`` and, if given,
     ``sigma_xx``, ``sigma_xy``, ``sigma_yy`` and ``rearranged`` (uint8); and, for a tissue
     whose cells have their own mechanics, ``area_stiffness``, ``area0``, ``kappa`` and ``chi``
-    (the first two 1 where a cell takes the model's, the last two NaN there)."""
-    fields = _snapshot_fields(tissue, cell_stress, rearranged)
+    (the first two 1 where a cell takes the model's, the last two NaN there). A periodic
+    tissue's cells are drawn unwrapped, one point per vertex image they use (point_data
+    ``vertex``: the tissue's vertex of each point), so each polygon has the cell's own area."""
+    fields = _snapshot_fields(tissue, cell_stress, rearranged, readable=False)
     v, off, flat = fields["vertices"], fields["cell_offsets"], fields["cell_vertices"]
+    point_data = {}
+    if "corner_images" in fields:
+        # A periodic tissue: a cell drawn from the stored (wrapped) positions would span the box.
+        # Each cell is drawn from its unwrapped corners instead; one point per (vertex, image)
+        # pair, so cells that meet in one image share their points. point_data["vertex"] names
+        # the tissue's vertex of each point.
+        pairs = np.column_stack([flat, fields["corner_images"]])
+        unique, flat = np.unique(pairs, axis=0, return_inverse=True)
+        flat = flat.reshape(-1)
+        v = v[unique[:, 0]] + unique[:, 1:] * fields["periodic_box"]
+        point_data["vertex"] = unique[:, 0].astype(np.int64)
     points = np.column_stack([v, np.zeros(len(v))])
     sides = np.diff(off)
     # Runs of equal side count: meshio wants equal-size blocks and reads runs back the same way.
@@ -61,7 +74,7 @@ def vtk_mesh(tissue: Tissue, cell_stress: np.ndarray | None = None, rearranged: 
     if tissue.own_cell_parameters():
         per_cell.update(tissue.cell_parameters())
     cell_data = {name: [np.ascontiguousarray(arr[a:b]) for a, b in zip(starts, ends)] for name, arr in per_cell.items()}
-    return meshio.Mesh(points, blocks, cell_data=cell_data)
+    return meshio.Mesh(points, blocks, point_data=point_data, cell_data=cell_data)
 
 
 def export_vtk(path: str | os.PathLike, frames: Any) -> Path:

@@ -3,7 +3,7 @@
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray2};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyTuple};
+use pyo3::types::{PyBool, PyDict, PyString, PyTuple};
 use pyo3::IntoPyObjectExt;
 
 use tissue_core::scene::Event;
@@ -98,6 +98,31 @@ pub fn count_arg(name: &str, v: &Bound<'_, PyAny>) -> Result<usize, CoreError> {
     }
     let n: i64 = v.extract().map_err(|_| bad())?;
     count(name, n)
+}
+
+/// A real-number argument (a parameter of the model, a tolerance, a length) to `f64`: a
+/// Python or numpy int or float; a bool, a string or anything else is refused with the
+/// parameter's name rather than taken as 0 or 1 or left to a bare TypeError.
+pub fn real_arg(name: &str, v: &Bound<'_, PyAny>) -> Result<f64, CoreError> {
+    let shown = v
+        .repr()
+        .map(|r| r.to_string())
+        .unwrap_or_else(|_| "?".into());
+    let bad = || CoreError::InvalidParameter(format!("{name} must be a number, got {shown}"));
+    // numpy's bool_ is no PyBool but is not a number either.
+    let numpy_bool = v
+        .get_type()
+        .name()
+        .is_ok_and(|n| n.to_string() == "bool" || n.to_string() == "bool_");
+    if v.is_instance_of::<PyBool>() || numpy_bool || v.is_instance_of::<PyString>() {
+        return Err(bad());
+    }
+    v.extract::<f64>().map_err(|_| bad())
+}
+
+/// An optional [`real_arg`].
+pub fn real_opt(name: &str, v: Option<&Bound<'_, PyAny>>) -> Result<Option<f64>, CoreError> {
+    v.map(|v| real_arg(name, v)).transpose()
 }
 
 /// A Python integer count to `usize`, refusing negatives with the parameter's name.

@@ -6,7 +6,7 @@
 use pyo3::prelude::*;
 use pyo3::types::PyType;
 
-use crate::convert::{count_arg, repr};
+use crate::convert::{count_arg, real_arg, real_opt, repr};
 use crate::errors::guard;
 use tissue_core::periodic_uniaxial::BoxOptions;
 use tissue_core::scene::{T1Mode, T1Options};
@@ -22,8 +22,9 @@ pub struct PyVertexModel {
 #[pymethods]
 impl PyVertexModel {
     #[new]
-    fn new(kappa: f64, chi: f64) -> PyResult<Self> {
-        guard(|| VertexModel::new(kappa, chi)).map(|inner| Self { inner })
+    fn new(kappa: Bound<'_, PyAny>, chi: Bound<'_, PyAny>) -> PyResult<Self> {
+        guard(|| VertexModel::new(real_arg("kappa", &kappa)?, real_arg("chi", &chi)?))
+            .map(|inner| Self { inner })
     }
 
     #[getter]
@@ -67,15 +68,22 @@ impl PyRelaxOptions {
     #[pyo3(signature = (solver=None, tol=None, max_iter=None, dt=None, path_tol=None, duration=None))]
     fn new(
         solver: Option<&str>,
-        tol: Option<f64>,
+        tol: Option<Bound<'_, PyAny>>,
         max_iter: Option<Bound<'_, PyAny>>,
-        dt: Option<f64>,
-        path_tol: Option<f64>,
-        duration: Option<f64>,
+        dt: Option<Bound<'_, PyAny>>,
+        path_tol: Option<Bound<'_, PyAny>>,
+        duration: Option<Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         guard(|| {
             let max_iter = max_iter.map(|n| count_arg("max_iter", &n)).transpose()?;
-            RelaxOptions::from_parts(solver, tol, max_iter, dt, path_tol, duration)
+            RelaxOptions::from_parts(
+                solver,
+                real_opt("tol", tol.as_ref())?,
+                max_iter,
+                real_opt("dt", dt.as_ref())?,
+                real_opt("path_tol", path_tol.as_ref())?,
+                real_opt("duration", duration.as_ref())?,
+            )
         })
         .map(|inner| Self { inner })
     }
@@ -152,17 +160,19 @@ impl PyT1Options {
     #[new]
     #[pyo3(signature = (d_t=None, new_length_factor=None, mode=None, max_per_solve=None, collapse_fraction=None))]
     fn new(
-        d_t: Option<f64>,
-        new_length_factor: Option<f64>,
+        d_t: Option<Bound<'_, PyAny>>,
+        new_length_factor: Option<Bound<'_, PyAny>>,
         mode: Option<&str>,
         max_per_solve: Option<Bound<'_, PyAny>>,
-        collapse_fraction: Option<f64>,
+        collapse_fraction: Option<Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         guard(|| {
             let d = T1Options::default();
+            let collapse_fraction = real_opt("collapse_fraction", collapse_fraction.as_ref())?;
             let o = T1Options {
-                d_t: d_t.unwrap_or(d.d_t),
-                new_length_factor: new_length_factor.unwrap_or(d.new_length_factor),
+                d_t: real_opt("d_t", d_t.as_ref())?.unwrap_or(d.d_t),
+                new_length_factor: real_opt("new_length_factor", new_length_factor.as_ref())?
+                    .unwrap_or(d.new_length_factor),
                 mode: mode.map(T1Mode::from_name).transpose()?.unwrap_or(d.mode),
                 max_per_solve: max_per_solve
                     .map(|n| count_arg("max_per_solve", &n))
@@ -237,15 +247,16 @@ impl PyBoxOptions {
     #[new]
     #[pyo3(signature = (stress_tol=None, max_iter=None, max_rel_step=None, one_t1_per_box=None))]
     fn new(
-        stress_tol: Option<f64>,
+        stress_tol: Option<Bound<'_, PyAny>>,
         max_iter: Option<Bound<'_, PyAny>>,
-        max_rel_step: Option<f64>,
+        max_rel_step: Option<Bound<'_, PyAny>>,
         one_t1_per_box: Option<bool>,
     ) -> PyResult<Self> {
         guard(|| {
             let d = BoxOptions::default();
+            let max_rel_step = real_opt("max_rel_step", max_rel_step.as_ref())?;
             let o = BoxOptions {
-                stress_tol: stress_tol.unwrap_or(d.stress_tol),
+                stress_tol: real_opt("stress_tol", stress_tol.as_ref())?.unwrap_or(d.stress_tol),
                 max_iter: max_iter
                     .map(|n| count_arg("max_iter", &n))
                     .transpose()?

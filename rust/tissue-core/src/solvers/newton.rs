@@ -158,10 +158,7 @@ impl Newton {
         let moved = self.iterate(mesh, pos, f, mask, e0, model, max_step, min_shift);
         self.stalls = if moved == 0.0 { self.stalls + 1 } else { 0 };
         if self.stalls >= MAX_STALLS {
-            return Err(format!(
-                "; Newton found no step that lowers the energy {MAX_STALLS} times in a row: \
-                 the residual is at round-off for this tissue (raise tol)"
-            ));
+            return Err(stall_verdict(mesh, pos, f));
         }
         Ok(moved)
     }
@@ -414,4 +411,32 @@ impl Drop for Newton {
             CACHED.with(|c| *c.borrow_mut() = Some(s));
         }
     }
+}
+
+/// Forces below this (K_A A0^(3/2)) are at the round-off floor of a tissue's energy: a
+/// stall there means tol asks for more than doubles hold.
+const ROUND_OFF_FORCE: f64 = 1e-8;
+
+/// Why Newton stalled: at round-off (raise tol), or, with forces far above it, a state whose
+/// energy is not smooth where it stands (the shortest edge named: a zero-length edge makes
+/// the edge's direction, and so its force, undefined).
+fn stall_verdict(mesh: &Mesh, pos: &[Vec2], f: &[Vec2]) -> String {
+    let residual = f.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    if residual <= ROUND_OFF_FORCE {
+        return format!(
+            "; Newton found no step that lowers the energy {MAX_STALLS} times in a row at max |F| = \
+             {residual:.1e}: the residual is at round-off for this tissue (raise tol)"
+        );
+    }
+    let (edge, length) = (0..mesh.edges.len())
+        .map(|e| (e, mesh.edge_vector(e, pos).norm()))
+        .fold((0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
+    format!(
+        "; Newton found no step that lowers the energy {MAX_STALLS} times in a row at max |F| = \
+         {residual:.1e}, far above round-off: the energy is not smooth where the tissue stands \
+         (its shortest edge, from vertex {} to {}, has length {length:.1e}; an edge near zero length has no \
+         direction); transform it (a T1, t1 on) or relax with FIRE",
+        mesh.edges[edge][0],
+        mesh.edges[edge][1]
+    )
 }

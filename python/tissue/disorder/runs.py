@@ -150,6 +150,7 @@ def ensemble(
         positive_int("n_samples", n_samples)
         int_at_least("first_seed", first_seed, 0)
         seeds = range(int(first_seed), int(first_seed) + int(n_samples))
+    seeds = [int_at_least("seed", s, 0) for s in seeds]
     # Every argument checked before any sample runs: a bad one would fail every sample alike.
     int_at_least("n_cells", n_cells, 2)
     int_at_least("lloyd", lloyd, 0)

@@ -440,3 +440,31 @@ fn stall_verdict(mesh: &Mesh, pos: &[Vec2], f: &[Vec2]) -> String {
         mesh.edges[edge][1]
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::builders::hexagonal_patch;
+
+    /// "At round-off" only where the forces are: a stall at max |F| = 4e-3 beside a short edge
+    /// names the edge instead (it once said "round-off" there too).
+    #[test]
+    fn a_stall_says_round_off_only_at_round_off() {
+        let t = hexagonal_patch(3, 3).unwrap();
+        let mesh = t.mesh().clone();
+        let mut pos = t.positions();
+        let [a, b] = mesh.edges[4];
+        pos[b as usize] = pos[a as usize] + Vec2::new(1e-12, 0.0);
+        let small = vec![Vec2::new(1e-10, 0.0); pos.len()];
+        let large = vec![Vec2::new(4e-3, 0.0); pos.len()];
+        let quiet = stall_verdict(&mesh, &pos, &small);
+        assert!(quiet.contains("at round-off"), "{quiet}");
+        let loud = stall_verdict(&mesh, &pos, &large);
+        assert!(
+            !loud.contains("at round-off") && loud.contains("far above round-off"),
+            "{loud}"
+        );
+        assert!(loud.contains(&format!("from vertex {a} to {b}")), "{loud}");
+        assert!(loud.contains("1.0e-12"), "{loud}");
+    }
+}

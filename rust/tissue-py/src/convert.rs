@@ -113,7 +113,7 @@ pub fn real_arg(name: &str, v: &Bound<'_, PyAny>) -> Result<f64, CoreError> {
     let numpy_bool = v
         .get_type()
         .name()
-        .is_ok_and(|n| n.to_string() == "bool" || n.to_string() == "bool_");
+        .is_ok_and(|n| n == "bool" || n == "bool_");
     if v.is_instance_of::<PyBool>() || numpy_bool || v.is_instance_of::<PyString>() {
         return Err(bad());
     }

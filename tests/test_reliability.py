@@ -166,13 +166,15 @@ def test_a_users_exception_in_a_run_keeps_the_checkpoint(tmp_path):
 def test_sigterm_and_sighup_end_a_run_as_ctrl_c_does(tmp_path, sig):
     """Regression: SIGTERM / SIGHUP exited 143 / 129 with no checkpoint and no partial results."""
     out = tmp_path / "run"
-    # Long enough (2,000 steps) that a loaded machine cannot finish it before the signal.
-    cmd = [sys.executable, "-m", "tissue", "stretch", *ARGS, "--step", "0.0005", "--max-stretch", "2.0"]
+    cmd = [sys.executable, "-m", "tissue", "stretch", *ARGS, "--step", "0.002", "--max-stretch", "2.0"]
     proc = subprocess.Popen(
         [*cmd, "--checkpoint-every", "0", "--no-figures", "--quiet", "--out", str(out)],
         env=ENV,
         stderr=subprocess.PIPE,
         text=True,
+        # The run handles a signal left at its default; under nohup (or a shell that ignores
+        # SIGHUP) the child would inherit SIG_IGN and, by design, keep running.
+        preexec_fn=lambda: signal.signal(sig, signal.SIG_DFL),
     )
     deadline = time.monotonic() + 120
     while not (out / "checkpoint.npz").exists() and time.monotonic() < deadline and proc.poll() is None:

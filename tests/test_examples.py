@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from tissue import sweep
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -66,6 +68,25 @@ def test_heterogeneity_quick(tmp_path):
     assert json.loads((res / "inclusion-quick.json").read_text())["runs"][0]["disc_cells"] > 0
     for name in ("dogbone", "stripe", "notch"):
         assert (tmp_path / "figures" / f"heterogeneity_{name}.png").stat().st_size > 10_000
+
+
+def test_mechanical_disorder_quick(tmp_path):
+    """Issue #23's mechanical-disorder ensembles, two tiny draws per point, through the sweep
+    runner: journalled, and run again nothing is computed twice (resumed from the journal)."""
+    run("mechanical_disorder.py", "--quick", "--out", str(tmp_path))
+    res = tmp_path / "results" / "mechanical_disorder-quick"
+    summary = json.loads((res / "summary.json").read_text())
+    for name in ("ordered", "voronoi"):
+        rows = summary[name]
+        assert [r["chi_spread"] for r in rows] == [0.0, 0.1]
+        assert all(r["failed"] == 0 and r["s_T"][0] > 0 for r in rows)
+        assert rows[1]["chi_spread_drawn"][0] == pytest.approx(0.1, rel=0.5)
+    table = sweep.read_csv(res / "voronoi.csv")
+    assert {"gauge_s_T", "first_t1_in_gauge", "cell_seed"} <= set(table.columns)
+    before = (res / "voronoi.csv").read_bytes()
+    run("mechanical_disorder.py", "--quick", "--out", str(tmp_path))
+    assert (res / "voronoi.csv").read_bytes() == before
+    assert (tmp_path / "figures" / "mechanical_disorder-quick.png").stat().st_size > 10_000
 
 
 @pytest.mark.slow

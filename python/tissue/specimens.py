@@ -1,6 +1,7 @@
 """Shaped specimens for the tensile test (issue #23, docs/heterogeneity.md): a dog-bone (wide
 shoulders in the grips, a narrower gauge, smooth fillets between), a strip with a notch in one
-free edge, and any shape cut from the hexagonal lattice.
+free edge, and any shape cut from the hexagonal lattice; and mechanical disorder, per-cell
+parameters drawn about the model's (:func:`mechanical_disorder`).
 
 Every specimen is cut from the lattice of :func:`tissue.hexagonal_patch` (unit-area regular
 hexagons, two edges of every cell perpendicular to the load axis x): a cell is kept when its
@@ -29,7 +30,14 @@ from ._validate import check_parameter, checked_keywords
 from .builders import hexagonal_patch
 from .errors import InvalidParameterError
 
-__all__ = ["NOTCH_SHAPES", "cut_from_lattice", "hexagonal_dogbone", "notched_strip"]
+__all__ = [
+    "NOTCH_SHAPES",
+    "SPREAD_PARAMETERS",
+    "cut_from_lattice",
+    "hexagonal_dogbone",
+    "mechanical_disorder",
+    "notched_strip",
+]
 
 #: The notch shapes of :func:`notched_strip`.
 NOTCH_SHAPES = ("v", "u", "slit")
@@ -207,3 +215,60 @@ def notched_strip(
         "gauge": [0.25 * span, 0.75 * span],
     }
     return t
+
+
+#: The per-cell parameters :func:`mechanical_disorder` spreads, in the order of their random
+#: streams (the j of ``SeedSequence([seed, j])``).
+SPREAD_PARAMETERS = ("chi", "kappa", "area_stiffness")
+
+
+def mechanical_disorder(
+    n_cells: int,
+    *,
+    kappa: float,
+    chi: float,
+    chi_spread: float = 0.0,
+    kappa_spread: float = 0.0,
+    area_stiffness_spread: float = 0.0,
+    seed: int = 0,
+) -> dict[str, np.ndarray]:
+    """Per-cell parameters drawn about the model's: x_i = x (1 + spread z_i), z_i standard
+    normal, for x = ``chi``, ``kappa`` and the area stiffness k = 1 (each spread a relative
+    standard deviation: 0.03 is 3 %). Returns the parameters whose spread is not zero, as
+    :meth:`Tissue.set_cell_parameters` keywords, (n_cells,) arrays in cell order.
+
+    Reproducible: each parameter is drawn from its own stream, ``numpy.random.default_rng(
+    SeedSequence([seed, j]))`` with j its place in :data:`SPREAD_PARAMETERS`, so the same seed
+    gives the same values bit for bit, and spreading kappa too does not change the chi drawn.
+    A draw that makes a value zero or negative is refused (InvalidParameterError naming the
+    cell), not redrawn or clipped, which would change the distribution's mean and spread
+    without saying so: at spreads up to 10 % a negative value needs z < -10, which never
+    happens. Values above chi* (a floppy cell of its own) are kept: they are the spread."""
+    n = int(n_cells)
+    if isinstance(n_cells, bool) or n != n_cells or n < 1:
+        raise InvalidParameterError(f"n_cells must be a whole number >= 1, got {n_cells!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InvalidParameterError(f"seed must be a whole number >= 0, got {seed!r}")
+    means = {
+        "chi": check_parameter("chi", chi, positive=True, allow_zero=False),
+        "kappa": check_parameter("kappa", kappa, positive=True, allow_zero=False),
+        "area_stiffness": 1.0,
+    }
+    spreads = {"chi": chi_spread, "kappa": kappa_spread, "area_stiffness": area_stiffness_spread}
+    out: dict[str, np.ndarray] = {}
+    for j, name in enumerate(SPREAD_PARAMETERS):
+        spread = check_parameter(f"{name}_spread", spreads[name])
+        if spread == 0.0:
+            continue
+        z = np.random.default_rng(np.random.SeedSequence([int(seed), j])).standard_normal(n)
+        values = means[name] * (1.0 + spread * z)
+        bad = np.flatnonzero(values <= 0.0)
+        if len(bad):
+            c = int(bad[0])
+            raise InvalidParameterError(
+                f"{name}_spread {spread:g} (seed {seed}) draws {name} = {values[c]:.4g} <= 0 for cell {c} "
+                f"(z = {z[c]:.3f}); a normal spread this wide reaches values below zero, which are refused "
+                "rather than redrawn or clipped: take a smaller spread"
+            )
+        out[name] = values
+    return out

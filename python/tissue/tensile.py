@@ -70,9 +70,11 @@ from .io.run_folder import FRAME_SOURCES, FrameWriter, StretchResult, load_frame
 from .measure import cell_length, centroids, local_stretch, width_profile
 from .params import PAPER_CHI
 from .scene import Scene
+from .specimens import mechanical_disorder
 from .stretch_config import PREDICTORS, T1_KINDS, StretchConfig
 
 __all__ = [
+    "CELL_KNOBS",
     "CURVE_COLUMNS",
     "FRAME_SOURCES",
     "GRIPS",
@@ -89,6 +91,9 @@ __all__ = [
     "StretchResult",
     "analyse",
     "centroids",
+    "draw_cells",
+    "drawn_spreads",
+    "gauge_columns",
     "grip_coverage",
     "grip_vertices",
     "load_frames",
@@ -139,6 +144,7 @@ def uniaxial_stretch(
     resume: bool = False,
     frames: str | Path | None = None,
     frame_every: float = 0.02,
+    cell_parameters: Mapping[str, Any] | None = None,
     **overrides: Any,
 ) -> StretchResult:
     """Run the tensile test. Keyword overrides replace fields of ``config`` (paper defaults).
@@ -168,12 +174,27 @@ def uniaxial_stretch(
     (:func:`tissue.plotting.animate`) or of a ParaView time series, kept on disk if the run is
     interrupted. Frames are named by step (``step_000040.npz``), so a resumed run rewrites the
     same files with the same bytes. They do not change what the run computes.
+
+    ``cell_parameters`` (:meth:`Tissue.set_cell_parameters`' keywords, e.g. the draw of
+    :func:`tissue.specimens.mechanical_disorder`) are given to the test's own hexagonal strip as
+    it is built, before it is relaxed, so the strip is relaxed and stretched exactly as the
+    plain one but for its cells' mechanics (a tissue of your own takes its parameters before
+    it is passed: both together are refused). ``summary["cell_parameters"]`` describes the
+    per-cell values of any test whose cells have their own (mean, std, min, max of each).
     """
     named = [name for name in inspect.signature(uniaxial_stretch).parameters if name != "overrides"]
     check_keywords("uniaxial_stretch()", overrides, [f.name for f in dataclasses.fields(StretchConfig)] + named)
     cfg = dataclasses.replace(config or StretchConfig(), **overrides).validate()
     if tissue is not None:
         _check_strip(tissue)
+    if cell_parameters is not None:
+        if tissue is not None:
+            raise InvalidParameterError(
+                "cell_parameters are for the test's own strip; set them on your tissue (set_cell_parameters) instead"
+            )
+        if resume:
+            raise InvalidParameterError("resume=True takes the cells' parameters from the checkpoint's tissue")
+        check_keywords("cell_parameters", cell_parameters, Tissue.CELL_PARAMETERS, noun="cell parameter")
     if not (isinstance(checkpoint_every, (int, float)) and math.isfinite(checkpoint_every) and checkpoint_every >= 0):
         raise InvalidParameterError(f"checkpoint_every must be a number of seconds >= 0, got {checkpoint_every!r}")
     frame_steps = _frame_steps(frame_every, cfg.step) if frames is not None else 0
@@ -195,7 +216,7 @@ def uniaxial_stretch(
             run = _Run.load(checkpoint, cfg)
         else:
             try:
-                run = _Run.start(cfg, tissue)
+                run = _Run.start(cfg, tissue, cell_parameters)
             except (NumericalError, ConvergenceError) as exc:
                 raise with_cause(exc, cfg, hexagonal=tissue is None) from exc
         writer = None if frames is None else FrameWriter(Path(frames), frame_steps, cfg, fresh=not resume)
@@ -240,6 +261,27 @@ def signals_as_interrupts() -> Iterator[None]:
     finally:
         for sig, h in old.items():
             signal.signal(sig, h)
+
+
+def _own_strip(cfg: StretchConfig, cell_parameters: Mapping[str, Any] | None) -> Tissue:
+    """The test's own hexagonal strip, its cells given ``cell_parameters`` if any."""
+    t = hexagonal_strip(cfg.length, cfg.width)
+    if cell_parameters:
+        t.set_cell_parameters(**cell_parameters)
+    return t
+
+
+def _cell_parameter_summary(t: Tissue) -> dict[str, dict[str, float]]:
+    """Mean, standard deviation, min and max of each parameter the cells have of their own."""
+    return {
+        name: {
+            "mean": float(np.nanmean(a)),
+            "std": float(np.nanstd(a)),
+            "min": float(np.nanmin(a)),
+            "max": float(np.nanmax(a)),
+        }
+        for name, a in t.own_cell_parameters().items()
+    }
 
 
 def _check_strip(tissue: Any) -> None:
@@ -395,11 +437,11 @@ class _Run:
     hexagonal: bool = False  # the default hexagonal strip (known from the start, not from a checkpoint)
 
     @classmethod
-    def start(cls, cfg: StretchConfig, tissue: Tissue | None) -> _Run:
+    def start(cls, cfg: StretchConfig, tissue: Tissue | None, cell_parameters: Mapping[str, Any] | None = None) -> _Run:
         self = cls()
         self.cfg = cfg
         self.hexagonal = tissue is None
-        t = hexagonal_strip(cfg.length, cfg.width) if tissue is None else tissue.copy()
+        t = _own_strip(cfg, cell_parameters) if tissue is None else tissue.copy()
         wall0 = time.perf_counter()
         relax = cfg.start_options
         self.start_error = None
@@ -414,7 +456,7 @@ class _Run:
                 # message leads with the physical cause where there is one (chi >= chi*).
                 exc = with_cause(exc, cfg, hexagonal=True)
                 self.start_error = f"{type(exc).__name__} at step 0 (relaxing the unloaded strip): {exc}"
-                t = hexagonal_strip(cfg.length, cfg.width)
+                t = _own_strip(cfg, cell_parameters)
             left, right = grip_vertices(t)
         else:
             # Any other tissue is gripped as it is given and relaxed in its grips: relaxed free,
@@ -712,6 +754,9 @@ class _Run:
         if self.resumed_at:
             summary["resumed_at_steps"] = list(self.resumed_at)
         summary["provenance"] = provenance()
+        own = _cell_parameter_summary(self.initial)
+        if own:
+            summary["cell_parameters"] = own
         _add_region_stretches(summary, s.snapshots, self.x0, self.interior, curve)
         if cfg.stability:
             summary["stability"] = _stability_summary(curve)
@@ -1026,29 +1071,91 @@ STRETCH_COLUMNS = (
     "steps",
     "n_transitions",
     "stopped",
+    "gauge_lambda_T",
+    "gauge_s_T",
+    "gauge_s_star",
+    "first_t1_x",
+    "first_t1_in_gauge",
 )
 _THEORY_KEYS = ("lambda_T", "s_T", "s_star", "lambda_U", "lambda_N")
+
+#: The per-cell knob of the sweep runners (:func:`stretch_run`, and
+#: :func:`tissue.disorder.sample_run`, :func:`tissue.disorder.ordered_run`), with its defaults:
+#: the relative spreads of the cells' chi, kappa and area stiffness about the model's, and the
+#: seed of their draw (:func:`tissue.specimens.mechanical_disorder`).
+CELL_KNOBS: dict[str, Any] = {"chi_spread": 0.0, "kappa_spread": 0.0, "area_stiffness_spread": 0.0, "cell_seed": 0}
+
+
+def draw_cells(knobs: Mapping[str, Any], n_cells: int, kappa: float, chi: float) -> dict[str, np.ndarray]:
+    """The per-cell parameters of :data:`CELL_KNOBS` (any subset given, the rest default) for
+    ``n_cells`` cells about the model (``kappa``, ``chi``): :func:`mechanical_disorder`'s draw,
+    empty when every spread is zero (the scalar model, bit for bit)."""
+    check_keywords("the cell knob", knobs, CELL_KNOBS, noun="cell-knob parameter")
+    k = {**CELL_KNOBS, **knobs}
+    return mechanical_disorder(
+        n_cells,
+        kappa=kappa,
+        chi=chi,
+        chi_spread=k["chi_spread"],
+        kappa_spread=k["kappa_spread"],
+        area_stiffness_spread=k["area_stiffness_spread"],
+        seed=k["cell_seed"],
+    )
+
+
+def drawn_spreads(drawn: Mapping[str, np.ndarray]) -> dict[str, float]:
+    """The spreads a draw realised: ``<name>_spread_drawn``, std / mean of each drawn parameter."""
+    return {f"{name}_spread_drawn": float(a.std() / a.mean()) for name, a in drawn.items()}
+
+
+def gauge_columns(summary: Mapping[str, Any]) -> dict[str, Any]:
+    """The gauge's numbers of a tensile test's summary as flat columns: gauge_lambda_T,
+    gauge_s_T, gauge_s_star, first_t1_x (NaN where absent) and first_t1_in_gauge (None: no T1)."""
+    g = summary.get("gauge", {})
+    return {
+        "gauge_lambda_T": float(g.get("lambda_T", math.nan)),
+        "gauge_s_T": float(g.get("s_T", math.nan)),
+        "gauge_s_star": float(g.get("s_star", math.nan)),
+        "first_t1_x": float(g.get("first_t1_x", math.nan)),
+        "first_t1_in_gauge": g.get("first_t1_in_gauge"),
+    }
 
 
 def stretch_run(params: Mapping[str, Any]) -> dict[str, Any]:
     """One tensile test (:func:`tissue.uniaxial_stretch`) with ``params`` as StretchConfig
-    fields; its scalar summary as a flat dict.
+    fields and, optionally, the per-cell knob :data:`CELL_KNOBS` (``chi_spread``,
+    ``kappa_spread``, ``area_stiffness_spread``, ``cell_seed``: the strip's cells get
+    :func:`draw_cells`' parameters before it is relaxed); its scalar summary as a flat dict.
 
     Returns :data:`STRETCH_COLUMNS` (``n_transitions`` is the total of every kind of event,
-    ``stopped`` the reason a solver or topology error ended loading, else None), ``n_cells``,
-    and the constitutive theory's predictions ``theory_lambda_T``, ``theory_s_T``,
-    ``theory_s_star``, ``theory_lambda_U``, ``theory_lambda_N`` (NaN where it has none).
-    Unknown keys are an error (a seed, for instance: the hexagonal strip has no randomness).
-    An interrupted test raises KeyboardInterrupt rather than passing as a finished row.
+    ``stopped`` the reason a solver or topology error ended loading, else None; the gauge's
+    numbers from ``summary["gauge"]``), ``n_cells``, the constitutive theory's predictions
+    ``theory_lambda_T``, ``theory_s_T``, ``theory_s_star``, ``theory_lambda_U``,
+    ``theory_lambda_N`` (NaN where it has none; for the model's kappa and chi, the cells' mean),
+    and with a spread the spread each drawn parameter has (``chi_spread_drawn``, ...).
+    Unknown keys are an error (a ``seed``, for instance: the hexagonal strip has no randomness
+    but its cells' draw, ``cell_seed``). An interrupted test raises KeyboardInterrupt rather
+    than passing as a finished row.
     """
     check_keywords(
-        "stretch_run", params, [f.name for f in dataclasses.fields(StretchConfig)], noun="tensile-test parameter"
+        "stretch_run",
+        params,
+        [f.name for f in dataclasses.fields(StretchConfig)] + list(CELL_KNOBS),
+        noun="tensile-test parameter",
     )
-    s = uniaxial_stretch(**params).summary
+    knobs = {k: v for k, v in params.items() if k in CELL_KNOBS}
+    fields = {k: v for k, v in params.items() if k not in CELL_KNOBS}
+    drawn: dict[str, np.ndarray] = {}
+    if knobs:
+        cfg = StretchConfig(**fields).validate()
+        drawn = draw_cells(knobs, hexagonal_strip(cfg.length, cfg.width).n_cells, cfg.kappa, cfg.chi)
+    s = uniaxial_stretch(cell_parameters=drawn or None, **fields).summary
     if s["interrupted"]:
         raise KeyboardInterrupt("tensile test interrupted")
-    row = {k: s[k] for k in STRETCH_COLUMNS if k not in ("n_transitions",)}
+    row = {k: s[k] for k in STRETCH_COLUMNS[: STRETCH_COLUMNS.index("stopped") + 1] if k != "n_transitions"}
     row["n_transitions"] = int(sum(s["event_counts"].values()))
+    row.update(gauge_columns(s))
+    row.update(drawn_spreads(drawn))
     row["n_cells"] = int(s["n_cells"])
     th = s.get("theory", {})
     for k in _THEORY_KEYS:

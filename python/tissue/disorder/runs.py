@@ -15,9 +15,10 @@ import numpy as np
 
 from .. import sweep, theory
 from .._validate import check_keywords, check_parameter, checked_keywords, int_at_least, positive_int
+from ..builders import hexagonal_strip
 from ..errors import TheoryError
 from ..params import DISORDER_CHI, PAPER_KAPPA
-from ..tensile import StretchConfig, uniaxial_stretch
+from ..tensile import CELL_KNOBS, StretchConfig, draw_cells, drawn_spreads, gauge_columns, uniaxial_stretch
 from .analysis import analyse, analyse_curve
 from .build import voronoi_strip
 from .store import save_run
@@ -34,6 +35,7 @@ SAMPLE_DEFAULTS: dict[str, Any] = {
     "max_stretch": 3.0,
     "snapshot_every": 0.025,
     "curves": None,
+    **CELL_KNOBS,
 }
 
 
@@ -45,7 +47,14 @@ def sample_run(params: Mapping[str, Any]) -> dict[str, Any]:
     ``wall_seconds`` and the ordered strip's theory values ``theory_s_T``, ``theory_s_star``,
     ``theory_lambda_T``. With ``curves`` (a folder), the run's curve, events, initial tissue and
     snapshots at lambda_T, half-way to the thread and at the thread are also saved there as
-    ``<key>.npz`` (:func:`save_run`) for the figures. Unknown parameters are an error."""
+    ``<key>.npz`` (:func:`save_run`) for the figures. Unknown parameters are an error.
+
+    Mechanical disorder: ``chi_spread``, ``kappa_spread``, ``area_stiffness_spread`` and
+    ``cell_seed`` (:data:`tissue.tensile.CELL_KNOBS`) give the built strip's cells their own
+    parameters (:func:`tissue.tensile.draw_cells`, about ``kappa``, ``chi``) before it is
+    stretched; the strip's geometry (built at the uniform ``kappa``, ``chi``) is the same for
+    every draw. The row then also has ``chi_spread_drawn`` etc. Every row has the gauge's
+    numbers (:func:`tissue.tensile.gauge_columns`)."""
     check_keywords("sample_run", params, SAMPLE_DEFAULTS, noun="sample parameter")
     p = {**SAMPLE_DEFAULTS, **params}
     t0 = time.perf_counter()
@@ -57,6 +66,9 @@ def sample_run(params: Mapping[str, Any]) -> dict[str, Any]:
         kappa=float(p["kappa"]),
         chi=float(p["chi"]),
     )
+    drawn = draw_cells({k: p[k] for k in CELL_KNOBS}, t.n_cells, float(p["kappa"]), float(p["chi"]))
+    if drawn:
+        t.set_cell_parameters(**drawn)
     every = float(p["snapshot_every"])
     snaps = tuple(np.round(np.arange(1.0, float(p["max_stretch"]) + 1e-9, every), 6))
     r = uniaxial_stretch(
@@ -72,6 +84,8 @@ def sample_run(params: Mapping[str, Any]) -> dict[str, Any]:
     row = analyse(r)
     row["wall_seconds"] = time.perf_counter() - t0
     row["steps"] = int(r.summary["steps"])
+    row.update(gauge_columns(r.summary))
+    row.update(drawn_spreads(drawn))
     try:
         th = theory.necking(float(p["kappa"]), float(p["chi"]))
         row.update(theory_s_T=th.s_T, theory_s_star=th.s_star, theory_lambda_T=th.lambda_T)
@@ -88,7 +102,9 @@ def ordered_run(params: Mapping[str, Any]) -> dict[str, Any]:
     """The ordered reference for :func:`tissue.sweep.run`: a hexagonal strip (``length``,
     ``width``, default 30 x 10) stretched with ``chi``, ``kappa``, ``step``, ``max_stretch`` and
     analysed by the same rules as the disordered samples (:func:`analyse_curve`), so that
-    ordered and disordered numbers compare like with like."""
+    ordered and disordered numbers compare like with like. The per-cell knob
+    (:data:`tissue.tensile.CELL_KNOBS`) gives the strip's cells their own parameters before it
+    is relaxed, as :func:`tissue.tensile.stretch_run` does."""
     known = {
         "length": 30.0,
         "width": 10.0,
@@ -96,11 +112,16 @@ def ordered_run(params: Mapping[str, Any]) -> dict[str, Any]:
         "kappa": PAPER_KAPPA,
         "step": 0.001,
         "max_stretch": 3.0,
+        **CELL_KNOBS,
     }
     check_keywords("ordered_run", params, known, noun="ordered-run parameter")
     p = {**known, **params}
     t0 = time.perf_counter()
+    StretchConfig(length=float(p["length"]), width=float(p["width"]), kappa=float(p["kappa"])).validate()
+    n_cells = hexagonal_strip(float(p["length"]), float(p["width"])).n_cells
+    drawn = draw_cells({k: p[k] for k in CELL_KNOBS}, n_cells, float(p["kappa"]), float(p["chi"]))
     r = uniaxial_stretch(
+        cell_parameters=drawn or None,
         length=float(p["length"]),
         width=float(p["width"]),
         chi=float(p["chi"]),
@@ -111,6 +132,8 @@ def ordered_run(params: Mapping[str, Any]) -> dict[str, Any]:
     )
     row: dict[str, Any] = analyse_curve(r)
     row["wall_seconds"] = time.perf_counter() - t0
+    row.update(gauge_columns(r.summary))
+    row.update(drawn_spreads(drawn))
     return {k: v for k, v in row.items() if k not in params}
 
 

@@ -1,0 +1,143 @@
+"""Mechanical disorder (issue #23, docs/heterogeneity.md): every cell's chi drawn about 3.5 with a
+relative spread of 0, 1, 3, 10 %, on ordered (hexagonal) and on Voronoi strips, an ensemble per
+spread through the sweep runner; s_T and the failure mode against the spread, beside the
+geometric disorder of Fig 11.
+
+    .venv/bin/python examples/mechanical_disorder.py            # 21 x 7 strips, N = 150, ~10 min
+    .venv/bin/python examples/mechanical_disorder.py --quick    # tiny strips, seconds
+
+Resumable: each ensemble is journalled (results/mechanical_disorder/{ordered,voronoi}.csv), and
+running again computes only what is missing. One process (``--workers``). Writes
+figures/mechanical_disorder.png and results/mechanical_disorder/summary.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from tissue import sweep, theory
+from tissue.disorder import ordered_run, sample_run
+from tissue.params import DISORDER_CHI, PAPER_KAPPA
+
+ROOT = Path(__file__).resolve().parents[1]
+SPREADS = (0.0, 0.01, 0.03, 0.10)
+
+
+def plan(quick: bool) -> dict:
+    """The two ensembles' parameter sets. The ordered strip with no spread is deterministic:
+    one run; every other point has ``samples`` draws (cell seeds; for Voronoi strips the
+    geometry's seed too, so each sample is a new strip with a new draw)."""
+    if quick:
+        samples, spreads = 2, (0.0, 0.10)
+        ordered = dict(length=6.0, width=3.0, step=0.01, max_stretch=2.0)
+        voronoi = dict(n_cells=30, aspect=2.0, step=0.01, max_stretch=2.0, snapshot_every=0.05)
+    else:
+        samples, spreads = 8, SPREADS
+        # The Voronoi strips' size: 150 cells of unit area, L/W = 3, i.e. 21.2 x 7.1.
+        ordered = dict(length=21.0, width=7.0, step=0.001, max_stretch=3.0)
+        voronoi = dict(n_cells=150, aspect=3.0, step=0.001, max_stretch=3.0)
+    common = dict(chi=DISORDER_CHI, kappa=PAPER_KAPPA)
+    ordered_params = [
+        {**ordered, **common, "chi_spread": s, "cell_seed": k}
+        for s in spreads
+        for k in (range(1) if s == 0.0 else range(samples))
+    ]
+    voronoi_params = [
+        {**voronoi, **common, "chi_spread": s, "seed": k, "cell_seed": k} for s in spreads for k in range(samples)
+    ]
+    return {"spreads": spreads, "ordered": ordered_params, "voronoi": voronoi_params}
+
+
+def summarise(table: sweep.SweepTable, spreads: tuple[float, ...]) -> list[dict]:
+    """One row per spread: the mean and standard deviation of s_T, lambda_T and the gauge's s_T,
+    the failure modes, the median failure stretch, where the first T1s were."""
+    rows = []
+    for s in spreads:
+        ok = [r for r in table.ok if r["chi_spread"] == s]
+        if not ok:
+            continue
+
+        def stat(name: str, rows=ok) -> tuple[float, float]:
+            v = np.array([r[name] for r in rows if r.get(name) is not None], float)
+            v = v[np.isfinite(v)]
+            return (float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else math.nan) if len(v) else (math.nan,) * 2
+
+        modes = [r["mode"] for r in ok]
+        fail = np.array([r["failure_stretch"] for r in ok], float)
+        in_gauge = [r["first_t1_in_gauge"] for r in ok if r["first_t1_in_gauge"] is not None]
+        rows.append(
+            {
+                "chi_spread": s,
+                "samples": len(ok),
+                "failed": len([r for r in table.failed if r["chi_spread"] == s]),
+                "s_T": stat("s_T"),
+                "lambda_T": stat("lambda_T"),
+                "gauge_s_T": stat("gauge_s_T"),
+                "s_star": stat("s_star"),
+                "chi_spread_drawn": stat("chi_spread_drawn") if s > 0 else (0.0, 0.0),
+                "modes": {m: modes.count(m) for m in sorted(set(modes))},
+                "ruptured": int(np.isfinite(fail).sum()),
+                "median_failure_stretch": float(np.median(fail[np.isfinite(fail)]))
+                if np.isfinite(fail).any()
+                else None,
+                "first_t1_in_gauge": f"{sum(in_gauge)} of {len(in_gauge)}",
+            }
+        )
+    return rows
+
+
+def figure(summary: dict, path: Path) -> None:
+    fig = Figure(figsize=(7, 4.2))
+    ax = fig.subplots()
+    for name, marker in (("ordered", "s-"), ("voronoi", "o-")):
+        rows = summary[name]
+        x = [100 * r["chi_spread"] for r in rows]
+        m = [r["s_T"][0] for r in rows]
+        e = [0.0 if not math.isfinite(r["s_T"][1]) else r["s_T"][1] for r in rows]
+        label = "hexagonal strip" if name == "ordered" else "Voronoi strip (N = 150, L/W = 3)"
+        ax.errorbar(x, m, yerr=e, fmt=marker, capsize=3, label=label)
+    ax.axhline(summary["theory"]["s_T"], color="k", ls="--", label=f"Eq (18), chi = {DISORDER_CHI:g}")
+    ax.set_xscale("symlog", linthresh=1.0)
+    ax.set_xticks([100 * s for s in summary["spreads"]], [f"{100 * s:g}" for s in summary["spreads"]])
+    ax.set_xlabel("spread of chi_i (relative standard deviation, %)")
+    ax.set_ylabel("s_T (K_A A0)")
+    ax.legend(fontsize=8)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="tiny strips, two samples per point, seconds")
+    p.add_argument("--out", type=Path, default=ROOT, help="folder for figures/ and results/mechanical_disorder/")
+    p.add_argument("--workers", type=int, default=1)
+    args = p.parse_args()
+    res = args.out / "results" / ("mechanical_disorder-quick" if args.quick else "mechanical_disorder")
+    res.mkdir(parents=True, exist_ok=True)
+    todo = plan(args.quick)
+    summary: dict = {"theory": theory.necking(PAPER_KAPPA, DISORDER_CHI, 0.1).as_dict(), "spreads": todo["spreads"]}
+    for name, fn in (("ordered", ordered_run), ("voronoi", sample_run)):
+        table = sweep.run(fn, todo[name], workers=args.workers, out=res / f"{name}.csv", progress=not args.quick)
+        summary[name] = summarise(table, todo["spreads"])
+        for row in summary[name]:
+            s, lam = row["s_T"], row["lambda_T"]
+            print(
+                f"{name:8s} spread {100 * row['chi_spread']:4.1f} %: {row['samples']} samples, "
+                f"s_T {s[0]:.4f} +- {s[1]:.4f}, lambda_T {lam[0]:.3f}, modes {row['modes']}, "
+                f"ruptured {row['ruptured']}, median failure {row['median_failure_stretch']}"
+            )
+    (res / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
+    figure(
+        summary, args.out / "figures" / ("mechanical_disorder-quick.png" if args.quick else "mechanical_disorder.png")
+    )
+
+
+if __name__ == "__main__":
+    main()

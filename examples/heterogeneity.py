@@ -5,7 +5,8 @@ chi) across a strip against the stripe's own Eq (18).
     .venv/bin/python examples/heterogeneity.py            # 30 x 10 gauges, ~10 min on 2 cores
     .venv/bin/python examples/heterogeneity.py --quick    # 12 x 5 gauges, one of each, seconds
 
-Also a notched strip of several notch depths (the stress at bifurcation against the depth).
+Also a notched strip of several notch depths (the stress at bifurcation against the depth), a
+stiff inclusion, and notched strips (and the inclusion) stretched to rupture (where it starts).
 
 Writes figures/heterogeneity_{dogbone,stripe,notch}.png and
 results/heterogeneity/*.json (the numbers docs/heterogeneity.md quotes).
@@ -195,6 +196,125 @@ def inclusion_study(quick: bool) -> dict:
     return out
 
 
+def rupture_study(quick: bool) -> dict:
+    """Notched strips (and the stiff inclusion) stretched to rupture: where the rupture starts
+    (the material x of the cells of the first and the last junction to separate) against the
+    notch and the neck (the narrowest section just after the bifurcation), and the failure
+    stretch."""
+    if quick:
+        step, lam = 0.01, 3.0
+        cases = [dict(kind="notch", length=12.0, width=5.0, depth=2.0)]
+    else:
+        step, lam = 0.003, 3.2
+        cases = [dict(kind="notch", length=20.0, width=8.0, depth=d) for d in (0.0, 2.0, 3.0)]
+        cases.append(dict(kind="inclusion", length=30.0, width=10.0, radius=3.0))
+    snaps = tuple(np.round(np.arange(1.0, lam + 1e-9, 0.05), 6))
+    out: dict = {"runs": []}
+    for case in cases:
+        if case["kind"] == "notch":
+            d = case["depth"]
+            t = tissue.notched_strip(length=case["length"], width=case["width"], depth=d, notch_width=max(2.0, 1.5 * d))
+            site = t.provenance["specimen"]["notch_x"]
+        else:
+            t = tissue.hexagonal_strip(case["length"], case["width"])
+            c = t.centroids()
+            mid = 0.5 * (c.min(axis=0) + c.max(axis=0))
+            disc = np.hypot(*(c - mid).T) < case["radius"]
+            t.set_cell_parameters(area_stiffness=np.where(disc, 5.0, 1.0), kappa=np.where(disc, 0.5, 0.16))
+            site = float(mid[0])
+        r = tissue.uniaxial_stretch(tissue=t, step=step, max_stretch=lam, snapshot_stretches=snaps)
+        x0 = r.initial.centroids()[:, 0]
+        ev = r.events
+        rup = np.flatnonzero(np.asarray(ev["kind"]) == "rupture")
+        neck = tissue.disorder.neck_position(r, site=site)
+        out["runs"].append(
+            {
+                **case,
+                "n_cells": t.n_cells,
+                "site_x": site,
+                "x_span": [float(x0.min()), float(x0.max())],
+                "ruptured": bool(r.summary["ruptured"]),
+                "failure_stretch": float(r.summary["failure_stretch"]),
+                "s_T": r.summary["s_T"],
+                "lambda_T": r.summary["lambda_T"],
+                "ruptures": len(rup),
+                "first_rupture_stretch": float(ev["stretch"][rup[0]]) if len(rup) else math.nan,
+                "first_rupture_x": _junction_x(ev, x0, rup[0]) if len(rup) else math.nan,
+                "last_rupture_x": _junction_x(ev, x0, rup[-1]) if len(rup) else math.nan,
+                **neck,
+            }
+        )
+    return out
+
+
+def fillet_study(quick: bool) -> dict:
+    """Dog-bones with longer fillets (the staircase hypothesis: the fillet cut from the lattice
+    is a staircase of one-row steps, each re-entrant corner a small notch): the gauge's s_T and
+    lambda_T, where the first T1s are, and where the shortest edges are in the last snapshot
+    before them (a T1 fires when an edge reaches d_T, so the shortest edge shows the trigger).
+    Each run is stopped 10 loading steps after its first T1s."""
+    if quick:
+        gl, gw, ws, step, lam = 12.0, 5.0, 10.0, 0.01, 1.7
+        fillets = (8.0,)
+    else:
+        gl, gw, ws, step, lam = 30.0, 10.0, 20.0, 0.002, 1.6
+        fillets = (10.0, 20.0, 30.0)
+    out: dict = {"theory": theory.necking(0.16, 3.7, 0.1).as_dict(), "runs": []}
+    for fillet in fillets:
+        t = tissue.hexagonal_dogbone(
+            gauge_length=gl, gauge_width=gw, shoulder_width=ws, shoulder_length=0.3 * gl, fillet_length=fillet
+        )
+        first: list[int] = []
+
+        def stop_after_first_t1(rec: dict, first=first) -> None:
+            if rec["t1_count"] > 0 and not first:
+                first.append(int(rec["step"]))
+            if first and rec["step"] >= first[0] + 10:
+                raise KeyboardInterrupt
+
+        snaps = tuple(np.round(np.arange(1.1, lam + 1e-9, 0.01 if not quick else 0.02), 6))
+        try:
+            r = tissue.uniaxial_stretch(
+                tissue=t, step=step, max_stretch=lam, snapshot_stretches=snaps, progress=stop_after_first_t1
+            )
+        except tissue.errors.RunInterrupted as exc:
+            r = exc.result
+        x0 = r.initial.centroids()[:, 0]
+        y0 = r.initial.centroids()[:, 1]
+        g = r.summary["gauge"]
+        row = {"fillet_length": fillet, "shoulder_width": ws, "n_cells": t.n_cells, **gauge_numbers(r)}
+        row["first_t1_step"] = first[0] if first else None
+        before = [sn for sn in r.snapshots if first and sn["step"] < first[0]]
+        if before:
+            sn = before[-1]
+            lengths = sn["tissue"].edge_lengths()
+            ec = sn["tissue"].edge_cells()
+            inner = (ec >= 0).all(axis=1)  # edges between two cells (a boundary edge cannot T1 in the bulk)
+            ex = np.where(ec >= 0, x0[np.clip(ec, 0, None)], np.nan)
+            ey = np.where(ec >= 0, y0[np.clip(ec, 0, None)], np.nan)
+            mx, my = np.nanmean(ex, axis=1), np.nanmean(ey, axis=1)
+            order = np.argsort(lengths)
+            mid = 0.5 * (g["x"][0] + g["x"][1])
+            centre = np.abs(mx - mid) < 0.25 * (g["x"][1] - g["x"][0])
+            row.update(
+                snapshot_stretch=float(sn["stretch"]),
+                shortest_edges=[
+                    {"length": float(lengths[i]), "x": float(mx[i]), "y": float(my[i]), "inner": bool(inner[i])}
+                    for i in order[:8]
+                ],
+                shortest_in_gauge_centre=float(lengths[centre].min()),
+                shortest_inner_in_gauge_centre=float(lengths[centre & inner].min()),
+            )
+        out["runs"].append(row)
+    return out
+
+
+def _junction_x(ev: dict, x0: np.ndarray, i: int) -> float:
+    """The mean material x of the cells of event i."""
+    cells = [int(ev[f"cell_{k}"][i]) for k in range(1, 5) if ev[f"cell_{k}"][i] >= 0]
+    return float(x0[cells].mean()) if cells else math.nan
+
+
 def series_prediction(f: float, chi_m: float, chi_s: float, kappa: float = 0.16) -> dict:
     """The homogeneous theory of two phases in series (a fraction f of the cells with chi_s, the
     rest chi_m), each on its own Eq (17) at the same force: the strip bifurcates when the phase
@@ -226,7 +346,7 @@ def _save(fig: Figure, name: str) -> None:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="small specimens, a minute")
-    p.add_argument("--only", choices=("dogbone", "stripe", "notch", "inclusion"), default=None)
+    p.add_argument("--only", choices=("dogbone", "stripe", "notch", "inclusion", "rupture", "fillet"), default=None)
     p.add_argument("--out", type=Path, default=ROOT, help="folder for figures/ and results/heterogeneity/")
     args = p.parse_args()
     global OUT
@@ -242,6 +362,10 @@ def main() -> None:
         (res / f"notch{tag}.json").write_text(json.dumps(notch_study(args.quick), indent=1, default=float))
     if args.only in (None, "inclusion"):
         (res / f"inclusion{tag}.json").write_text(json.dumps(inclusion_study(args.quick), indent=1, default=float))
+    if args.only in (None, "rupture"):
+        (res / f"rupture{tag}.json").write_text(json.dumps(rupture_study(args.quick), indent=1, default=float))
+    if args.only in (None, "fillet"):
+        (res / f"fillet{tag}.json").write_text(json.dumps(fillet_study(args.quick), indent=1, default=float))
 
 
 if __name__ == "__main__":

@@ -55,7 +55,8 @@ def test_fig8_quick(tmp_path):
 
 def test_heterogeneity_quick(tmp_path):
     """Issue #23's studies, one small specimen of each: the dog-bone's gauge, a soft stripe
-    (whose strip bifurcates near the stripe's own Eq 18 stress), a notch."""
+    (whose strip bifurcates near the stripe's own Eq 18 stress), a notch, an inclusion, a notch
+    to rupture, a dog-bone stopped after its first T1s."""
     run("heterogeneity.py", "--quick", "--out", str(tmp_path))
     res = tmp_path / "results" / "heterogeneity"
     dog = json.loads((res / "dogbone-quick.json").read_text())
@@ -66,6 +67,11 @@ def test_heterogeneity_quick(tmp_path):
     assert abs(row["s_T"] / stripe["theory_stripe"]["s_T"] - 1) < 0.1
     assert json.loads((res / "notch-quick.json").read_text())["runs"][0]["s_T"] > 0
     assert json.loads((res / "inclusion-quick.json").read_text())["runs"][0]["disc_cells"] > 0
+    (rup,) = json.loads((res / "rupture-quick.json").read_text())["runs"]
+    assert rup["ruptured"] and rup["ruptures"] >= 1 and rup["x_span"][0] <= rup["last_rupture_x"] <= rup["x_span"][1]
+    (fil,) = json.loads((res / "fillet-quick.json").read_text())["runs"]
+    # Before the first T1 no edge is below d_T; the run was stopped 10 steps after it.
+    assert fil["first_t1_step"] > 0 and 0.1 <= fil["shortest_edges"][0]["length"] <= fil["shortest_in_gauge_centre"]
     for name in ("dogbone", "stripe", "notch"):
         assert (tmp_path / "figures" / f"heterogeneity_{name}.png").stat().st_size > 10_000
 

@@ -59,9 +59,10 @@ def summarise(table: sweep.SweepTable, spreads: tuple[float, ...]) -> list[dict]
     the failure modes, the median failure stretch, where the first T1s were."""
     rows = []
     for s in spreads:
-        ok = [r for r in table.ok if r["chi_spread"] == s]
-        if not ok:
+        done = [r for r in table.ok if r["chi_spread"] == s]
+        if not done:
             continue
+        ok = [r for r in done if not stopped(r)]
 
         def stat(name: str, rows=ok) -> tuple[float, float]:
             v = np.array([r[name] for r in rows if r.get(name) is not None], float)
@@ -76,7 +77,9 @@ def summarise(table: sweep.SweepTable, spreads: tuple[float, ...]) -> list[dict]
                 "chi_spread": s,
                 "samples": len(ok),
                 "failed": len([r for r in table.failed if r["chi_spread"] == s]),
+                "stopped": [f"{r.get('cell_seed')}: {stopped(r)}" for r in done if stopped(r)],
                 "s_T": stat("s_T"),
+                "s_T_samples": [r["s_T"] for r in ok],
                 "lambda_T": stat("lambda_T"),
                 "gauge_s_T": stat("gauge_s_T"),
                 "s_star": stat("s_star"),
@@ -92,16 +95,35 @@ def summarise(table: sweep.SweepTable, spreads: tuple[float, ...]) -> list[dict]
     return rows
 
 
+def stopped(r: dict) -> str | None:
+    """Why a run ended early (a solver or topology error), else None: its ``stopped``, or for a
+    row journalled without one, a run that neither ruptured nor reached max_stretch."""
+    if r.get("stopped"):
+        return str(r["stopped"]).split(":")[0]
+    old = r.get("steps") is None and not math.isfinite(r["failure_stretch"])
+    if old and r["lambda_end"] < r["max_stretch"] - 1e-9:
+        return f"ended at stretch {r['lambda_end']:.4f} (no rupture)"
+    return None
+
+
 def figure(summary: dict, path: Path) -> None:
     fig = Figure(figsize=(7, 4.2))
     ax = fig.subplots()
-    for name, marker in (("ordered", "s-"), ("voronoi", "o-")):
+    for name, marker, shift in (("ordered", "s-", 0.97), ("voronoi", "o-", 1.03)):
         rows = summary[name]
         x = [100 * r["chi_spread"] for r in rows]
         m = [r["s_T"][0] for r in rows]
-        e = [0.0 if not math.isfinite(r["s_T"][1]) else r["s_T"][1] for r in rows]
         label = "hexagonal strip" if name == "ordered" else "Voronoi strip (N = 150, L/W = 3)"
-        ax.errorbar(x, m, yerr=e, fmt=marker, capsize=3, label=label)
+        (line,) = ax.plot(x, m, marker, label=f"{label}: mean")
+        for xi, r in zip(x, rows):  # every sample, beside its mean
+            ax.plot(
+                [xi * shift if xi else 3 * (shift - 1)] * len(r["s_T_samples"]),
+                r["s_T_samples"],
+                marker[0],
+                ms=3,
+                alpha=0.4,
+                color=line.get_color(),
+            )
     ax.axhline(summary["theory"]["s_T"], color="k", ls="--", label=f"Eq (18), chi = {DISORDER_CHI:g}")
     ax.set_xscale("symlog", linthresh=1.0)
     ax.set_xticks([100 * s for s in summary["spreads"]], [f"{100 * s:g}" for s in summary["spreads"]])
@@ -131,7 +153,7 @@ def main() -> None:
             print(
                 f"{name:8s} spread {100 * row['chi_spread']:4.1f} %: {row['samples']} samples, "
                 f"s_T {s[0]:.4f} +- {s[1]:.4f}, lambda_T {lam[0]:.3f}, modes {row['modes']}, "
-                f"ruptured {row['ruptured']}, median failure {row['median_failure_stretch']}"
+                f"ruptured {row['ruptured']}, median failure {row['median_failure_stretch']}, stopped {row['stopped']}"
             )
     (res / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
     figure(

@@ -101,8 +101,9 @@ def sample_run(params: Mapping[str, Any]) -> dict[str, Any]:
 def ordered_run(params: Mapping[str, Any]) -> dict[str, Any]:
     """The ordered reference for :func:`tissue.sweep.run`: a hexagonal strip (``length``,
     ``width``, default 30 x 10) stretched with ``chi``, ``kappa``, ``step``, ``max_stretch`` and
-    analysed by the same rules as the disordered samples (:func:`analyse_curve`), so that
-    ordered and disordered numbers compare like with like. The per-cell knob
+    analysed by the same rules as the disordered samples (:func:`analyse_curve`; also
+    ``steps``, and ``stopped``: why a solver or topology error ended the run, else None), so
+    that ordered and disordered numbers compare like with like. The per-cell knob
     (:data:`tissue.tensile.CELL_KNOBS`) gives the strip's cells their own parameters before it
     is relaxed, as :func:`tissue.tensile.stretch_run` does."""
     known = {
@@ -132,6 +133,8 @@ def ordered_run(params: Mapping[str, Any]) -> dict[str, Any]:
     )
     row: dict[str, Any] = analyse_curve(r)
     row["wall_seconds"] = time.perf_counter() - t0
+    row["steps"] = int(r.summary["steps"])
+    row["stopped"] = r.summary.get("stopped")
     row.update(gauge_columns(r.summary))
     row.update(drawn_spreads(drawn))
     return {k: v for k, v in row.items() if k not in params}

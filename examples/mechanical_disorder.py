@@ -21,8 +21,10 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from tissue import sweep, theory
+import tissue
+from tissue import sweep, tensile, theory
 from tissue.disorder import ordered_run, sample_run
+from tissue.measure import cell_length
 from tissue.params import DISORDER_CHI, PAPER_KAPPA
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -95,6 +97,45 @@ def summarise(table: sweep.SweepTable, spreads: tuple[float, ...]) -> list[dict]
     return rows
 
 
+def first_t1_and_chi(table: sweep.SweepTable, spreads: tuple[float, ...]) -> list[dict]:
+    """Do the cells with the largest chi_i start the ordered strip's neck? For each spread: the
+    median distance from the first T1s (their cells' mean relaxed x) to the nearest of the three
+    cells with the largest chi_i (the draw is reproducible from cell_seed), against the same
+    for three cells picked at random (500 picks a run), and the mean chi of the cells within a
+    cell length of the first T1s as a z-score (0: what any place has on average)."""
+    rows, rng = [], np.random.default_rng(0)
+    first = table.ok[0]
+    strip = tissue.hexagonal_strip(first["length"], first["width"])
+    strip.relax(tissue.VertexModel(first["kappa"], first["chi"]))
+    x, lc = strip.centroids()[:, 0], cell_length(strip)
+    for s in spreads:
+        if s == 0.0:
+            continue
+        near_top, near_random, z = [], [], []
+        for r in table.ok:
+            if r["chi_spread"] != s or stopped(r) or not math.isfinite(r["first_t1_x"]):
+                continue
+            knob = {"chi_spread": s, "cell_seed": r["cell_seed"]}
+            chi = tensile.draw_cells(knob, strip.n_cells, r["kappa"], r["chi"])["chi"]
+            x1 = r["first_t1_x"]
+            near_top.append(float(np.abs(x[np.argsort(chi)[-3:]] - x1).min()))
+            picks = [np.abs(rng.choice(x, 3, replace=False) - x1).min() for _ in range(500)]
+            near_random.append(float(np.median(picks)))
+            near = np.abs(x - x1) < lc
+            z.append(float((chi[near].mean() / r["chi"] - 1.0) / s * math.sqrt(near.sum())))
+        if near_top:
+            rows.append(
+                {
+                    "chi_spread": s,
+                    "runs": len(near_top),
+                    "median_distance_to_largest_chi": float(np.median(near_top)),
+                    "median_distance_to_random_cells": float(np.median(near_random)),
+                    "local_chi_z": z,
+                }
+            )
+    return rows
+
+
 def stopped(r: dict) -> str | None:
     """Why a run ended early (a solver or topology error), else None: its ``stopped``, or for a
     row journalled without one, a run that neither ruptured nor reached max_stretch."""
@@ -148,6 +189,8 @@ def main() -> None:
     for name, fn in (("ordered", ordered_run), ("voronoi", sample_run)):
         table = sweep.run(fn, todo[name], workers=args.workers, out=res / f"{name}.csv", progress=not args.quick)
         summary[name] = summarise(table, todo["spreads"])
+        if name == "ordered":
+            summary["first_t1_and_chi"] = first_t1_and_chi(table, todo["spreads"])
         for row in summary[name]:
             s, lam = row["s_T"], row["lambda_T"]
             print(

@@ -87,6 +87,8 @@ def test_mechanical_disorder_quick(tmp_path):
         assert [r["chi_spread"] for r in rows] == [0.0, 0.1]
         assert all(r["failed"] == 0 and r["s_T"][0] > 0 for r in rows)
         assert rows[1]["chi_spread_drawn"][0] == pytest.approx(0.1, rel=0.5)
+    (near,) = summary["first_t1_and_chi"]
+    assert near["chi_spread"] == 0.1 and near["median_distance_to_largest_chi"] >= 0
     table = sweep.read_csv(res / "voronoi.csv")
     assert {"gauge_s_T", "first_t1_in_gauge", "cell_seed"} <= set(table.columns)
     before = (res / "voronoi.csv").read_bytes()

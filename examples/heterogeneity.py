@@ -196,21 +196,22 @@ def inclusion_study(quick: bool) -> dict:
     return out
 
 
-def rupture_study(quick: bool) -> dict:
-    """Notched strips (and the stiff inclusion) stretched to rupture: where the rupture starts
-    (the material x of the cells of the first and the last junction to separate) against the
-    notch and the neck (the narrowest section just after the bifurcation), and the failure
-    stretch."""
+def rupture_study(quick: bool, kinds: tuple[str, ...] = ("notch", "inclusion")) -> dict:
+    """Notched strips (to stretch 3.2) and the stiff inclusion (to 4) stretched to rupture:
+    where the rupture starts (the material x of the cells of the first and the last junction
+    to separate) against the notch and the neck (the narrowest section just after the
+    bifurcation), and the failure stretch."""
     if quick:
-        step, lam = 0.01, 3.0
-        cases = [dict(kind="notch", length=12.0, width=5.0, depth=2.0)]
+        step = 0.01
+        cases = [dict(kind="notch", length=12.0, width=5.0, depth=2.0, max_stretch=3.0)]
     else:
-        step, lam = 0.003, 3.2
-        cases = [dict(kind="notch", length=20.0, width=8.0, depth=d) for d in (0.0, 2.0, 3.0)]
-        cases.append(dict(kind="inclusion", length=30.0, width=10.0, radius=3.0))
-    snaps = tuple(np.round(np.arange(1.0, lam + 1e-9, 0.05), 6))
+        step = 0.003
+        cases = [dict(kind="notch", length=20.0, width=8.0, depth=d, max_stretch=3.2) for d in (0.0, 2.0, 3.0)]
+        cases.append(dict(kind="inclusion", length=30.0, width=10.0, radius=3.0, max_stretch=4.0))
     out: dict = {"runs": []}
-    for case in cases:
+    for case in (c for c in cases if c["kind"] in kinds):
+        lam = case["max_stretch"]
+        snaps = tuple(np.round(np.arange(1.0, lam + 1e-9, 0.05), 6))
         if case["kind"] == "notch":
             d = case["depth"]
             t = tissue.notched_strip(length=case["length"], width=case["width"], depth=d, notch_width=max(2.0, 1.5 * d))
@@ -346,7 +347,11 @@ def _save(fig: Figure, name: str) -> None:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="small specimens, a minute")
-    p.add_argument("--only", choices=("dogbone", "stripe", "notch", "inclusion", "rupture", "fillet"), default=None)
+    p.add_argument(
+        "--only",
+        choices=("dogbone", "stripe", "notch", "inclusion", "rupture", "rupture-inclusion", "fillet"),
+        default=None,
+    )
     p.add_argument("--out", type=Path, default=ROOT, help="folder for figures/ and results/heterogeneity/")
     args = p.parse_args()
     global OUT
@@ -364,6 +369,9 @@ def main() -> None:
         (res / f"inclusion{tag}.json").write_text(json.dumps(inclusion_study(args.quick), indent=1, default=float))
     if args.only in (None, "rupture"):
         (res / f"rupture{tag}.json").write_text(json.dumps(rupture_study(args.quick), indent=1, default=float))
+    if args.only == "rupture-inclusion":  # the inclusion's run of the rupture study alone
+        out = rupture_study(args.quick, kinds=("inclusion",))
+        (res / f"rupture-inclusion{tag}.json").write_text(json.dumps(out, indent=1, default=float))
     if args.only in (None, "fillet"):
         (res / f"fillet{tag}.json").write_text(json.dumps(fillet_study(args.quick), indent=1, default=float))
 

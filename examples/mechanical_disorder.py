@@ -25,16 +25,17 @@ import tissue
 from tissue import sweep, tensile, theory
 from tissue.disorder import ordered_run, sample_run
 from tissue.measure import cell_length
-from tissue.params import DISORDER_CHI, PAPER_KAPPA
+from tissue.params import DISORDER_CHI, PAPER_CHI, PAPER_KAPPA
 
 ROOT = Path(__file__).resolve().parents[1]
 SPREADS = (0.0, 0.01, 0.03, 0.10)
 
 
 def plan(quick: bool) -> dict:
-    """The two ensembles' parameter sets. The ordered strip with no spread is deterministic:
-    one run; every other point has ``samples`` draws (cell seeds; for Voronoi strips the
-    geometry's seed too, so each sample is a new strip with a new draw)."""
+    """The ensembles' parameter sets: ordered and Voronoi strips about chi = 3.5, and (full size
+    only) ordered strips about the paper's 3.7 at spreads up to 3 %. The ordered strip with no
+    spread is deterministic: one run; every other point has ``samples`` draws (cell seeds; for
+    Voronoi strips the geometry's seed too, so each sample is a new strip with a new draw)."""
     if quick:
         samples, spreads = 2, (0.0, 0.10)
         ordered = dict(length=6.0, width=3.0, step=0.01, max_stretch=2.0)
@@ -53,7 +54,8 @@ def plan(quick: bool) -> dict:
     voronoi_params = [
         {**voronoi, **common, "chi_spread": s, "seed": k, "cell_seed": k} for s in spreads for k in range(samples)
     ]
-    return {"spreads": spreads, "ordered": ordered_params, "voronoi": voronoi_params}
+    paper = [{**p, "chi": PAPER_CHI} for p in ordered_params if not quick and p["chi_spread"] <= 0.03]
+    return {"spreads": spreads, "ordered": ordered_params, "voronoi": voronoi_params, "ordered_3.7": paper}
 
 
 def summarise(table: sweep.SweepTable, spreads: tuple[float, ...]) -> list[dict]:
@@ -150,12 +152,18 @@ def stopped(r: dict) -> str | None:
 def figure(summary: dict, path: Path) -> None:
     fig = Figure(figsize=(7, 4.2))
     ax = fig.subplots()
-    for name, marker, shift in (("ordered", "s-", 0.97), ("voronoi", "o-", 1.03)):
-        rows = summary[name]
+    labels = {
+        "ordered": "hexagonal strip 21 x 7",
+        "voronoi": "Voronoi strip (N = 150, L/W = 3)",
+        "ordered_3.7": f"hexagonal strip, chi = {PAPER_CHI:g}",
+    }
+    for name, marker, shift in (("ordered", "s-", 0.97), ("voronoi", "o-", 1.03), ("ordered_3.7", "^-", 1.0)):
+        rows = summary.get(name, [])
+        if not rows:
+            continue
         x = [100 * r["chi_spread"] for r in rows]
         m = [r["s_T"][0] for r in rows]
-        label = "hexagonal strip" if name == "ordered" else "Voronoi strip (N = 150, L/W = 3)"
-        (line,) = ax.plot(x, m, marker, label=f"{label}: mean")
+        (line,) = ax.plot(x, m, marker, label=f"{labels[name]}: mean")
         for xi, r in zip(x, rows):  # every sample, beside its mean
             ax.plot(
                 [xi * shift if xi else 3 * (shift - 1)] * len(r["s_T_samples"]),
@@ -166,6 +174,8 @@ def figure(summary: dict, path: Path) -> None:
                 color=line.get_color(),
             )
     ax.axhline(summary["theory"]["s_T"], color="k", ls="--", label=f"Eq (18), chi = {DISORDER_CHI:g}")
+    if summary.get("ordered_3.7"):
+        ax.axhline(summary["theory_3.7"]["s_T"], color="k", ls=":", label=f"Eq (18), chi = {PAPER_CHI:g}")
     ax.set_xscale("symlog", linthresh=1.0)
     ax.set_xticks([100 * s for s in summary["spreads"]], [f"{100 * s:g}" for s in summary["spreads"]])
     ax.set_xlabel("spread of chi_i (relative standard deviation, %)")
@@ -185,8 +195,14 @@ def main() -> None:
     res = args.out / "results" / ("mechanical_disorder-quick" if args.quick else "mechanical_disorder")
     res.mkdir(parents=True, exist_ok=True)
     todo = plan(args.quick)
-    summary: dict = {"theory": theory.necking(PAPER_KAPPA, DISORDER_CHI, 0.1).as_dict(), "spreads": todo["spreads"]}
-    for name, fn in (("ordered", ordered_run), ("voronoi", sample_run)):
+    summary: dict = {
+        "theory": theory.necking(PAPER_KAPPA, DISORDER_CHI, 0.1).as_dict(),
+        "theory_3.7": theory.necking(PAPER_KAPPA, PAPER_CHI, 0.1).as_dict(),
+        "spreads": todo["spreads"],
+    }
+    for name, fn in (("ordered", ordered_run), ("voronoi", sample_run), ("ordered_3.7", ordered_run)):
+        if not todo[name]:
+            continue
         table = sweep.run(fn, todo[name], workers=args.workers, out=res / f"{name}.csv", progress=not args.quick)
         summary[name] = summarise(table, todo["spreads"])
         if name == "ordered":

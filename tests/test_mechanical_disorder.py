@@ -99,6 +99,9 @@ def test_no_spread_is_the_plain_run_bit_for_bit_and_a_seed_is_reproducible():
     assert same(without(a), without(b))
     assert a["s_T"] != plain["s_T"]
     assert a["chi_spread_drawn"] == pytest.approx(0.05, rel=0.5)
+    both = stretch_run({**SMALL, "kappa_spread": 0.1, "area_stiffness_spread": 0.1, "max_stretch": 1.05})
+    assert "chi_spread_drawn" not in both
+    assert both["kappa_spread_drawn"] > 0 and both["area_stiffness_spread_drawn"] > 0
 
 
 def test_the_draw_is_given_before_the_strip_is_relaxed():

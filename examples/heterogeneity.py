@@ -196,8 +196,9 @@ def inclusion_study(quick: bool) -> dict:
     return out
 
 
-def rupture_study(quick: bool, kinds: tuple[str, ...] = ("notch", "inclusion")) -> dict:
-    """Notched strips (to stretch 3.2) and the stiff inclusion (to 4) stretched to rupture:
+def rupture_study(quick: bool, kinds: tuple[str, ...] = ("notch", "inclusion", "strip")) -> dict:
+    """Notched strips (to stretch 3.2), the stiff inclusion and the plain strip it is cut
+    into (to 4) stretched to rupture:
     where the rupture starts (the material x of the cells of the first and the last junction
     to separate) against the notch and the neck (the narrowest section just after the
     bifurcation), and the failure stretch."""
@@ -208,6 +209,7 @@ def rupture_study(quick: bool, kinds: tuple[str, ...] = ("notch", "inclusion")) 
         step = 0.003
         cases = [dict(kind="notch", length=20.0, width=8.0, depth=d, max_stretch=3.2) for d in (0.0, 2.0, 3.0)]
         cases.append(dict(kind="inclusion", length=30.0, width=10.0, radius=3.0, max_stretch=4.0))
+        cases.append(dict(kind="strip", length=30.0, width=10.0, max_stretch=4.0))
     out: dict = {"runs": []}
     for case in (c for c in cases if c["kind"] in kinds):
         lam = case["max_stretch"]
@@ -216,6 +218,10 @@ def rupture_study(quick: bool, kinds: tuple[str, ...] = ("notch", "inclusion")) 
             d = case["depth"]
             t = tissue.notched_strip(length=case["length"], width=case["width"], depth=d, notch_width=max(2.0, 1.5 * d))
             site = t.provenance["specimen"]["notch_x"]
+        elif case["kind"] == "strip":
+            t = tissue.hexagonal_strip(case["length"], case["width"])
+            c = t.centroids()
+            site = float(0.5 * (c[:, 0].min() + c[:, 0].max()))
         else:
             t = tissue.hexagonal_strip(case["length"], case["width"])
             c = t.centroids()
@@ -349,7 +355,7 @@ def main() -> None:
     p.add_argument("--quick", action="store_true", help="small specimens, a minute")
     p.add_argument(
         "--only",
-        choices=("dogbone", "stripe", "notch", "inclusion", "rupture", "rupture-inclusion", "fillet"),
+        choices=("dogbone", "stripe", "notch", "inclusion", "rupture", "rupture-inclusion", "rupture-strip", "fillet"),
         default=None,
     )
     p.add_argument("--out", type=Path, default=ROOT, help="folder for figures/ and results/heterogeneity/")
@@ -369,9 +375,9 @@ def main() -> None:
         (res / f"inclusion{tag}.json").write_text(json.dumps(inclusion_study(args.quick), indent=1, default=float))
     if args.only in (None, "rupture"):
         (res / f"rupture{tag}.json").write_text(json.dumps(rupture_study(args.quick), indent=1, default=float))
-    if args.only == "rupture-inclusion":  # the inclusion's run of the rupture study alone
-        out = rupture_study(args.quick, kinds=("inclusion",))
-        (res / f"rupture-inclusion{tag}.json").write_text(json.dumps(out, indent=1, default=float))
+    if args.only in ("rupture-inclusion", "rupture-strip"):  # one run of the rupture study alone
+        out = rupture_study(args.quick, kinds=(args.only.split("-")[1],))
+        (res / f"{args.only}{tag}.json").write_text(json.dumps(out, indent=1, default=float))
     if args.only in (None, "fillet"):
         (res / f"fillet{tag}.json").write_text(json.dumps(fillet_study(args.quick), indent=1, default=float))
 

@@ -75,6 +75,12 @@ def test_bad_spreads_and_draws_are_refused(kw, match):
         mechanical_disorder(1000, kappa=0.16, chi=3.5, **kw)
 
 
+@pytest.mark.parametrize("n", [0, 2.5, "10", True])
+def test_a_bad_cell_count_is_refused(n):
+    with pytest.raises(InvalidParameterError, match="n_cells must be a whole number >= 1"):
+        mechanical_disorder(n, kappa=0.16, chi=3.5, chi_spread=0.01)
+
+
 def test_bad_knob_values_are_refused_before_the_run():
     with pytest.raises(InvalidParameterError, match="chi_spread must be >= 0"):
         stretch_run({**SMALL, "chi_spread": -0.1})

@@ -244,9 +244,9 @@ def mechanical_disorder(
     cell), not redrawn or clipped, which would change the distribution's mean and spread
     without saying so: at spreads up to 10 % a negative value needs z < -10, which never
     happens. Values above chi* (a floppy cell of its own) are kept: they are the spread."""
-    n = int(n_cells)
-    if isinstance(n_cells, bool) or n != n_cells or n < 1:
+    if isinstance(n_cells, bool) or not isinstance(n_cells, (int, np.integer)) or n_cells < 1:
         raise InvalidParameterError(f"n_cells must be a whole number >= 1, got {n_cells!r}")
+    n = int(n_cells)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InvalidParameterError(f"seed must be a whole number >= 0, got {seed!r}")
     means = {

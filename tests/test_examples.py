@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from tissue import sweep
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -53,7 +55,8 @@ def test_fig8_quick(tmp_path):
 
 def test_heterogeneity_quick(tmp_path):
     """Issue #23's studies, one small specimen of each: the dog-bone's gauge, a soft stripe
-    (whose strip bifurcates near the stripe's own Eq 18 stress), a notch."""
+    (whose strip bifurcates near the stripe's own Eq 18 stress), a notch, an inclusion, a notch
+    to rupture, a dog-bone stopped after its first T1s."""
     run("heterogeneity.py", "--quick", "--out", str(tmp_path))
     res = tmp_path / "results" / "heterogeneity"
     dog = json.loads((res / "dogbone-quick.json").read_text())
@@ -64,8 +67,34 @@ def test_heterogeneity_quick(tmp_path):
     assert abs(row["s_T"] / stripe["theory_stripe"]["s_T"] - 1) < 0.1
     assert json.loads((res / "notch-quick.json").read_text())["runs"][0]["s_T"] > 0
     assert json.loads((res / "inclusion-quick.json").read_text())["runs"][0]["disc_cells"] > 0
+    (rup,) = json.loads((res / "rupture-quick.json").read_text())["runs"]
+    assert rup["ruptured"] and rup["ruptures"] >= 1 and rup["x_span"][0] <= rup["last_rupture_x"] <= rup["x_span"][1]
+    (fil,) = json.loads((res / "fillet-quick.json").read_text())["runs"]
+    # Before the first T1 no edge is below d_T; the run was stopped 10 steps after it.
+    assert fil["first_t1_step"] > 0 and 0.1 <= fil["shortest_edges"][0]["length"] <= fil["shortest_in_gauge_centre"]
     for name in ("dogbone", "stripe", "notch"):
         assert (tmp_path / "figures" / f"heterogeneity_{name}.png").stat().st_size > 10_000
+
+
+def test_mechanical_disorder_quick(tmp_path):
+    """Issue #23's mechanical-disorder ensembles, two tiny draws per point, through the sweep
+    runner: journalled, and run again nothing is computed twice (resumed from the journal)."""
+    run("mechanical_disorder.py", "--quick", "--out", str(tmp_path))
+    res = tmp_path / "results" / "mechanical_disorder-quick"
+    summary = json.loads((res / "summary.json").read_text())
+    for name in ("ordered", "voronoi"):
+        rows = summary[name]
+        assert [r["chi_spread"] for r in rows] == [0.0, 0.1]
+        assert all(r["failed"] == 0 and r["s_T"][0] > 0 for r in rows)
+        assert rows[1]["chi_spread_drawn"][0] == pytest.approx(0.1, rel=0.5)
+    (near,) = summary["first_t1_and_chi"]
+    assert near["chi_spread"] == 0.1 and near["median_distance_to_largest_chi"] >= 0
+    table = sweep.read_csv(res / "voronoi.csv")
+    assert {"gauge_s_T", "first_t1_in_gauge", "cell_seed"} <= set(table.columns)
+    before = (res / "voronoi.csv").read_bytes()
+    run("mechanical_disorder.py", "--quick", "--out", str(tmp_path))
+    assert (res / "voronoi.csv").read_bytes() == before
+    assert (tmp_path / "figures" / "mechanical_disorder-quick.png").stat().st_size > 10_000
 
 
 @pytest.mark.slow

@@ -103,20 +103,15 @@ def stripe_study(quick: bool) -> dict:
         stripe = np.abs(x - 0.5 * (x.min() + x.max())) < 0.5 * w * math.sqrt(2 / math.sqrt(3))
         t.set_cell_parameters(chi=np.where(stripe, chi_s, chi))
         r = run(t, step, lam, chi=chi)
-        ev = r.events
-        kinds = np.isin(ev["kind"], tissue.tensile.T1_KINDS)
-        first_cells: list[int] = []
-        if kinds.any():
-            at = kinds & (ev["step"] == ev["step"][kinds].min())
-            first_cells = [int(c) for i in range(1, 5) for c in ev[f"cell_{i}"][at] if c >= 0]
+        first_cells = tissue.tensile.first_t1_cells(r.events)
         out["runs"].append(
             {
                 "stripe_width": w,
                 "stripe_cells": int(stripe.sum()),
                 "lambda_T": r.summary["lambda_T"],
                 "s_T": r.summary["s_T"],
-                "first_t1_in_stripe": bool(stripe[first_cells].any()) if first_cells else None,
-                "first_t1_x": float(x[first_cells].mean()) if first_cells else math.nan,
+                "first_t1_in_stripe": bool(stripe[first_cells].any()) if len(first_cells) else None,
+                "first_t1_x": float(x[first_cells].mean()) if len(first_cells) else math.nan,
                 "series_theory": series_prediction(float(stripe.mean()), chi, chi_s),
             }
         )
@@ -176,13 +171,8 @@ def inclusion_study(quick: bool) -> dict:
         disc = np.hypot(*(c - mid).T) < radius
         t.set_cell_parameters(area_stiffness=np.where(disc, 5.0, 1.0), kappa=np.where(disc, 0.5, 0.16))
         r = run(t, step, lam)
-        ev = r.events
-        kinds = np.isin(ev["kind"], tissue.tensile.T1_KINDS)
-        dist = math.nan
-        if kinds.any():
-            at = kinds & (ev["step"] == ev["step"][kinds].min())
-            cells = np.array([int(x) for i in range(1, 5) for x in ev[f"cell_{i}"][at] if x >= 0])
-            dist = float(np.hypot(*(c[cells] - mid).T).min())
+        cells = tissue.tensile.first_t1_cells(r.events)
+        dist = float(np.hypot(*(c[cells] - mid).T).min()) if len(cells) else math.nan
         out["runs"].append(
             {
                 "radius": radius,

@@ -187,6 +187,4 @@ class StretchConfig:
                 plain[f.name] = v.item()
             elif isinstance(v, tuple) and any(isinstance(x, (np.integer, np.floating)) for x in v):
                 plain[f.name] = tuple(float(x) for x in v)
-        if isinstance(self.max_iter, (np.integer,)):
-            plain["max_iter"] = int(self.max_iter)
         return dataclasses.replace(self, **plain) if plain else self

@@ -87,6 +87,7 @@ __all__ = [
     "STABILITY_MODES",
     "STRETCH_COLUMNS",
     "T1_KINDS",
+    "first_t1_cells",
     "W0_DEFINITION",
     "LoopState",
     "StretchConfig",
@@ -806,9 +807,7 @@ def physical_cause(cfg: StretchConfig) -> str | None:
             f"(Eq 9, at chi = {cfg.chi:g}): every edge of the lattice is born below the T1 threshold, so "
             f"transitions run before any load; the paper's d_T is {D_T:g}"
         )
-    if cfg.new_length_factor * cfg.d_t >= 2.0 * geometry["d_I"]:
-        return _LONG_NEW_EDGE.format(cfg=cfg, new=cfg.new_length_factor * cfg.d_t, width=2.0 * geometry["d_I"])
-    return None
+    return _long_new_edge(cfg, geometry["d_I"])
 
 
 #: A relaxed cell this much smaller than A0 has collapsed: no solid is left to load.
@@ -835,6 +834,14 @@ _LONG_NEW_EDGE = (
     "{cfg.new_length_factor:g}, d_t {cfg.d_t:g}; the default new edge is 1.5 d_t = 0.15, docs/topology.md)"
 )
 
+
+def _long_new_edge(cfg: StretchConfig, edge: float) -> str | None:
+    """The cause, if a T1's new edge (new_length_factor d_t) is at least two cell edges of
+    length ``edge`` long (wider than a cell), else None."""
+    new = cfg.new_length_factor * cfg.d_t
+    return _LONG_NEW_EDGE.format(cfg=cfg, new=new, width=2.0 * edge) if new >= 2.0 * edge else None
+
+
 #: The engine's remedies (rust/tissue-core/src/solvers/run.rs, check_state), which a known
 #: physical cause replaces: no step or dt cures one.
 _ENGINE_REMEDY = re.compile(r"; the (step|state) may be [^;]*?, or the load too abrupt")
@@ -847,12 +854,7 @@ def with_cause(exc: TissueError, cfg: StretchConfig, hexagonal: bool = True) -> 
     out; the same exception type, with the same attributes."""
     if not isinstance(exc, (NumericalError, ConvergenceError, TopologyError)):
         return exc
-    if hexagonal:
-        cause = physical_cause(cfg)
-    elif cfg.new_length_factor * cfg.d_t >= 2.0 * _MEAN_HEXAGON_EDGE:
-        cause = _LONG_NEW_EDGE.format(cfg=cfg, new=cfg.new_length_factor * cfg.d_t, width=2.0 * _MEAN_HEXAGON_EDGE)
-    else:
-        cause = None
+    cause = physical_cause(cfg) if hexagonal else _long_new_edge(cfg, _MEAN_HEXAGON_EDGE)
     if cause is None:
         return exc
     new = copy.copy(exc)
@@ -904,6 +906,17 @@ def _gauge_stretch(gauge: dict[str, Any], c: np.ndarray) -> float:
     return (b - a) / gauge["length0"]
 
 
+def first_t1_cells(events: Mapping[str, np.ndarray]) -> np.ndarray:
+    """The cells (indices, as logged: a cell of two transitions appears twice) of the T1s of
+    the first loading step that had any: where the neck starts. Empty without a T1."""
+    kinds = np.isin(events["kind"], T1_KINDS)
+    if not kinds.any():
+        return np.zeros(0, dtype=np.int64)
+    at = kinds & (events["step"] == events["step"][kinds].min())
+    cells = np.concatenate([events[f"cell_{i}"][at] for i in range(1, 5)])
+    return cells[cells >= 0].astype(np.int64)
+
+
 def _gauge_summary(
     curve: dict[str, np.ndarray], g: dict[str, Any], events: dict[str, np.ndarray], x0: np.ndarray, th: dict
 ) -> dict[str, Any]:
@@ -922,18 +935,13 @@ def _gauge_summary(
         }
     )
     out.update(x=gauge["x"], length0=gauge["length0"], width0=gauge["width0"], curve_stress=stress.tolist())
-    kinds = np.isin(events["kind"], T1_KINDS)
     first_x = math.nan
     in_gauge = None
-    if kinds.any():
-        first = events["step"][kinds].min()
-        at = kinds & (events["step"] == first)
-        cells = np.concatenate([events[f"cell_{i}"][at] for i in range(1, 5)])
-        cells = cells[cells >= 0]
-        if len(cells):
-            xs = x0[cells, 0]
-            first_x = float(xs.mean())
-            in_gauge = bool(((xs >= gauge["x"][0]) & (xs <= gauge["x"][1])).all())
+    cells = first_t1_cells(events)
+    if len(cells):
+        xs = x0[cells, 0]
+        first_x = float(xs.mean())
+        in_gauge = bool(((xs >= gauge["x"][0]) & (xs <= gauge["x"][1])).all())
     out["first_t1_x"] = first_x
     out["first_t1_in_gauge"] = in_gauge
     out["relative_difference"] = {

@@ -57,20 +57,27 @@ def bifurcation(
     thread: a neck can collapse while the load still rises, carried by the thread). Without
     such a drop the largest stress up to ``until`` is returned. (-1, nan, nan) for an empty
     curve."""
+    return _bifurcation(curve, drop, until)[:3]
+
+
+def _bifurcation(
+    curve: Mapping[str, np.ndarray], drop: float = BIFURCATION_DROP, until: float = math.inf
+) -> tuple[int, float, float, bool]:
+    """:func:`bifurcation` and whether a load drop was found (False: the largest stress)."""
     lam, s = np.asarray(curve["stretch"], float), np.asarray(curve["stress"], float)
     keep = lam <= until + 1e-12
     lam, s = lam[keep], s[keep]
     if len(s) == 0:
-        return -1, math.nan, math.nan
+        return -1, math.nan, math.nan, False
     floor = 0.5 * float(s.max())
     i_max = 0
     for i in range(1, len(s)):
         if s[i] > s[i_max]:
             i_max = i
         elif s[i] < (1.0 - drop) * s[i_max] and s[i_max] >= floor and s[i_max] > 0:
-            return i_max, float(lam[i_max]), float(s[i_max])
+            return i_max, float(lam[i_max]), float(s[i_max]), True
     i_max = int(np.argmax(s))
-    return i_max, float(lam[i_max]), float(s[i_max])
+    return i_max, float(lam[i_max]), float(s[i_max]), False
 
 
 def thread_stretch(curve: Mapping[str, np.ndarray], width: float, cells: float = THREAD_CELLS) -> float:
@@ -265,12 +272,12 @@ def analyse_curve(result: Any) -> dict[str, Any]:
     c = dict(result.curve)
     c["stress"] = nominal_stress(result)
     lam_thread = thread_stretch(c, cell_width(result.initial))
-    i_T, lam_T, s_T = bifurcation(c, until=lam_thread if math.isfinite(lam_thread) else math.inf)
+    _, lam_T, s_T, dropped = _bifurcation(c, until=lam_thread if math.isfinite(lam_thread) else math.inf)
     ruptured = bool(result.summary.get("ruptured", False))
     lam_end = float(c["stretch"][-1]) if len(c["stretch"]) else math.nan
     unresolved = ""
     t1 = np.asarray(c.get("t1_count", ()))
-    if not ruptured and not (len(t1) and t1[-1] > 0) and not _drops(c, i_T):
+    if not ruptured and not (len(t1) and t1[-1] > 0) and not dropped:
         # No transition, no load drop, no rupture: the strip only thinned elastically (a strip a
         # few cells wide reaches the thread width that way). Nothing necked.
         unresolved = (
@@ -289,12 +296,6 @@ def analyse_curve(result: Any) -> dict[str, Any]:
         "unresolved": unresolved,
     }
     return out
-
-
-def _drops(curve: Mapping[str, np.ndarray], i: int, drop: float = BIFURCATION_DROP) -> bool:
-    """Whether the stress falls more than ``drop`` below its value at index ``i`` later on."""
-    s = np.asarray(curve["stress"], float)
-    return 0 <= i < len(s) - 1 and bool((s[i + 1 :] < (1.0 - drop) * s[i]).any())
 
 
 def analyse(result: Any, site: float | None = None) -> dict[str, Any]:

@@ -6,11 +6,12 @@ One command regenerates the table and the Pareto plot of docs/performance.md:
     .venv/bin/python benchmarks/speed_vs_error.py --quick    # 12 x 5 strip, ~2 min
 
 Every run is the same protocol with one setting changed (solver, tolerance, Euler step,
-loading step). Errors are relative to a converged reference: FIRE to max |F| < 1e-10 at the
-paper's loading step (0.1 % of L per step); the loading-step runs are compared with a reference
-at that step. "curve" is the RMS difference of s(lambda) on a common grid up to the earlier
-failure stretch, divided by the reference s_T. Runs execute one after the other so their wall
-times are comparable.
+loading step). Errors are relative to the reference path (docs/flow.md): the overdamped flow at
+path_tol 1e-4, a decade below the default's 1e-3, at the paper's loading step (0.1 % of L per
+step); the loading-step runs are compared with the default flow at half that step. "curve" is
+the RMS difference of s(lambda) on a common grid up to the earlier failure stretch, divided by
+the reference s_T; "failure" is the difference of the failure stretches (absolute: a stretch).
+Runs execute one after the other so their wall times are comparable.
 """
 
 from __future__ import annotations
@@ -28,24 +29,25 @@ from tissue.tensile import uniaxial_stretch
 
 RUNS = [
     # label, overrides
-    ("FIRE tol 1e-5", dict(solver="fire", tol=1e-5)),
+    ("flow path_tol 1e-2", dict(solver="flow", path_tol=1e-2)),
+    ("flow path_tol 1e-3 (default)", dict(solver="flow", path_tol=1e-3)),
     ("FIRE tol 1e-6", dict(solver="fire", tol=1e-6)),
     ("FIRE tol 1e-7", dict(solver="fire", tol=1e-7)),
     ("FIRE tol 1e-8", dict(solver="fire", tol=1e-8)),
-    ("L-BFGS tol 1e-6", dict(solver="lbfgs", tol=1e-6)),
+    ("FIRE tol 1e-10", dict(solver="fire", tol=1e-10)),
     ("L-BFGS tol 1e-7", dict(solver="lbfgs", tol=1e-7)),
     ("L-BFGS tol 1e-8", dict(solver="lbfgs", tol=1e-8)),
     ("FIRE tol 1e-7, affine predictor", dict(solver="fire", tol=1e-7, predictor="affine")),
-    ("Newton tol 1e-6", dict(solver="newton", tol=1e-6)),
     ("Newton tol 1e-7", dict(solver="newton", tol=1e-7)),
-    ("Newton tol 1e-8", dict(solver="newton", tol=1e-8)),
     ("Newton tol 1e-10", dict(solver="newton", tol=1e-10)),
     ("Euler dt 0.2 tol 1e-6", dict(solver="euler", dt=0.2, tol=1e-6)),
-    ("Euler dt 0.2 tol 1e-7", dict(solver="euler", dt=0.2, tol=1e-7)),
 ]
+#: The reference path and the loading-step comparison's reference (the default at half the step).
+REFERENCE = ("reference: flow path_tol 1e-4", dict(solver="flow", path_tol=1e-4))
+DEFAULT = dict(solver="flow", path_tol=1e-3)
 STEP_RUNS = [
     ("step 0.2 %", dict(step=0.002)),
-    ("step 0.05 %", dict(step=0.0005)),
+    ("step 0.1 % (the default)", dict(step=0.001)),
 ]
 
 
@@ -73,7 +75,8 @@ def measure(label: str, base: dict, over: dict) -> dict:
     sm = r.summary
     out = {"label": label, "wall": wall, "iterations": int(r.curve["iterations"].sum()), "stopped": sm["stopped"]}
     for k in ("lambda_T", "s_T", "s_star", "lambda_N", "failure_stretch"):
-        out[k] = sm.get(k, float("nan"))
+        value = sm.get(k)
+        out[k] = float("nan") if value is None else float(value)
     out["curve"] = (r.curve["stretch"].tolist(), r.curve["stress"].tolist())
     print(
         f"{label:34s} {wall:8.2f} s  s_T={out['s_T']:.6f} s*={out['s_star']:.6f} lamN={out['lambda_N']:.4f} "
@@ -88,6 +91,8 @@ def errors(run: dict, ref: dict) -> dict:
         k: abs(run[k] / ref[k] - 1) if np.isfinite(run[k]) and np.isfinite(ref[k]) else float("nan")
         for k in ("s_T", "s_star", "lambda_N")
     }
+    a, b = run["failure_stretch"], ref["failure_stretch"]
+    rel["failure"] = abs(a - b) if np.isfinite(a) and np.isfinite(b) else float("nan")
     lam_r, s_r = map(np.asarray, ref["curve"])
     lam, s = map(np.asarray, run["curve"])
     top = min(lam_r[-1], lam[-1])
@@ -109,19 +114,18 @@ def main() -> None:
     if a.quick:
         base.update(length=12, width=5, step=0.004)
     step = base.get("step", 0.001)
-    ref = measure("reference: FIRE tol 1e-10", base, dict(solver="fire", tol=1e-10))
+    ref = measure(REFERENCE[0], base, REFERENCE[1])
     rows = []
     for label, over in RUNS:
         if a.skip_euler and over["solver"] == "euler":
             continue
         rows.append({**measure(label, base, over), "ref": "reference"})
-    ref_fine = measure("reference: step/2, FIRE tol 1e-10", base, dict(solver="fire", tol=1e-10, step=step / 2))
+    ref_fine = measure("reference: step/2, flow path_tol 1e-3", base, dict(DEFAULT, step=step / 2))
     for label, over in STEP_RUNS:
-        over = dict(over, step=step * over["step"] / 0.001)
-        rows.append({**measure(label, base, over), "ref": "reference at step/2"})
-    rows.append({**ref, "label": f"step {step * 100:g} % (reference)", "ref": "reference at step/2"})
+        over = dict(DEFAULT, step=step * over["step"] / 0.001)
+        rows.append({**measure(label, base, over), "ref": "default at step/2"})
     for r in rows:
-        r["errors"] = errors(r, ref_fine if r["ref"] == "reference at step/2" else ref)
+        r["errors"] = errors(r, ref_fine if r["ref"] == "default at step/2" else ref)
     a.out.mkdir(parents=True, exist_ok=True)
     data = {
         "quick": a.quick,
@@ -137,18 +141,18 @@ def main() -> None:
 
 def table(rows: list, ref: dict) -> str:
     lines = [
-        f"reference (FIRE tol 1e-10): {ref['wall']:.1f} s, s_T = {ref['s_T']:.6f}, s_* = {ref['s_star']:.6f}, "
-        f"lambda_N = {ref['lambda_N']:.4f}",
+        f"{ref['label']}: {ref['wall']:.1f} s, s_T = {ref['s_T']:.6f}, s_* = {ref['s_star']:.6f}, "
+        f"lambda_N = {ref['lambda_N']:.4f}, failure {ref['failure_stretch']:.3f}",
         "",
-        "| run | wall (s) | iterations | err s_T | err s_* | err lambda_N | err curve | compared with |",
-        "|---|---|---|---|---|---|---|---|",
+        "| run | wall (s) | iterations | err s_T | err s_* | err lambda_N | err curve | failure (difference) | compared with |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         e = r["errors"]
         note = f" (stopped: {r['stopped'].split(':')[0]})" if r["stopped"] else ""
         lines.append(
             f"| {r['label']}{note} | {r['wall']:.1f} | {r['iterations']} | {e['s_T']:.1e} | {e['s_star']:.1e} | "
-            f"{e['lambda_N']:.1e} | {e['curve']:.1e} | {r['ref']} |"
+            f"{e['lambda_N']:.1e} | {e['curve']:.1e} | {r['failure_stretch']:.3f} ({e['failure']:+.3f}) | {r['ref']} |"
         )
     return "\n".join(lines)
 
@@ -161,7 +165,7 @@ def pareto(rows: list, ref: dict, path: Path) -> None:
             err = r["errors"][key]
             if not np.isfinite(err):  # a run that never got there: no point, so no legend entry
                 continue
-            marker = {"F": "o", "L": "s", "E": "^", "N": "*", "s": "D"}.get(r["label"][0], "x")
+            marker = {"f": "P", "F": "o", "L": "s", "E": "^", "N": "*", "s": "D"}.get(r["label"][0], "x")
             ax.loglog(r["wall"], max(err, 1e-12), marker, label=r["label"])
         ax.axhline(1e-3, color="0.5", ls="--", lw=0.8)
         ax.set_xlabel("wall time (s)")

@@ -11,6 +11,7 @@ the same command skips what is done.
     python examples/flow_study.py --quick               # two small strips, a few settings
     python examples/flow_study.py --report              # the tables from the journal
     python examples/flow_study.py --spread              # what is chaotic: 20 perturbed starts
+    python examples/flow_study.py --ensemble 100        # the default's mode against the reference's
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ DISORDERED = [
 ]
 
 #: Settings: (label, uniaxial_stretch keywords).
-FLOW_TOLS = (1e-2, 1e-3, 1e-4)
+FLOW_TOLS = (1e-2, 1e-3, 1e-4, 1e-5)
 #: In the order they are run: every sample gets a setting before the next setting starts, so
 #: an interrupted study has whole columns (the finest flow, the slowest, last).
 SETTINGS: list[tuple[str, dict[str, Any]]] = [
@@ -53,15 +54,71 @@ SETTINGS: list[tuple[str, dict[str, Any]]] = [
     ("lbfgs", {"solver": "lbfgs", "tol": 1e-7}),
     ("flow 1e-3 half step", {"solver": "flow", "path_tol": 1e-3, "half_step": True}),
     ("flow 0.0001", {"solver": "flow", "path_tol": 1e-4}),
+    ("flow 1e-05", {"solver": "flow", "path_tol": 1e-5}),
 ]
+#: A quarter step where halving it moved the failure (docs/flow.md, "The loading step halved"):
+#: (label, keywords, the samples it runs on).
+QUARTER_STEP = ("flow 1e-3 quarter step", {"solver": "flow", "path_tol": 1e-3, "step_factor": 0.25}, ("N300_a4_s9002",))
 
 
 #: What is chaotic: every vertex of the built strip moved by a uniform random vector of this
 #: size (sqrt(A0)), :data:`N_PERTURBED` times each, on the reference path.
 PERTURBATIONS = (1e-9, 1e-6)
 N_PERTURBED = 20
-SPREAD_SAMPLES = [DISORDERED[0], DISORDERED[5], DEFAULT]
-SPREAD_SETTING = ("flow 0.01", {"solver": "flow", "path_tol": 1e-2})
+#: The samples whose failure stretch moved between path_tol 1e-3 and 1e-4 first (is that
+#: chaos?), then the default strip and two whose answers converged.
+SPREAD_SAMPLES = [DISORDERED[19], DISORDERED[17], DEFAULT, DISORDERED[0], DISORDERED[5]]
+#: The spread is measured on the reference path (session 7's first pass ran flow 0.01; its rows
+#: stay in the journal under their own label).
+SPREAD_SETTING = ("flow 0.001", {"solver": "flow", "path_tol": 1e-3})
+
+
+#: The mode ensemble: does the default (flow 1e-3) fail in the reference's (flow 1e-4) mode?
+#: Disordered strips N 150, L/W 3 on seeds no other study uses, with FIRE beside them.
+ENSEMBLE_SEEDS = range(9100, 9200)
+ENSEMBLE_SETTINGS = [
+    ("flow 0.001", {"solver": "flow", "path_tol": 1e-3}),
+    ("flow 0.0001", {"solver": "flow", "path_tol": 1e-4}),
+    ("fire", {"solver": "fire", "tol": 1e-7}),
+]
+
+
+def ensemble_samples(n: int) -> list[dict[str, Any]]:
+    return [{"name": f"N150_a3_s{s}", "n_cells": 150, "aspect": 3.0, "seed": s} for s in ENSEMBLE_SEEDS[:n]]
+
+
+def ensemble_report(path: Path) -> str:
+    """Markdown: each setting's failure mode and stretch against the reference's, per sample."""
+    rows = journal(path)
+    names = sorted({s for s, _ in rows})
+    ref_label = "flow 0.0001"
+    lines = [
+        "| setting | samples | mode equal | failure equal (+-0.005) | s_T within 1 % |",
+        "|---|---|---|---|---|",
+    ]
+    for label, _ in ENSEMBLE_SETTINGS:
+        if label == ref_label:
+            continue
+        pairs = [
+            (rows[(n, label)], rows[(n, ref_label)])
+            for n in names
+            if (n, label) in rows
+            and (n, ref_label) in rows
+            and "error" not in rows[(n, label)]
+            and "error" not in rows[(n, ref_label)]
+        ]
+        if not pairs:
+            continue
+        mode = sum(a["mode"] == b["mode"] for a, b in pairs)
+        fail = sum(
+            (math.isnan(a["failure_stretch"]) and math.isnan(b["failure_stretch"]))
+            or abs(a["failure_stretch"] - b["failure_stretch"]) <= 0.005
+            for a, b in pairs
+        )
+        s_t = sum(abs(a["s_T"] / b["s_T"] - 1) <= 0.01 for a, b in pairs)
+        n = len(pairs)
+        lines.append(f"| {label} | {n} | {mode}/{n} | {fail}/{n} | {s_t}/{n} |")
+    return "\n".join(lines)
 
 
 def build(sample: dict[str, Any]) -> tuple[tissue.Tissue | None, dict[str, Any]]:
@@ -83,7 +140,7 @@ def run_one(sample: dict[str, Any], setting: dict[str, Any]) -> dict[str, Any]:
     """One tensile test of ``sample`` with ``setting``; the numbers the study compares."""
     t, params = build(sample)
     kw = dict(setting)
-    step = 0.001 / 2 if kw.pop("half_step", False) else 0.001
+    step = 0.001 * kw.pop("step_factor", 0.5 if kw.pop("half_step", False) else 1.0)
     t0 = time.perf_counter()
     r = tissue.uniaxial_stretch(tissue=t, step=step, **params, **kw)
     wall = time.perf_counter() - t0
@@ -157,7 +214,7 @@ def report(path: Path) -> str:
     """Markdown tables: each run against the finest flow of its sample (its reference)."""
     rows = journal(path)
     samples = sorted({s for s, _ in rows}, key=lambda s: (s != "default", s))
-    labels = [label for label, _ in SETTINGS if any(k[1] == label for k in rows)]
+    labels = [label for label, *_ in [*SETTINGS, QUARTER_STEP] if any(k[1] == label for k in rows)]
     lines = [
         "| sample | setting | failure | mode | s_T | s_* | lambda_N | same events | wall s |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -182,14 +239,14 @@ def report(path: Path) -> str:
 
 def spread_report(path: Path) -> str:
     """Markdown: per sample and perturbation size, the distribution of each answer."""
-    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
-    for (name, _), row in journal(path).items():
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    for (name, setting), row in journal(path).items():
         base, rest = name.split("+")
-        groups.setdefault((base, rest.split("#")[0]), []).append(row)
+        groups.setdefault((base, setting, rest.split("#")[0]), []).append(row)
     lines = [
-        "| sample | perturbation | runs | failure: median [min, max] (sd) | modes | s_T [min, max] | "
+        "| sample | setting | perturbation | runs | failure: median [min, max] (sd) | modes | s_T [min, max] | "
         "lambda_T [min, max] | s_* [min, max] |",
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
 
     def span(rows: list[dict[str, Any]], key: str, fmt: str = ".4f") -> str:
@@ -197,7 +254,7 @@ def spread_report(path: Path) -> str:
         v = v[np.isfinite(v)]
         return f"[{v.min():{fmt}}, {v.max():{fmt}}]" if len(v) else "-"
 
-    for (base, size), rows in sorted(groups.items()):
+    for (base, setting, size), rows in sorted(groups.items()):
         ok = [r for r in rows if "error" not in r]
         fail = np.array([r["failure_stretch"] for r in ok], float)
         fail = fail[np.isfinite(fail)]
@@ -210,7 +267,7 @@ def spread_report(path: Path) -> str:
             else "not reached"
         )
         lines.append(
-            f"| {base} | {size} | {len(ok)}/{len(rows)} | {f} | "
+            f"| {base} | {setting} | {size} | {len(ok)}/{len(rows)} | {f} | "
             f"{', '.join(f'{k} {v}' for k, v in sorted(modes.items()))} | {span(ok, 's_T')} | "
             f"{span(ok, 'lambda_T', '.3f')} | {span(ok, 's_star')} |"
         )
@@ -224,12 +281,18 @@ def main() -> None:
     ap.add_argument("--report", action="store_true", help="print the tables from the journal and stop")
     ap.add_argument("--samples", default="all", help="'default', 'disordered' or 'all'")
     ap.add_argument("--spread", action="store_true", help="perturbed starts on the reference path (flow_spread.jsonl)")
+    ap.add_argument(
+        "--ensemble", type=int, default=0, help="N disordered strips: the default's mode against the reference's"
+    )
     args = ap.parse_args()
     if args.report:
         print(report(args.out))
         spread = args.out.with_name("flow_spread.jsonl")
         if spread.exists():
             print("\n" + spread_report(spread))
+        ensemble = args.out.with_name("flow_ensemble.jsonl")
+        if ensemble.exists():
+            print("\n" + ensemble_report(ensemble))
         return
     if args.quick:
         samples = [{"name": "N60_a2_s9000", "n_cells": 60, "aspect": 2.0, "seed": 9000}]
@@ -237,11 +300,16 @@ def main() -> None:
         study(samples, settings, args.out)
         print(report(args.out))
         return
+    if args.ensemble:
+        out = args.out.with_name("flow_ensemble.jsonl")
+        study(ensemble_samples(args.ensemble), ENSEMBLE_SETTINGS, out)
+        print(ensemble_report(out))
+        return
     if args.spread:
         perturbed = [
             {**base, "name": f"{base['name']}+{size:g}#{k}", "perturb": (size, k)}
+            for size in sorted(PERTURBATIONS, reverse=True)
             for base in SPREAD_SAMPLES
-            for size in PERTURBATIONS
             for k in range(N_PERTURBED)
         ]
         study(perturbed, [SPREAD_SETTING], args.out.with_name("flow_spread.jsonl"))
@@ -249,6 +317,8 @@ def main() -> None:
         return
     samples = {"default": [DEFAULT], "disordered": DISORDERED, "all": [DEFAULT, *DISORDERED]}[args.samples]
     study(samples, SETTINGS, args.out)
+    label, setting, names = QUARTER_STEP
+    study([s for s in samples if s["name"] in names], [(label, setting)], args.out)
     print(report(args.out))
 
 

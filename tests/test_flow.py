@@ -59,7 +59,10 @@ def test_the_path_through_a_cascade_converges_as_path_tol_shrinks(by_path_tol):
 def test_the_summary_names_the_solver_and_path_tol(by_path_tol):
     s = by_path_tol[1e-3].summary
     assert (s["solver"], s["path_tol"], s["rate"]) == ("flow", 1e-3, None)
+    # The default is the reference path at its default path_tol; a minimiser has none.
     s = uniaxial_stretch(length=4.0, width=2.0, step=0.05, max_stretch=1.1).summary
+    assert (s["solver"], s["path_tol"]) == ("flow", 1e-3)
+    s = uniaxial_stretch(length=4.0, width=2.0, step=0.05, max_stretch=1.1, solver="fire").summary
     assert (s["solver"], s["path_tol"]) == ("fire", None)
 
 
@@ -111,10 +114,10 @@ def test_a_slow_rate_approaches_the_quasi_static_test():
 @pytest.mark.parametrize(
     ("settings", "match"),
     [
-        ({"rate": 0.01}, "needs the flow"),
+        ({"rate": 0.01, "solver": "fire"}, "needs the flow"),
         ({"rate": -1.0, "solver": "flow"}, "rate must be"),
         ({"rate": 0.01, "solver": "flow", "predictor": "secant"}, "grip moves alone"),
-        ({"path_tol": 1e-3}, "belong to the flow"),
+        ({"path_tol": 1e-3, "solver": "newton"}, "belong to the flow"),
         ({"path_tol": math.nan, "solver": "flow"}, "path-tol must be"),
     ],
 )

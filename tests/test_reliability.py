@@ -282,7 +282,7 @@ def test_the_python_api_takes_the_same_lock_as_the_cli(tmp_path):
 
 @pytest.mark.parametrize(
     "argv",
-    [["--chi", "3.7"], ["--chi", "3.7", "--max-iter", "3"], ["--chi", "4.5"]],
+    [["--chi", "3.7"], ["--chi", "3.7", "--max-iter", "3"], ["--chi", "4.5", "--solver", "fire"]],
     ids=["done", "stopped", "chi-4.5"],
 )
 def test_no_lock_file_stays_after_a_run(tmp_path, cli, argv):
@@ -592,7 +592,9 @@ def test_a_run_the_parameters_doom_names_the_cause_not_a_smaller_dt(change, caus
 
 
 def test_the_cli_has_the_dt_its_advice_names(cli, tmp_path):
-    rc, err = cli("stretch", *ARGS, "--dt", "0.02", "--out", str(tmp_path / "run"), "--quiet", "--no-figures")
+    rc, err = cli(
+        "stretch", *ARGS, "--solver", "fire", "--dt", "0.02", "--out", str(tmp_path / "run"), "--quiet", "--no-figures"
+    )
     assert rc == 0, err
     assert json.loads((tmp_path / "run" / "summary.json").read_text())["parameters"]["dt"] == 0.02
 

@@ -93,8 +93,12 @@ def test_summary_has_theory_beside_measurement(run):
     for key in ("lambda_T", "s_T", "s_star", "lambda_U", "lambda_N"):
         assert sm["theory"][key] == pytest.approx(getattr(pred, key))
         assert sm["relative_difference"][key] == pytest.approx(sm[key] / sm["theory"][key] - 1)
-    # The propagation stress is the theory's prediction to within 10 % even on this short strip.
-    assert abs(sm["relative_difference"]["s_star"]) < 0.10
+    # The plateau lies between Eq (21)'s Maxwell stress and the bifurcation stress. On the
+    # reference path (the flow) each cascade stops in the first stable state it reaches, above
+    # the equal-area stress: +34 % on this short clamped strip (the same at path_tol 1e-4 and at
+    # half the step), +12 % on the default strip; FIRE's momentum carried it to +3.5 % here
+    # (docs/flow.md, "What moved").
+    assert pred.s_star < sm["s_star"] < sm["s_T"]
 
 
 def test_outputs_load_back(run, tmp_path):
@@ -186,8 +190,9 @@ def test_cli_stretch_and_theory(tmp_path):
 
 
 def test_default_run_is_byte_identical_to_the_recorded_one(tmp_path):
-    """The default `tissue stretch` (FIRE, 30 x 10 strip in sliding grips to rupture) writes exactly the
-    curve.csv and events.csv recorded in tests/data/default_run.sha256: a refactoring must not
+    """The default `tissue stretch` (the flow at path_tol 1e-3, 30 x 10 strip in sliding grips to
+    rupture) writes exactly the curve.csv and events.csv recorded in
+    tests/data/default_run.sha256: a refactoring must not
     change a bit. A deliberate change of the physics or the default solver updates the file
     (and says so in its commit)."""
     assert main(["stretch", "--out", str(tmp_path), "--quiet", "--no-figures", "--snapshots", "1.5"]) == 0
@@ -348,10 +353,15 @@ def test_stages_of_the_summary_and_its_table_agree_for_an_unbroken_run(tmp_path)
 
 
 def test_chi_above_chi_star_names_the_cause():
-    """A hexagonal strip at chi >= chi* (3.7224) cannot be relaxed as a solid: the run stops at
-    step 0 (a stopped run: partial results, exit 1 from the CLI), and why says so and points to
-    `tissue theory`, not to a smaller loading step."""
+    """A hexagonal strip at chi >= chi* (3.7224) is no solid. The flow (the default) relaxes it
+    to a planar equilibrium that carries no load: the curve stays at zero stress, no stage is
+    read off it, and the summary's theory says why. FIRE folds it at step 0 (a stopped run:
+    partial results, exit 1 from the CLI), and why says so and points to `tissue theory`, not
+    to a smaller loading step."""
     r = uniaxial_stretch(length=6, width=3, chi=4.5, step=0.02, max_stretch=1.2)
+    assert r.summary["stopped"] is None and r.summary["stages"] == {}
+    assert np.max(np.abs(r.curve["stress"])) < 1e-6 and "chi*" in r.summary["theory"]["error"]
+    r = uniaxial_stretch(length=6, width=3, chi=4.5, step=0.02, max_stretch=1.2, solver="fire")
     msg = r.summary["stopped"]
     assert msg.startswith(("NumericalError at step 0", "ConvergenceError at step 0")), msg
     assert "chi = 4.5 >= chi* = 3.7224" in msg and "tissue theory --chi 4.5" in msg

@@ -7,6 +7,7 @@ are computed only when asked for.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from typing import Any
 
@@ -98,6 +99,19 @@ class Scene:
 
     def __copy__(self) -> Scene:
         return Scene.from_state(self.to_state(), self._tissue)
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> Scene:
+        if id(self._tissue) in memo:  # its tissue copied already (e.g. deepcopy([t, scene]))
+            return Scene.from_state(self.to_state(), memo[id(self._tissue)])
+        # The scene and its tissue cloned in memory, bit for bit (a tensile test's rollback
+        # point each step: no serialization, no fingerprint).
+        core = self._core.duplicate()
+        tissue = Tissue(core.tissue)
+        tissue.provenance = copy.deepcopy(self._tissue.provenance, memo)
+        memo[id(self._tissue)] = tissue
+        new = Scene.__new__(Scene)
+        new._core, new._tissue = core, tissue
+        return new
 
     @property
     def model(self) -> VertexModel:

@@ -18,7 +18,6 @@ from .errors import InvalidParameterError
 from .grips import GRIPS
 from .params import (
     D_T,
-    DEFAULT_RELAX,
     DEFAULT_T1,
     PAPER_CHI,
     PAPER_KAPPA,
@@ -55,7 +54,10 @@ class StretchConfig:
     d_t: float = D_T
     step: float = 0.001
     max_stretch: float = 3.5
-    solver: str = DEFAULT_RELAX.solver
+    #: The overdamped flow, the reference path (docs/flow.md, "The default"): after the first
+    #: T1 cascade the minimisers' answers are their own paths'; FIRE, Newton, L-BFGS and forward
+    #: Euler stay a choice.
+    solver: str = "flow"
     tol: float = 1e-7
     dt: float | None = None
     #: The flow's local error per step (solver="flow", sqrt(A0)); None: the core's 1e-3.

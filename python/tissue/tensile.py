@@ -337,14 +337,14 @@ class LoopState:
         """What to roll back to if the next step is interrupted: the engine's exact state, the
         lengths of the curve and snapshots (the loop only appends to them), a copy of the rest."""
         copied = {name: copy.copy(getattr(self, name)) for name in _COPIED}
-        return _Capture(
-            self.tissue.to_state(), self.scene.to_state(), len(self.rows["step"]), len(self.snapshots), copied
-        )
+        # The scene with its tissue cloned in memory (serialized only when a checkpoint is
+        # written: to_state each step was ~1/8 of an elastic step's wall time).
+        return _Capture(copy.deepcopy(self.scene), len(self.rows["step"]), len(self.snapshots), copied)
 
     def restore(self, point: _Capture) -> None:
-        """Back to ``point`` (:meth:`capture`), in place."""
-        self.tissue = Tissue.from_state(point.tissue)
-        self.scene = Scene.from_state(point.scene, self.tissue)
+        """Back to ``point`` (:meth:`capture`), in place; ``point`` stays as it was."""
+        self.scene = copy.deepcopy(point.scene)
+        self.tissue = self.scene.tissue
         for column in self.rows.values():
             del column[point.n_rows :]
         del self.snapshots[point.n_snapshots :]
@@ -367,7 +367,7 @@ class LoopState:
         arrays.update({f"curve:{c}": np.asarray(column[: point.n_rows]) for c, column in self.rows.items()})
         if kept["x_prev"] is not None:
             arrays["x_prev"] = kept["x_prev"]
-        blobs = {"tissue": point.tissue, "scene": point.scene}
+        blobs = {"tissue": point.scene.tissue.to_state(), "scene": point.scene.to_state()}
         for i, sn in enumerate(snapshots):
             arrays[f"snapshot{i}:cell_stress"] = sn["cell_stress"]
             arrays[f"snapshot{i}:rearranged"] = sn["rearranged"]
@@ -416,8 +416,8 @@ _COPIED = tuple(f.name for f in dataclasses.fields(LoopState) if f.name not in (
 class _Capture:
     """A rollback point of a LoopState (:meth:`LoopState.capture`)."""
 
-    tissue: bytes
-    scene: bytes
+    #: The scene and its tissue as they were (a copy no step touches).
+    scene: Scene
     n_rows: int
     n_snapshots: int
     copied: dict[str, Any]
@@ -558,14 +558,16 @@ class _Run:
         t, scene = s.tissue, s.scene
         f_right = scene.reaction("right")
         f_left = scene.reaction("left")
-        # Only the events of this step: the bookkeeping stays O(new events) per step.
-        ev = scene.events(start=s.n_events)
-        s.n_events += len(ev["step"])
-        kinds = np.isin(ev["kind"], T1_KINDS)
-        s.t1_total += int(kinds.sum())
-        s.ruptures += int(np.count_nonzero(ev["kind"] == "rupture"))
-        involved = np.concatenate([ev[f"cell_{i}"][kinds] for i in range(1, 5)])
-        s.rearranged[involved[involved >= 0]] = True
+        # Only the events of this step: the bookkeeping stays O(new events) per step (and
+        # nothing at all for the elastic steps, most of a test).
+        if scene.n_events > s.n_events:
+            ev = scene.events(start=s.n_events)
+            s.n_events += len(ev["step"])
+            kinds = np.isin(ev["kind"], T1_KINDS)
+            s.t1_total += int(kinds.sum())
+            s.ruptures += int(np.count_nonzero(ev["kind"] == "rupture"))
+            involved = np.concatenate([ev[f"cell_{i}"][kinds] for i in range(1, 5)])
+            s.rearranged[involved[involved >= 0]] = True
         _, w = width_profile(t, g["x_min"], g["x_min"] + g["L0"] * stretch, g["n_bins"])
         inner = w[1:-1] if len(w) > 2 else w
         interior = self.interior

@@ -18,17 +18,18 @@ use criterion::{BenchmarkId, Criterion, Throughput};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky, SymmetricOrdering,
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
+    SymmetricOrdering,
 };
 use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Par, Side};
+use faer::{Conj, MatMut, Par, Side};
 use tissue_core::builders::hexagonal_patch;
 use tissue_core::hessian::{FreeDofs, HessianPattern, ReducedPattern};
 use tissue_core::{CellGeometry, Tissue, Vec2, VertexModel};
 
-/// (cols, rows): 1024, 10_000 and 99_856 cells.
-const SHAPES: [(usize, usize); 3] = [(32, 32), (100, 100), (316, 316)];
+/// (cols, rows): 324 (the default strip's size), 1024, 10_000 and 99_856 cells.
+const SHAPES: [(usize, usize); 4] = [(18, 18), (32, 32), (100, 100), (316, 316)];
 /// The numeric factorization is benchmarked up to this many cells (1e5 cells: ~4e5 DOFs,
 /// seconds per factorization; timed once for the table instead).
 const FACTOR_MAX_CELLS: usize = 20_000;
@@ -95,8 +96,12 @@ impl Case {
     }
 
     fn symbolic(&self) -> SymbolicCholesky<u32> {
+        self.symbolic_with(SupernodalThreshold::FORCE_SUPERNODAL)
+    }
+
+    fn symbolic_with(&self, threshold: SupernodalThreshold) -> SymbolicCholesky<u32> {
         let params = CholeskySymbolicParams {
-            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+            supernodal_flop_ratio_threshold: threshold,
             ..Default::default()
         };
         factorize_symbolic_cholesky(
@@ -124,6 +129,31 @@ fn numeric(case: &Case, sym: &SymbolicCholesky<u32>, l: &mut [f64], mem: &mut Me
     .expect("positive definite");
 }
 
+/// One solve with the factor `l` of `sym` (a right-hand side of ones).
+fn solve(sym: &SymbolicCholesky<u32>, l: &[f64], rhs: &mut [f64], mem: &mut MemBuffer) {
+    rhs.iter_mut().for_each(|x| *x = 1.0);
+    let n = rhs.len();
+    LltRef::<u32, f64>::new(sym, l).solve_in_place_with_conj(
+        Conj::No,
+        MatMut::from_column_major_slice_mut(rhs, n, 1),
+        Par::Seq,
+        MemStack::new(mem),
+    );
+}
+
+/// Numeric factorization and one solve of the case's matrix with `sym` (ms each).
+fn factor_and_solve(case: &Case, sym: &SymbolicCholesky<u32>, reps: usize) -> (f64, f64) {
+    let mut l = vec![0.0; sym.len_val()];
+    let req = sym
+        .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
+        .or(sym.solve_in_place_scratch::<f64>(1, Par::Seq));
+    let mut mem = MemBuffer::new(req);
+    let t_num = best_of(reps, || numeric(case, sym, &mut l, &mut mem));
+    let mut rhs = vec![0.0; case.reduced.free.len()];
+    let t_solve = best_of(5 * reps, || solve(sym, &l, &mut rhs, &mut mem));
+    (1e3 * t_num, 1e3 * t_solve)
+}
+
 /// Fastest of `reps` runs of `f`, in seconds.
 fn best_of(reps: usize, mut f: impl FnMut()) -> f64 {
     (0..reps)
@@ -140,6 +170,7 @@ fn main() {
     let smoke = std::env::args().any(|a| a == "--test");
     let m = VertexModel::new(0.16, 3.7).unwrap();
     let mut rows = Vec::new();
+    let mut factors = Vec::new();
     for (cols, nrows) in SHAPES {
         let mut case = Case::new(cols, nrows, &m);
         let cells = case.t.n_cells();
@@ -189,6 +220,18 @@ fn main() {
             black_box(case.symbolic());
         });
         let t_num = best_of(reps, || numeric(&case, &sym, &mut l, &mut mem));
+        // Solves against factorizations: the flow solves several times per factorization
+        // (chord iterations, the error filter), so the solve's cost decides as much as the
+        // factorization's between supernodal and simplicial.
+        factors.push((
+            cells,
+            factor_and_solve(&case, &sym, reps),
+            factor_and_solve(
+                &case,
+                &case.symbolic_with(SupernodalThreshold::FORCE_SIMPLICIAL),
+                reps,
+            ),
+        ));
         rows.push((
             cells,
             nv,
@@ -218,5 +261,10 @@ fn main() {
             1e3 * ts,
             1e3 * tn
         );
+    }
+    println!("\n| cells | supernodal: numeric ms | solve ms | simplicial: numeric ms | solve ms |");
+    println!("|---|---|---|---|---|");
+    for (cells, (sn, ss), (pn, ps)) in factors {
+        println!("| {cells} | {sn:.3} | {ss:.3} | {pn:.3} | {ps:.3} |");
     }
 }

@@ -52,6 +52,17 @@ impl PyScene {
         Ok(PyBytes::new(py, &state))
     }
 
+    /// An independent copy of the scene with a copy of its tissue, bit for bit: a rollback
+    /// point kept in memory (a tensile test takes one per loading step), without the
+    /// serialization and fingerprint of `to_state`.
+    fn duplicate(&self, py: Python<'_>) -> PyResult<Self> {
+        let tissue = self.tissue.bind(py).try_borrow()?.clone();
+        Ok(Self {
+            inner: self.inner.clone(),
+            tissue: Py::new(py, tissue)?,
+        })
+    }
+
     /// A scene saved by `to_state`, on `tissue`, the tissue restored with it (checked).
     #[staticmethod]
     fn from_state(py: Python<'_>, state: &[u8], tissue: Py<PyTissue>) -> PyResult<Self> {

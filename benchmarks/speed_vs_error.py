@@ -45,10 +45,8 @@ RUNS = [
 #: The reference path and the loading-step comparison's reference (the default at half the step).
 REFERENCE = ("reference: flow path_tol 1e-4", dict(solver="flow", path_tol=1e-4))
 DEFAULT = dict(solver="flow", path_tol=1e-3)
-STEP_RUNS = [
-    ("step 0.2 %", dict(step=0.002)),
-    ("step 0.1 % (the default)", dict(step=0.001)),
-]
+#: Loading steps as multiples of the run's own (0.1 % of L; --quick 0.4 %).
+STEP_RUNS = [2.0, 1.0]
 
 
 def measure(label: str, base: dict, over: dict) -> dict:
@@ -92,7 +90,7 @@ def errors(run: dict, ref: dict) -> dict:
         for k in ("s_T", "s_star", "lambda_N")
     }
     a, b = run["failure_stretch"], ref["failure_stretch"]
-    rel["failure"] = abs(a - b) if np.isfinite(a) and np.isfinite(b) else float("nan")
+    rel["failure"] = a - b if np.isfinite(a) and np.isfinite(b) else float("nan")
     lam_r, s_r = map(np.asarray, ref["curve"])
     lam, s = map(np.asarray, run["curve"])
     top = min(lam_r[-1], lam[-1])
@@ -121,9 +119,9 @@ def main() -> None:
             continue
         rows.append({**measure(label, base, over), "ref": "reference"})
     ref_fine = measure("reference: step/2, flow path_tol 1e-3", base, dict(DEFAULT, step=step / 2))
-    for label, over in STEP_RUNS:
-        over = dict(DEFAULT, step=step * over["step"] / 0.001)
-        rows.append({**measure(label, base, over), "ref": "default at step/2"})
+    for factor in STEP_RUNS:
+        label = f"step {100 * step * factor:g} %" + (" (the default)" if factor == 1.0 else "")
+        rows.append({**measure(label, base, dict(DEFAULT, step=step * factor)), "ref": "default at step/2"})
     for r in rows:
         r["errors"] = errors(r, ref_fine if r["ref"] == "default at step/2" else ref)
     a.out.mkdir(parents=True, exist_ok=True)

@@ -10,7 +10,8 @@ the same command skips what is done.
     python examples/flow_study.py                       # the study (hours on 2 cores)
     python examples/flow_study.py --quick               # two small strips, a few settings
     python examples/flow_study.py --report              # the tables from the journal
-    python examples/flow_study.py --spread              # what is chaotic: 20 perturbed starts
+    python examples/flow_study.py --spread              # perturbed starts (relaxed away: see --spread-at-t1)
+    python examples/flow_study.py --spread-at-t1 10     # what is chaotic: perturbed at the first cascade
     python examples/flow_study.py --ensemble 100        # the default's mode against the reference's
 """
 
@@ -140,6 +141,8 @@ def run_one(sample: dict[str, Any], setting: dict[str, Any]) -> dict[str, Any]:
     """One tensile test of ``sample`` with ``setting``; the numbers the study compares."""
     t, params = build(sample)
     kw = dict(setting)
+    if "perturb_at" in sample:  # a perturbation at the bifurcation (StretchConfig.perturb_at)
+        kw.update(perturb_at=sample["perturb_at"], perturb_size=sample["perturb_size"], perturb_seed=sample["seed_k"])
     step = 0.001 * kw.pop("step_factor", 0.5 if kw.pop("half_step", False) else 1.0)
     t0 = time.perf_counter()
     r = tissue.uniaxial_stretch(tissue=t, step=step, **params, **kw)
@@ -282,6 +285,16 @@ def main() -> None:
     ap.add_argument("--samples", default="all", help="'default', 'disordered' or 'all'")
     ap.add_argument("--spread", action="store_true", help="perturbed starts on the reference path (flow_spread.jsonl)")
     ap.add_argument(
+        "--spread-at-t1",
+        type=int,
+        default=0,
+        help="N perturbations per size at the reference's first T1 (what the cascade amplifies)",
+    )
+    ap.add_argument(
+        "--spread-at-drop", type=int, default=0, help="N perturbations per size at the reference's load drop"
+    )
+    ap.add_argument("--spread-samples", type=int, default=None, help="only the first N spread samples")
+    ap.add_argument(
         "--ensemble", type=int, default=0, help="N disordered strips: the default's mode against the reference's"
     )
     args = ap.parse_args()
@@ -304,6 +317,31 @@ def main() -> None:
         out = args.out.with_name("flow_ensemble.jsonl")
         study(ensemble_samples(args.ensemble), ENSEMBLE_SETTINGS, out)
         print(ensemble_report(out))
+        return
+    if args.spread_at_t1 or args.spread_at_drop:
+        # A perturbation of the unloaded strip is relaxed away by its first equilibrium; the
+        # cascades' own amplification is probed where they run: at the loading step of the
+        # reference's first T1, or of its load drop (the bifurcation; both in the journal).
+        done = journal(args.out)
+        at, key, n = ("T1", "lambda_T_first_t1", args.spread_at_t1) if args.spread_at_t1 else (
+            "drop", "lambda_T", args.spread_at_drop
+        )  # fmt: skip
+        perturbed = [
+            {
+                **base,
+                "name": f"{base['name']}@{at}+{size:g}#{k}",
+                # One loading step past the recorded stretch (the last step before the first
+                # T1, or the load maximum): the step whose solve runs the cascade.
+                "perturb_at": done[(base["name"], SPREAD_SETTING[0])][key] + 0.001,
+                "perturb_size": size,
+                "seed_k": k,
+            }
+            for size in sorted(PERTURBATIONS, reverse=True)
+            for base in SPREAD_SAMPLES[: args.spread_samples]
+            for k in range(n)
+        ]
+        study(perturbed, [SPREAD_SETTING], args.out.with_name("flow_spread.jsonl"))
+        print(spread_report(args.out.with_name("flow_spread.jsonl")))
         return
     if args.spread:
         perturbed = [

@@ -28,9 +28,9 @@ from tissue.errors import (
 from tissue.io import checkpoints as checkpoint
 from tissue.tensile import CURVE_COLUMNS, uniaxial_stretch
 
-# A short strip that rearranges from stretch ~1.45 on: a few seconds per run.
-# Clamped grips: this narrow strip then necks and propagates past step 400 (in the default
-# sliding grips it snaps at stretch 1.56, step 281); sliding grips resume in test_grips.py.
+# A short strip that rearranges from stretch ~1.39 on (the flow, the default): a few seconds per
+# run. Clamped grips: this narrow strip then necks and propagates past step 400 (16 T1s by
+# then); sliding grips resume in test_grips.py.
 SMALL = dict(length=12.0, width=4.0, step=0.002, max_stretch=1.9, grip="clamp", snapshot_stretches=(1.3, 1.6, 1.8))
 NOT_RESULTS = {"wall_seconds", "resumed_at_steps", "provenance"}  # timing and provenance, not results
 

@@ -227,6 +227,27 @@ def test_flow_study_quick_converges_and_resumes(tmp_path):
     assert out.read_text() == first
 
 
+def test_tensile_scale_quick_costs_elastic_and_cascade_steps_apart(tmp_path):
+    """Issue #22's benchmark in small: two strips on the flow and FIRE through their first
+    cascade, each size in its own process; every row has elastic steps and transitions costed
+    apart, its memory, and the fitted exponents are printed."""
+    p = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "tensile_scale.py"), "--quick", "--solver", "flow",
+         "--solver", "fire", "--out", str(tmp_path)],
+        cwd=ROOT, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr[-2000:]
+    rows = json.loads((tmp_path / "tensile_scale_quick.json").read_text())["rows"]
+    assert [(r["solver"], r["size"]) for r in rows] == [
+        ("flow", "12 x 5"), ("flow", "24 x 10"), ("fire", "12 x 5"), ("fire", "24 x 10")
+    ]  # fmt: skip
+    for r in rows:
+        assert r["elastic_steps"] > 0 and r["elastic_ms"] > 0 and r["max_rss_mb"] > 0
+        assert r["transitions"] > 0 and r["cascade_ms_per_t1"] > 0, r
+        assert r["elastic_steps"] + r["cascade_steps"] == 60  # 1 % steps to stretch 1.6
+    assert "flow: cost per elastic step ~ N^" in p.stdout and "fire: cost per elastic step" in p.stdout
+
+
 def test_rate_study_quick_approaches_the_quasi_static_test(tmp_path):
     """Issue #21's loading rate in small: on a 12 x 6 strip the bifurcation stress carries a
     viscous overstress that falls with the rate towards the quasi-static test's (measured 1.36,

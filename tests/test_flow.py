@@ -124,3 +124,34 @@ def test_a_slow_rate_approaches_the_quasi_static_test():
 def test_rate_and_path_tol_are_checked(settings, match):
     with pytest.raises(InvalidParameterError, match=match):
         uniaxial_stretch(length=4.0, width=2.0, step=0.05, max_stretch=1.1, **settings)
+
+
+def test_a_perturbation_at_a_stretch_leaves_the_path_before_it_and_repeats_with_its_seed():
+    """StretchConfig.perturb_at (docs/flow.md, "The spread"): the curve before the perturbed step
+    is the unperturbed run's bit for bit, the same seed gives the same run, another seed moves
+    the step's equilibrium (and the grips do not move)."""
+    base = dict(length=8, width=4, step=0.01, max_stretch=1.6)
+    plain = uniaxial_stretch(**base)
+    runs = [uniaxial_stretch(**base, perturb_at=1.3, perturb_size=1e-4, perturb_seed=k) for k in (1, 1, 2)]
+    before = plain.curve["stretch"] < 1.3 - 1e-9
+    for r in runs:
+        assert r.curve["stress"][before].tobytes() == plain.curve["stress"][before].tobytes()
+        assert r.summary["parameters"]["perturb_at"] == 1.3
+        # The first step that differs is the perturbed one, not the next.
+        first = int(np.flatnonzero(r.curve["stress"] != plain.curve["stress"])[0])
+        assert r.curve["stretch"][first] == pytest.approx(1.3)
+    assert runs[0].curve["stress"].tobytes() == runs[1].curve["stress"].tobytes()
+    assert runs[0].final.vertices.tobytes() != runs[2].final.vertices.tobytes()
+
+
+@pytest.mark.parametrize(
+    ("settings", "match"),
+    [
+        ({"perturb_at": 1.0}, "perturb-at must be"),
+        ({"perturb_at": 1.05, "perturb_size": -1.0}, "perturb-size must be"),
+        ({"perturb_at": 1.05, "perturb_seed": 1.5}, "perturb-seed must be"),
+    ],
+)
+def test_perturbations_are_checked(settings, match):
+    with pytest.raises(InvalidParameterError, match=match):
+        uniaxial_stretch(length=4.0, width=2.0, step=0.05, max_stretch=1.1, **settings)

@@ -425,6 +425,10 @@ def test_tissue_scene_and_result_copy_bit_for_bit(tiny_run, how):
     assert t2 is not t and t2.to_state() == t.to_state() and t2.provenance == t.provenance
     t3, s3 = clone([t, s])
     assert s3.tissue is t3 and s3.to_state() == s.to_state()
+    s4, t4 = clone([s, t])  # the scene first: its tissue is copied with it, once
+    assert s4.tissue is t4 and t4 is not t and s4.to_state() == s.to_state()
+    s5 = clone(s)
+    assert s5.tissue is not t and s5.tissue.to_state() == t.to_state() and s5.tissue.provenance == t.provenance
     s3.solve()  # the copy acts on its own tissue only
     assert t.to_state() == t2.to_state() != t3.to_state()
     _same_result(tiny_run, clone(tiny_run))

@@ -186,6 +186,13 @@ def _ensemble_parser(sub) -> None:
     )
     p.add_argument("--step", type=float, default=0.001, help="grip displacement per loading step, fraction of L")
     p.add_argument("--max-stretch", type=float, default=3.0, help="stop a sample at this stretch")
+    p.add_argument(
+        "--solver",
+        choices=SOLVERS,
+        default=StretchConfig.solver,
+        help="relaxation of every loading step (docs/flow.md)",
+    )
+    p.add_argument("--path-tol", type=float, default=None, help="the flow's local error per step (default 1e-3)")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
     p.add_argument(
         "--scheduler",
@@ -338,6 +345,8 @@ def run_ensemble(args: argparse.Namespace) -> int:
             lloyd=args.lloyd,
             step=args.step,
             max_stretch=args.max_stretch,
+            solver=args.solver,
+            path_tol=args.path_tol,
             first_seed=args.first_seed,
             curves=args.curves,
             out=args.out,

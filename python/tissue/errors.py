@@ -109,7 +109,7 @@ def busy_aware(cls: type) -> type:
     instead of the binding's bare "Already borrowed" RuntimeError when its engine object is in
     use by another thread."""
     for name, attr in list(vars(cls).items()):
-        if name.startswith("__"):
+        if name.startswith("__") and name not in ("__copy__", "__deepcopy__"):  # copies read the engine too
             continue
         if isinstance(attr, property):
             setattr(

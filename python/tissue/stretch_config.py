@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validate import is_real, positive_int
+from ._validate import int_at_least, is_real, positive_int
 from .errors import InvalidParameterError
 from .grips import GRIPS
 from .params import (
@@ -75,6 +75,15 @@ class StretchConfig:
     #: Record the lowest eigenvalue of the stiffness (the Hessian over the free degrees of
     #: freedom) and the mirror symmetry of its mode after every step (tissue.stability).
     stability: bool = False
+    #: What is chaotic past the bifurcation (docs/flow.md, "The spread"): at the first loading
+    #: step at or past the stretch ``perturb_at``, after the grip moves and before the step is
+    #: relaxed, every vertex outside the grips moves by a uniform random vector in
+    #: [-perturb_size, perturb_size]^2 (numpy's default_rng(perturb_seed)). None: no perturbation.
+    #: A perturbation of the unloaded strip is relaxed away by its first equilibrium; one at the
+    #: first cascade is what the cascade amplifies, if anything does.
+    perturb_at: float | None = None
+    perturb_size: float = 0.0
+    perturb_seed: int = 0
 
     @property
     def model(self) -> VertexModel:
@@ -164,6 +173,16 @@ class StretchConfig:
             )
         if not isinstance(self.stability, bool):
             raise InvalidParameterError(f"stability must be True or False, got {self.stability!r}")
+        if not (is_real(self.perturb_size) and math.isfinite(self.perturb_size) and self.perturb_size >= 0):
+            raise InvalidParameterError(f"perturb-size must be a finite number >= 0, got {self.perturb_size!r}")
+        int_at_least("perturb-seed", self.perturb_seed, 0)
+        if self.perturb_at is not None:
+            if not (is_real(self.perturb_at) and 1 < self.perturb_at <= self.max_stretch):
+                raise InvalidParameterError(
+                    f"perturb-at must be a stretch in (1, max-stretch = {self.max_stretch}], got {self.perturb_at!r}"
+                )
+            if self.perturb_size == 0:
+                raise InvalidParameterError("perturb-at needs a perturb-size > 0 (0 would perturb nothing)")
         if any(not math.isfinite(s) or s < 1 for s in self.snapshot_stretches):
             raise InvalidParameterError(f"snapshot stretches must be >= 1, got {self.snapshot_stretches}")
         for name in ("kappa", "chi", "d_t", "tol", "new_length_factor", "dt"):

@@ -343,8 +343,8 @@ class LoopState:
 
     def restore(self, point: _Capture) -> None:
         """Back to ``point`` (:meth:`capture`), in place; ``point`` stays as it was."""
-        self.scene = copy.deepcopy(point.scene)
-        self.tissue = self.scene.tissue
+        scene = copy.deepcopy(point.scene)
+        self.scene, self.tissue = scene, scene.tissue
         for column in self.rows.values():
             del column[point.n_rows :]
         del self.snapshots[point.n_snapshots :]
@@ -407,8 +407,8 @@ class LoopState:
         )
 
 
-#: The fields of LoopState a rollback point copies (the tissue and scene it saves as the
-#: engine's bytes, the curve and snapshots as their lengths).
+#: The fields of LoopState a rollback point copies (the scene and its tissue it clones, the
+#: curve and snapshots it keeps as their lengths).
 _COPIED = tuple(f.name for f in dataclasses.fields(LoopState) if f.name not in ("tissue", "scene", "rows", "snapshots"))
 
 
@@ -546,6 +546,8 @@ class _Run:
             if predictor in ("affine", "secant"):
                 _affine_predict(scene, t, self.geometry["x_min"], 1.0 + (step - 1) * cfg.step, stretch)
             scene.move_group("right", cfg.step * self.geometry["L0"])
+        if cfg.perturb_at is not None and step == max(1, math.ceil((cfg.perturb_at - 1.0) / cfg.step - 1e-9)):
+            _perturb(scene, t, cfg.perturb_size, cfg.perturb_seed)
         rep = scene.solve(step, stretch)  # also refuses a folded equilibrium (NumericalError)
         s.x_prev = x_now if rep["transitions"] == 0 else None
         rec = self._record(step, stretch, rep)
@@ -900,6 +902,15 @@ def _gauge_marks(t: Tissue, x0: np.ndarray, gauge: Any, x_min: float, L0: float,
         "length0": b - a,
         "width0": float(t.areas()[between].sum()) / (b - a),
     }
+
+
+def _perturb(scene: Scene, t: Tissue, size: float, seed: int) -> None:
+    """Move every vertex outside the grips by a uniform random vector in [-size, size]^2
+    (StretchConfig.perturb_at): the probe of what a cascade amplifies."""
+    held = np.union1d(scene.group("left"), scene.group("right"))
+    d = np.random.default_rng(seed).uniform(-size, size, size=(t.n_vertices, 2))
+    d[held] = 0.0
+    t.vertices = t.vertices + d
 
 
 def _gauge_stretch(gauge: dict[str, Any], c: np.ndarray) -> float:

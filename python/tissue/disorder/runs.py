@@ -35,6 +35,11 @@ SAMPLE_DEFAULTS: dict[str, Any] = {
     "max_stretch": 3.0,
     "snapshot_every": 0.025,
     "curves": None,
+    # The relaxation of every loading step (StretchConfig.solver; path_tol None: the flow's
+    # default). A journal written before the solver was a parameter (FIRE then) has no solver
+    # column, so its rows are not taken for a flow run's.
+    "solver": StretchConfig.solver,
+    "path_tol": None,
     **CELL_KNOBS,
 }
 
@@ -78,6 +83,8 @@ def sample_run(params: Mapping[str, Any]) -> dict[str, Any]:
         step=float(p["step"]),
         max_stretch=float(p["max_stretch"]),
         snapshot_stretches=snaps,
+        solver=p["solver"],
+        path_tol=None if p["path_tol"] is None else float(p["path_tol"]),
     )
     if r.summary.get("interrupted"):
         raise KeyboardInterrupt("tensile test interrupted")
@@ -157,6 +164,8 @@ def ensemble(
     lloyd: int = 0,
     step: float = 0.001,
     max_stretch: float = 3.0,
+    solver: str = StretchConfig.solver,
+    path_tol: float | None = None,
     first_seed: int = 0,
     seeds: Iterable[int] | None = None,
     curves: str | os.PathLike | None = None,
@@ -169,7 +178,8 @@ def ensemble(
     """Stretch ``n_samples`` disordered strips (seeds ``first_seed`` ... or ``seeds``) through
     :func:`tissue.sweep.run` with :func:`sample_run`; returns its :class:`~tissue.sweep.SweepTable`
     (one row per sample: the parameters, n_defects, lambda_T, s_T, s_star, lambda_thread,
-    failure_stretch, mode, n_necks, neck positions, wall_seconds, ...). ``out`` (a CSV) journals
+    failure_stretch, mode, n_necks, neck positions, wall_seconds, ...), each stretched with
+    ``solver`` (default the flow, the reference path; docs/flow.md). ``out`` (a CSV) journals
     finished samples, and ``resume`` skips them when run again; ``curves`` keeps every sample's
     curve for the figures."""
     if seeds is None:
@@ -181,8 +191,12 @@ def ensemble(
     int_at_least("n_cells", n_cells, 2)
     int_at_least("lloyd", lloyd, 0)
     check_parameter("aspect", aspect, positive=True, allow_zero=False)
-    StretchConfig(kappa=kappa, chi=chi, step=step, max_stretch=max_stretch).validate()
+    StretchConfig(kappa=kappa, chi=chi, step=step, max_stretch=max_stretch, solver=solver, path_tol=path_tol).validate()
+    # The solver is part of every sample's identity (and of the journal's key); path_tol only
+    # when given, so that a default run's key does not change with the core's default.
+    solving = {"solver": solver} if path_tol is None else {"solver": solver, "path_tol": float(path_tol)}
     params = sweep.grid(
+        **solving,
         seed=list(seeds),
         n_cells=int(n_cells),
         aspect=float(aspect),

@@ -65,6 +65,9 @@ QUARTER_STEP = ("flow 1e-3 quarter step", {"solver": "flow", "path_tol": 1e-3, "
 #: What is chaotic: every vertex of the built strip moved by a uniform random vector of this
 #: size (sqrt(A0)), :data:`N_PERTURBED` times each, on the reference path.
 PERTURBATIONS = (1e-9, 1e-6)
+#: At the first cascade, perturbations at the scale of the path's own error (path_tol 1e-3):
+#: 1e-6 moves nothing there (docs/flow.md, "The spread").
+CASCADE_PERTURBATIONS = (1e-6, 1e-4, 1e-3)
 N_PERTURBED = 20
 #: The samples whose failure stretch moved between path_tol 1e-3 and 1e-4 first (is that
 #: chaos?), then the default strip and two whose answers converged.
@@ -293,6 +296,9 @@ def main() -> None:
     ap.add_argument(
         "--spread-at-drop", type=int, default=0, help="N perturbations per size at the reference's load drop"
     )
+    ap.add_argument(
+        "--spread-late", type=int, default=0, help="N perturbations per size half-way from the load drop to failure"
+    )
     ap.add_argument("--spread-samples", type=int, default=None, help="only the first N spread samples")
     ap.add_argument(
         "--ensemble", type=int, default=0, help="N disordered strips: the default's mode against the reference's"
@@ -318,6 +324,29 @@ def main() -> None:
         study(ensemble_samples(args.ensemble), ENSEMBLE_SETTINGS, out)
         print(ensemble_report(out))
         return
+    if args.spread_late:
+        # Half-way from the load drop to the reference's failure: in the thinning thread.
+        done = journal(args.out)
+
+        def late(name: str) -> float:
+            ref = done[(name, SPREAD_SETTING[0])]
+            return round(0.5 * (ref["lambda_T"] + ref["failure_stretch"]), 3)
+
+        perturbed = [
+            {
+                **base,
+                "name": f"{base['name']}@late+{size:g}#{k}",
+                "perturb_at": late(base["name"]),
+                "perturb_size": size,
+                "seed_k": k,
+            }
+            for size in CASCADE_PERTURBATIONS
+            for base in SPREAD_SAMPLES[: args.spread_samples]
+            for k in range(args.spread_late)
+        ]
+        study(perturbed, [SPREAD_SETTING], args.out.with_name("flow_spread.jsonl"))
+        print(spread_report(args.out.with_name("flow_spread.jsonl")))
+        return
     if args.spread_at_t1 or args.spread_at_drop:
         # A perturbation of the unloaded strip is relaxed away by its first equilibrium; the
         # cascades' own amplification is probed where they run: at the loading step of the
@@ -336,7 +365,7 @@ def main() -> None:
                 "perturb_size": size,
                 "seed_k": k,
             }
-            for size in sorted(PERTURBATIONS, reverse=True)
+            for size in CASCADE_PERTURBATIONS
             for base in SPREAD_SAMPLES[: args.spread_samples]
             for k in range(n)
         ]

@@ -280,6 +280,37 @@ def spread_report(path: Path) -> str:
     return "\n".join(lines)
 
 
+def spread_at(where: str, n: int, out: Path, n_samples: int | None) -> None:
+    """``n`` perturbations per size of :data:`CASCADE_PERTURBATIONS` at one loading step of each
+    spread sample, on the reference path. A perturbation of the unloaded strip is relaxed away by
+    its first equilibrium; the cascades' own amplification is probed where they run: "T1" and
+    "drop" one step past the reference's last step before its first T1 or its load maximum (the
+    step whose solve runs the cascade), "late" half-way from the load drop to its failure (in
+    the thinning thread); all from the study's journal."""
+    done = journal(out)
+
+    def stretch(name: str) -> float:
+        ref = done[(name, SPREAD_SETTING[0])]
+        if where == "late":
+            return round(0.5 * (ref["lambda_T"] + ref["failure_stretch"]), 3)
+        return ref["lambda_T_first_t1" if where == "T1" else "lambda_T"] + 0.001
+
+    perturbed = [
+        {
+            **base,
+            "name": f"{base['name']}@{where}+{size:g}#{k}",
+            "perturb_at": stretch(base["name"]),
+            "perturb_size": size,
+            "seed_k": k,
+        }
+        for size in CASCADE_PERTURBATIONS
+        for base in SPREAD_SAMPLES[:n_samples]
+        for k in range(n)
+    ]
+    study(perturbed, [SPREAD_SETTING], out.with_name("flow_spread.jsonl"))
+    print(spread_report(out.with_name("flow_spread.jsonl")))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", type=Path, default=Path("results/flow_study.jsonl"))
@@ -324,53 +355,10 @@ def main() -> None:
         study(ensemble_samples(args.ensemble), ENSEMBLE_SETTINGS, out)
         print(ensemble_report(out))
         return
-    if args.spread_late:
-        # Half-way from the load drop to the reference's failure: in the thinning thread.
-        done = journal(args.out)
-
-        def late(name: str) -> float:
-            ref = done[(name, SPREAD_SETTING[0])]
-            return round(0.5 * (ref["lambda_T"] + ref["failure_stretch"]), 3)
-
-        perturbed = [
-            {
-                **base,
-                "name": f"{base['name']}@late+{size:g}#{k}",
-                "perturb_at": late(base["name"]),
-                "perturb_size": size,
-                "seed_k": k,
-            }
-            for size in CASCADE_PERTURBATIONS
-            for base in SPREAD_SAMPLES[: args.spread_samples]
-            for k in range(args.spread_late)
-        ]
-        study(perturbed, [SPREAD_SETTING], args.out.with_name("flow_spread.jsonl"))
-        print(spread_report(args.out.with_name("flow_spread.jsonl")))
-        return
-    if args.spread_at_t1 or args.spread_at_drop:
-        # A perturbation of the unloaded strip is relaxed away by its first equilibrium; the
-        # cascades' own amplification is probed where they run: at the loading step of the
-        # reference's first T1, or of its load drop (the bifurcation; both in the journal).
-        done = journal(args.out)
-        at, key, n = ("T1", "lambda_T_first_t1", args.spread_at_t1) if args.spread_at_t1 else (
-            "drop", "lambda_T", args.spread_at_drop
-        )  # fmt: skip
-        perturbed = [
-            {
-                **base,
-                "name": f"{base['name']}@{at}+{size:g}#{k}",
-                # One loading step past the recorded stretch (the last step before the first
-                # T1, or the load maximum): the step whose solve runs the cascade.
-                "perturb_at": done[(base["name"], SPREAD_SETTING[0])][key] + 0.001,
-                "perturb_size": size,
-                "seed_k": k,
-            }
-            for size in CASCADE_PERTURBATIONS
-            for base in SPREAD_SAMPLES[: args.spread_samples]
-            for k in range(n)
-        ]
-        study(perturbed, [SPREAD_SETTING], args.out.with_name("flow_spread.jsonl"))
-        print(spread_report(args.out.with_name("flow_spread.jsonl")))
+    where = next(((w, n) for w, n in (("late", args.spread_late), ("T1", args.spread_at_t1),
+                                      ("drop", args.spread_at_drop)) if n), None)  # fmt: skip
+    if where is not None:
+        spread_at(*where, args.out, args.spread_samples)
         return
     if args.spread:
         perturbed = [

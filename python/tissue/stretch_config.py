@@ -109,6 +109,13 @@ class StretchConfig:
         return RelaxOptions(solver=self.solver, tol=self.tol, max_iter=self.max_iter, path_tol=self.path_tol)
 
     @property
+    def perturb_step(self) -> int | None:
+        """The loading step ``perturb_at`` falls on (the first at or past it), None without one."""
+        if self.perturb_at is None:
+            return None
+        return max(1, math.ceil((self.perturb_at - 1.0) / self.step - 1e-9))
+
+    @property
     def step_predictor(self) -> str:
         """The predictor in effect (see :data:`PREDICTORS`)."""
         if self.predictor is not None:

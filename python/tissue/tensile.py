@@ -546,7 +546,7 @@ class _Run:
             if predictor in ("affine", "secant"):
                 _affine_predict(scene, t, self.geometry["x_min"], 1.0 + (step - 1) * cfg.step, stretch)
             scene.move_group("right", cfg.step * self.geometry["L0"])
-        if cfg.perturb_at is not None and step == max(1, math.ceil((cfg.perturb_at - 1.0) / cfg.step - 1e-9)):
+        if step == cfg.perturb_step:
             _perturb(scene, t, cfg.perturb_size, cfg.perturb_seed)
         rep = scene.solve(step, stretch)  # also refuses a folded equilibrium (NumericalError)
         s.x_prev = x_now if rep["transitions"] == 0 else None

@@ -183,27 +183,37 @@ def journal(path: Path) -> dict[tuple[str, str], dict[str, Any]]:
     return done
 
 
-def study(samples: Iterable[dict[str, Any]], settings: list[tuple[str, dict[str, Any]]], out: Path) -> None:
+def study(
+    samples: Iterable[dict[str, Any]],
+    settings: list[tuple[str, dict[str, Any]]],
+    out: Path,
+    by_sample: bool = False,
+) -> None:
+    """Each sample under each setting, journaled to ``out`` (resumable). Setting by setting, or
+    ``by_sample`` (an ensemble: every finished sample is a complete comparison)."""
     out.parent.mkdir(parents=True, exist_ok=True)
     done = journal(out)
     samples = list(samples)
-    for label, setting in settings:
-        for sample in samples:
-            if (sample["name"], label) in done:
-                continue
-            try:
-                row = run_one(sample, setting)
-            except tissue.TissueError as e:  # a build or run that cannot finish is a finding too
-                row = {"error": f"{type(e).__name__}: {e}"}
-            row.update(sample=sample["name"], setting=label)
-            with out.open("a") as f:
-                f.write(json.dumps(row) + "\n")
-            print(
-                f"{sample['name']:>16} {label:>20}: failure {row.get('failure_stretch', math.nan):.3f} "
-                f"{row.get('mode', '-'):>12} s_T {row.get('s_T', math.nan):.4f} "
-                f"({row.get('wall_seconds', math.nan):.0f} s)",
-                flush=True,
-            )
+    if by_sample:
+        order = [(label, setting, sample) for sample in samples for label, setting in settings]
+    else:
+        order = [(label, setting, sample) for label, setting in settings for sample in samples]
+    for label, setting, sample in order:
+        if (sample["name"], label) in done:
+            continue
+        try:
+            row = run_one(sample, setting)
+        except tissue.TissueError as e:  # a build or run that cannot finish is a finding too
+            row = {"error": f"{type(e).__name__}: {e}"}
+        row.update(sample=sample["name"], setting=label)
+        with out.open("a") as f:
+            f.write(json.dumps(row) + "\n")
+        print(
+            f"{sample['name']:>16} {label:>20}: failure {row.get('failure_stretch', math.nan):.3f} "
+            f"{row.get('mode', '-'):>12} s_T {row.get('s_T', math.nan):.4f} "
+            f"({row.get('wall_seconds', math.nan):.0f} s)",
+            flush=True,
+        )
 
 
 def same_events(a: list, b: list) -> int:
@@ -352,7 +362,7 @@ def main() -> None:
         return
     if args.ensemble:
         out = args.out.with_name("flow_ensemble.jsonl")
-        study(ensemble_samples(args.ensemble), ENSEMBLE_SETTINGS, out)
+        study(ensemble_samples(args.ensemble), ENSEMBLE_SETTINGS, out, by_sample=True)
         print(ensemble_report(out))
         return
     where = next(((w, n) for w, n in (("late", args.spread_late), ("T1", args.spread_at_t1),

@@ -22,4 +22,6 @@ rm -rf target/sdist-check
 # The Python side kept to the standard clippy keeps for Rust (rules in pyproject.toml, [tool.ruff]).
 .venv/bin/ruff check python tests examples benchmarks
 .venv/bin/ruff format --check python tests examples benchmarks
-.venv/bin/python -m pytest "$@"
+# One worker per core (pytest-xdist; an idle worker takes tests queued for the other);
+# `bash scripts/test.sh -n 0` runs serially.
+.venv/bin/python -m pytest -n auto --dist worksteal "$@"

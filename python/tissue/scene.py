@@ -206,8 +206,10 @@ class Scene:
     def solve(self, step: int = 0, load: float = float("nan")) -> dict[str, Any]:
         """Relax with transitions to equilibrium. ``step`` and ``load`` (e.g. the stretch of a
         tensile test) label the events logged. Returns iterations, relaxations, residual,
-        transitions, refused. Raises NumericalError if the equilibrium is not a planar tissue
-        (crossing edges, overlaps: the energy does not see them; :meth:`Tissue.check_planar`)."""
+        transitions, refused, time (a flow's), factorizations and cg_products (the linear algebra
+        Newton and the flow spent: numeric factorizations, conjugate-gradient products). Raises
+        NumericalError if the equilibrium is not a planar tissue (crossing edges, overlaps: the
+        energy does not see them; :meth:`Tissue.check_planar`)."""
         if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or not -(2**63) <= step < 2**63:
             raise InvalidParameterError(f"step must be a 64-bit integer, got {step!r}")
         return self._core.solve(int(step), float(load))

@@ -236,6 +236,9 @@ pub struct SolveReport {
     pub refused: usize,
     /// Physical time integrated by a flow (gamma / K_A A0); 0 for the minimisers.
     pub time: f64,
+    /// Numeric factorizations and conjugate-gradient products (Newton, the flow), summed.
+    pub factorizations: usize,
+    pub cg_products: usize,
 }
 
 /// Skips the edge scan when no edge can have crossed d_T since the last one: an edge shrinks
@@ -493,6 +496,8 @@ impl Scene {
             rep.relaxations += 1;
             rep.residual = r.residual;
             rep.time += r.time;
+            rep.factorizations += r.factorizations;
+            rep.cg_products += r.cg_products;
             // (to round-off: the windows' times add up to the budget, not always bitwise)
             let out_of_time = budget.is_some_and(|total| rep.time >= total * (1.0 - 1e-12));
             let Some(opts) = self.t1 else { return Ok(rep) };

@@ -62,7 +62,7 @@ fn the_trajectory_converges_to_the_exact_flow() {
     let euler_err = max_diff(&fine, &reference);
     assert!(euler_err < 1e-4, "Euler reference error {euler_err:e}");
 
-    let mut errors = Vec::new();
+    let (mut errors, mut cg_products) = (Vec::new(), 0);
     for path_tol in [1e-2, 1e-3, 1e-4, 1e-5] {
         let mut t = start();
         let r = relax(
@@ -75,7 +75,14 @@ fn the_trajectory_converges_to_the_exact_flow() {
         .unwrap();
         assert_eq!(r.time, time, "a timed flow ends exactly at its duration");
         errors.push(max_diff(&t.positions(), &reference));
+        cg_products += r.cg_products;
     }
+    // The short steps went to conjugate gradients (solvers/krylov.rs): the convergence below
+    // holds with them.
+    assert!(
+        cg_products > 0,
+        "no step was short enough for conjugate gradients"
+    );
     // Each tenfold cut of path_tol cuts the error: TR-BDF2 with the local error per step
     // (~h^3) held to path_tol takes steps ~ path_tol^(1/3), so the global error goes as
     // ~ path_tol^(2/3) once the steps are error-limited: measured 8.1e-5, 5.6e-5, 2.1e-5,

@@ -117,7 +117,8 @@ impl PyScene {
     }
 
     /// Quasi-static solve (or a timed flow); `step` and `load` label the events logged. Returns a
-    /// dict with iterations, relaxations, time, residual, transitions and refused.
+    /// dict with iterations, relaxations, time, residual, transitions, refused, factorizations
+    /// and cg_products.
     fn solve<'py>(
         &mut self,
         py: Python<'py>,
@@ -135,6 +136,8 @@ impl PyScene {
         d.set_item("residual", rep.residual)?;
         d.set_item("transitions", rep.transitions)?;
         d.set_item("refused", rep.refused)?;
+        d.set_item("factorizations", rep.factorizations)?;
+        d.set_item("cg_products", rep.cg_products)?;
         Ok(d)
     }
 

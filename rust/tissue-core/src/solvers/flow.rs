@@ -118,6 +118,11 @@ impl Flow {
         self.time
     }
 
+    /// (numeric factorizations, conjugate-gradient products) so far.
+    pub(super) fn linear_work(&self) -> (usize, usize) {
+        self.lin.linear_work()
+    }
+
     /// Whether the flow has run its `duration`.
     pub(super) fn finished(&self) -> bool {
         self.time >= self.duration
@@ -227,7 +232,7 @@ impl Flow {
                 return Some(f64::INFINITY); // rejected before the estimate's solve
             }
             self.trial.resize(pos.len(), Vec2::zeros());
-            self.lin.solve_factored(&c, &mut self.trial).then_some(())?;
+            self.lin.solve_shifted(&c, &mut self.trial).then_some(())?;
             self.trial.iter_mut().for_each(|e| *e /= dh);
             Some(if self.duration.is_infinite() {
                 path_error(pos, &self.x, &self.trial)
@@ -283,17 +288,14 @@ impl Flow {
             // residual fast (the Hessian changes little within a step).
             if !factored || gmax > CHORD_CONTRACTION * last {
                 self.shift = None;
-                if !self
-                    .lin
-                    .factorize_shifted(pb.model, pb.mesh, &self.x, 1.0 / h)
-                {
+                if !self.lin.set_up_shifted(pb.model, pb.mesh, &self.x, 1.0 / h) {
                     return None;
                 }
                 self.shift = Some(1.0 / h);
                 factored = true;
             }
             last = gmax;
-            if !self.lin.solve_factored(&self.g, &mut self.d) {
+            if !self.lin.solve_shifted(&self.g, &mut self.d) {
                 return None;
             }
             phi = self.line_search(pb, c, phi, h)?;

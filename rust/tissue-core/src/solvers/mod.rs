@@ -14,6 +14,7 @@
 mod euler;
 mod fire;
 mod flow;
+mod krylov;
 mod lbfgs;
 mod newton;
 mod options;

@@ -38,6 +38,7 @@ use crate::geometry::Vec2;
 use crate::hessian::{FreeDofs, HessianPattern, ReducedPattern};
 use crate::mesh::Mesh;
 
+use super::krylov::Cg;
 use super::vectors::dot;
 
 /// The shift never goes below this fraction of the mean diagonal entry.
@@ -89,6 +90,13 @@ pub(super) struct Newton {
     skip_floor: bool,
     /// Consecutive steps that found no energy-lowering move.
     stalls: usize,
+    /// The shifted system is solved by conjugate gradients, not factorized.
+    krylov: bool,
+    cg: Cg,
+    /// CG's solution over the free DOFs.
+    dir_dofs: Vec<f64>,
+    /// Numeric factorizations (the solver's report).
+    factorizations: usize,
 }
 
 impl Newton {
@@ -254,6 +262,7 @@ impl Newton {
                 SymbolicSparseColMatRef::new_checked(n, n, a_col_ptr, None, a_row_idx),
                 &self.shifted,
             );
+            self.factorizations += 1;
             let llt = s.symbolic.factorize_numeric_llt::<f64>(
                 &mut self.factor,
                 a,
@@ -337,12 +346,14 @@ impl Newton {
     }
 }
 
-/// The factorization as a linear solver for others (the implicit flow): H + shift I over the
-/// free DOFs at `pos`, factorized once and solved against many right-hand sides.
+/// The shifted Hessian as a linear solver for others (the implicit flow): H + shift I over
+/// the free DOFs at `pos`, set up once and solved against many right-hand sides, by
+/// conjugate gradients where the shift dominates H ([`Cg::accepts`]), else factorized.
 impl Newton {
-    /// Assemble H at `pos` and factorize H + `shift` I (an absolute shift); false if that is not
-    /// positive definite or not finite. [`Newton::prepare`] first.
-    pub(super) fn factorize_shifted(
+    /// Assemble H at `pos` and set up H + `shift` I (an absolute shift) for
+    /// [`Newton::solve_shifted`]; false if that is not positive definite or not finite.
+    /// [`Newton::prepare`] first.
+    pub(super) fn set_up_shifted(
         &mut self,
         model: &VertexModel,
         mesh: &Mesh,
@@ -360,8 +371,16 @@ impl Newton {
         for &k in &s.reduced.diagonal {
             self.shifted[k as usize] += shift;
         }
+        let r = &s.reduced;
+        self.krylov = self
+            .cg
+            .accepts(&r.indptr, &r.indices, &r.diagonal, &self.shifted);
+        if self.krylov {
+            return true;
+        }
+        self.factorizations += 1;
         let a = SparseColMatRef::new(
-            SymbolicSparseColMatRef::new_checked(n, n, &s.reduced.indptr, None, &s.reduced.indices),
+            SymbolicSparseColMatRef::new_checked(n, n, &r.indptr, None, &r.indices),
             &self.shifted,
         );
         s.symbolic
@@ -377,9 +396,10 @@ impl Newton {
             .is_ok()
     }
 
-    /// Solve with the last factorization: `out` = (H + shift I)^-1 `rhs` on the free DOFs, 0
-    /// on the held ones; false if the solution is not finite.
-    pub(super) fn solve_factored(&mut self, rhs: &[Vec2], out: &mut [Vec2]) -> bool {
+    /// Solve with the system of the last [`Newton::set_up_shifted`]: `out` = (H + shift I)^-1
+    /// `rhs` on the free DOFs, 0 on the held ones; false if the solution is not finite (or
+    /// conjugate gradients did not converge: the caller treats it as a failed step).
+    pub(super) fn solve_shifted(&mut self, rhs: &[Vec2], out: &mut [Vec2]) -> bool {
         let s = self.structure.as_mut().expect("prepared");
         let n = s.reduced.free.len();
         self.rhs.clear();
@@ -390,18 +410,38 @@ impl Newton {
                 .iter()
                 .map(|&d| rhs[d as usize / 2][d as usize % 2]),
         );
-        let llt = LltRef::<u32, f64>::new(&s.symbolic, &self.factor);
-        llt.solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(&mut self.rhs, n, 1),
-            Par::Seq,
-            MemStack::new(&mut s.mem),
-        );
+        let solved = if self.krylov {
+            let r = &s.reduced;
+            self.dir_dofs.resize(n, 0.0);
+            let ok = self.cg.solve(
+                &r.indptr,
+                &r.indices,
+                &self.shifted,
+                &self.rhs,
+                &mut self.dir_dofs,
+            );
+            std::mem::swap(&mut self.rhs, &mut self.dir_dofs);
+            ok
+        } else {
+            let llt = LltRef::<u32, f64>::new(&s.symbolic, &self.factor);
+            llt.solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(&mut self.rhs, n, 1),
+                Par::Seq,
+                MemStack::new(&mut s.mem),
+            );
+            true
+        };
         out.iter_mut().for_each(|d| *d = Vec2::zeros());
         for (&d, &x) in s.reduced.free.dofs.iter().zip(&self.rhs) {
             out[d as usize / 2][d as usize % 2] = x;
         }
-        self.rhs.iter().all(|x| x.is_finite())
+        solved && self.rhs.iter().all(|x| x.is_finite())
+    }
+
+    /// (numeric factorizations, conjugate-gradient products) spent.
+    pub(super) fn linear_work(&self) -> (usize, usize) {
+        (self.factorizations, self.cg.products)
     }
 }
 

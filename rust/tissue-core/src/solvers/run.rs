@@ -27,6 +27,10 @@ pub struct RelaxReport {
     pub collapsed_edge: Option<usize>,
     /// Physical time integrated (the flow's, in gamma / (K_A A0)); 0 for the minimisers.
     pub time: f64,
+    /// The linear algebra spent (Newton and the flow): numeric factorizations and
+    /// conjugate-gradient matrix products.
+    pub factorizations: usize,
+    pub cg_products: usize,
 }
 
 /// Edges to watch during relaxation: the run stops as soon as one is shorter than
@@ -125,6 +129,8 @@ pub fn relax_positions(
                         residual: f64::NAN,
                         collapsed_edge: Some(e),
                         time: stepper.time(),
+                        factorizations: stepper.linear_work().0,
+                        cg_products: stepper.linear_work().1,
                     });
                 }
                 (gap, moved) = (g, 0.0);
@@ -139,6 +145,8 @@ pub fn relax_positions(
                 residual,
                 collapsed_edge: None,
                 time: stepper.time(),
+                factorizations: stepper.linear_work().0,
+                cg_products: stepper.linear_work().1,
             });
         }
         let give_up = |hint: String| CoreError::Convergence {
@@ -213,6 +221,15 @@ impl Stepper {
         match self {
             Stepper::Flow(s) => s.time(),
             _ => 0.0,
+        }
+    }
+
+    /// (numeric factorizations, conjugate-gradient products) so far.
+    fn linear_work(&self) -> (usize, usize) {
+        match self {
+            Stepper::Flow(s) => s.linear_work(),
+            Stepper::Newton(s, ..) => s.linear_work(),
+            _ => (0, 0),
         }
     }
 

@@ -288,13 +288,16 @@ def test_sigkill_of_an_ensemble_then_resume_gives_the_same_table(tmp_path):
 
 def test_newton_with_stability_resumes_bit_for_bit(tmp_path):
     """The Newton solver (its symbolic factorization is cached per thread, never saved) and the
-    stability columns (Lanczos from a fixed start) give the bits of an uninterrupted run."""
-    small = {**SMALL, "solver": "newton", "stability": True, "max_stretch": 1.6}
+    stability columns (Lanczos from a fixed start) give the bits of an uninterrupted run. Stopped
+    after the first T1 (step 99 of 125: the resumed run factorizes a topology the start never
+    had) and before the next two."""
+    small = {**SMALL, "step": 0.004, "solver": "newton", "stability": True, "max_stretch": 1.5}
     whole = uniaxial_stretch(**small)
+    assert np.count_nonzero(whole.curve["transitions"][100:]) >= 2, "no T1 after the resume point"
     ck = tmp_path / "run.ckpt.npz"
 
     def stop(rec: dict) -> None:
-        if rec["step"] == 250:
+        if rec["step"] == 105:
             raise KeyboardInterrupt
 
     with pytest.raises(RunInterrupted) as stopped:

@@ -589,8 +589,9 @@ def test_an_index_past_64_bits_is_out_of_range_not_non_integer(index):
 )
 def test_a_run_the_parameters_doom_names_the_cause_not_a_smaller_dt(change, cause):
     """Regression: "lower dt" advice where no dt helps (and the CLI had no --dt); chi = 0 ended
-    in a ZeroDivisionError."""
-    r = tissue.uniaxial_stretch(length=8, width=4, step=0.01, max_stretch=1.6, progress=False, **change)
+    in a ZeroDivisionError. The smallest strip: d_t 0.7 runs 10,000 transitions (the engine's cap
+    per solve) before it stops, whatever the size."""
+    r = tissue.uniaxial_stretch(length=4, width=2, step=0.01, max_stretch=1.6, progress=False, **change)
     stopped = r.summary["stopped"]
     assert stopped and cause in stopped and "dt" not in stopped.replace("d_t", ""), stopped
 

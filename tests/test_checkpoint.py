@@ -79,7 +79,22 @@ def test_interrupt_between_steps_then_resume_is_bitwise(reference, tmp_path):
     assert_same_result(reference, resumed)
 
 
-def test_sigint_mid_solve_rolls_back_to_the_last_step(reference, tmp_path):
+@pytest.fixture
+def ctrl_c():
+    """Ctrl-C as Python's default: a KeyboardInterrupt. A test process started in the background
+    of a shell without job control inherits SIGINT ignored (and Python keeps it so)."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+def _sigint_default() -> None:
+    """A child's SIGINT at its default, so that its Python installs the KeyboardInterrupt
+    handler (an inherited SIG_IGN it would keep)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def test_sigint_mid_solve_rolls_back_to_the_last_step(reference, tmp_path, ctrl_c):
     """SIGINT lands wherever it lands (usually inside a Rust solve); the run rolls back to the
     last completed step, checkpoints it, and resumes to the same bits."""
     ck = tmp_path / "run.ckpt.npz"
@@ -353,10 +368,16 @@ def test_ctrl_c_stops_a_loop_of_tensile_tests():
         stderr=subprocess.PIPE,
         text=True,
         env=ENV,
+        preexec_fn=_sigint_default,
     )
     assert p.stdout.readline().strip() == "step"
     p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=120)
+    try:
+        out, err = p.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        p.kill()  # not left running into the next tests
+        p.communicate()
+        raise
     assert p.returncode == 0, err
     assert "stopped after 0 runs" in out
 

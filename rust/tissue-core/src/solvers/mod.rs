@@ -7,7 +7,7 @@
 //! - `lbfgs`: limited-memory BFGS with an Armijo line search;
 //! - `newton`: modified Newton on the analytic Hessian (docs/newton.md);
 //! - `flow`: the overdamped flow itself, implicit and error-controlled: the reference path
-//!   (docs/flow.md).
+//!   (docs/flow.md); `krylov` solves its short steps by conjugate gradients.
 //!
 //! Their parameters live in `options` ([`Solver`], [`RelaxOptions`]).
 

@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/tensile_scale.py                  # 308 to ~1e4 cells, to stretch 1.6
     .venv/bin/python benchmarks/tensile_scale.py --quick          # two small strips (the tests run it)
     .venv/bin/python benchmarks/tensile_scale.py --solver fire --solver flow --max-stretch 3.5
+    .venv/bin/python benchmarks/tensile_scale.py --size 120x40 --size 170x58 --max-stretch 1.3
 
 Each (size, solver) runs in its own subprocess (its peak memory is its own), one after another
 so their times compare. A loading step without transitions is "elastic"; a step with
@@ -111,9 +112,19 @@ def main() -> None:
     ap.add_argument("--solver", action="append", help="solvers to run side by side (default: flow)")
     ap.add_argument("--max-stretch", type=float, default=None, help="default 1.6 (through the first cascade)")
     ap.add_argument("--step", type=float, default=None, help="loading step (default 0.001; quick 0.01)")
+    ap.add_argument(
+        "--size", action="append", help="L x W to run instead of the default sizes, e.g. --size 120x40 (repeatable)"
+    )
     ap.add_argument("--out", type=Path, default=Path("docs/performance-data"))
     a = ap.parse_args()
     sizes = QUICK_SIZES if a.quick else SIZES
+    if a.size:
+        try:
+            sizes = [tuple(float(v) for v in s.lower().split("x")) for s in a.size]
+        except ValueError:
+            ap.error(f"--size takes L x W, e.g. 120x40; got {a.size}")
+        if any(len(s) != 2 or min(s) <= 0 for s in sizes):
+            ap.error(f"--size takes two positive lengths, e.g. 120x40; got {a.size}")
     max_stretch = a.max_stretch or 1.6
     step = a.step or (0.01 if a.quick else 0.001)
     before = os.getloadavg()
@@ -136,6 +147,8 @@ def main() -> None:
     print(header + "\n\n" + text)
     a.out.mkdir(parents=True, exist_ok=True)
     name = "tensile_scale_quick.json" if a.quick else "tensile_scale.json"
+    if a.size:
+        name = "tensile_scale_" + "_".join(s.lower() for s in a.size) + ".json"
     (a.out / name).write_text(json.dumps({"header": header, "rows": rows}, indent=1))
 
 

@@ -71,9 +71,10 @@ pub(super) struct Flow {
     time: f64,
     /// Accepted steps (for the error message).
     steps: usize,
-    /// The factorization of H + I/(d h) (its symbolic part shared with Newton's cache).
+    /// H + I/(d h), factorized or kept for conjugate gradients (the factorization's symbolic
+    /// part shared with Newton's cache).
     lin: Newton,
-    /// The shift 1/(d h) of the factorization `lin` holds, if any.
+    /// The shift 1/(d h) of the system `lin` holds, if any.
     shift: Option<f64>,
     /// A stage's iterate, its masked forces and energy.
     x: Vec<Vec2>,

@@ -19,7 +19,8 @@ pub(super) const RHO_MAX: f64 = 0.5;
 /// Newton iteration on Phi, whose own tolerance is far coarser.
 const RTOL: f64 = 1e-10;
 /// Products per solve: the rate bound (sqrt 3 - 1) / (sqrt 3 + 1) = 0.27 per product gives
-/// RTOL in 18; a solve that has not converged by then is given to the factorization.
+/// RTOL in 18; a solve that has not converged by then fails, and the flow retries its step
+/// smaller (as after a failed factorization).
 const MAX_PRODUCTS: usize = 60;
 
 /// y = A x for A symmetric, stored as its upper triangle by rows.
@@ -98,13 +99,21 @@ impl Cg {
     ) -> bool {
         let n = b.len();
         x.iter_mut().for_each(|v| *v = 0.0);
-        let b_norm = b.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if b_norm == 0.0 {
+        let b_max = b.iter().fold(0.0, |m: f64, v| m.max(v.abs()));
+        if b_max == 0.0 {
             return true;
         }
-        let target = (RTOL * b_norm).powi(2);
+        if !b_max.is_finite() {
+            return false;
+        }
+        // Solved for b in units of a power of two near |b|_max (an exact rescaling: the same
+        // bits in the normal range), so that no product of the iteration under- or overflows
+        // for a tiny or a huge right-hand side.
+        let unit = 2f64.powi(-(b_max.log2().floor() as i32));
+        let norm2 = |v: &[f64]| v.iter().map(|a| a * a).sum::<f64>();
         self.r.clear();
-        self.r.extend_from_slice(b);
+        self.r.extend(b.iter().map(|v| v * unit));
+        let target = (RTOL * norm2(&self.r).sqrt()).powi(2);
         self.z.clear();
         self.z
             .extend(self.r.iter().zip(&self.inv_diag).map(|(r, d)| r * d));
@@ -123,7 +132,8 @@ impl Cg {
                 *x += alpha * p;
                 *r -= alpha * q;
             }
-            if self.r.iter().map(|v| v * v).sum::<f64>() <= target {
+            if norm2(&self.r) <= target {
+                x.iter_mut().for_each(|v| *v /= unit);
                 return true;
             }
             for ((z, r), d) in self.z.iter_mut().zip(&self.r).zip(&self.inv_diag) {
@@ -167,6 +177,22 @@ mod tests {
         product(&ptr, &idx, &val, &x, &mut ax);
         for (a, b) in ax.iter().zip(&b) {
             assert!((a - b).abs() < 1e-9, "{ax:?} against {b:?}");
+        }
+    }
+
+    #[test]
+    fn cg_solves_tiny_and_huge_right_hand_sides_to_the_same_relative_residual() {
+        let (ptr, idx, diag, val) = small();
+        let mut cg = Cg::default();
+        assert!(cg.accepts(&ptr, &idx, &diag, &val));
+        let (mut x1, mut x) = ([0.0; 3], [0.0; 3]);
+        assert!(cg.solve(&ptr, &idx, &val, &[1.0, -2.0, 3.0], &mut x1));
+        for scale in [1e-200, 1e-160, 1e160, 1e200] {
+            let b = [scale, -2.0 * scale, 3.0 * scale];
+            assert!(cg.solve(&ptr, &idx, &val, &b, &mut x));
+            for (a, b) in x.iter().zip(&x1) {
+                assert!((a / scale - b).abs() < 1e-9, "{x:?} at scale {scale:e}");
+            }
         }
     }
 

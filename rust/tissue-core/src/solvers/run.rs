@@ -124,14 +124,7 @@ pub fn relax_positions(
             if 2.0 * moved >= gap {
                 let (e, g) = w.scan(mesh, pos);
                 if g < 0.0 {
-                    return Ok(RelaxReport {
-                        iterations: it,
-                        residual: f64::NAN,
-                        collapsed_edge: Some(e),
-                        time: stepper.time(),
-                        factorizations: stepper.linear_work().0,
-                        cg_products: stepper.linear_work().1,
-                    });
+                    return Ok(stepper.report(it, f64::NAN, Some(e)));
                 }
                 (gap, moved) = (g, 0.0);
             }
@@ -140,14 +133,7 @@ pub fn relax_positions(
         let residual = masked_residual(&mut f, &mask);
         check_state(&geo, &f, residual, it, &opts.solver)?;
         if residual < opts.tol || stepper.finished() {
-            return Ok(RelaxReport {
-                iterations: it,
-                residual,
-                collapsed_edge: None,
-                time: stepper.time(),
-                factorizations: stepper.linear_work().0,
-                cg_products: stepper.linear_work().1,
-            });
+            return Ok(stepper.report(it, residual, None));
         }
         let give_up = |hint: String| CoreError::Convergence {
             residual,
@@ -224,12 +210,26 @@ impl Stepper {
         }
     }
 
-    /// (numeric factorizations, conjugate-gradient products) so far.
-    fn linear_work(&self) -> (usize, usize) {
-        match self {
+    /// The report of a relaxation that ends after `iterations` with `residual`: the time and
+    /// the linear algebra (numeric factorizations, conjugate-gradient products) spent.
+    fn report(
+        &self,
+        iterations: usize,
+        residual: f64,
+        collapsed_edge: Option<usize>,
+    ) -> RelaxReport {
+        let (factorizations, cg_products) = match self {
             Stepper::Flow(s) => s.linear_work(),
             Stepper::Newton(s, ..) => s.linear_work(),
             _ => (0, 0),
+        };
+        RelaxReport {
+            iterations,
+            residual,
+            collapsed_edge,
+            time: self.time(),
+            factorizations,
+            cg_products,
         }
     }
 

@@ -6,9 +6,10 @@
     .venv/bin/python benchmarks/tensile_scale.py --size 120x40 --size 170x58 --max-stretch 1.3
 
 Each (size, solver) runs in its own subprocess (its peak memory is its own), one after another
-so their times compare. A loading step without transitions is "elastic"; a step with
-transitions is a "cascade" step, costed per transition. The exponent of the cost per elastic
-step against the number of cells is a least-squares fit on log-log axes over the sizes run.
+so their times compare. A loading step before the first transition is "elastic", a later
+one without transitions "quiet", and one with transitions a "cascade" step, costed per
+transition. The exponent of the cost per elastic step against the number of cells is a
+least-squares fit on log-log axes over the sizes run.
 Prints a markdown table (with the machine's load before and after) and writes
 docs/performance-data/tensile_scale[_quick].json.
 """
@@ -61,12 +62,19 @@ def run(length: float, width: float, solver: str, max_stretch: float, step: floa
     row = json.loads(out.stdout.strip().splitlines()[-1])
     steps = np.array([s for s, _ in row["steps"]])
     n_t1 = np.array([n for _, n in row["steps"]])
-    elastic, cascade = steps[n_t1 == 0], steps[n_t1 > 0]
+    # Elastic: before the first transition (from the secant predictor); quiet: without
+    # transitions after it (the propagation's steps between cascades, some without the
+    # predictor); cascade: with transitions.
+    first = int(np.argmax(n_t1 > 0)) if (n_t1 > 0).any() else len(n_t1)
+    elastic, cascade = steps[:first], steps[n_t1 > 0]
+    quiet = steps[first:][n_t1[first:] == 0]
     row.update(
         solver=solver,
         size=f"{length:g} x {width:g}",
         elastic_steps=len(elastic),
         elastic_ms=1e3 * float(elastic.mean()) if len(elastic) else float("nan"),
+        quiet_steps=len(quiet),
+        quiet_ms=1e3 * float(quiet.mean()) if len(quiet) else float("nan"),
         cascade_steps=len(cascade),
         transitions=int(n_t1.sum()),
         cascade_ms_per_t1=1e3 * float(cascade.sum() / n_t1.sum()) if n_t1.sum() else float("nan"),
@@ -86,15 +94,15 @@ def exponent(rows: list[dict], key: str) -> float:
 
 def table(rows: list[dict]) -> str:
     lines = [
-        "| solver | L x W | cells | elastic steps | ms / elastic step | cascade steps | transitions "
-        "| ms / transition | wall (s) | failure | peak memory (MB) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| solver | L x W | cells | elastic steps | ms / elastic step | quiet steps | ms / quiet step "
+        "| cascade steps | transitions | ms / transition | wall (s) | failure | peak memory (MB) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         fail = "-" if r["failure"] is None or not np.isfinite(r["failure"]) else f"{r['failure']:.3f}"
         lines.append(
             f"| {r['solver']} | {r['size']} | {r['cells']} | {r['elastic_steps']} | {r['elastic_ms']:.2f} | "
-            f"{r['cascade_steps']} | {r['transitions']} | {r['cascade_ms_per_t1']:.1f} | {r['wall']:.1f} | {fail} | "
+            f"{r['quiet_steps']} | {r['quiet_ms']:.2f} | {r['cascade_steps']} | {r['transitions']} | {r['cascade_ms_per_t1']:.1f} | {r['wall']:.1f} | {fail} | "
             f"{r['max_rss_mb']:.0f} |"
         )
     for solver in dict.fromkeys(r["solver"] for r in rows):

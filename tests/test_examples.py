@@ -229,8 +229,9 @@ def test_flow_study_quick_converges_and_resumes(tmp_path):
 
 def test_tensile_scale_quick_costs_elastic_and_cascade_steps_apart(tmp_path):
     """Issue #22's benchmark in small: two strips on the flow and FIRE through their first
-    cascade, each size in its own process; every row has elastic steps and transitions costed
-    apart, its memory, and the fitted exponents are printed."""
+    cascade, each size in its own process; every row has elastic steps, quiet ones (after the
+    first transition) and transitions costed apart, its memory, and the fitted exponents are
+    printed."""
     p = subprocess.run(
         [sys.executable, str(ROOT / "benchmarks" / "tensile_scale.py"), "--quick", "--solver", "flow",
          "--solver", "fire", "--out", str(tmp_path)],
@@ -244,7 +245,8 @@ def test_tensile_scale_quick_costs_elastic_and_cascade_steps_apart(tmp_path):
     for r in rows:
         assert r["elastic_steps"] > 0 and r["elastic_ms"] > 0 and r["max_rss_mb"] > 0
         assert r["transitions"] > 0 and r["cascade_ms_per_t1"] > 0, r
-        assert r["elastic_steps"] + r["cascade_steps"] == 60  # 1 % steps to stretch 1.6
+        assert r["elastic_steps"] + r["quiet_steps"] + r["cascade_steps"] == 60  # 1 % steps to stretch 1.6
+        assert r["quiet_steps"] == 0 or r["quiet_ms"] > 0
     assert "flow: cost per elastic step ~ N^" in p.stdout and "fire: cost per elastic step" in p.stdout
 
 

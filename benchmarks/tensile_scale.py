@@ -52,6 +52,11 @@ print(json.dumps({"cells": r.initial.n_cells, "wall": wall, "steps": times,
 """
 
 
+def mean_ms(times: np.ndarray) -> float:
+    """Mean of step times in ms; NaN for no steps."""
+    return 1e3 * float(times.mean()) if len(times) else float("nan")
+
+
 def run(length: float, width: float, solver: str, max_stretch: float, step: float) -> dict:
     out = subprocess.run(
         [sys.executable, "-c", CHILD, str(length), str(width), solver, str(max_stretch), str(step)],
@@ -72,9 +77,9 @@ def run(length: float, width: float, solver: str, max_stretch: float, step: floa
         solver=solver,
         size=f"{length:g} x {width:g}",
         elastic_steps=len(elastic),
-        elastic_ms=1e3 * float(elastic.mean()) if len(elastic) else float("nan"),
+        elastic_ms=mean_ms(elastic),
         quiet_steps=len(quiet),
-        quiet_ms=1e3 * float(quiet.mean()) if len(quiet) else float("nan"),
+        quiet_ms=mean_ms(quiet),
         cascade_steps=len(cascade),
         transitions=int(n_t1.sum()),
         cascade_ms_per_t1=1e3 * float(cascade.sum() / n_t1.sum()) if n_t1.sum() else float("nan"),

@@ -50,8 +50,8 @@ const MAX_TRIES: usize = 60;
 const SAFETY: f64 = 0.9;
 const SHRINK_MIN: f64 = 0.2;
 const GROW_MAX: f64 = 5.0;
-/// An implicit step is solved when its residual |x - x_n - h F(x)| is below this fraction of
-/// `path_tol`: CVODE's default nonlinear convergence coefficient. Its error in the state is
+/// An implicit stage is solved when its residual |x - c - d h F(x)| (c its center) is below
+/// this fraction of `path_tol`: CVODE's default nonlinear convergence coefficient. Its error in the state is
 /// then ~0.03 path_tol per stage, far below the local error the step is accepted on; 0.01
 /// gave the same default run to 4e-8 in stress at 18 % more wall time (docs/performance.md).
 const SOLVE_FRACTION: f64 = 0.1;

@@ -108,8 +108,10 @@ impl Cg {
         }
         // Solved for b in units of a power of two near |b|_max (an exact rescaling: the same
         // bits in the normal range), so that no product of the iteration under- or overflows
-        // for a tiny or a huge right-hand side.
-        let unit = 2f64.powi(-(b_max.log2().floor() as i32));
+        // for a tiny or a huge right-hand side. The exponent stays in the normal range (a
+        // subnormal |b|_max would ask for 2^1030, which overflows).
+        let exponent = (b_max.log2().floor() as i32).clamp(f64::MIN_EXP - 2, f64::MAX_EXP - 1);
+        let unit = 2f64.powi(-exponent);
         let norm2 = |v: &[f64]| v.iter().map(|a| a * a).sum::<f64>();
         self.r.clear();
         self.r.extend(b.iter().map(|v| v * unit));
@@ -187,7 +189,8 @@ mod tests {
         assert!(cg.accepts(&ptr, &idx, &diag, &val));
         let (mut x1, mut x) = ([0.0; 3], [0.0; 3]);
         assert!(cg.solve(&ptr, &idx, &val, &[1.0, -2.0, 3.0], &mut x1));
-        for scale in [1e-200, 1e-160, 1e160, 1e200] {
+        // 1e-310 is subnormal: its unit 2^1030 would overflow unless the exponent is clamped.
+        for scale in [1e-310, 1e-200, 1e-160, 1e160, 1e200, 1e307] {
             let b = [scale, -2.0 * scale, 3.0 * scale];
             assert!(cg.solve(&ptr, &idx, &val, &b, &mut x));
             for (a, b) in x.iter().zip(&x1) {

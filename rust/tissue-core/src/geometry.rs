@@ -68,6 +68,18 @@ pub fn segments_intersect(p1: Vec2, p2: Vec2, q1: Vec2, q2: Vec2) -> bool {
     on(q1, q2, p1, d1) || on(q1, q2, p2, d2) || on(p1, p2, q1, d3) || on(p1, p2, q2, d4)
 }
 
+/// Distance from `p` to the closed segment [a, b].
+pub fn segment_distance(p: Vec2, a: Vec2, b: Vec2) -> f64 {
+    let ab = b - a;
+    let len2 = ab.norm_squared();
+    let s = if len2 > 0.0 {
+        ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p - (a + s * ab)).norm()
+}
+
 /// Whether `p` lies strictly inside the polygon (crossing-number rule; points on the boundary
 /// count as inside for validation, which wants to refuse touching too).
 pub fn point_in_polygon(p: Vec2, pts: &[Vec2]) -> bool {
@@ -126,6 +138,21 @@ impl Buckets {
             .map(|w| &self.items[w[0] as usize..w[1] as usize])
     }
 
+    /// The items of every bin that the box [lo, hi] touches, bin by bin (an item in several
+    /// of them comes once per bin).
+    pub(crate) fn in_box<'a>(
+        &'a self,
+        grid: &Grid,
+        lo: Vec2,
+        hi: Vec2,
+    ) -> impl Iterator<Item = &'a u32> + 'a {
+        let ((j0, i0), (j1, i1)) = (grid.cell(lo), grid.cell(hi));
+        (j0..=j1)
+            .flat_map(move |j| (i0..=i1).map(move |i| (j, i)))
+            .filter_map(move |key| self.keys.binary_search(&key).ok())
+            .flat_map(move |k| &self.items[self.offsets[k] as usize..self.offsets[k + 1] as usize])
+    }
+
     /// The items in the bin of `p` (none if that bin is empty).
     pub(crate) fn at(&self, grid: &Grid, p: Vec2) -> &[u32] {
         match self.keys.binary_search(&grid.cell(p)) {
@@ -161,6 +188,11 @@ impl Grid {
             grid.h *= 2.0;
         }
         grid
+    }
+
+    /// The side of a bin.
+    pub(crate) fn side(&self) -> f64 {
+        self.h
     }
 
     /// How many (bin, item) pairs bucketing `boxes` would make.

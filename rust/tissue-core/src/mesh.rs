@@ -57,6 +57,9 @@ pub struct Mesh {
     /// Each cell's own parameters (dense cell order), `None` when no cell has any: then every
     /// evaluation takes the scalar model's code path (crate::cell_params).
     pub cell_params: Option<Arc<Vec<CellParams>>>,
+    /// What the last full planarity check of this topology proved (graph::planar), so that a
+    /// state close to it needs no full check.
+    pub(crate) planar: crate::graph::PlanarMemo,
 }
 
 impl Mesh {

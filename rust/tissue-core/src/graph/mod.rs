@@ -41,6 +41,7 @@ pub(crate) use crate::keys::{shift_add, shift_neg};
 pub use crate::keys::{shift_offset, CellKey, HalfEdgeKey, Shift, VertexKey};
 pub use construct::{COINCIDENT_TOL, MAX_CELL_SIZE, MAX_COORDINATE};
 pub use invariants::TopologySummary;
+pub(crate) use planar::PlanarMemo;
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Vertex {

@@ -36,6 +36,14 @@ impl Constraints {
     pub fn keys(&self) -> impl Iterator<Item = VertexKey> + '_ {
         self.fixed.keys()
     }
+    /// Whether `other` holds the same vertices along the same axes.
+    pub(crate) fn same_as(&self, other: &Constraints) -> bool {
+        self.fixed.len() == other.fixed.len()
+            && self
+                .fixed
+                .iter()
+                .all(|(k, v)| other.fixed.get(k) == Some(v))
+    }
     /// Dense mask: 1.0 where a component is free, 0.0 where it is fixed.
     pub fn free_mask(&self, mesh: &Mesh) -> Vec<Vec2> {
         mesh.vertex_keys

@@ -60,6 +60,9 @@ pub struct Mesh {
     /// What the last full planarity check of this topology proved (graph::planar), so that a
     /// state close to it needs no full check.
     pub(crate) planar: crate::graph::PlanarMemo,
+    /// Unique to each compilation (a clone keeps it: the same topology): what a cache of
+    /// topology-only results is keyed on.
+    pub(crate) id: u64,
 }
 
 impl Mesh {

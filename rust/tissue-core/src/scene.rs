@@ -277,6 +277,19 @@ pub struct Scene {
     /// Set by each solve, not saved (a solve starts afresh).
     #[serde(skip)]
     this_solve: SolveMemory,
+    /// The last watch list with what it depends on (mesh id, constraints, groups). A cache,
+    /// not saved.
+    #[serde(skip)]
+    watch_cache: Option<WatchCache>,
+}
+
+/// A watch list ([`Scene::watch_list`]) and what it was made from.
+#[derive(Debug, Clone)]
+struct WatchCache {
+    mesh: u64,
+    constraints: Constraints,
+    groups: BTreeMap<String, Vec<VertexKey>>,
+    edges: Vec<u32>,
 }
 
 /// A four-fold vertex resolves when its pull exceeds the new edge's line tension by more than
@@ -314,6 +327,7 @@ impl Scene {
             groups: BTreeMap::new(),
             monitor: EdgeMonitor::default(),
             this_solve: SolveMemory::default(),
+            watch_cache: None,
         })
     }
 
@@ -479,7 +493,8 @@ impl Scene {
             }
             let watch = self
                 .t1
-                .map(|o| self.watch_list(tissue, o.collapse_fraction * o.d_t));
+                .map(|o| o.collapse_fraction * o.d_t)
+                .map(|threshold| self.watch_list(tissue, threshold));
             let mut pos = tissue.positions();
             let r = relax_positions(
                 tissue.mesh(),
@@ -532,12 +547,34 @@ impl Scene {
         }
     }
 
-    /// The edges a transition could be applied to (not refused), to watch for collapse.
-    fn watch_list(&self, tissue: &Tissue, threshold: f64) -> EdgeWatch {
+    /// The edges a transition could be applied to (not refused), to watch for collapse. Which
+    /// edges those are depends on the topology, the constraints and the groups (and on the
+    /// four-fold vertices resolved in this solve), not on the positions: the list is kept
+    /// for the next relaxation of the same mesh under the same holds.
+    fn watch_list(&mut self, tissue: &Tissue, threshold: f64) -> EdgeWatch {
         let mesh = tissue.mesh();
-        let edges = (0..mesh.edges.len() as u32)
+        // (A four-fold vertex resolved in this solve refuses its edges: no cache then.)
+        let cacheable = self.this_solve.resolved.is_empty();
+        if let Some(c) = self.watch_cache.as_ref().filter(|c| {
+            cacheable
+                && c.mesh == mesh.id
+                && c.constraints.same_as(&self.constraints)
+                && c.groups == self.groups
+        }) {
+            return EdgeWatch {
+                edges: c.edges.clone(),
+                threshold,
+            };
+        }
+        let edges: Vec<u32> = (0..mesh.edges.len() as u32)
             .filter(|&e| self.plan(tissue, mesh.edge_halfedges[e as usize]).is_ok())
             .collect();
+        self.watch_cache = cacheable.then(|| WatchCache {
+            mesh: mesh.id,
+            constraints: self.constraints.clone(),
+            groups: self.groups.clone(),
+            edges: edges.clone(),
+        });
         EdgeWatch { edges, threshold }
     }
 
@@ -1000,6 +1037,42 @@ mod tests {
             .map(|c| vec![c, c + 1, c + 4, c + 3])
             .collect();
         Tissue::from_polygons(&pts, &cells).unwrap()
+    }
+
+    /// The kept watch list is the one a fresh classification gives, after the holds change and
+    /// after a transition (a new mesh), and it is kept when nothing it depends on changed.
+    #[test]
+    fn the_watch_list_follows_the_holds_and_the_topology() {
+        let mut t = crate::builders::hexagonal_patch(5, 4).unwrap();
+        let mut s = Scene::new(
+            VertexModel::new(0.16, 3.7).unwrap(),
+            RelaxOptions::default(),
+            Some(T1Options::default()),
+        )
+        .unwrap();
+        let fresh = |s: &Scene, t: &Tissue| -> Vec<u32> {
+            let mesh = t.mesh();
+            (0..mesh.edges.len() as u32)
+                .filter(|&e| s.plan(t, mesh.edge_halfedges[e as usize]).is_ok())
+                .collect()
+        };
+        let first = s.watch_list(&t, 0.01).edges;
+        assert_eq!(first, fresh(&s, &t));
+        assert!(s.watch_cache.is_some());
+        assert_eq!(s.watch_list(&t, 0.01).edges, first);
+        // Hold an end of a watched edge: its edges leave the list.
+        let e = first[first.len() / 2] as usize;
+        let v = t.mesh().vertex_keys[t.mesh().edges[e][0] as usize];
+        s.constraints.fix(v, true, false);
+        let held = s.watch_list(&t, 0.01).edges;
+        assert_eq!(held, fresh(&s, &t));
+        assert!(held.len() < first.len());
+        s.constraints.fix(v, false, false);
+        assert_eq!(s.watch_list(&t, 0.01).edges, first);
+        // A T1 compiles a new mesh: the list is made again for it.
+        let h = t.mesh().edge_halfedges[e];
+        t.transition(h, 0.1, &|_| false).unwrap();
+        assert_eq!(s.watch_list(&t, 0.01).edges, fresh(&s, &t));
     }
 
     #[test]

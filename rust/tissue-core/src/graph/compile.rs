@@ -15,7 +15,11 @@ impl Mesh {
     /// The flat snapshot of `t`: dense indices in slotmap order, cells' vertex and edge lists,
     /// each vertex's edges, and a periodic tissue's box and image shifts.
     pub fn compile(t: &Tissue) -> Mesh {
-        let mut m = Mesh::default();
+        static COMPILED: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+        let mut m = Mesh {
+            id: COMPILED.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
+            ..Mesh::default()
+        };
         for (i, k) in t.vertices.keys().enumerate() {
             m.vertex_keys.push(k);
             m.vertex_index.insert(k, i as u32);

@@ -222,13 +222,23 @@ impl PlanarCertificate {
         if pos.len() != self.reference.len() || pos.is_empty() {
             return false;
         }
+        // Round-off: a difference of coordinates, a stored distance and a residual are each
+        // off by at most a few ulps of the largest coordinate, `slack` generously (a state
+        // translated by 2^57 rounds every vertex onto one point, and its displacements all
+        // look equal). NaN fails every comparison: a non-finite state gets the full check.
+        let scale = pos
+            .iter()
+            .chain(&self.reference)
+            .map(|p| p.x.abs().max(p.y.abs()))
+            .fold(0.0, f64::max);
+        let slack = 16.0 * f64::EPSILON * scale;
         let moved = |i: u32| pos[i as usize] - self.reference[i as usize];
-        // (NaN fails every comparison: a non-finite state gets the full check.)
-        self.far_pairs_kept_apart(pos)
+        scale.is_finite()
+            && self.far_pairs_kept_apart(pos, slack)
             && self.near.iter().all(|&(v, e, d)| {
                 let [a, b] = mesh.edges[e as usize];
                 let dv = moved(v);
-                (dv - moved(a)).norm().max((dv - moved(b)).norm()) < 0.5 * d
+                (dv - moved(a)).norm().max((dv - moved(b)).norm()) + 2.0 * slack < 0.5 * d
             })
     }
 
@@ -238,7 +248,7 @@ impl PlanarCertificate {
     /// norm and diam(r) the diagonal of the residuals' bounding box, so |M| rho + diam(r) <
     /// rho / 2 is enough. A loading step's stretch is nearly all M, so a certificate outlives
     /// many steps of a long strip (any M gives a valid bound; M = 0 is the plain box test).
-    fn far_pairs_kept_apart(&self, pos: &[Vec2]) -> bool {
+    fn far_pairs_kept_apart(&self, pos: &[Vec2], slack: f64) -> bool {
         let n = pos.len() as f64;
         let c = self.reference.iter().sum::<Vec2>() / n;
         let mean = pos
@@ -272,7 +282,7 @@ impl PlanarCertificate {
         let norm = (0.5 * (tr + (tr * tr - 4.0 * det).max(0.0).sqrt()))
             .max(0.0)
             .sqrt();
-        norm * self.reach + (hi - lo).norm() < 0.5 * self.reach
+        norm * self.reach + (hi - lo).norm() + 4.0 * slack < 0.5 * self.reach
     }
 }
 
@@ -491,6 +501,26 @@ mod tests {
         t.set_positions(&pos);
         assert!(t.mesh().planar.covers(t.mesh(), &pos));
         assert!(t.check_planar().is_ok());
+    }
+
+    /// Far from the origin the displacements are rounded (review of session 12): a patch
+    /// translated by 2^k collapses onto one point for k >= 57, and its differences to the
+    /// checked state all look alike. The round-off slack sends those to the full check; huge
+    /// and non-finite coordinates alike.
+    #[test]
+    fn rounded_displacements_are_not_trusted() {
+        let base = hexagonal_patch(6, 5).unwrap();
+        let shifts = (30..80).map(|k| Vec2::repeat(f64::from(k).exp2()));
+        let odd = [1e300, f64::NAN, f64::INFINITY].map(|x| Vec2::new(x, 0.0));
+        for shift in shifts.chain(odd) {
+            let mut t = base.clone();
+            t.check_planar().unwrap();
+            let pos: Vec<Vec2> = t.positions().iter().map(|p| p + shift).collect();
+            t.set_positions(&pos);
+            let fast = t.check_planar().is_ok();
+            let full = t.checked_geometry(&mut || false, false).is_ok();
+            assert_eq!(fast, full, "translated by {shift:?}");
+        }
     }
 
     /// A topology change compiles a new mesh without the old certificate.

@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import io
+import threading
+import time
+
+import numpy as np
 
 import tissue
-from tissue._progress import LOG_EVERY, Progress
+from tissue import _progress
+from tissue._progress import LOG_EVERY, Progress, StepWatch
 
 
 def test_progress_logs_every_five_percent_when_not_a_terminal():
@@ -35,3 +40,40 @@ def test_a_terminal_gets_a_throttled_bar():
     bar = Progress(10, desc="sweep", unit="run", stream=Tty())
     assert bar.bar is not None and bar.bar.mininterval >= 0.5
     bar.close()
+
+
+def _lines_until(out: io.StringIO, text: str, timeout: float = 10.0) -> list[str]:
+    """The lines of ``out`` once one contains ``text`` (or at ``timeout``): a watch thread's
+    line comes when it comes, so the test waits for it instead of sleeping a fixed time."""
+    deadline = time.monotonic() + timeout
+    while text not in out.getvalue() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return out.getvalue().splitlines()
+
+
+def test_a_long_step_says_it_is_still_running():
+    out = io.StringIO()
+    bar = Progress(10, desc="stretch", unit="step", stream=out)
+    watch = StepWatch(bar, after=0.05)
+    watch.start("step 7 (stretch 1.007)")
+    lines = _lines_until(out, "still running")
+    assert any(line.startswith("stretch: step 7 (stretch 1.007) still running, ") for line in lines), lines
+    watch.stop()
+    time.sleep(0.2)  # stopped: no more lines
+    quiet = out.getvalue()
+    time.sleep(0.2)
+    assert out.getvalue() == quiet
+    watch.close()
+    assert not watch._thread.is_alive()
+
+
+def test_the_watch_writes_and_changes_nothing(capfd, monkeypatch):
+    kwargs = dict(length=6, width=3, step=0.05, max_stretch=1.6)
+    quiet = tissue.uniaxial_stretch(**kwargs)
+    monkeypatch.setattr(_progress, "STILL_RUNNING_AFTER", 1e-3)
+    watched = tissue.uniaxial_stretch(**kwargs, progress=True)
+    err = capfd.readouterr().err
+    assert "still running" in err, err
+    for k, v in quiet.curve.items():
+        assert np.array_equal(np.asarray(v), np.asarray(watched.curve[k])), k
+    assert not any(t.name == "tissue-step-watch" for t in threading.enumerate())

@@ -10,6 +10,7 @@ it got. The bar redraws at most every :data:`MIN_INTERVAL` seconds; the log writ
 from __future__ import annotations
 
 import sys
+import threading
 import time
 import warnings
 from typing import Any, TextIO
@@ -25,6 +26,10 @@ with warnings.catch_warnings():
 MIN_INTERVAL = 0.5
 #: Fraction of the total between two log lines when the output is not a terminal.
 LOG_EVERY = 0.05
+#: Seconds one unit of work may take before a line says it is still running, and again after
+#: each as long (:class:`StepWatch`): the first T1 cascade of a 1e4-cell strip is one loading
+#: step of hundreds of transitions, an hour without a line otherwise.
+STILL_RUNNING_AFTER = 60.0
 
 
 def _in_notebook() -> bool:
@@ -110,6 +115,53 @@ class Progress:
         elif self._logged != self.n:
             self._log()
             self._logged = self.n
+
+
+class StepWatch:
+    """A line through ``progress`` while one unit of work (between :meth:`start` and
+    :meth:`stop`) runs longer than ``after`` seconds (default :data:`STILL_RUNNING_AFTER`),
+    and again after each ``after`` more:
+    ``stretch: step 495 (stretch 1.495) still running, 120 s``. A daemon thread watches; the
+    engine releases the GIL while it solves, so the line comes while the step runs. It only
+    writes: the run's results are the same with it or without."""
+
+    def __init__(self, progress: Progress, after: float | None = None):
+        self._progress = progress
+        self._after = float(STILL_RUNNING_AFTER if after is None else after)
+        self._lock = threading.Lock()
+        self._label: str | None = None
+        self._since = self._due = 0.0
+        self._closed = threading.Event()
+        self._thread = threading.Thread(target=self._watch, name="tissue-step-watch", daemon=True)
+        self._thread.start()
+
+    def start(self, label: str) -> None:
+        """A unit of work called ``label`` starts now."""
+        with self._lock:
+            self._label, self._since = label, time.monotonic()
+            self._due = self._since + self._after
+
+    def stop(self) -> None:
+        """The unit of work started last is done."""
+        with self._lock:
+            self._label = None
+
+    def close(self) -> None:
+        """Stop watching (the thread ends within a poll)."""
+        self.stop()
+        self._closed.set()
+        self._thread.join(timeout=5.0)
+
+    def _watch(self) -> None:
+        poll = min(self._after / 4.0, 5.0)
+        while not self._closed.wait(poll):
+            with self._lock:
+                now = time.monotonic()
+                if self._label is None or now < self._due:
+                    continue
+                line = f"{self._progress.desc}: {self._label} still running, {now - self._since:.0f} s"
+                self._due = now + self._after
+            self._progress.write(line)
 
 
 def _isatty(stream: TextIO) -> bool:

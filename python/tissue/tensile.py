@@ -48,7 +48,7 @@ import numpy as np
 
 from . import stability, theory
 from ._core import __version__
-from ._progress import Progress
+from ._progress import Progress, StepWatch
 from ._tissue import Tissue
 from ._validate import check_keywords
 from .builders import hexagonal_strip
@@ -616,9 +616,10 @@ class _Run:
         wall0 = time.perf_counter()
         if getattr(self, "start_error", None):  # stopped before the first loading step
             return self._result(False, self.start_error, self.elapsed + time.perf_counter() - wall0)
-        bar = None
+        bar, watch = None, None
         if progress is True and not self.finished:
             bar = Progress(self.n_steps, initial=self.state.step, unit="step", desc="stretch")
+            watch = StepWatch(bar)
         clean = self.state.capture()
         last_save = time.monotonic()
         interrupted, stopped, signum = False, None, signal.SIGINT
@@ -626,7 +627,12 @@ class _Run:
             if frames is not None:
                 self._write_frame(frames)  # step 0, or the step a resumed run starts from
             while not self.finished:
+                if watch is not None:
+                    step = self.state.step + 1
+                    watch.start(f"step {step} (stretch {1.0 + step * self.cfg.step:.3f})")
                 rec = self._advance()
+                if watch is not None:
+                    watch.stop()
                 clean = self.state.capture()
                 if frames is not None:
                     self._write_frame(frames)
@@ -652,6 +658,8 @@ class _Run:
                 self._save_or_warn(checkpoint, clean, wall0)
             raise
         finally:
+            if watch is not None:
+                watch.close()
             if bar is not None:
                 bar.close()
         if interrupted or stopped:

@@ -196,8 +196,8 @@ impl PlanarCertificate {
         let mut near = Vec::new();
         // The last vertex each edge was measured from: an edge in several bins counts once.
         let mut seen = vec![u32::MAX; mesh.edges.len()];
+        let r = Vec2::repeat(reach);
         for (v, &p) in pos.iter().enumerate() {
-            let r = Vec2::repeat(reach);
             for &e in edge_bins.in_box(grid, p - r, p + r) {
                 let [a, b] = mesh.edges[e as usize];
                 if seen[e as usize] == v as u32 || a == v as u32 || b == v as u32 {
@@ -334,6 +334,19 @@ mod tests {
         bits as f64 / (1u64 << 52) as f64 - 1.0
     }
 
+    /// Move `t` (certified) to `pos`; assert that the certified check gives the full check's
+    /// verdict and never covers a folded state. Returns (covered, planar).
+    fn verdicts(t: &mut crate::graph::Tissue, pos: &[Vec2], what: &str) -> (bool, bool) {
+        t.set_positions(pos);
+        let mesh = t.mesh();
+        let covered = mesh.planar.covers(mesh, pos);
+        let fast = t.check_planar().is_ok();
+        let full = t.checked_geometry(&mut || false, false).is_ok();
+        assert_eq!(fast, full, "{what}, covered {covered}");
+        assert!(!covered || full, "{what}: a folded state was covered");
+        (covered, full)
+    }
+
     /// The certificate never changes an answer: moves of a checked tissue from round-off size
     /// to folding (all vertices jittered, stretched, or one vertex thrown across its
     /// neighbours) get the full check's verdict, and the small ones skip the full check.
@@ -359,19 +372,7 @@ mod tests {
                 let v = (uniform(&mut rng).abs() * pos.len() as f64) as usize % pos.len();
                 pos[v] += 3.0 * size * Vec2::new(uniform(&mut rng), uniform(&mut rng));
             }
-            t.set_positions(&pos);
-            let mesh = t.mesh();
-            let is_covered = mesh.planar.covers(mesh, &pos);
-            let fast = t.check_planar().is_ok();
-            let full = t.checked_geometry(&mut || false, false).is_ok();
-            assert_eq!(
-                fast, full,
-                "trial {trial}: size {size}, covered {is_covered}"
-            );
-            assert!(
-                !is_covered || full,
-                "trial {trial}: a folded state was covered"
-            );
+            let (is_covered, full) = verdicts(&mut t, &pos, &format!("trial {trial}: size {size}"));
             covered += usize::from(is_covered);
             covered_small += usize::from(is_covered && size <= 1e-3);
             folded += usize::from(!full);
@@ -411,19 +412,7 @@ mod tests {
             let size = [0.005, 0.02, 0.05, 0.1, 0.2][trial % 5];
             let mut pos = t.positions();
             pos[i] += size * Vec2::new(uniform(&mut rng), uniform(&mut rng));
-            t.set_positions(&pos);
-            let mesh = t.mesh();
-            let is_covered = mesh.planar.covers(mesh, &pos);
-            let fast = t.check_planar().is_ok();
-            let full = t.checked_geometry(&mut || false, false).is_ok();
-            assert_eq!(
-                fast, full,
-                "trial {trial}: size {size}, covered {is_covered}"
-            );
-            assert!(
-                !is_covered || full,
-                "trial {trial}: a folded state was covered"
-            );
+            let (is_covered, full) = verdicts(&mut t, &pos, &format!("trial {trial}: size {size}"));
             covered += usize::from(is_covered);
             folded += usize::from(!full);
         }
@@ -516,10 +505,7 @@ mod tests {
             let mut t = base.clone();
             t.check_planar().unwrap();
             let pos: Vec<Vec2> = t.positions().iter().map(|p| p + shift).collect();
-            t.set_positions(&pos);
-            let fast = t.check_planar().is_ok();
-            let full = t.checked_geometry(&mut || false, false).is_ok();
-            assert_eq!(fast, full, "translated by {shift:?}");
+            verdicts(&mut t, &pos, &format!("translated by {shift:?}"));
         }
     }
 

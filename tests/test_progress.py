@@ -77,3 +77,54 @@ def test_the_watch_writes_and_changes_nothing(capfd, monkeypatch):
     for k, v in quiet.curve.items():
         assert np.array_equal(np.asarray(v), np.asarray(watched.curve[k])), k
     assert not any(t.name == "tissue-step-watch" for t in threading.enumerate())
+
+
+class _Live:
+    transitions = 0
+
+
+def test_the_watch_line_counts_the_transitions_done_so_far():
+    out = io.StringIO()
+    bar = Progress(10, desc="stretch", unit="step", stream=out)
+    watch = StepWatch(bar, after=0.05)
+    live = _Live()
+    watch.start("step 7 (stretch 1.007)", live)
+    lines = _lines_until(out, "still running")
+    assert not any("so far" in line for line in lines), lines  # nothing done yet: no count
+    live.transitions = 37
+    n = len(lines)
+    lines = _lines_until(out, "37 transitions so far")
+    assert any(line.endswith(" s, 37 transitions so far") for line in lines[n:]), lines
+    watch.close()
+
+
+def test_a_scene_reports_its_progress_while_it_solves():
+    # One loading step of 60 % on a short strip: a cascade of transitions in one solve, in a
+    # thread, its counts read from this one while it runs.
+    t = tissue.hexagonal_strip(12, 5)
+    x = t.vertices
+    s = tissue.Scene(t, 0.16, 3.7, solver="flow", t1=True)
+    s.set_group("left", np.flatnonzero(x[:, 0] < x[:, 0].min() + 0.5))
+    s.set_group("right", np.flatnonzero(x[:, 0] > x[:, 0].max() - 0.5))
+    s.fix_group("left")
+    s.fix_group("right")
+    s.solve()
+    live = s.progress
+    assert (live.transitions, live.relaxations) == (0, 1)
+    s.move_group("right", 0.6 * 12)
+    reports: list[dict] = []
+    solving = threading.Thread(target=lambda: reports.append(s.solve(1, 1.6)))
+    seen = []
+    solving.start()
+    while solving.is_alive():
+        seen.append(live.transitions)
+        time.sleep(0.005)
+    solving.join()
+    (rep,) = reports
+    assert rep["transitions"] >= 3
+    assert seen == sorted(seen) and all(n <= rep["transitions"] for n in seen), seen
+    assert (live.transitions, live.relaxations, live.iterations) == (
+        rep["transitions"],
+        rep["relaxations"],
+        rep["iterations"],
+    )

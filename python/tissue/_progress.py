@@ -121,30 +121,34 @@ class StepWatch:
     """A line through ``progress`` while one unit of work (between :meth:`start` and
     :meth:`stop`) runs longer than ``after`` seconds (default :data:`STILL_RUNNING_AFTER`),
     and again after each ``after`` more:
-    ``stretch: step 495 (stretch 1.495) still running, 120 s``. A daemon thread watches; the
-    engine releases the GIL while it solves, so the line comes while the step runs. It only
-    writes: the run's results are the same with it or without."""
+    ``stretch: step 495 (stretch 1.495) still running, 120 s, 37 transitions so far``. The
+    count is read off the ``live`` handle given to :meth:`start` (a scene's
+    :attr:`~tissue.Scene.progress`), if any. A daemon thread watches; the engine releases the
+    GIL while it solves, so the line comes while the step runs. It only writes: the run's
+    results are the same with it or without."""
 
     def __init__(self, progress: Progress, after: float | None = None):
         self._progress = progress
         self._after = float(STILL_RUNNING_AFTER if after is None else after)
         self._lock = threading.Lock()
         self._label: str | None = None
+        self._live: Any = None
         self._since = self._due = 0.0
         self._closed = threading.Event()
         self._thread = threading.Thread(target=self._watch, name="tissue-step-watch", daemon=True)
         self._thread.start()
 
-    def start(self, label: str) -> None:
-        """A unit of work called ``label`` starts now."""
+    def start(self, label: str, live: Any = None) -> None:
+        """A unit of work called ``label`` starts now; ``live.transitions``, if given, counts
+        what it has done so far."""
         with self._lock:
-            self._label, self._since = label, time.monotonic()
+            self._label, self._live, self._since = label, live, time.monotonic()
             self._due = self._since + self._after
 
     def stop(self) -> None:
         """The unit of work started last is done."""
         with self._lock:
-            self._label = None
+            self._label = self._live = None
 
     def close(self) -> None:
         """Stop watching (the thread ends within a poll)."""
@@ -160,6 +164,9 @@ class StepWatch:
                 if self._label is None or now < self._due:
                     continue
                 line = f"{self._progress.desc}: {self._label} still running, {now - self._since:.0f} s"
+                done = self._live.transitions if self._live is not None else 0
+                if done:
+                    line += f", {done} transition{'s' if done != 1 else ''} so far"
                 self._due = now + self._after
             self._progress.write(line)
 

@@ -214,6 +214,13 @@ class Scene:
             raise InvalidParameterError(f"step must be a 64-bit integer, got {step!r}")
         return self._core.solve(int(step), float(load))
 
+    @property
+    def progress(self) -> _core.SolveProgress:
+        """What the running :meth:`solve` has done so far (its ``transitions``, ``relaxations``
+        and ``iterations``; the last solve's totals once it returns). Read it from another thread
+        while a long solve runs: the engine releases the GIL as it solves."""
+        return self._core.progress
+
     def energy(self) -> float:
         """Total energy of Eq (2), in K_A A0^2."""
         return self._core.energy()

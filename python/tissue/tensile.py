@@ -629,7 +629,8 @@ class _Run:
             while not self.finished:
                 if watch is not None:
                     step = self.state.step + 1
-                    watch.start(f"step {step} (stretch {1.0 + step * self.cfg.step:.3f})")
+                    label = f"step {step} (stretch {1.0 + step * self.cfg.step:.3f})"
+                    watch.start(label, self.state.scene.progress)
                 rec = self._advance()
                 if watch is not None:
                     watch.stop()

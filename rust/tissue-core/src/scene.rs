@@ -8,6 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap, HashSet};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crate::constraints::Constraints;
 use crate::energy::{CellGeometry, VertexModel};
@@ -150,6 +151,40 @@ struct Split {
     v: VertexKey,
     index: usize,
     direction: Vec2,
+}
+
+/// What a running solve has done so far, readable from another thread while it runs: the
+/// first cascade of a 1e4-cell strip is one solve of hundreds of transitions and an hour of
+/// wall time, and a progress line can say how far it got. Each solve counts from zero; the
+/// counts only report, nothing reads them back.
+#[derive(Debug, Default)]
+pub struct SolveProgress {
+    transitions: AtomicUsize,
+    relaxations: AtomicUsize,
+    iterations: AtomicUsize,
+}
+
+impl SolveProgress {
+    /// Transitions applied so far in the solve running (or the last one).
+    pub fn transitions(&self) -> usize {
+        self.transitions.load(Ordering::Relaxed)
+    }
+
+    /// Relaxations finished so far (one more than the transition batches, at the end).
+    pub fn relaxations(&self) -> usize {
+        self.relaxations.load(Ordering::Relaxed)
+    }
+
+    /// Solver iterations of the finished relaxations (flow steps, for the flow).
+    pub fn iterations(&self) -> usize {
+        self.iterations.load(Ordering::Relaxed)
+    }
+
+    fn reset(&self) {
+        for c in [&self.transitions, &self.relaxations, &self.iterations] {
+            c.store(0, Ordering::Relaxed);
+        }
+    }
 }
 
 /// What one solve keeps while it runs: the labels of the events it logs and its bookkeeping
@@ -466,9 +501,23 @@ impl Scene {
         load: f64,
         interrupt: &mut dyn FnMut() -> bool,
     ) -> Result<SolveReport> {
+        self.solve_reporting(tissue, step, load, interrupt, &SolveProgress::default())
+    }
+
+    /// [`Scene::solve`], counting what it has done in `progress` as it goes (for a progress
+    /// line from another thread; the solve is the same).
+    pub fn solve_reporting(
+        &mut self,
+        tissue: &mut Tissue,
+        step: i64,
+        load: f64,
+        interrupt: &mut dyn FnMut() -> bool,
+        progress: &SolveProgress,
+    ) -> Result<SolveReport> {
+        progress.reset();
         self.check_current(tissue)?;
         self.this_solve = SolveMemory::labelled(step, load);
-        let rep = self.relax_with_transitions(tissue, interrupt)?;
+        let rep = self.relax_with_transitions(tissue, interrupt, progress)?;
         tissue
             .check_planar()
             .map_err(|e| CoreError::Folded(e.to_string()))?;
@@ -479,6 +528,7 @@ impl Scene {
         &mut self,
         tissue: &mut Tissue,
         interrupt: &mut dyn FnMut() -> bool,
+        progress: &SolveProgress,
     ) -> Result<SolveReport> {
         let mut rep = SolveReport::default();
         self.relax.validate()?;
@@ -513,6 +563,10 @@ impl Scene {
             rep.time += r.time;
             rep.factorizations += r.factorizations;
             rep.cg_products += r.cg_products;
+            progress.relaxations.fetch_add(1, Ordering::Relaxed);
+            progress
+                .iterations
+                .fetch_add(r.iterations, Ordering::Relaxed);
             // (to round-off: the windows' times add up to the budget, not always bitwise)
             let out_of_time = budget.is_some_and(|total| rep.time >= total * (1.0 - 1e-12));
             let Some(opts) = self.t1 else { return Ok(rep) };
@@ -534,6 +588,7 @@ impl Scene {
                 return Ok(rep);
             }
             rep.transitions += done;
+            progress.transitions.fetch_add(done, Ordering::Relaxed);
             if out_of_time {
                 return Ok(rep);
             }
@@ -1373,5 +1428,42 @@ mod tests {
         let d = t.vertex(a).pos - t.vertex(b).pos;
         assert!((d.x.abs() - d.y.abs()).abs() < 1e-6 * d.norm(), "{d:?}");
         t.check().unwrap();
+    }
+
+    #[test]
+    fn a_solve_counts_its_progress_as_it_goes_and_afresh_each_time() {
+        let mut t = crate::builders::hexagonal_patch(4, 4).unwrap();
+        let mut s = scene_with_t1(VertexModel::new(0.16, 3.5).unwrap());
+        let h = first_edge(&t, |h| {
+            t.classify_edge(h, &|_| false) == Ok(TransitionKind::Bulk)
+        });
+        // Below the collapse watch's threshold (0.5 d_T): transformed before it can reopen.
+        shrink(&mut t, h, 0.02);
+        let progress = SolveProgress::default();
+        let rep = s
+            .solve_reporting(&mut t, 1, 0.0, &mut || false, &progress)
+            .unwrap();
+        assert!(rep.transitions >= 1);
+        assert_eq!(
+            (
+                progress.transitions(),
+                progress.relaxations(),
+                progress.iterations()
+            ),
+            (rep.transitions, rep.relaxations, rep.iterations)
+        );
+        // At equilibrium with nothing short: one relaxation, no transition, counted from zero.
+        let rep = s
+            .solve_reporting(&mut t, 2, 0.0, &mut || false, &progress)
+            .unwrap();
+        assert_eq!((rep.transitions, rep.relaxations), (0, 1));
+        assert_eq!(
+            (
+                progress.transitions(),
+                progress.relaxations(),
+                progress.iterations()
+            ),
+            (0, 1, rep.iterations)
+        );
     }
 }

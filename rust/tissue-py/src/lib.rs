@@ -46,6 +46,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<params::PyT1Options>()?;
     m.add_class::<params::PyBoxOptions>()?;
     m.add_class::<scene::PyScene>()?;
+    m.add_class::<scene::PySolveProgress>()?;
     m.add_class::<periodic_uniaxial::PyPeriodicUniaxial>()?;
     m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

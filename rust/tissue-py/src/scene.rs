@@ -4,6 +4,7 @@
 //! its groups and constraints name that tissue's vertices, so it is never handed another.
 
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
@@ -13,13 +14,52 @@ use crate::convert::events_dict;
 use crate::errors::{guard, interruptible};
 use crate::params::{PyRelaxOptions, PyT1Options, PyVertexModel};
 use crate::tissue::PyTissue;
-use tissue_core::scene::Scene;
+use tissue_core::scene::{Scene, SolveProgress};
 use tissue_core::Vec2;
 
 #[pyclass(name = "Scene", module = "tissue._core")]
 pub struct PyScene {
     inner: Scene,
     tissue: Py<PyTissue>,
+    /// What the running solve has done so far ([`PySolveProgress`]); each scene its own.
+    progress: Arc<SolveProgress>,
+}
+
+/// `tissue._core.SolveProgress`: what a scene's running solve has done so far (its last
+/// solve's totals once it returns), read from another thread while it runs; the scene is
+/// borrowed by the solve, this handle is not.
+#[pyclass(name = "SolveProgress", module = "tissue._core", frozen)]
+pub struct PySolveProgress(Arc<SolveProgress>);
+
+#[pymethods]
+impl PySolveProgress {
+    /// Transitions applied so far.
+    #[getter]
+    fn transitions(&self) -> usize {
+        self.0.transitions()
+    }
+
+    /// Relaxations finished so far.
+    #[getter]
+    fn relaxations(&self) -> usize {
+        self.0.relaxations()
+    }
+
+    /// Solver iterations (flow steps, for the flow) of the finished relaxations.
+    #[getter]
+    fn iterations(&self) -> usize {
+        self.0.iterations()
+    }
+}
+
+impl PyScene {
+    fn on(inner: Scene, tissue: Py<PyTissue>) -> Self {
+        Self {
+            inner,
+            tissue,
+            progress: Arc::default(),
+        }
+    }
 }
 
 #[pymethods]
@@ -35,7 +75,7 @@ impl PyScene {
         t1: Option<PyT1Options>,
     ) -> PyResult<Self> {
         guard(|| Scene::new(model.inner, relax.inner, t1.map(|t| t.inner)))
-            .map(|inner| Self { inner, tissue })
+            .map(|inner| Self::on(inner, tissue))
     }
 
     /// The tissue the scene acts on.
@@ -57,10 +97,7 @@ impl PyScene {
     /// serialization and fingerprint of `to_state`.
     fn duplicate(&self, py: Python<'_>) -> PyResult<Self> {
         let tissue = self.tissue.bind(py).try_borrow()?.clone();
-        Ok(Self {
-            inner: self.inner.clone(),
-            tissue: Py::new(py, tissue)?,
-        })
+        Ok(Self::on(self.inner.clone(), Py::new(py, tissue)?))
     }
 
     /// A scene saved by `to_state`, on `tissue`, the tissue restored with it (checked).
@@ -70,7 +107,7 @@ impl PyScene {
             let t = tissue.bind(py).try_borrow()?;
             guard(|| Scene::from_state(state, &t.inner))?
         };
-        Ok(Self { inner, tissue })
+        Ok(Self::on(inner, tissue))
     }
 
     fn set_group(&mut self, py: Python<'_>, name: &str, vertices: Vec<usize>) -> PyResult<()> {
@@ -128,7 +165,10 @@ impl PyScene {
         let mut tissue = self.tissue.bind(py).try_borrow_mut()?;
         let scene = &mut self.inner;
         let t = &mut tissue.inner;
-        let rep = interruptible(py, |poll| scene.solve(t, step, load, poll))?;
+        let progress = &*self.progress;
+        let rep = interruptible(py, |poll| {
+            scene.solve_reporting(t, step, load, poll, progress)
+        })?;
         let d = PyDict::new(py);
         d.set_item("iterations", rep.iterations)?;
         d.set_item("relaxations", rep.relaxations)?;
@@ -139,6 +179,12 @@ impl PyScene {
         d.set_item("factorizations", rep.factorizations)?;
         d.set_item("cg_products", rep.cg_products)?;
         Ok(d)
+    }
+
+    /// What the running solve has done so far, readable while it runs (from another thread).
+    #[getter]
+    fn progress(&self) -> PySolveProgress {
+        PySolveProgress(self.progress.clone())
     }
 
     #[getter]

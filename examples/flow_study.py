@@ -84,6 +84,8 @@ ENSEMBLE_SETTINGS = [
     ("flow 0.001", {"solver": "flow", "path_tol": 1e-3}),
     ("flow 0.0001", {"solver": "flow", "path_tol": 1e-4}),
     ("fire", {"solver": "fire", "tol": 1e-7}),
+    # The measured alternative T1 rule: an edge transformed as it reaches d_T along the flow.
+    ("flow 0.001, T1 on the path", {"solver": "flow", "path_tol": 1e-3, "t1_rule": "flow"}),
 ]
 
 
@@ -97,8 +99,8 @@ def ensemble_report(path: Path) -> str:
     names = sorted({s for s, _ in rows})
     ref_label = "flow 0.0001"
     lines = [
-        "| setting | samples | mode equal | failure equal (+-0.005) | s_T within 1 % |",
-        "|---|---|---|---|---|",
+        "| setting | samples | mode equal | failure equal (+-0.005) | s_T within 1 % | stopped early |",
+        "|---|---|---|---|---|---|",
     ]
     for label, _ in ENSEMBLE_SETTINGS:
         if label == ref_label:
@@ -120,8 +122,9 @@ def ensemble_report(path: Path) -> str:
             for a, b in pairs
         )
         s_t = sum(abs(a["s_T"] / b["s_T"] - 1) <= 0.01 for a, b in pairs)
+        stopped = sum(bool(a.get("stopped")) for a, _ in pairs)
         n = len(pairs)
-        lines.append(f"| {label} | {n} | {mode}/{n} | {fail}/{n} | {s_t}/{n} |")
+        lines.append(f"| {label} | {n} | {mode}/{n} | {fail}/{n} | {s_t}/{n} | {stopped}/{n} |")
     return "\n".join(lines)
 
 
@@ -171,6 +174,8 @@ def run_one(sample: dict[str, Any], setting: dict[str, Any]) -> dict[str, Any]:
         "n_events": int(len(ev["kind"])),
         "wall_seconds": wall,
         "steps": int(s["steps"]),
+        # Solver iterations over the run (flow steps for the flow): the cost without the load.
+        "iterations": int(np.sum(r.curve["iterations"])),
     }
 
 

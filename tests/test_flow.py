@@ -155,3 +155,43 @@ def test_a_perturbation_at_a_stretch_leaves_the_path_before_it_and_repeats_with_
 def test_perturbations_are_checked(settings, match):
     with pytest.raises(InvalidParameterError, match=match):
         uniaxial_stretch(length=4.0, width=2.0, step=0.05, max_stretch=1.1, **settings)
+
+
+#: A short strip through its first cascade under either T1 rule (docs/flow.md, "When a T1
+#: happens").
+RULES = dict(length=12.0, width=5.0, max_stretch=1.8, snapshot_stretches=())
+
+
+@pytest.fixture(scope="module")
+def by_t1_rule() -> dict[str, tissue.tensile.StretchResult]:
+    return {rule: uniaxial_stretch(**RULES, t1_rule=rule) for rule in ("equilibrium", "flow")}
+
+
+def test_the_flow_rule_transforms_an_edge_as_it_reaches_d_t(by_t1_rule):
+    eq, flow = by_t1_rule["equilibrium"], by_t1_rule["flow"]
+    assert (eq.summary["t1_rule"], flow.summary["t1_rule"]) == ("equilibrium", "flow")
+    assert eq.config.t1_options.collapse_fraction == 0.5 and flow.config.t1_options.collapse_fraction == 1.0
+    # No edge is short before the first transition: until then the two runs are one.
+    first = int(np.argmax(eq.curve["transitions"] > 0))
+    assert first > 0 and int(np.argmax(flow.curve["transitions"] > 0)) == first
+    for c in ("stress", "energy", "min_width"):
+        assert eq.curve[c][:first].tobytes() == flow.curve[c][:first].tobytes(), c
+    assert flow.summary["s_T"] == eq.summary["s_T"]
+
+    def lengths(r):
+        ev = r.events
+        return ev["length"][np.isin(ev["kind"], ["bulk", "boundary_edge", "boundary_end"])]
+
+    # Along the flow an edge is transformed on its way through d_T (0.1): none had to collapse
+    # to d_T / 2 first, as most do while a relaxation runs on to its equilibrium.
+    d_t = flow.config.d_t
+    along, at_rest = lengths(flow), lengths(eq)
+    assert len(along) >= 10 and along.min() > 0.5 * d_t and np.median(along) > 0.9 * d_t, along
+    assert np.all(at_rest < d_t) and np.median(at_rest) < 0.6 * d_t, at_rest
+    # It stops the relaxations that follow a transition sooner: fewer flow steps in all.
+    assert flow.curve["iterations"].sum() < eq.curve["iterations"].sum()
+
+
+def test_the_t1_rule_is_checked():
+    with pytest.raises(InvalidParameterError, match="t1-rule must be one of equilibrium, flow"):
+        uniaxial_stretch(length=4.0, width=2.0, t1_rule="at once")

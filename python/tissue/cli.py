@@ -25,7 +25,7 @@ from .builders import hexagonal_strip
 from .errors import InvalidParameterError, RunInterrupted, TissueError
 from .params import D_T, DISORDER_CHI, PAPER_CHI, PAPER_KAPPA
 from .scene import SOLVERS, T1_MODES
-from .tensile import FRAME_SOURCES, GRIPS, PREDICTORS, StretchConfig, load_frames, load_run, uniaxial_stretch
+from .tensile import FRAME_SOURCES, GRIPS, PREDICTORS, T1_RULES, StretchConfig, load_frames, load_run, uniaxial_stretch
 
 
 def _stretch_parser(sub) -> None:
@@ -75,6 +75,13 @@ def _stretch_parser(sub) -> None:
     )
     p.add_argument(
         "--t1-mode", choices=T1_MODES, default=d.t1_mode, help="transform short edges one at a time or all at once"
+    )
+    p.add_argument(
+        "--t1-rule",
+        choices=T1_RULES,
+        default=d.t1_rule,
+        help="transform a short edge at equilibrium (the quasi-static protocol) or as soon as it "
+        "reaches d_T along the relaxation (flow: a measured alternative, docs/flow.md)",
     )
     p.add_argument("--new-length-factor", type=float, default=d.new_length_factor, help="new T1 edge length / d_T")
     p.add_argument(
@@ -430,6 +437,7 @@ def run_stretch(args: argparse.Namespace) -> int:
             dt=args.dt,
             grip=args.grip,
             t1_mode=args.t1_mode,
+            t1_rule=args.t1_rule,
             new_length_factor=args.new_length_factor,
             predictor=args.predictor,
             snapshot_stretches=snaps,

@@ -36,6 +36,11 @@ T1_KINDS = ("bulk", "boundary_edge", "boundary_end", "rupture")
 #: alone). A finite loading rate moves the grip alone: its dynamics starts from where the
 #: last window ended.
 PREDICTORS = ("secant", "affine", "none")
+#: When a short edge is transformed (docs/flow.md, "When a T1 happens"): at the equilibrium
+#: of each relaxation, the quasi-static protocol and the default (an edge collapsing below
+#: d_T / 2 on the way is transformed at once), or as soon as it shrinks below d_T along the
+#: relaxation's path ("flow": the watch's threshold is d_T itself), a measured alternative.
+T1_RULES = ("equilibrium", "flow")
 
 
 #: The most loading steps a tensile test is allowed (500 times the paper's 2,000): a step so
@@ -68,6 +73,8 @@ class StretchConfig:
     max_iter: int = 2_000_000
     grip: str = "slide"
     t1_mode: str = DEFAULT_T1.mode
+    #: At equilibrium (the default) or along the path ("flow"): :data:`T1_RULES`.
+    t1_rule: str = "equilibrium"
     new_length_factor: float = DEFAULT_T1.new_length_factor
     #: None: "secant" for quasi-static steps, "none" at a finite rate.
     predictor: str | None = None
@@ -125,7 +132,10 @@ class StretchConfig:
     @property
     def t1_options(self) -> T1Options:
         """The T1 transitions of the loading steps."""
-        return T1Options(d_t=self.d_t, new_length_factor=self.new_length_factor, mode=self.t1_mode)
+        collapse = 1.0 if self.t1_rule == "flow" else DEFAULT_T1.collapse_fraction
+        return T1Options(
+            d_t=self.d_t, new_length_factor=self.new_length_factor, mode=self.t1_mode, collapse_fraction=collapse
+        )
 
     def validate(self) -> StretchConfig:
         """Raise InvalidParameterError (one line, naming the option) before any work starts.
@@ -166,7 +176,13 @@ class StretchConfig:
                 )
         if self.path_tol is not None:
             positive("path_tol")
-        for name, allowed in (("solver", SOLVERS), ("grip", GRIPS), ("t1_mode", T1_MODES), ("predictor", PREDICTORS)):
+        for name, allowed in (
+            ("solver", SOLVERS),
+            ("grip", GRIPS),
+            ("t1_mode", T1_MODES),
+            ("t1_rule", T1_RULES),
+            ("predictor", PREDICTORS),
+        ):
             if name == "predictor" and self.predictor is None:
                 continue
             if getattr(self, name) not in allowed:

@@ -73,7 +73,7 @@ from .measure import cell_length, centroids, local_stretch, width_profile
 from .params import D_T, PAPER_CHI
 from .scene import Scene
 from .specimens import mechanical_disorder
-from .stretch_config import PREDICTORS, T1_KINDS, StretchConfig
+from .stretch_config import PREDICTORS, T1_KINDS, T1_RULES, StretchConfig
 
 __all__ = [
     "CELL_KNOBS",
@@ -87,6 +87,7 @@ __all__ = [
     "STABILITY_MODES",
     "STRETCH_COLUMNS",
     "T1_KINDS",
+    "T1_RULES",
     "first_t1_cells",
     "W0_DEFINITION",
     "LoopState",
@@ -767,6 +768,7 @@ class _Run:
             solver=cfg.solver,
             path_tol=cfg.relax_options.path_tol,
             rate=cfg.rate,
+            t1_rule=cfg.t1_rule,
             parameters=dataclasses.asdict(cfg),
         )
         if self.resumed_at:

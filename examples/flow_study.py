@@ -78,14 +78,15 @@ SPREAD_SETTING = ("flow 0.001", {"solver": "flow", "path_tol": 1e-3})
 
 
 #: The mode ensemble: does the default (flow 1e-3) fail in the reference's (flow 1e-4) mode?
-#: Disordered strips N 150, L/W 3 on seeds no other study uses, with FIRE beside them.
+#: Disordered strips N 150, L/W 3 on seeds no other study uses, with FIRE and the immediate
+#: T1 rule (docs/flow.md, "When a T1 happens") beside them.
 ENSEMBLE_SEEDS = range(9100, 9200)
 ENSEMBLE_SETTINGS = [
     ("flow 0.001", {"solver": "flow", "path_tol": 1e-3}),
     ("flow 0.0001", {"solver": "flow", "path_tol": 1e-4}),
     ("fire", {"solver": "fire", "tol": 1e-7}),
     # The measured alternative T1 rule: an edge transformed as it reaches d_T along the flow.
-    ("flow 0.001, T1 on the path", {"solver": "flow", "path_tol": 1e-3, "t1_rule": "flow"}),
+    ("flow 0.001, T1 on the path", {"solver": "flow", "path_tol": 1e-3, "t1_rule": "immediate"}),
 ]
 
 

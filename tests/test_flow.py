@@ -1,7 +1,8 @@
 """The overdamped flow as a tensile test's solver (docs/flow.md): its path through a T1 cascade
 converges as path_tol shrinks, the energy never rises along it, a flow run resumes bit for
-bit, the summary names the solver and tolerance, and a finite loading rate approaches the
-quasi-static test as the rate falls."""
+bit, the summary names the solver and tolerance, a finite loading rate approaches the
+quasi-static test as the rate falls, and the immediate T1 rule transforms edges as they reach
+d_T."""
 
 from __future__ import annotations
 
@@ -159,17 +160,17 @@ def test_perturbations_are_checked(settings, match):
 
 #: A short strip through its first cascade under either T1 rule (docs/flow.md, "When a T1
 #: happens").
-RULES = dict(length=12.0, width=5.0, max_stretch=1.8, snapshot_stretches=())
+RULE_RUN = dict(length=12.0, width=5.0, max_stretch=1.8, snapshot_stretches=())
 
 
 @pytest.fixture(scope="module")
 def by_t1_rule() -> dict[str, tissue.tensile.StretchResult]:
-    return {rule: uniaxial_stretch(**RULES, t1_rule=rule) for rule in ("equilibrium", "flow")}
+    return {rule: uniaxial_stretch(**RULE_RUN, t1_rule=rule) for rule in ("equilibrium", "immediate")}
 
 
-def test_the_flow_rule_transforms_an_edge_as_it_reaches_d_t(by_t1_rule):
-    eq, flow = by_t1_rule["equilibrium"], by_t1_rule["flow"]
-    assert (eq.summary["t1_rule"], flow.summary["t1_rule"]) == ("equilibrium", "flow")
+def test_the_immediate_rule_transforms_an_edge_as_it_reaches_d_t(by_t1_rule):
+    eq, flow = by_t1_rule["equilibrium"], by_t1_rule["immediate"]
+    assert (eq.summary["t1_rule"], flow.summary["t1_rule"]) == ("equilibrium", "immediate")
     assert eq.config.t1_options.collapse_fraction == 0.5 and flow.config.t1_options.collapse_fraction == 1.0
     # No edge is short before the first transition: until then the two runs are one.
     first = int(np.argmax(eq.curve["transitions"] > 0))
@@ -193,5 +194,5 @@ def test_the_flow_rule_transforms_an_edge_as_it_reaches_d_t(by_t1_rule):
 
 
 def test_the_t1_rule_is_checked():
-    with pytest.raises(InvalidParameterError, match="t1-rule must be one of equilibrium, flow"):
+    with pytest.raises(InvalidParameterError, match="t1-rule must be one of equilibrium, immediate"):
         uniaxial_stretch(length=4.0, width=2.0, t1_rule="at once")

@@ -7,6 +7,7 @@ import threading
 import time
 
 import numpy as np
+import pytest
 
 import tissue
 from tissue import _progress
@@ -98,17 +99,34 @@ def test_the_watch_line_counts_the_transitions_done_so_far():
     watch.close()
 
 
-def test_a_scene_reports_its_progress_while_it_solves():
-    # One loading step of 60 % on a short strip: a cascade of transitions in one solve, in a
-    # thread, its counts read from this one while it runs.
+def _pulled_strip(**t1: int) -> tissue.Scene:
+    """A short strip in clamped grips, relaxed, its right grip then pulled by 60 %: the next
+    solve is a cascade of ~10 transitions."""
     t = tissue.hexagonal_strip(12, 5)
     x = t.vertices
-    s = tissue.Scene(t, 0.16, 3.7, solver="flow", t1=True)
+    s = tissue.Scene(t, 0.16, 3.7, solver="flow", t1=True, **t1)
     s.set_group("left", np.flatnonzero(x[:, 0] < x[:, 0].min() + 0.5))
     s.set_group("right", np.flatnonzero(x[:, 0] > x[:, 0].max() - 0.5))
     s.fix_group("left")
     s.fix_group("right")
     s.solve()
+    return s
+
+
+def test_a_solve_counts_as_it_goes():
+    # A solve stopped by its transition cap returns no report: what the handle read then was
+    # counted while the solve ran, not copied from a report at its end.
+    s = _pulled_strip(max_per_solve=3)
+    s.move_group("right", 0.6 * 12)
+    with pytest.raises(tissue.TopologyError, match="more than 3 transitions"):
+        s.solve(1, 1.6)
+    assert s.progress.transitions > 3 and s.progress.relaxations >= 4, s.progress
+
+
+def test_a_scene_reports_its_progress_while_it_solves():
+    # The cascade in a thread, its counts read from this one while it runs, through the
+    # handle and through the scene, which the solve keeps busy.
+    s = _pulled_strip()
     live = s.progress
     assert (live.transitions, live.relaxations) == (0, 1)
     s.move_group("right", 0.6 * 12)
@@ -118,6 +136,7 @@ def test_a_scene_reports_its_progress_while_it_solves():
     solving.start()
     while solving.is_alive():
         seen.append(live.transitions)
+        seen.append(s.progress.transitions)
         time.sleep(0.005)
     solving.join()
     (rep,) = reports

@@ -78,10 +78,10 @@ def _stretch_parser(sub) -> None:
     )
     p.add_argument(
         "--t1-rule",
-        choices=T1_RULES,
+        choices=tuple(T1_RULES),
         default=d.t1_rule,
         help="transform a short edge at equilibrium (the quasi-static protocol) or as soon as it "
-        "reaches d_T along the relaxation (flow: a measured alternative, docs/flow.md)",
+        "reaches d_T along the relaxation (immediate: a measured alternative, docs/flow.md)",
     )
     p.add_argument("--new-length-factor", type=float, default=d.new_length_factor, help="new T1 edge length / d_T")
     p.add_argument(

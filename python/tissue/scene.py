@@ -81,6 +81,7 @@ class Scene:
             relax_options(relax, name="relax", **settings),
             t1_options(t1, **t1_settings),
         )
+        self._progress = self._core.progress
 
     @property
     def tissue(self) -> Tissue:
@@ -110,7 +111,7 @@ class Scene:
         tissue.provenance = copy.deepcopy(self._tissue.provenance, memo)
         memo[id(self._tissue)] = tissue
         new = Scene.__new__(Scene)
-        new._core, new._tissue = core, tissue
+        new._core, new._tissue, new._progress = core, tissue, core.progress
         return new
 
     @property
@@ -161,7 +162,7 @@ class Scene:
             raise InvalidParameterError(f"state must be bytes, got {type(state).__name__}")
         self = cls.__new__(cls)
         self._core = _core.Scene.from_state(bytes(state), tissue._core)
-        self._tissue = tissue
+        self._tissue, self._progress = tissue, self._core.progress
         return self
 
     # -- grips -----------------------------------------------------------------------------
@@ -217,9 +218,11 @@ class Scene:
     @property
     def progress(self) -> _core.SolveProgress:
         """What the running :meth:`solve` has done so far (its ``transitions``, ``relaxations``
-        and ``iterations``; the last solve's totals once it returns). Read it from another thread
-        while a long solve runs: the engine releases the GIL as it solves."""
-        return self._core.progress
+        and ``iterations``; the last solve's totals once it returns), readable from another
+        thread while a long solve runs (the engine releases the GIL as it solves). The handle
+        is the scene's for its life, taken when it was built: reading it never waits for the
+        busy scene."""
+        return self._progress
 
     def energy(self) -> float:
         """Total energy of Eq (2), in K_A A0^2."""

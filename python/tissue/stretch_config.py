@@ -36,11 +36,13 @@ T1_KINDS = ("bulk", "boundary_edge", "boundary_end", "rupture")
 #: alone). A finite loading rate moves the grip alone: its dynamics starts from where the
 #: last window ended.
 PREDICTORS = ("secant", "affine", "none")
-#: When a short edge is transformed (docs/flow.md, "When a T1 happens"): at the equilibrium
-#: of each relaxation, the quasi-static protocol and the default (an edge collapsing below
-#: d_T / 2 on the way is transformed at once), or as soon as it shrinks below d_T along the
-#: relaxation's path ("flow": the watch's threshold is d_T itself), a measured alternative.
-T1_RULES = ("equilibrium", "flow")
+#: When a short edge is transformed (docs/flow.md, "When a T1 happens"), as the threshold of
+#: the collapse watch (T1Options.collapse_fraction, in d_T): at the equilibrium of each
+#: relaxation, the quasi-static protocol and the default (an edge collapsing below d_T / 2 on
+#: the way is transformed at once), or "immediate"ly, as it shrinks below d_T along the
+#: relaxation's path (measured on the flow; with a minimiser the path is its iterates). The
+#: rule holds for every relaxation of the test, the stress-free one in the grips included.
+T1_RULES = {"equilibrium": DEFAULT_T1.collapse_fraction, "immediate": 1.0}
 
 
 #: The most loading steps a tensile test is allowed (500 times the paper's 2,000): a step so
@@ -73,7 +75,7 @@ class StretchConfig:
     max_iter: int = 2_000_000
     grip: str = "slide"
     t1_mode: str = DEFAULT_T1.mode
-    #: At equilibrium (the default) or along the path ("flow"): :data:`T1_RULES`.
+    #: At equilibrium (the default) or "immediate" along the path: :data:`T1_RULES`.
     t1_rule: str = "equilibrium"
     new_length_factor: float = DEFAULT_T1.new_length_factor
     #: None: "secant" for quasi-static steps, "none" at a finite rate.
@@ -131,10 +133,13 @@ class StretchConfig:
 
     @property
     def t1_options(self) -> T1Options:
-        """The T1 transitions of the loading steps."""
-        collapse = 1.0 if self.t1_rule == "flow" else DEFAULT_T1.collapse_fraction
+        """The T1 transitions of the test's relaxations (the stress-free one and the loading
+        steps)."""
         return T1Options(
-            d_t=self.d_t, new_length_factor=self.new_length_factor, mode=self.t1_mode, collapse_fraction=collapse
+            d_t=self.d_t,
+            new_length_factor=self.new_length_factor,
+            mode=self.t1_mode,
+            collapse_fraction=T1_RULES[self.t1_rule],
         )
 
     def validate(self) -> StretchConfig:
@@ -180,7 +185,7 @@ class StretchConfig:
             ("solver", SOLVERS),
             ("grip", GRIPS),
             ("t1_mode", T1_MODES),
-            ("t1_rule", T1_RULES),
+            ("t1_rule", tuple(T1_RULES)),
             ("predictor", PREDICTORS),
         ):
             if name == "predictor" and self.predictor is None:

@@ -170,7 +170,7 @@ impl SolveProgress {
         self.transitions.load(Ordering::Relaxed)
     }
 
-    /// Relaxations finished so far (one more than the transition batches, at the end).
+    /// Relaxations finished so far.
     pub fn relaxations(&self) -> usize {
         self.relaxations.load(Ordering::Relaxed)
     }
@@ -1452,6 +1452,23 @@ mod tests {
             ),
             (rep.transitions, rep.relaxations, rep.iterations)
         );
+        // A solve stopped by its transition cap returns no report: what the counts say then
+        // was counted as the solve went.
+        let mut stopped = t.clone();
+        shrink(&mut stopped, h, 0.02);
+        let mut capped = Scene::new(
+            s.model,
+            s.relax,
+            Some(T1Options {
+                max_per_solve: 0,
+                ..T1Options::default()
+            }),
+        )
+        .unwrap();
+        assert!(capped
+            .solve_reporting(&mut stopped, 2, 0.0, &mut || false, &progress)
+            .is_err());
+        assert_eq!((progress.transitions(), progress.relaxations()), (1, 1));
         // At equilibrium with nothing short: one relaxation, no transition, counted from zero.
         let rep = s
             .solve_reporting(&mut t, 2, 0.0, &mut || false, &progress)

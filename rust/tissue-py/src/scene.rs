@@ -26,8 +26,8 @@ pub struct PyScene {
 }
 
 /// `tissue._core.SolveProgress`: what a scene's running solve has done so far (its last
-/// solve's totals once it returns), read from another thread while it runs; the scene is
-/// borrowed by the solve, this handle is not.
+/// solve's totals once it returns), read from another thread while it runs. The scene is
+/// borrowed by the solve, this handle is not: take it (`Scene.progress`) before the solve.
 #[pyclass(name = "SolveProgress", module = "tissue._core", frozen)]
 pub struct PySolveProgress(Arc<SolveProgress>);
 
@@ -50,10 +50,19 @@ impl PySolveProgress {
     fn iterations(&self) -> usize {
         self.0.iterations()
     }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "SolveProgress(transitions={}, relaxations={}, iterations={})",
+            self.0.transitions(),
+            self.0.relaxations(),
+            self.0.iterations()
+        )
+    }
 }
 
 impl PyScene {
-    fn on(inner: Scene, tissue: Py<PyTissue>) -> Self {
+    fn with_tissue(inner: Scene, tissue: Py<PyTissue>) -> Self {
         Self {
             inner,
             tissue,
@@ -75,7 +84,7 @@ impl PyScene {
         t1: Option<PyT1Options>,
     ) -> PyResult<Self> {
         guard(|| Scene::new(model.inner, relax.inner, t1.map(|t| t.inner)))
-            .map(|inner| Self::on(inner, tissue))
+            .map(|inner| Self::with_tissue(inner, tissue))
     }
 
     /// The tissue the scene acts on.
@@ -97,7 +106,7 @@ impl PyScene {
     /// serialization and fingerprint of `to_state`.
     fn duplicate(&self, py: Python<'_>) -> PyResult<Self> {
         let tissue = self.tissue.bind(py).try_borrow()?.clone();
-        Ok(Self::on(self.inner.clone(), Py::new(py, tissue)?))
+        Ok(Self::with_tissue(self.inner.clone(), Py::new(py, tissue)?))
     }
 
     /// A scene saved by `to_state`, on `tissue`, the tissue restored with it (checked).
@@ -107,7 +116,7 @@ impl PyScene {
             let t = tissue.bind(py).try_borrow()?;
             guard(|| Scene::from_state(state, &t.inner))?
         };
-        Ok(Self::on(inner, tissue))
+        Ok(Self::with_tissue(inner, tissue))
     }
 
     fn set_group(&mut self, py: Python<'_>, name: &str, vertices: Vec<usize>) -> PyResult<()> {
@@ -181,7 +190,8 @@ impl PyScene {
         Ok(d)
     }
 
-    /// What the running solve has done so far, readable while it runs (from another thread).
+    /// The handle on what this scene's solves have done so far ([`PySolveProgress`]); taken
+    /// before a solve, it can be read while the solve runs.
     #[getter]
     fn progress(&self) -> PySolveProgress {
         PySolveProgress(self.progress.clone())

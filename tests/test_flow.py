@@ -169,15 +169,15 @@ def by_t1_rule() -> dict[str, tissue.tensile.StretchResult]:
 
 
 def test_the_immediate_rule_transforms_an_edge_as_it_reaches_d_t(by_t1_rule):
-    eq, flow = by_t1_rule["equilibrium"], by_t1_rule["immediate"]
-    assert (eq.summary["t1_rule"], flow.summary["t1_rule"]) == ("equilibrium", "immediate")
-    assert eq.config.t1_options.collapse_fraction == 0.5 and flow.config.t1_options.collapse_fraction == 1.0
+    eq, now = by_t1_rule["equilibrium"], by_t1_rule["immediate"]
+    assert (eq.summary["t1_rule"], now.summary["t1_rule"]) == ("equilibrium", "immediate")
+    assert eq.config.t1_options.collapse_fraction == 0.5 and now.config.t1_options.collapse_fraction == 1.0
     # No edge is short before the first transition: until then the two runs are one.
     first = int(np.argmax(eq.curve["transitions"] > 0))
-    assert first > 0 and int(np.argmax(flow.curve["transitions"] > 0)) == first
+    assert first > 0 and int(np.argmax(now.curve["transitions"] > 0)) == first
     for c in ("stress", "energy", "min_width"):
-        assert eq.curve[c][:first].tobytes() == flow.curve[c][:first].tobytes(), c
-    assert flow.summary["s_T"] == eq.summary["s_T"]
+        assert eq.curve[c][:first].tobytes() == now.curve[c][:first].tobytes(), c
+    assert now.summary["s_T"] == eq.summary["s_T"]
 
     def lengths(r):
         ev = r.events
@@ -185,12 +185,12 @@ def test_the_immediate_rule_transforms_an_edge_as_it_reaches_d_t(by_t1_rule):
 
     # Along the flow an edge is transformed on its way through d_T (0.1): none had to collapse
     # to d_T / 2 first, as most do while a relaxation runs on to its equilibrium.
-    d_t = flow.config.d_t
-    along, at_rest = lengths(flow), lengths(eq)
+    d_t = now.config.d_t
+    along, at_rest = lengths(now), lengths(eq)
     assert len(along) >= 10 and along.min() > 0.5 * d_t and np.median(along) > 0.9 * d_t, along
     assert np.all(at_rest < d_t) and np.median(at_rest) < 0.6 * d_t, at_rest
     # It stops the relaxations that follow a transition sooner: fewer flow steps in all.
-    assert flow.curve["iterations"].sum() < eq.curve["iterations"].sum()
+    assert now.curve["iterations"].sum() < eq.curve["iterations"].sum()
 
 
 def test_the_t1_rule_is_checked():

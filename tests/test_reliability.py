@@ -151,15 +151,24 @@ def test_a_users_signal_handler_exception_comes_out_unchanged(call):
 
 def test_a_users_exception_in_a_run_keeps_the_checkpoint(tmp_path):
     ck = tmp_path / "c.npz"
-    old = _raising_alarm(0.5)
+    old = _raising_alarm(3600.0)
+
+    def arm(rec: dict) -> None:
+        # The budget runs out 0.02 s after the first loading step, wherever the run is then
+        # (a fixed alarm from the call could fire before the loop on a loaded machine).
+        if rec["step"] == 1:
+            signal.setitimer(signal.ITIMER_REAL, 0.02)
+
     try:
         with pytest.raises(TimeoutError):
-            uniaxial_stretch(length=8, width=4, step=0.001, max_stretch=2.0, checkpoint=ck, checkpoint_every=1e9)
+            uniaxial_stretch(
+                length=8, width=4, step=0.001, max_stretch=2.0, checkpoint=ck, checkpoint_every=1e9, progress=arm
+            )
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)
     meta, _, _ = checkpoints.read(ck, "stretch")
-    assert meta["step"] >= 0
+    assert meta["step"] >= 1
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])

@@ -83,6 +83,13 @@ class Scene:
         )
         self._progress = self._core.progress
 
+    @classmethod
+    def _on(cls, core: _core.Scene, tissue: Tissue) -> Scene:
+        """The wrapper of ``core``, a scene acting on ``tissue`` (whose core it holds)."""
+        self = cls.__new__(cls)
+        self._core, self._tissue, self._progress = core, tissue, core.progress
+        return self
+
     @property
     def tissue(self) -> Tissue:
         """The tissue this scene acts on (fixed for the scene's life)."""
@@ -110,9 +117,7 @@ class Scene:
         tissue = Tissue(core.tissue)
         tissue.provenance = copy.deepcopy(self._tissue.provenance, memo)
         memo[id(self._tissue)] = tissue
-        new = Scene.__new__(Scene)
-        new._core, new._tissue, new._progress = core, tissue, core.progress
-        return new
+        return Scene._on(core, tissue)
 
     @property
     def model(self) -> VertexModel:
@@ -160,10 +165,7 @@ class Scene:
             raise InvalidParameterError(f"tissue must be a tissue.Tissue, got {type(tissue).__name__}")
         if not isinstance(state, (bytes, bytearray, memoryview)):
             raise InvalidParameterError(f"state must be bytes, got {type(state).__name__}")
-        self = cls.__new__(cls)
-        self._core = _core.Scene.from_state(bytes(state), tissue._core)
-        self._tissue, self._progress = tissue, self._core.progress
-        return self
+        return cls._on(_core.Scene.from_state(bytes(state), tissue._core), tissue)
 
     # -- grips -----------------------------------------------------------------------------
 

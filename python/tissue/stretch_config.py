@@ -117,6 +117,10 @@ class StretchConfig:
         """How the strip is relaxed before loading: to equilibrium, with the run's solver."""
         return RelaxOptions(solver=self.solver, tol=self.tol, max_iter=self.max_iter, path_tol=self.path_tol)
 
+    def stretch_at(self, step: int) -> float:
+        """The grip's stretch after loading step ``step`` (each moves it by ``step`` of L0)."""
+        return 1.0 + step * self.step
+
     @property
     def perturb_step(self) -> int | None:
         """The loading step ``perturb_at`` falls on (the first at or past it), None without one."""

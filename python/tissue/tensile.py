@@ -536,7 +536,7 @@ class _Run:
         cfg, s = self.cfg, self.state
         t, scene = s.tissue, s.scene
         step = s.step + 1
-        stretch = 1.0 + step * cfg.step
+        stretch = cfg.stretch_at(step)
         x_now = t.vertices
         predictor = cfg.step_predictor
         if predictor == "secant" and s.x_prev is not None:
@@ -545,7 +545,7 @@ class _Run:
             t.vertices = 2 * x_now - s.x_prev
         else:
             if predictor in ("affine", "secant"):
-                _affine_predict(scene, t, self.geometry["x_min"], 1.0 + (step - 1) * cfg.step, stretch)
+                _affine_predict(scene, t, self.geometry["x_min"], cfg.stretch_at(step - 1), stretch)
             scene.move_group("right", cfg.step * self.geometry["L0"])
         if step == cfg.perturb_step:
             _perturb(scene, t, cfg.perturb_size, cfg.perturb_seed)
@@ -630,7 +630,7 @@ class _Run:
             while not self.finished:
                 if watch is not None:
                     step = self.state.step + 1
-                    label = f"step {step} (stretch {1.0 + step * self.cfg.step:.3f})"
+                    label = f"step {step} (stretch {self.cfg.stretch_at(step):.3f})"
                     watch.start(label, self.state.scene.progress)
                 rec = self._advance()
                 if watch is not None:
@@ -649,7 +649,8 @@ class _Run:
             interrupted, signum = True, getattr(exc, "signal", signal.SIGINT)
         except TissueError as exc:
             # Keep everything computed so far; the caller sees why the run stopped.
-            step, stretch = self.state.step + 1, 1.0 + (self.state.step + 1) * self.cfg.step
+            step = self.state.step + 1
+            stretch = self.cfg.stretch_at(step)
             exc = with_cause(exc, self.cfg, self.hexagonal)
             stopped = f"{type(exc).__name__} at step {step} (stretch {stretch:.4f}): {exc}"
         except BaseException:
@@ -754,7 +755,7 @@ class _Run:
         curve = {c: np.asarray(v) for c, v in s.rows.items()}
         summary = analyse(curve, ruptured=s.ruptured)
         summary.update(
-            failure_stretch=1.0 + s.step * cfg.step if s.ruptured else float("nan"),
+            failure_stretch=cfg.stretch_at(s.step) if s.ruptured else float("nan"),
             ruptured=s.ruptured,
             interrupted=interrupted,
             stopped=stopped,

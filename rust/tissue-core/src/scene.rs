@@ -155,8 +155,8 @@ struct Split {
 
 /// What a running solve has done so far, readable from another thread while it runs: the
 /// first cascade of a 1e4-cell strip is one solve of hundreds of transitions and an hour of
-/// wall time, and a progress line can say how far it got. Each solve counts from zero; the
-/// counts only report, nothing reads them back.
+/// wall time, and a progress line can say how far it got. It is the solve's report so far,
+/// published as the solve goes (each solve from zero); nothing reads it back.
 #[derive(Debug, Default)]
 pub struct SolveProgress {
     transitions: AtomicUsize,
@@ -180,10 +180,11 @@ impl SolveProgress {
         self.iterations.load(Ordering::Relaxed)
     }
 
-    fn reset(&self) {
-        for c in [&self.transitions, &self.relaxations, &self.iterations] {
-            c.store(0, Ordering::Relaxed);
-        }
+    /// The counts of `rep`, the running solve's report so far.
+    fn publish(&self, rep: &SolveReport) {
+        self.transitions.store(rep.transitions, Ordering::Relaxed);
+        self.relaxations.store(rep.relaxations, Ordering::Relaxed);
+        self.iterations.store(rep.iterations, Ordering::Relaxed);
     }
 }
 
@@ -514,7 +515,7 @@ impl Scene {
         interrupt: &mut dyn FnMut() -> bool,
         progress: &SolveProgress,
     ) -> Result<SolveReport> {
-        progress.reset();
+        progress.publish(&SolveReport::default());
         self.check_current(tissue)?;
         self.this_solve = SolveMemory::labelled(step, load);
         let rep = self.relax_with_transitions(tissue, interrupt, progress)?;
@@ -563,10 +564,7 @@ impl Scene {
             rep.time += r.time;
             rep.factorizations += r.factorizations;
             rep.cg_products += r.cg_products;
-            progress.relaxations.fetch_add(1, Ordering::Relaxed);
-            progress
-                .iterations
-                .fetch_add(r.iterations, Ordering::Relaxed);
+            progress.publish(&rep);
             // (to round-off: the windows' times add up to the budget, not always bitwise)
             let out_of_time = budget.is_some_and(|total| rep.time >= total * (1.0 - 1e-12));
             let Some(opts) = self.t1 else { return Ok(rep) };
@@ -588,7 +586,7 @@ impl Scene {
                 return Ok(rep);
             }
             rep.transitions += done;
-            progress.transitions.fetch_add(done, Ordering::Relaxed);
+            progress.publish(&rep);
             if out_of_time {
                 return Ok(rep);
             }
@@ -1440,16 +1438,13 @@ mod tests {
         // Below the collapse watch's threshold (0.5 d_T): transformed before it can reopen.
         shrink(&mut t, h, 0.02);
         let progress = SolveProgress::default();
+        let counts = |p: &SolveProgress| (p.transitions(), p.relaxations(), p.iterations());
         let rep = s
             .solve_reporting(&mut t, 1, 0.0, &mut || false, &progress)
             .unwrap();
         assert!(rep.transitions >= 1);
         assert_eq!(
-            (
-                progress.transitions(),
-                progress.relaxations(),
-                progress.iterations()
-            ),
+            counts(&progress),
             (rep.transitions, rep.relaxations, rep.iterations)
         );
         // A solve stopped by its transition cap returns no report: what the counts say then
@@ -1474,13 +1469,6 @@ mod tests {
             .solve_reporting(&mut t, 2, 0.0, &mut || false, &progress)
             .unwrap();
         assert_eq!((rep.transitions, rep.relaxations), (0, 1));
-        assert_eq!(
-            (
-                progress.transitions(),
-                progress.relaxations(),
-                progress.iterations()
-            ),
-            (0, 1, rep.iterations)
-        );
+        assert_eq!(counts(&progress), (0, 1, rep.iterations));
     }
 }

@@ -135,7 +135,16 @@ fn bench_tissue(c: &mut Criterion, rows: &mut Vec<Row>, side: usize, disordered:
             let mut pos = start.clone();
             measure(c, rows, &group, name, threads, nv, RELAX_ITERS, || {
                 pos.copy_from_slice(&start);
-                let r = relax_positions(mesh, &mut pos, &model, &free, &opts, None, &mut || false);
+                let r = relax_positions(
+                    mesh,
+                    &mut pos,
+                    &model,
+                    &free,
+                    &opts,
+                    None,
+                    None,
+                    &mut || false,
+                );
                 black_box(r.is_err());
             });
         }

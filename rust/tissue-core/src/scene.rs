@@ -310,6 +310,13 @@ pub struct Scene {
     pub events: Vec<Event>,
     groups: BTreeMap<String, Vec<VertexKey>>,
     monitor: EdgeMonitor,
+    /// The flow's first step in the next solve, where larger than the forces suggest: the
+    /// step size the last solve's first step proposed. A quasi-static step resembles the one
+    /// before it, so its relaxation starts at the scale the last one reached instead of
+    /// growing to it again (1.8 flow steps per elastic step at 1e4 cells, 1.05 with it;
+    /// docs/performance.md). The error control decides either way. Saved, so a resumed run
+    /// starts each step as the unbroken one did.
+    flow_start: Option<f64>,
     /// Set by each solve, not saved (a solve starts afresh).
     #[serde(skip)]
     this_solve: SolveMemory,
@@ -362,6 +369,7 @@ impl Scene {
             events: Vec::new(),
             groups: BTreeMap::new(),
             monitor: EdgeMonitor::default(),
+            flow_start: None,
             this_solve: SolveMemory::default(),
             watch_cache: None,
         })
@@ -547,6 +555,9 @@ impl Scene {
                 .map(|o| o.collapse_fraction * o.d_t)
                 .map(|threshold| self.watch_list(tissue, threshold));
             let mut pos = tissue.positions();
+            // Only the solve's first relaxation starts at the carried step: after a
+            // transition the flow starts small, at the scale of the new edge's forces.
+            let first = rep.relaxations == 0;
             let r = relax_positions(
                 tissue.mesh(),
                 &mut pos,
@@ -554,10 +565,14 @@ impl Scene {
                 &self.constraints,
                 &relax,
                 watch.as_ref(),
+                self.flow_start.filter(|_| first),
                 interrupt,
             );
             tissue.set_positions(&pos);
             let r = r?;
+            if let Some(h) = r.first_proposal.filter(|_| first) {
+                self.flow_start = Some(h);
+            }
             rep.iterations += r.iterations;
             rep.relaxations += 1;
             rep.residual = r.residual;
@@ -1470,5 +1485,63 @@ mod tests {
             .unwrap();
         assert_eq!((rep.transitions, rep.relaxations), (0, 1));
         assert_eq!(counts(&progress), (0, 1, rep.iterations));
+    }
+
+    /// A strip in sliding grips under the flow, relaxed at its first stretch.
+    fn flow_strip() -> (Tissue, Scene) {
+        let t = crate::builders::hexagonal_strip(12.0, 5.0).unwrap();
+        let relax = RelaxOptions {
+            solver: crate::solvers::Solver::flow(1e-3),
+            ..RelaxOptions::default()
+        };
+        let mut s = Scene::new(VertexModel::new(0.16, 3.7).unwrap(), relax, None).unwrap();
+        let x = t.positions();
+        let (lo, hi) = x
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+                (a.min(p.x), b.max(p.x))
+            });
+        let end = |at: f64| -> Vec<usize> {
+            (0..x.len())
+                .filter(|&v| (x[v].x - at).abs() < 0.3)
+                .collect()
+        };
+        s.set_group(&t, "left", &end(lo)).unwrap();
+        s.set_group(&t, "right", &end(hi)).unwrap();
+        s.fix_group("left", true, false).unwrap();
+        s.fix_group("right", true, false).unwrap();
+        (t, s)
+    }
+
+    /// Stretch by `du` and solve; the positions after it.
+    fn pull(t: &mut Tissue, s: &mut Scene, du: f64) -> Vec<Vec2> {
+        s.move_group(t, "right", Vec2::new(du, 0.0)).unwrap();
+        s.solve(t, 1, 0.0, &mut || false).unwrap();
+        t.positions()
+    }
+
+    /// The flow starts a loading step at the step size the last one's first step proposed
+    /// (where larger than the forces suggest), and that start is part of the saved state: a
+    /// scene restored between two steps takes the next one bit for bit as the unbroken scene
+    /// does, and one that forgot the start does not.
+    #[test]
+    fn the_flows_carried_start_is_saved_with_the_scene() {
+        let (mut t, mut s) = flow_strip();
+        pull(&mut t, &mut s, 0.0);
+        pull(&mut t, &mut s, 0.02);
+        let carried = s
+            .flow_start
+            .expect("the flow's first step proposed a start");
+        assert!(carried > 0.0);
+        let (tissue_state, scene_state) = (t.to_state(), s.to_state(&t));
+        let unbroken = pull(&mut t, &mut s, 0.02);
+        let mut t2 = Tissue::from_state(&tissue_state).unwrap();
+        let mut s2 = Scene::from_state(&scene_state, &t2).unwrap();
+        assert_eq!(s2.flow_start, Some(carried));
+        assert_eq!(pull(&mut t2, &mut s2, 0.02), unbroken);
+        let mut t3 = Tissue::from_state(&tissue_state).unwrap();
+        let mut s3 = Scene::from_state(&scene_state, &t3).unwrap();
+        s3.flow_start = None;
+        assert_ne!(pull(&mut t3, &mut s3, 0.02), unbroken);
     }
 }

@@ -20,7 +20,7 @@ use crate::scene::Scene;
 
 const MAGIC: &[u8; 8] = b"TISSUEst";
 /// Bump when a saved struct changes shape; older files are then refused by name.
-pub const FORMAT_VERSION: u32 = 3; // 2: a scene state carries its tissue's fingerprint; 3: cells carry their own parameters
+pub const FORMAT_VERSION: u32 = 4; // 2: a scene state carries its tissue's fingerprint; 3: cells carry their own parameters; 4: a scene carries the flow's next first step
 const HEADER: usize = MAGIC.len() + 4 + 1;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -73,6 +73,11 @@ pub(super) struct Flow {
     time: f64,
     /// Accepted steps (for the error message).
     steps: usize,
+    /// The step size proposed after the first accepted step (the next relaxation's start,
+    /// [`Flow::new`]).
+    first_proposal: Option<f64>,
+    /// The first step's size given by the caller, if any.
+    start: Option<f64>,
     /// H + I/(d h), factorized or kept for conjugate gradients (the factorization's symbolic
     /// part shared with Newton's cache).
     lin: Newton,
@@ -93,7 +98,10 @@ pub(super) struct Flow {
 }
 
 impl Flow {
-    pub(super) fn new(path_tol: f64, max_dt: f64, duration: f64) -> Self {
+    /// A flow to `duration`. Its first step is sized from the forces, or, with a `start` (the
+    /// step size the last loading step's first step proposed, kept by the scene), the larger
+    /// of the two.
+    pub(super) fn new(path_tol: f64, max_dt: f64, duration: f64, start: Option<f64>) -> Self {
         Self {
             path_tol,
             max_dt,
@@ -101,6 +109,8 @@ impl Flow {
             h: H_START.min(max_dt),
             time: 0.0,
             steps: 0,
+            first_proposal: None,
+            start: start.filter(|h| *h > 0.0).map(|h| h.min(max_dt)),
             lin: Newton::default(),
             shift: None,
             x: Vec::new(),
@@ -119,6 +129,11 @@ impl Flow {
     /// Time integrated so far, in gamma / (K_A A0).
     pub(super) fn time(&self) -> f64 {
         self.time
+    }
+
+    /// The step size the flow proposed after its first accepted step, if it took one.
+    pub(super) fn first_proposal(&self) -> Option<f64> {
+        self.first_proposal
     }
 
     /// (numeric factorizations, conjugate-gradient products) so far.
@@ -142,14 +157,18 @@ impl Flow {
     ) -> std::result::Result<f64, String> {
         let e0 = pb.model.energy_of(geo);
         self.lin.prepare(pb.mesh, &FreeDofs::from_mask(pb.mask));
-        if self.steps == 0 && self.h == H_START {
-            // The first step moves the fastest vertex by about path_tol (a quasi-static step
-            // starts close to equilibrium: a fixed first step would take ~log5(h / H_START)
-            // steps to grow); the error control corrects it either way.
-            let fmax = f.iter().map(|v| v.norm()).fold(0.0, f64::max);
-            if fmax > 0.0 {
-                self.h = (self.path_tol / fmax).clamp(1e-6, self.max_dt);
-            }
+        // The first step moves the fastest vertex by about path_tol (a quasi-static step
+        // starts close to equilibrium: a fixed first step would take ~log5(h / H_START) steps
+        // to grow); the error control corrects it either way. A carried start is taken where it
+        // is larger: a long strip's soft modes need steps the forces do not suggest (two flow
+        // steps per elastic step at 1e4 cells, one with it; docs/performance.md). If it fails,
+        // the next try is the forces' size, not a shrinking series of tries.
+        let from_forces = (self.steps == 0 && self.h == H_START)
+            .then(|| f.iter().map(|v| v.norm()).fold(0.0, f64::max))
+            .filter(|&fmax| fmax > 0.0)
+            .map(|fmax| (self.path_tol / fmax).clamp(1e-6, self.max_dt));
+        if let Some(h) = from_forces {
+            self.h = self.start.map_or(h, |s| s.max(h));
         }
         for _ in 0..MAX_TRIES {
             let h = self.h.min(self.duration - self.time);
@@ -172,6 +191,9 @@ impl Flow {
                     };
                     // A step cut short by `duration` does not shrink the next one.
                     self.h = (self.h.max(h) * grow).min(self.max_dt);
+                    if self.steps == 1 {
+                        self.first_proposal = Some(self.h);
+                    }
                     return Ok(moved);
                 }
                 Some(err) => {
@@ -179,6 +201,9 @@ impl Flow {
                         h * (SAFETY * (self.path_tol / err).powf(ERROR_EXPONENT)).max(SHRINK_MIN);
                 }
                 None => self.h = h * 0.25,
+            }
+            if let Some(h) = from_forces.filter(|_| self.start.is_some()) {
+                self.h = self.h.min(h);
             }
             if !(self.h > 1e-14) {
                 break;

@@ -31,6 +31,10 @@ pub struct RelaxReport {
     /// conjugate-gradient matrix products.
     pub factorizations: usize,
     pub cg_products: usize,
+    /// The step size the flow proposed after its first accepted step: a start for the next
+    /// relaxation of the same kind (`flow_start` of [`relax_positions`]). `None` for the
+    /// minimisers, or if no step was taken.
+    pub first_proposal: Option<f64>,
 }
 
 /// Edges to watch during relaxation: the run stops as soon as one is shorter than
@@ -88,6 +92,7 @@ pub fn relax(
         constraints,
         opts,
         None,
+        None,
         interrupt,
     );
     tissue.set_positions(&pos);
@@ -100,7 +105,10 @@ pub fn relax(
 
 /// The solver loop on dense positions (the graph is untouched until the end), stopping early
 /// if an edge of `watch` collapses. The loop owns the convergence norm, the state checks, the
-/// watch and the interrupt; each solver only steps ([`Stepper`]).
+/// watch and the interrupt; each solver only steps ([`Stepper`]). `flow_start` is the flow's
+/// first step size if larger than the forces' (a [`RelaxReport::first_proposal`] of an
+/// earlier relaxation). The minimisers ignore it.
+#[allow(clippy::too_many_arguments)]
 pub fn relax_positions(
     mesh: &Mesh,
     pos: &mut [Vec2],
@@ -108,13 +116,14 @@ pub fn relax_positions(
     constraints: &Constraints,
     opts: &RelaxOptions,
     watch: Option<&EdgeWatch>,
+    flow_start: Option<f64>,
     interrupt: &mut dyn FnMut() -> bool,
 ) -> Result<RelaxReport> {
     let n = mesh.n_vertices();
     let mask = constraints.free_mask(mesh);
     let mut geo = CellGeometry::default();
     let mut f = vec![Vec2::zeros(); n];
-    let mut stepper = Stepper::new(&opts.solver, n);
+    let mut stepper = Stepper::new(&opts.solver, n, flow_start);
     let mut it = 0usize;
     // Watch bookkeeping: gap to the threshold at the last scan, displacement since.
     let (mut gap, mut moved) = (f64::NEG_INFINITY, 0.0);
@@ -177,7 +186,7 @@ enum Stepper {
 }
 
 impl Stepper {
-    fn new(solver: &Solver, n_vertices: usize) -> Self {
+    fn new(solver: &Solver, n_vertices: usize, flow_start: Option<f64>) -> Self {
         match *solver {
             Solver::Euler { dt } => Stepper::Euler(Euler { dt }),
             Solver::Fire(p) => Stepper::Fire(Fire::new(p, n_vertices)),
@@ -192,7 +201,7 @@ impl Stepper {
                 path_tol,
                 max_dt,
                 duration,
-            } => Stepper::Flow(Box::new(Flow::new(path_tol, max_dt, duration))),
+            } => Stepper::Flow(Box::new(Flow::new(path_tol, max_dt, duration, flow_start))),
         }
     }
 
@@ -230,6 +239,10 @@ impl Stepper {
             time: self.time(),
             factorizations,
             cg_products,
+            first_proposal: match self {
+                Stepper::Flow(s) => s.first_proposal(),
+                _ => None,
+            },
         }
     }
 

@@ -555,9 +555,11 @@ impl Scene {
                 .map(|o| o.collapse_fraction * o.d_t)
                 .map(|threshold| self.watch_list(tissue, threshold));
             let mut pos = tissue.positions();
-            // Only the solve's first relaxation starts at the carried step: after a
-            // transition the flow starts small, at the scale of the new edge's forces.
-            let first = rep.relaxations == 0;
+            // Only a quasi-static solve's first relaxation starts at the carried step: after
+            // a transition the flow starts small, at the scale of the new edge's forces, and a
+            // timed solve (a finite rate) may begin mid-relaxation, where the last one's time
+            // ran out (measured only quasi-statically; docs/performance.md).
+            let first = rep.relaxations == 0 && budget.is_none();
             let r = relax_positions(
                 tissue.mesh(),
                 &mut pos,
@@ -1543,5 +1545,23 @@ mod tests {
         let mut s3 = Scene::from_state(&scene_state, &t3).unwrap();
         s3.flow_start = None;
         assert_ne!(pull(&mut t3, &mut s3, 0.02), unbroken);
+    }
+
+    /// A timed solve (a finite loading rate) neither uses nor keeps a carried start: its first
+    /// step is sized from the forces, as before the start was carried.
+    #[test]
+    fn a_timed_solve_ignores_the_carried_start() {
+        let relax = RelaxOptions {
+            solver: crate::solvers::Solver::flow(1e-3).with_duration(5.0),
+            ..RelaxOptions::default()
+        };
+        let (mut t, mut s) = flow_strip();
+        s.relax = relax;
+        let (mut t2, mut s2) = (t.clone(), s.clone());
+        s.flow_start = Some(1.0);
+        let with_start = pull(&mut t, &mut s, 0.02);
+        assert_eq!(s.flow_start, Some(1.0));
+        assert_eq!(pull(&mut t2, &mut s2, 0.02), with_start);
+        assert_eq!(s2.flow_start, None);
     }
 }

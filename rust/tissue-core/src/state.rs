@@ -165,8 +165,9 @@ fn fingerprint(tissue: &Tissue) -> u64 {
 }
 
 impl Scene {
-    /// Model, constraints, solver and T1 settings, groups, event log and edge monitor, with the
-    /// fingerprint of `tissue`, the tissue the scene acts on in the state it is saved in.
+    /// Model, constraints, solver and T1 settings, groups, event log, edge monitor and the flow's
+    /// carried first step, with the fingerprint of `tissue`, the tissue the scene acts on in
+    /// the state it is saved in.
     pub fn to_state(&self, tissue: &Tissue) -> Vec<u8> {
         encode(Kind::Scene, &(fingerprint(tissue), self))
     }

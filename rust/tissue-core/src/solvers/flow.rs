@@ -162,7 +162,7 @@ impl Flow {
         // to grow); the error control corrects it either way. A carried start is taken where it
         // is larger: a long strip's soft modes need steps the forces do not suggest (two flow
         // steps per elastic step at 1e4 cells, one with it; docs/performance.md). If it fails,
-        // the next try is the forces' size, not a shrinking series of tries.
+        // the next try is at most the forces' size, not a shrinking series from the carried one.
         let from_forces = (self.steps == 0 && self.h == H_START)
             .then(|| f.iter().map(|v| v.norm()).fold(0.0, f64::max))
             .filter(|&fmax| fmax > 0.0)

@@ -159,10 +159,9 @@ impl Flow {
         self.lin.prepare(pb.mesh, &FreeDofs::from_mask(pb.mask));
         // The first step moves the fastest vertex by about path_tol (a quasi-static step
         // starts close to equilibrium: a fixed first step would take ~log5(h / H_START) steps
-        // to grow); the error control corrects it either way. A carried start is taken where it
-        // is larger: a long strip's soft modes need steps the forces do not suggest (two flow
-        // steps per elastic step at 1e4 cells, one with it; docs/performance.md). If it fails,
-        // the next try is at most the forces' size, not a shrinking series from the carried one.
+        // to grow); the error control corrects it either way. A carried start (the scene's
+        // `flow_start`) is taken where it is larger; after a failed try the next is at most the
+        // forces' size, not a shrinking series from the carried one.
         let from_forces = (self.steps == 0 && self.h == H_START)
             .then(|| f.iter().map(|v| v.norm()).fold(0.0, f64::max))
             .filter(|&fmax| fmax > 0.0)
@@ -202,7 +201,8 @@ impl Flow {
                 }
                 None => self.h = h * 0.25,
             }
-            if let Some(h) = from_forces.filter(|_| self.start.is_some()) {
+            // (Without a carried start the shrunk size is below the forces' already.)
+            if let Some(h) = from_forces {
                 self.h = self.h.min(h);
             }
             if !(self.h > 1e-14) {

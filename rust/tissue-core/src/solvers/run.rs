@@ -220,17 +220,18 @@ impl Stepper {
     }
 
     /// The report of a relaxation that ends after `iterations` with `residual`: the time and
-    /// the linear algebra (numeric factorizations, conjugate-gradient products) spent.
+    /// the linear algebra (numeric factorizations, conjugate-gradient products) spent, and the
+    /// flow's proposed start for the next relaxation.
     fn report(
         &self,
         iterations: usize,
         residual: f64,
         collapsed_edge: Option<usize>,
     ) -> RelaxReport {
-        let (factorizations, cg_products) = match self {
-            Stepper::Flow(s) => s.linear_work(),
-            Stepper::Newton(s, ..) => s.linear_work(),
-            _ => (0, 0),
+        let ((factorizations, cg_products), first_proposal) = match self {
+            Stepper::Flow(s) => (s.linear_work(), s.first_proposal()),
+            Stepper::Newton(s, ..) => (s.linear_work(), None),
+            _ => ((0, 0), None),
         };
         RelaxReport {
             iterations,
@@ -239,10 +240,7 @@ impl Stepper {
             time: self.time(),
             factorizations,
             cg_products,
-            first_proposal: match self {
-                Stepper::Flow(s) => s.first_proposal(),
-                _ => None,
-            },
+            first_proposal,
         }
     }
 

@@ -87,6 +87,10 @@ ENSEMBLE_SETTINGS = [
     ("fire", {"solver": "fire", "tol": 1e-7}),
     # The measured alternative T1 rule: an edge transformed as it reaches d_T along the flow.
     ("flow 0.001, T1 on the path", {"solver": "flow", "path_tol": 1e-3, "t1_rule": "immediate"}),
+    # Looser than the default (session 15): is there a cheaper setting with the reference's
+    # answers? (No: s_T moves by more than 1 % on 2 strips at 2e-3, docs/flow.md.)
+    ("flow 0.002", {"solver": "flow", "path_tol": 2e-3}),
+    ("flow 0.003", {"solver": "flow", "path_tol": 3e-3}),
 ]
 
 

@@ -143,6 +143,7 @@ fn bench_tissue(c: &mut Criterion, rows: &mut Vec<Row>, side: usize, disordered:
                     &opts,
                     None,
                     None,
+                    None,
                     &mut || false,
                 );
                 black_box(r.is_err());

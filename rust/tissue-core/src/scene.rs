@@ -15,7 +15,7 @@ use crate::energy::{CellGeometry, VertexModel};
 use crate::error::{bad_param, CoreError, Result};
 use crate::geometry::Vec2;
 use crate::graph::{CellKey, HalfEdgeKey, Tissue, VertexKey};
-use crate::solvers::{relax_positions, EdgeWatch, RelaxOptions};
+use crate::solvers::{relax_positions, EdgeWatch, KeptFactor, RelaxOptions};
 use crate::topology::{Refusal, Transition, TransitionKind};
 
 /// How the short edges found after one relaxation are transformed.
@@ -317,6 +317,10 @@ pub struct Scene {
     /// docs/performance.md). The error control decides either way. Saved, so a resumed run
     /// starts each step as the unbroken one did.
     flow_start: Option<f64>,
+    /// The last relaxation's last factorization, the next solve's first chord where it fits
+    /// (`solvers/kept.rs`: an elastic step then costs solves, not a factorization). Saved with
+    /// where it was made, not its values, so a restored scene makes the same factor again.
+    flow_factor: Option<KeptFactor>,
     /// Set by each solve, not saved (a solve starts afresh).
     #[serde(skip)]
     this_solve: SolveMemory,
@@ -370,9 +374,21 @@ impl Scene {
             groups: BTreeMap::new(),
             monitor: EdgeMonitor::default(),
             flow_start: None,
+            flow_factor: None,
             this_solve: SolveMemory::default(),
             watch_cache: None,
         })
+    }
+
+    /// The flow's kept factorization, if any, was made for `tissue`'s vertices, at finite
+    /// positions with a finite shift (a restored state that is not is damaged).
+    pub(crate) fn check_flow_factor(&self, tissue: &Tissue) -> Result<()> {
+        match &self.flow_factor {
+            Some(k) => k
+                .check(tissue.n_vertices())
+                .map_err(|e| CoreError::InvalidTissue(format!("{e}: the scene state is damaged"))),
+            None => Ok(()),
+        }
     }
 
     /// Every vertex key the scene holds (groups, constraints) belongs to `tissue`.
@@ -560,6 +576,10 @@ impl Scene {
             // timed solve (a finite rate) may begin mid-relaxation, where the last one's time
             // ran out (measured only quasi-statically; docs/performance.md).
             let first = rep.relaxations == 0 && budget.is_none();
+            // The same for the kept factorization: a timed solve neither uses nor keeps one.
+            // Each relaxation of a quasi-static solve hands its last one on (after a
+            // transition the topology is new, so only the last is of use to the next solve).
+            let mut kept = budget.is_none().then(|| self.flow_factor.take());
             let r = relax_positions(
                 tissue.mesh(),
                 &mut pos,
@@ -568,8 +588,12 @@ impl Scene {
                 &relax,
                 watch.as_ref(),
                 self.flow_start.filter(|_| first),
+                kept.as_mut(),
                 interrupt,
             );
+            if let Some(k) = kept {
+                self.flow_factor = k;
+            }
             tissue.set_positions(&pos);
             let r = r?;
             if let Some(h) = r.first_proposal.filter(|_| first) {
@@ -1547,6 +1571,89 @@ mod tests {
         assert_ne!(pull(&mut t3, &mut s3, 0.02), unbroken);
     }
 
+    /// An elastic step's flow takes the last step's factorization as its first chord, and
+    /// what it was made from is saved with the scene: a restored scene, which has no factor
+    /// values, makes the same one again (one factorization) and takes the step bit for bit as
+    /// the unbroken scene does without factorizing; one that forgot the factor takes another
+    /// path.
+    #[test]
+    fn the_kept_factorization_is_made_again_after_a_restore() {
+        let (mut t, mut s) = flow_strip();
+        // Loading steps as the tensile driver takes them: the last two equilibria extrapolated
+        // (the grips move by exactly their step), then relaxed.
+        let step = |t: &mut Tissue, s: &mut Scene, before: &[Vec2]| {
+            let now = t.positions();
+            let next: Vec<Vec2> = now.iter().zip(before).map(|(x, y)| 2.0 * x - y).collect();
+            t.set_positions(&next);
+            let rep = s.solve(t, 1, 0.0, &mut || false).unwrap();
+            (t.positions(), rep.factorizations)
+        };
+        let mut before = t.positions();
+        pull(&mut t, &mut s, 0.005);
+        // Up to the first step that factorizes nothing: its chord is the kept factor.
+        let mut made = Vec::new();
+        let saved = loop {
+            assert!(made.len() < 30, "no step used the kept factor: {made:?}");
+            let saved = (t.to_state(), s.to_state(&t), before.clone());
+            let now = t.positions();
+            let (_, m) = step(&mut t, &mut s, &before);
+            before = now;
+            made.push(m);
+            if m == 0 {
+                break saved;
+            }
+        };
+        let unbroken_state = s.to_state(&t);
+        let now = t.positions();
+        let unbroken_next = step(&mut t, &mut s, &before).0;
+        before = now;
+        // Restored: no values, the same factor made again (one factorization), the same step.
+        let (tissue_state, scene_state, before0) = saved;
+        let mut t2 = Tissue::from_state(&tissue_state).unwrap();
+        let mut s2 = Scene::from_state(&scene_state, &t2).unwrap();
+        assert!(s2.flow_factor.as_ref().is_some_and(|k| !k.has_values()));
+        let now = t2.positions();
+        let (_, m2) = step(&mut t2, &mut s2, &before0);
+        assert_eq!(m2, 1);
+        // ... which hands on what the unbroken scene hands on, and takes the next step alike.
+        assert_eq!(s2.to_state(&t2), unbroken_state);
+        assert_eq!(step(&mut t2, &mut s2, &now).0, unbroken_next);
+        // A scene that forgot the factor takes another path.
+        let mut t3 = Tissue::from_state(&tissue_state).unwrap();
+        let mut s3 = Scene::from_state(&scene_state, &t3).unwrap();
+        s3.flow_factor = None;
+        let now3 = t3.positions();
+        step(&mut t3, &mut s3, &before0);
+        assert_ne!(step(&mut t3, &mut s3, &now3).0, unbroken_next);
+        // A factor serves at most MAX_REUSE steps, then the state is factorized again.
+        let ages: Vec<u32> = (0..2 * crate::solvers::MAX_REUSE)
+            .map(|_| {
+                let now = t.positions();
+                step(&mut t, &mut s, &before);
+                before = now;
+                s.flow_factor.as_ref().map_or(0, |k| k.age())
+            })
+            .collect();
+        // (Every elastic step of this strip takes the factor over: the ages run 0 ..= MAX_REUSE.)
+        let cycle = crate::solvers::MAX_REUSE + 1;
+        assert!(
+            ages.windows(2).all(|w| w[1] == (w[0] + 1) % cycle) && ages.contains(&(cycle - 1)),
+            "{ages:?}"
+        );
+    }
+
+    /// A damaged scene state whose kept factorization does not fit its tissue is refused.
+    #[test]
+    fn a_kept_factorization_for_another_tissue_is_refused() {
+        let (mut t, mut s) = flow_strip();
+        pull(&mut t, &mut s, 0.005);
+        pull(&mut t, &mut s, 0.005);
+        let k = s.flow_factor.as_mut().expect("a kept factorization");
+        k.positions.pop();
+        let err = Scene::from_state(&s.to_state(&t), &t).unwrap_err();
+        assert!(err.to_string().contains("kept factorization"), "{err}");
+    }
+
     /// A timed solve (a finite loading rate) neither uses nor keeps a carried start: its first
     /// step is sized from the forces, as before the start was carried.
     #[test]
@@ -1563,5 +1670,7 @@ mod tests {
         assert_eq!(s.flow_start, Some(1.0));
         assert_eq!(pull(&mut t2, &mut s2, 0.02), with_start);
         assert_eq!(s2.flow_start, None);
+        // Nor a kept factorization: it makes none for the next solve.
+        assert!(s.flow_factor.is_none() && s2.flow_factor.is_none());
     }
 }

@@ -20,7 +20,7 @@ use crate::scene::Scene;
 
 const MAGIC: &[u8; 8] = b"TISSUEst";
 /// Bump when a saved struct changes shape; older files are then refused by name.
-pub const FORMAT_VERSION: u32 = 4; // 2: a scene state carries its tissue's fingerprint; 3: cells carry their own parameters; 4: a scene carries the flow's next first step
+pub const FORMAT_VERSION: u32 = 5; // 2: a scene state carries its tissue's fingerprint; 3: cells carry their own parameters; 4: a scene carries the flow's next first step; 5: and where its kept factorization was made
 const HEADER: usize = MAGIC.len() + 4 + 1;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -165,8 +165,9 @@ fn fingerprint(tissue: &Tissue) -> u64 {
 }
 
 impl Scene {
-    /// Model, constraints, solver and T1 settings, groups, event log, edge monitor and the flow's
-    /// carried first step, with the fingerprint of `tissue`, the tissue the scene acts on in
+    /// Model, constraints, solver and T1 settings, groups, event log, edge monitor, the flow's
+    /// carried first step and where its kept factorization was made (not its values: a
+    /// restored scene makes it again), with the fingerprint of `tissue`, the tissue the scene acts on in
     /// the state it is saved in.
     pub fn to_state(&self, tissue: &Tissue) -> Vec<u8> {
         encode(Kind::Scene, &(fingerprint(tissue), self))
@@ -190,6 +191,7 @@ impl Scene {
             t1.validate()?;
         }
         s.check_keys(tissue)?;
+        s.check_flow_factor(tissue)?;
         Ok(s)
     }
 }

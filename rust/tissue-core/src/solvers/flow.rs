@@ -20,11 +20,14 @@
 //! quasi-static step) the error is that of the path, not of its timing (`path_error`). Close
 //! to equilibrium the error vanishes, h grows, and the last approach is Newton's.
 
+use std::sync::Arc;
+
 use crate::energy::{CellGeometry, VertexModel};
 use crate::geometry::Vec2;
 use crate::hessian::FreeDofs;
 use crate::mesh::Mesh;
 
+use super::kept::{fingerprint, KeptFactor, MAX_REUSE};
 use super::newton::Newton;
 use super::run::Problem;
 use super::vectors::{dot, masked_residual, max_diff};
@@ -83,6 +86,15 @@ pub(super) struct Flow {
     lin: Newton,
     /// The shift 1/(d h) of the system `lin` holds, if any.
     shift: Option<f64>,
+    /// The last relaxation's factorization, offered as the first stage's chord (taken at the
+    /// first step, used if its shift and fingerprint fit).
+    offered: Option<KeptFactor>,
+    /// Where and with which shift the factor `lin` holds was made (what [`Flow::keep`] hands
+    /// on).
+    factor_at: Vec<Vec2>,
+    factor_shift: Option<f64>,
+    /// Relaxations that factor has served before this one (0: made here).
+    factor_age: u32,
     /// A stage's iterate, its masked forces and energy.
     x: Vec<Vec2>,
     f_x: Vec<Vec2>,
@@ -100,8 +112,15 @@ pub(super) struct Flow {
 impl Flow {
     /// A flow to `duration`. Its first step is sized from the forces, or, with a `start` (the
     /// step size the last loading step's first step proposed, kept by the scene), the larger
-    /// of the two.
-    pub(super) fn new(path_tol: f64, max_dt: f64, duration: f64, start: Option<f64>) -> Self {
+    /// of the two; a `kept` factorization of the last relaxation is its first stage's chord
+    /// where it fits (`kept.rs`).
+    pub(super) fn new(
+        path_tol: f64,
+        max_dt: f64,
+        duration: f64,
+        start: Option<f64>,
+        kept: Option<KeptFactor>,
+    ) -> Self {
         Self {
             path_tol,
             max_dt,
@@ -113,6 +132,10 @@ impl Flow {
             start: start.filter(|h| *h > 0.0).map(|h| h.min(max_dt)),
             lin: Newton::default(),
             shift: None,
+            offered: kept,
+            factor_at: Vec::new(),
+            factor_shift: None,
+            factor_age: 0,
             x: Vec::new(),
             f_x: Vec::new(),
             e_x: 0.0,
@@ -141,6 +164,55 @@ impl Flow {
         self.lin.linear_work()
     }
 
+    /// The factorization to hand on to the next relaxation on this problem: the last one made
+    /// (or taken over), with where it was made; if it made and took none, the one it was
+    /// offered (a relaxation that starts at equilibrium). Taken: the flow is done.
+    pub(super) fn keep(&mut self, pb: &Problem) -> Option<KeptFactor> {
+        let Some(shift) = self.factor_shift.take() else {
+            return self.offered.take();
+        };
+        let values = self.lin.take_factor()?;
+        Some(KeptFactor {
+            positions: std::mem::take(&mut self.factor_at),
+            shift,
+            fingerprint: fingerprint(pb.mesh, &FreeDofs::from_mask(pb.mask), pb.model),
+            age: self.factor_age,
+            values: Some(Arc::new(values)),
+        })
+    }
+
+    /// Take over the offered factorization as the system of shift `shift` if it was made with
+    /// that shift on this problem and has not served [`MAX_REUSE`] relaxations yet: its
+    /// values, or, after a restore, the same factorization made again where it was made (bit
+    /// for bit what the unbroken run holds).
+    fn take_offered(&mut self, pb: &Problem, free: &FreeDofs, shift: f64) {
+        let fits = self.offered.as_ref().is_some_and(|k| {
+            k.shift == shift
+                && k.age < MAX_REUSE
+                && k.positions.len() == pb.mesh.n_vertices()
+                && k.fingerprint == fingerprint(pb.mesh, free, pb.model)
+        });
+        // (One that does not fit stays offered: a relaxation that makes no factorization hands
+        // it on as it came.)
+        let Some(k) = self.offered.take_if(|_| fits) else {
+            return;
+        };
+        let loaded = match &k.values {
+            Some(values) => self.lin.load_factor(values),
+            None => {
+                self.lin
+                    .set_up_shifted(pb.model, pb.mesh, &k.positions, shift)
+                    && self.lin.factorized()
+            }
+        };
+        if loaded {
+            self.shift = Some(shift);
+            self.factor_shift = Some(shift);
+            self.factor_age = k.age + 1;
+            self.factor_at = k.positions;
+        }
+    }
+
     /// Whether the flow has run its `duration`.
     pub(super) fn finished(&self) -> bool {
         self.time >= self.duration
@@ -156,7 +228,8 @@ impl Flow {
         geo: &CellGeometry,
     ) -> std::result::Result<f64, String> {
         let e0 = pb.model.energy_of(geo);
-        self.lin.prepare(pb.mesh, &FreeDofs::from_mask(pb.mask));
+        let free = FreeDofs::from_mask(pb.mask);
+        self.lin.prepare(pb.mesh, &free);
         // The first step moves the fastest vertex by about path_tol (a quasi-static step
         // starts close to equilibrium: a fixed first step would take ~log5(h / H_START) steps
         // to grow); the error control corrects it either way. A carried start (the scene's
@@ -168,6 +241,10 @@ impl Flow {
             .map(|fmax| (self.path_tol / fmax).clamp(1e-6, self.max_dt));
         if let Some(h) = from_forces {
             self.h = self.start.map_or(h, |s| s.max(h));
+        }
+        if self.steps == 0 && self.offered.is_some() {
+            let h = self.h.min(self.duration - self.time);
+            self.take_offered(pb, &free, 1.0 / (TR_D * h));
         }
         for _ in 0..MAX_TRIES {
             let h = self.h.min(self.duration - self.time);
@@ -320,6 +397,12 @@ impl Flow {
                     return None;
                 }
                 self.shift = Some(1.0 / h);
+                if self.lin.factorized() {
+                    self.factor_at.clear();
+                    self.factor_at.extend_from_slice(&self.x);
+                    self.factor_shift = Some(1.0 / h);
+                    self.factor_age = 0;
+                }
                 factored = true;
             }
             last = gmax;

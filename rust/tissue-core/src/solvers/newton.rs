@@ -97,6 +97,9 @@ pub(super) struct Newton {
     dir_dofs: Vec<f64>,
     /// Numeric factorizations (the solver's report).
     factorizations: usize,
+    /// `factor` holds the values of the last successful [`Newton::set_up_shifted`]
+    /// factorization (or of a loaded one): what the flow may keep for the next relaxation.
+    factor_ok: bool,
 }
 
 impl Newton {
@@ -139,6 +142,7 @@ impl Newton {
             .or(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq));
         let mem = MemBuffer::new(req);
         self.factor.resize(symbolic.len_val(), 0.0);
+        self.factor_ok = false;
         self.tau = 0.0;
         self.structure = Some(Structure {
             pattern,
@@ -263,6 +267,7 @@ impl Newton {
                 &self.shifted,
             );
             self.factorizations += 1;
+            self.factor_ok = false; // Newton's own shifted factors are not kept
             let llt = s.symbolic.factorize_numeric_llt::<f64>(
                 &mut self.factor,
                 a,
@@ -383,7 +388,8 @@ impl Newton {
             SymbolicSparseColMatRef::new_checked(n, n, &r.indptr, None, &r.indices),
             &self.shifted,
         );
-        s.symbolic
+        self.factor_ok = s
+            .symbolic
             .factorize_numeric_llt::<f64>(
                 &mut self.factor,
                 a,
@@ -393,7 +399,37 @@ impl Newton {
                 MemStack::new(&mut s.mem),
                 Default::default(),
             )
-            .is_ok()
+            .is_ok();
+        self.factor_ok
+    }
+
+    /// Whether the last set-up was a numeric factorization that succeeded (not conjugate
+    /// gradients, not a failed factorization).
+    pub(super) fn factorized(&self) -> bool {
+        self.factor_ok && !self.krylov
+    }
+
+    /// Take the values of a factorization made elsewhere on the same pattern (a kept
+    /// factor) as the system to solve with; false, changing nothing, if their length does not
+    /// fit the prepared structure.
+    pub(super) fn load_factor(&mut self, values: &[f64]) -> bool {
+        let fits = self
+            .structure
+            .as_ref()
+            .is_some_and(|s| s.symbolic.len_val() == values.len());
+        if fits {
+            self.factor.clear();
+            self.factor.extend_from_slice(values);
+            self.krylov = false;
+            self.factor_ok = true;
+        }
+        fits
+    }
+
+    /// The values of the last successful factorization, if any (taken: the next set-up
+    /// makes new ones).
+    pub(super) fn take_factor(&mut self) -> Option<Vec<f64>> {
+        std::mem::take(&mut self.factor_ok).then(|| std::mem::take(&mut self.factor))
     }
 
     /// Solve with the system of the last [`Newton::set_up_shifted`]: `out` = (H + shift I)^-1

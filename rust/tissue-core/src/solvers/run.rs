@@ -12,6 +12,7 @@ use crate::mesh::Mesh;
 use super::euler::Euler;
 use super::fire::Fire;
 use super::flow::Flow;
+use super::kept::KeptFactor;
 use super::lbfgs::Lbfgs;
 use super::newton::Newton;
 use super::options::{RelaxOptions, Solver};
@@ -93,6 +94,7 @@ pub fn relax(
         opts,
         None,
         None,
+        None,
         interrupt,
     );
     tissue.set_positions(&pos);
@@ -107,7 +109,9 @@ pub fn relax(
 /// if an edge of `watch` collapses. The loop owns the convergence norm, the state checks, the
 /// watch and the interrupt; each solver only steps ([`Stepper`]). `flow_start` is the flow's
 /// first step size if larger than the forces' (a [`RelaxReport::first_proposal`] of an
-/// earlier relaxation). The minimisers ignore it.
+/// earlier relaxation). `kept` offers the flow the factorization an earlier relaxation left
+/// in it (used where it fits, `kept.rs`), and holds this relaxation's last one when it ends
+/// (None for the minimisers, or if it made none).
 #[allow(clippy::too_many_arguments)]
 pub fn relax_positions(
     mesh: &Mesh,
@@ -117,13 +121,26 @@ pub fn relax_positions(
     opts: &RelaxOptions,
     watch: Option<&EdgeWatch>,
     flow_start: Option<f64>,
+    mut kept: Option<&mut Option<KeptFactor>>,
     interrupt: &mut dyn FnMut() -> bool,
 ) -> Result<RelaxReport> {
     let n = mesh.n_vertices();
     let mask = constraints.free_mask(mesh);
     let mut geo = CellGeometry::default();
     let mut f = vec![Vec2::zeros(); n];
-    let mut stepper = Stepper::new(&opts.solver, n, flow_start);
+    let offered = kept.as_deref_mut().and_then(Option::take);
+    let mut stepper = Stepper::new(&opts.solver, n, flow_start, offered);
+    // A relaxation that ends hands its last factorization on.
+    let mut end = |stepper: &mut Stepper, report: RelaxReport| {
+        if let Some(slot) = kept.as_deref_mut() {
+            *slot = stepper.keep(&Problem {
+                mesh,
+                model,
+                mask: &mask,
+            });
+        }
+        Ok(report)
+    };
     let mut it = 0usize;
     // Watch bookkeeping: gap to the threshold at the last scan, displacement since.
     let (mut gap, mut moved) = (f64::NEG_INFINITY, 0.0);
@@ -133,7 +150,8 @@ pub fn relax_positions(
             if 2.0 * moved >= gap {
                 let (e, g) = w.scan(mesh, pos);
                 if g < 0.0 {
-                    return Ok(stepper.report(it, f64::NAN, Some(e)));
+                    let report = stepper.report(it, f64::NAN, Some(e));
+                    return end(&mut stepper, report);
                 }
                 (gap, moved) = (g, 0.0);
             }
@@ -142,7 +160,8 @@ pub fn relax_positions(
         let residual = masked_residual(&mut f, &mask);
         check_state(&geo, &f, residual, it, &opts.solver)?;
         if residual < opts.tol || stepper.finished() {
-            return Ok(stepper.report(it, residual, None));
+            let report = stepper.report(it, residual, None);
+            return end(&mut stepper, report);
         }
         let give_up = |hint: String| CoreError::Convergence {
             residual,
@@ -186,7 +205,12 @@ enum Stepper {
 }
 
 impl Stepper {
-    fn new(solver: &Solver, n_vertices: usize, flow_start: Option<f64>) -> Self {
+    fn new(
+        solver: &Solver,
+        n_vertices: usize,
+        flow_start: Option<f64>,
+        kept: Option<KeptFactor>,
+    ) -> Self {
         match *solver {
             Solver::Euler { dt } => Stepper::Euler(Euler { dt }),
             Solver::Fire(p) => Stepper::Fire(Fire::new(p, n_vertices)),
@@ -201,7 +225,17 @@ impl Stepper {
                 path_tol,
                 max_dt,
                 duration,
-            } => Stepper::Flow(Box::new(Flow::new(path_tol, max_dt, duration, flow_start))),
+            } => Stepper::Flow(Box::new(Flow::new(
+                path_tol, max_dt, duration, flow_start, kept,
+            ))),
+        }
+    }
+
+    /// The flow's last factorization, to offer the next relaxation; None for the minimisers.
+    fn keep(&mut self, pb: &Problem) -> Option<KeptFactor> {
+        match self {
+            Stepper::Flow(s) => s.keep(pb),
+            _ => None,
         }
     }
 

@@ -158,7 +158,7 @@ def mode_figure(length: float, widths: list[float], grips: list[str], stretches:
 
     grid = np.round(np.arange(1.0 + SNAPSHOT_EVERY, max(stretches) + 1e-9, SNAPSHOT_EVERY), 3)
     fig = plotting.figure(figsize=(2.2 * len(widths), 2.3 * len(grips) * len(stretches)), layout="constrained")
-    axes = np.atleast_2d(fig.subplots(len(grips) * len(stretches), len(widths)))
+    axes = fig.subplots(len(grips) * len(stretches), len(widths), squeeze=False)
     lines = [
         "| grip | W | stretch | outline mode (offset/depth) | localization symmetry since lambda_T |",
         "|---|---|---|---|---|",

@@ -53,6 +53,18 @@ def test_fig8_quick(tmp_path):
     assert (tmp_path / "f.png").stat().st_size > 10_000
 
 
+def test_fig8_mode_figure_of_one_width():
+    """Fig 8a for a study of one width (`--lengths 60 --widths 40`): a column of panels, one per
+    grip and stretch (it indexed a row of them and failed after the study's runs)."""
+    sys.path.insert(0, str(ROOT / "examples"))
+    try:
+        import fig8_size
+    finally:
+        sys.path.pop(0)
+    fig, lines = fig8_size.mode_figure(6.0, [3.0], ["clamp", "slide"], (1.2,), 0.01)
+    assert len(fig.axes) == 2 and len(lines) == 2 + 2
+
+
 def test_heterogeneity_quick(tmp_path):
     """Issue #23's studies, one small specimen of each: the dog-bone's gauge, a soft stripe
     (whose strip bifurcates near the stripe's own Eq 18 stress), a notch, an inclusion, a notch

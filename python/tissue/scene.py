@@ -153,9 +153,10 @@ class Scene:
 
     def to_state(self) -> bytes:
         """The exact scene state (constraints, groups, event log, solver and T1 settings, the
-        flow's first step for the next solve) for checkpoints; save it together with
-        ``self.tissue.to_state()``. It carries a fingerprint of the tissue in its present state,
-        and :meth:`from_state` refuses any other."""
+        flow's first step and where its kept factorization was made, for the next solve) for
+        checkpoints; save it together with ``self.tissue.to_state()``. It carries a
+        fingerprint of the tissue in its present state, and :meth:`from_state` refuses any
+        other."""
         return self._core.to_state()
 
     @classmethod

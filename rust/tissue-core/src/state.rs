@@ -159,9 +159,15 @@ fn fingerprint(tissue: &Tissue) -> u64 {
     let bytes = codec(u64::MAX)
         .serialize(&live)
         .expect("in-memory serialization of plain data cannot fail");
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-    })
+    fnv1a(0xcbf2_9ce4_8422_2325, &bytes)
+}
+
+/// FNV-1a (64 bit) of `bytes` continued from `h` (start at 0xcbf2_9ce4_8422_2325): the
+/// fingerprints of saved states and of the flow's kept factorization.
+pub(crate) fn fnv1a(h: u64, bytes: &[u8]) -> u64 {
+    bytes
+        .iter()
+        .fold(h, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
 }
 
 impl Scene {

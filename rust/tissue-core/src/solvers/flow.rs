@@ -95,6 +95,8 @@ pub(super) struct Flow {
     factor_shift: Option<f64>,
     /// Relaxations that factor has served before this one (0: made here).
     factor_age: u32,
+    /// The problem's [`fingerprint`], once asked for (constant over a relaxation).
+    problem_print: Option<u64>,
     /// A stage's iterate, its masked forces and energy.
     x: Vec<Vec2>,
     f_x: Vec<Vec2>,
@@ -136,6 +138,7 @@ impl Flow {
             factor_at: Vec::new(),
             factor_shift: None,
             factor_age: 0,
+            problem_print: None,
             x: Vec::new(),
             f_x: Vec::new(),
             e_x: 0.0,
@@ -175,7 +178,7 @@ impl Flow {
         Some(KeptFactor {
             positions: std::mem::take(&mut self.factor_at),
             shift,
-            fingerprint: fingerprint(pb.mesh, &FreeDofs::from_mask(pb.mask), pb.model),
+            fingerprint: self.problem_print(pb, &FreeDofs::from_mask(pb.mask)),
             age: self.factor_age,
             values: Some(Arc::new(values)),
         })
@@ -186,12 +189,15 @@ impl Flow {
     /// values, or, after a restore, the same factorization made again where it was made (bit
     /// for bit what the unbroken run holds).
     fn take_offered(&mut self, pb: &Problem, free: &FreeDofs, shift: f64) {
-        let fits = self.offered.as_ref().is_some_and(|k| {
-            k.shift == shift
-                && k.age < MAX_REUSE
-                && k.positions.len() == pb.mesh.n_vertices()
-                && k.fingerprint == fingerprint(pb.mesh, free, pb.model)
-        });
+        let fits = match &self.offered {
+            Some(k) => {
+                k.shift == shift
+                    && k.age < MAX_REUSE
+                    && k.positions.len() == pb.mesh.n_vertices()
+                    && k.fingerprint == self.problem_print(pb, free)
+            }
+            None => false,
+        };
         // (One that does not fit stays offered: a relaxation that makes no factorization hands
         // it on as it came.)
         let Some(k) = self.offered.take_if(|_| fits) else {
@@ -211,6 +217,13 @@ impl Flow {
             self.factor_age = k.age + 1;
             self.factor_at = k.positions;
         }
+    }
+
+    /// The [`fingerprint`] of this relaxation's problem, computed once.
+    fn problem_print(&mut self, pb: &Problem, free: &FreeDofs) -> u64 {
+        *self
+            .problem_print
+            .get_or_insert_with(|| fingerprint(pb.mesh, free, pb.model))
     }
 
     /// Whether the flow has run its `duration`.

@@ -26,6 +26,7 @@ use crate::energy::VertexModel;
 use crate::geometry::Vec2;
 use crate::hessian::FreeDofs;
 use crate::mesh::Mesh;
+use crate::state::fnv1a;
 
 /// Loading steps a factor may serve after the one that made it (CVODE refreshes its Jacobian
 /// every 20 steps; a tensile test's bifurcation is approached over hundreds of loading steps).
@@ -47,11 +48,6 @@ pub struct KeptFactor {
 }
 
 impl KeptFactor {
-    /// The shift 1/(d h) it was factorized with.
-    pub fn shift(&self) -> f64 {
-        self.shift
-    }
-
     /// Whether it holds its factor's values (false after a restore, until made again).
     pub fn has_values(&self) -> bool {
         self.values.is_some()
@@ -102,11 +98,7 @@ impl std::fmt::Debug for KeptFactor {
 /// matches.
 pub(super) fn fingerprint(mesh: &Mesh, free: &FreeDofs, model: &VertexModel) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut eat = |w: u64| {
-        for b in w.to_le_bytes() {
-            h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
-        }
-    };
+    let mut eat = |w: u64| h = fnv1a(h, &w.to_le_bytes());
     let params = mesh.cell_param_table();
     eat(mesh.cell_offsets.len() as u64);
     mesh.cell_offsets.iter().for_each(|&o| eat(u64::from(o)));

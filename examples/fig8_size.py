@@ -8,8 +8,10 @@ length L and width W with both grips, the periodic box as the infinite-size limi
 
 Every size runs with clamped ends and with sliding ends (held in x only, docs/tensile.md).
 Strips of more than ``--big`` cells stop at ``--big-stretch`` (1.9: past the plateau's start)
-instead of running to rupture, for time. The run table is journalled (``--out``/runs.csv):
-an interrupted study resumes where it stopped.
+instead of running to rupture, for time. The run table is journalled (``--out``/runs.csv),
+and each run checkpoints itself every minute (``--out``/checkpoints, deleted once its row is
+written): an interrupted study resumes where it stopped, inside a run too, and a resumed run
+is bit for bit the uninterrupted one.
 
 Mode (docs/validation.md): from snapshots every 0.02 of stretch, the first one past lambda_T
 whose neck is formed (:func:`tissue.measure.neck_mode`: depth >= 25 % of the unnecked width)
@@ -20,6 +22,7 @@ the first 30 T1s lie on an oblique line?) is kept as ``event_corr`` for comparis
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 from pathlib import Path
 
@@ -36,14 +39,36 @@ BOXES = [(4, 4), (8, 12), (16, 24)]
 SNAPSHOT_EVERY = 0.02
 
 
-def size_run(params: dict) -> dict:
-    """One tensile test: its necking stresses and stretches, and its mode from the shape."""
+def snapshot_grid(top: float) -> tuple[float, ...]:
+    """The stretches a size run keeps a snapshot at (its mode is read off them)."""
+    return tuple(np.round(np.arange(1.0 + SNAPSHOT_EVERY, top, SNAPSHOT_EVERY), 3))
+
+
+def checkpoint_file(folder: Path, params: dict) -> Path:
+    """Where the run of ``params`` keeps its checkpoint in ``folder`` (one file per run)."""
+    name = "_".join(f"{k}{params[k]:g}" if isinstance(params[k], float) else f"{k}{params[k]}" for k in sorted(params))
+    return Path(folder) / f"{name}.npz"
+
+
+def size_run(params: dict, checkpoints: str | None = None) -> dict:
+    """One tensile test: its necking stresses and stretches, and its mode from the shape.
+    With a ``checkpoints`` folder the run saves its state there every minute and continues
+    from it if it is there (an interrupted study); the file is removed when the run ends."""
     from tissue import uniaxial_stretch
 
     params = dict(params)
-    top = params.get("max_stretch", 3.0)
-    stretches = tuple(np.round(np.arange(1.0 + SNAPSHOT_EVERY, top, SNAPSHOT_EVERY), 3))
-    r = uniaxial_stretch(**params, snapshot_stretches=stretches)
+    stretches = snapshot_grid(params.get("max_stretch", 3.0))
+    saved = None if checkpoints is None else checkpoint_file(Path(checkpoints), params)
+    if saved is not None:
+        saved.parent.mkdir(parents=True, exist_ok=True)
+    r = uniaxial_stretch(
+        **params,
+        snapshot_stretches=stretches,
+        checkpoint=saved,
+        resume=saved is not None and saved.exists(),
+    )
+    if saved is not None:
+        saved.unlink(missing_ok=True)
     s = r.summary
     shape = {"mode": "none", "offset_ratio": math.nan, "at": math.nan, "neck_x": math.nan}
     for snap in r.snapshots:
@@ -123,7 +148,8 @@ def main() -> None:
     for L, W in sorted(((L, W) for L in lengths for W in widths), key=lambda lw: -lw[0] * lw[1]):
         top = a.big_stretch if a.big < 1.03 * L * W else 3.0
         params += [{"length": L, "width": W, "grip": g, "step": step, "max_stretch": top} for g in a.grips]
-    table = sweep.run(size_run, params, workers=a.workers, out=a.out / "runs.csv")
+    run = functools.partial(size_run, checkpoints=str(a.out / "checkpoints"))
+    table = sweep.run(run, params, workers=a.workers, out=a.out / "runs.csv")
     box_table = sweep.run(
         periodic_run,
         [{"cols": c, "rows": r, "max_stretch": 2.4} for c, r in boxes],

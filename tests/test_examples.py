@@ -65,6 +65,46 @@ def test_fig8_mode_figure_of_one_width():
     assert len(fig.axes) == 2 and len(lines) == 2 + 2
 
 
+def test_fig8_size_run_resumes_inside_a_run(tmp_path, monkeypatch):
+    """A size run stopped part-way (a study killed, a session ended) continues from its
+    checkpoint when the study is run again, and its row is the uninterrupted run's."""
+    import tissue
+    from tissue import uniaxial_stretch
+    from tissue.errors import RunInterrupted
+
+    sys.path.insert(0, str(ROOT / "examples"))
+    try:
+        import fig8_size
+    finally:
+        sys.path.pop(0)
+    params = {"length": 10.0, "width": 5.0, "grip": "clamp", "step": 0.005, "max_stretch": 1.8}
+    whole = fig8_size.size_run(dict(params))
+    saved = fig8_size.checkpoint_file(tmp_path, params)
+
+    def stop(rec: dict) -> None:  # past the first transitions
+        if rec["stretch"] >= 1.45:
+            raise KeyboardInterrupt
+
+    with pytest.raises(RunInterrupted):
+        uniaxial_stretch(**params, snapshot_stretches=fig8_size.snapshot_grid(1.8), checkpoint=saved, progress=stop)
+    assert saved.exists()
+    resumed_at = []
+
+    def spy(**kw):
+        r = uniaxial_stretch(**kw)
+        resumed_at.append(r.summary["resumed_at_steps"])
+        return r
+
+    monkeypatch.setattr(tissue, "uniaxial_stretch", spy)
+    resumed = fig8_size.size_run(dict(params), checkpoints=str(tmp_path))
+    assert len(resumed_at) == 1 and len(resumed_at[0]) == 1, resumed_at
+    assert not saved.exists(), "a finished run removes its checkpoint"
+    assert whole["s_T"] > 0 and whole["mode"] != "none"
+    for k, v in whole.items():
+        if k != "wall_seconds":
+            assert resumed[k] == v or (v != v and resumed[k] != resumed[k]), k
+
+
 def test_heterogeneity_quick(tmp_path):
     """Issue #23's studies, one small specimen of each: the dog-bone's gauge, a soft stripe
     (whose strip bifurcates near the stripe's own Eq 18 stress), a notch, an inclusion, a notch

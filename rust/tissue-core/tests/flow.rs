@@ -85,9 +85,10 @@ fn the_trajectory_converges_to_the_exact_flow() {
     );
     // Each tenfold cut of path_tol cuts the error: TR-BDF2 with the local error per step
     // (~h^3) held to path_tol takes steps ~ path_tol^(1/3), so the global error goes as
-    // ~ path_tol^(2/3) once the steps are error-limited: measured 8.1e-5, 5.6e-5, 2.1e-5,
-    // 6.1e-6 from 1e-2 to 1e-5 (1.5x, 2.7x, 3.4x per decade, 13x over the three; backward
-    // Euler with step doubling gave 6.9e-4 ... 5.3e-5, docs/flow.md).
+    // ~ path_tol^(2/3) once the steps are error-limited: measured 1.0e-4, 6.7e-5, 2.2e-5,
+    // 6.3e-6 from 1e-2 to 1e-5 (1.5x, 3.0x, 3.6x per decade, 16x over the three; 8.1e-5 ...
+    // 6.1e-6 before the stages started from their predictions; backward Euler with step
+    // doubling gave 6.9e-4 ... 5.3e-5, docs/flow.md).
     for w in errors.windows(2) {
         assert!(w[1] < w[0] / 1.3, "errors {errors:?}");
     }

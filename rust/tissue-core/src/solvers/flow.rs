@@ -8,8 +8,9 @@
 //! about their own center c, which is the minimiser of the proximal energy
 //! Phi(x) = E(x) + |x - c|^2 / (2 d h) (a minimizing movement). It is found by Newton on Phi
 //! with the analytic Hessian, H + I/(d h) over the free DOFs, the same matrix for both stages,
-//! and a backtracking Armijo search on Phi; a step that would raise the energy is retried
-//! smaller, so the energy never rises along the flow. H + I/(d h) is positive definite
+//! and a backtracking Armijo search on Phi, from the stage's explicit-Euler prediction where
+//! that lowers Phi; a step that would raise the energy is retried smaller, so the energy never
+//! rises along the flow. H + I/(d h) is positive definite
 //! whenever d h < 1 / |lambda_min(H)|: a factorization that fails means the step outruns the
 //! flow's own rate of leaving a saddle, and the step is retried smaller.
 //!
@@ -106,6 +107,9 @@ pub(super) struct Flow {
     mid: Vec<Vec2>,
     f_mid: Vec<Vec2>,
     trial: Vec<Vec2>,
+    /// A stage's predicted start and its forces.
+    pred: Vec<Vec2>,
+    f_pred: Vec<Vec2>,
     g: Vec<Vec2>,
     d: Vec<Vec2>,
     geo: CellGeometry,
@@ -146,6 +150,8 @@ impl Flow {
             mid: Vec::new(),
             f_mid: Vec::new(),
             trial: Vec::new(),
+            pred: Vec::new(),
+            f_pred: Vec::new(),
             g: Vec::new(),
             d: Vec::new(),
             geo: CellGeometry::default(),
@@ -325,7 +331,7 @@ impl Flow {
         let mut c = std::mem::take(&mut self.center);
         c.clear();
         c.extend(pos.iter().zip(f).map(|(x, g)| x + dh * g));
-        let stage1 = self.proximal_solve(pb, pos, f, e0, &c, dh);
+        let stage1 = self.stage(pb, pos, f, e0, &c, dh, 2.0 * dh);
         let (mut mid, mut f_mid) = (
             std::mem::take(&mut self.mid),
             std::mem::take(&mut self.f_mid),
@@ -337,7 +343,7 @@ impl Flow {
         let stage2 = stage1.and_then(|()| {
             c.clear();
             c.extend(pos.iter().zip(&mid).map(|(x, g)| x + TR_W_OVER_D * (g - x)));
-            self.proximal_solve(pb, &mid, &f_mid, e_mid, &c, dh)
+            self.stage(pb, &mid, &f_mid, e_mid, &c, dh, h - 2.0 * dh)
         });
         let estimate = stage2.and_then(|()| {
             // h (b^ - b).(F_n, F_g, F) of the embedded third-order pair, filtered by
@@ -360,6 +366,46 @@ impl Flow {
         });
         (self.center, self.mid, self.f_mid) = (c, mid, f_mid);
         estimate
+    }
+
+    /// An implicit stage x = c + h F(x) that advances the flow by `lead` from `x0` (forces `f0`,
+    /// energy `e0`): Newton on Phi from the explicit-Euler prediction x0 + lead F(x0) if that
+    /// inverts no cell and lowers Phi, else from `x0`. Along a relaxation the stiff modes sit
+    /// on the slow manifold, where the forces are the path's velocity, so the prediction is
+    /// first-order close and most stages need one Newton iteration; where the
+    /// prediction overshoots a stiff mode (after a transition), Phi rises and x0 is taken
+    /// (docs/performance.md, "Session 16"). The stage's solution does not depend on its start
+    /// beyond the solve tolerance.
+    #[allow(clippy::too_many_arguments)]
+    fn stage(
+        &mut self,
+        pb: &Problem,
+        x0: &[Vec2],
+        f0: &[Vec2],
+        e0: f64,
+        c: &[Vec2],
+        h: f64,
+        lead: f64,
+    ) -> Option<()> {
+        let (mut pred, mut f_pred) = (
+            std::mem::take(&mut self.pred),
+            std::mem::take(&mut self.f_pred),
+        );
+        pred.clear();
+        pred.extend(x0.iter().zip(f0).map(|(x, g)| x + lead * g));
+        f_pred.resize(x0.len(), Vec2::zeros());
+        pb.model.forces(pb.mesh, &pred, &mut self.geo, &mut f_pred);
+        masked_residual(&mut f_pred, pb.mask);
+        let e_pred = pb.model.energy_of(&self.geo);
+        let phi0 = e0 + 0.5 * dist2(x0, c) / h;
+        let lower = e_pred + 0.5 * dist2(&pred, c) / h < phi0;
+        let r = if lower && self.geo.area.iter().all(|&a| a > 0.0) {
+            self.proximal_solve(pb, &pred, &f_pred, e_pred, c, h)
+        } else {
+            self.proximal_solve(pb, x0, f0, e0, c, h)
+        };
+        (self.pred, self.f_pred) = (pred, f_pred);
+        r
     }
 
     /// The minimiser of Phi(x) = E(x) + |x - c|^2 / (2h) (x = c + h F(x)) reached by Newton
@@ -385,7 +431,10 @@ impl Flow {
         let mut phi = e0 + 0.5 * dist2(x0, c) / h;
         // Solved to the accuracy the step needs, after at least one Newton iteration, so a
         // state within h |F| < path_tol of equilibrium still moves towards it (and the forces
-        // fall as (I + hH)^-1 F per step until the loop's tol is met).
+        // fall as (I + hH)^-1 F per step until the loop's tol is met). From a prediction too:
+        // accepting a prediction that already met the tolerance cost the trajectory 2-4x its
+        // accuracy at path_tol 1e-2 to 1e-3 (its stage errors no longer fall far below the
+        // tolerance, as a Newton iteration's do), for no time saved (docs/performance.md).
         let solve_tol = SOLVE_FRACTION * self.path_tol / h;
         // A factorization of the same shift from the last step is kept as the chord.
         let mut factored = self.shift == Some(1.0 / h);
@@ -405,16 +454,8 @@ impl Flow {
             // Chord iterations: the factorization is kept while it still contracts the
             // residual fast (the Hessian changes little within a step).
             if !factored || gmax > CHORD_CONTRACTION * last {
-                self.shift = None;
-                if !self.lin.set_up_shifted(pb.model, pb.mesh, &self.x, 1.0 / h) {
+                if !self.set_up(pb, 1.0 / h) {
                     return None;
-                }
-                self.shift = Some(1.0 / h);
-                if self.lin.factorized() {
-                    self.factor_at.clear();
-                    self.factor_at.extend_from_slice(&self.x);
-                    self.factor_shift = Some(1.0 / h);
-                    self.factor_age = 0;
                 }
                 factored = true;
             }
@@ -429,6 +470,23 @@ impl Flow {
             self.e_x = pb.model.energy_of(&self.geo);
         }
         None
+    }
+
+    /// Set up H + shift I at `self.x` (factorized, or kept for conjugate gradients), noting
+    /// where a factorization was made (what [`Flow::keep`] hands on); false if it failed.
+    fn set_up(&mut self, pb: &Problem, shift: f64) -> bool {
+        self.shift = None;
+        if !self.lin.set_up_shifted(pb.model, pb.mesh, &self.x, shift) {
+            return false;
+        }
+        self.shift = Some(shift);
+        if self.lin.factorized() {
+            self.factor_at.clear();
+            self.factor_at.extend_from_slice(&self.x);
+            self.factor_shift = Some(shift);
+            self.factor_age = 0;
+        }
+        true
     }
 
     /// Backtracking Armijo search on Phi along `self.d` from `self.x` (Phi = `phi`); moves

@@ -370,7 +370,10 @@ impl Flow {
 
     /// An implicit stage x = c + h F(x) that advances the flow by `lead` from `x0` (forces `f0`,
     /// energy `e0`): Newton on Phi from the explicit-Euler prediction x0 + lead F(x0) if that
-    /// inverts no cell and lowers Phi, else from `x0`. Along a relaxation the stiff modes sit
+    /// inverts no cell and lowers Phi, else from `x0`. The prediction is capped as a Newton
+    /// iteration is (no vertex moves more than `MAX_MOVE`, no edge shortens by more than
+    /// half), so no edge passes through zero length unseen by the collapse watch (an
+    /// adversarial review's point). Along a relaxation the stiff modes sit
     /// on the slow manifold, where the forces are the path's velocity, so the prediction is
     /// first-order close and most stages need one Newton iteration; where the
     /// prediction overshoots a stiff mode (after a transition), Phi rises and x0 is taken
@@ -391,15 +394,16 @@ impl Flow {
             std::mem::take(&mut self.pred),
             std::mem::take(&mut self.f_pred),
         );
+        let lead = lead * move_cap(pb.mesh, x0, f0, lead);
         pred.clear();
         pred.extend(x0.iter().zip(f0).map(|(x, g)| x + lead * g));
         f_pred.resize(x0.len(), Vec2::zeros());
         pb.model.forces(pb.mesh, &pred, &mut self.geo, &mut f_pred);
-        masked_residual(&mut f_pred, pb.mask);
+        let fmax = masked_residual(&mut f_pred, pb.mask);
         let e_pred = pb.model.energy_of(&self.geo);
         let phi0 = e0 + 0.5 * dist2(x0, c) / h;
         let lower = e_pred + 0.5 * dist2(&pred, c) / h < phi0;
-        let r = if lower && self.geo.area.iter().all(|&a| a > 0.0) {
+        let r = if lower && fmax.is_finite() && self.geo.area.iter().all(|&a| a > 0.0) {
             self.proximal_solve(pb, &pred, &f_pred, e_pred, c, h)
         } else {
             self.proximal_solve(pb, x0, f0, e0, c, h)
@@ -500,15 +504,7 @@ impl Flow {
             return None;
         }
         let mut t = (MAX_MOVE / dmax).min(1.0);
-        // No edge shortens by more than half its length in one iteration, so the collapse
-        // watch sees every edge that passes its threshold (as in Newton).
-        for e in 0..mesh.edges.len() {
-            let [a, b] = mesh.edges[e];
-            let dd = (self.d[b as usize] - self.d[a as usize]).norm();
-            if dd > 0.0 {
-                t = t.min(0.5 * mesh.edge_vector(e, &self.x).norm() / dd);
-            }
-        }
+        t = t.min(edge_cap(mesh, &self.x, &self.d));
         // Round-off slack of the energy, as in Newton.
         let slack = 1e-12 * phi.abs().max(1e-300);
         self.trial.resize(self.x.len(), Vec2::zeros());
@@ -527,6 +523,32 @@ impl Flow {
         }
         None
     }
+}
+
+/// The largest t <= 1 for which the move x + t s d shortens no edge by more than half its
+/// length, with t s d at most `MAX_MOVE` at any vertex: the caps of a Newton iteration, so
+/// that the collapse watch sees every edge that passes its threshold (as in Newton).
+fn move_cap(mesh: &Mesh, x: &[Vec2], d: &[Vec2], s: f64) -> f64 {
+    let dmax = s * d.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    let t = if dmax > MAX_MOVE {
+        MAX_MOVE / dmax
+    } else {
+        1.0
+    };
+    t.min(edge_cap(mesh, x, d) / s)
+}
+
+/// The largest t (infinite if none) for which x + t d shortens no edge by more than half.
+fn edge_cap(mesh: &Mesh, x: &[Vec2], d: &[Vec2]) -> f64 {
+    let mut t = f64::INFINITY;
+    for e in 0..mesh.edges.len() {
+        let [a, b] = mesh.edges[e];
+        let dd = (d[b as usize] - d[a as usize]).norm();
+        if dd > 0.0 {
+            t = t.min(0.5 * mesh.edge_vector(e, x).norm() / dd);
+        }
+    }
+    t
 }
 
 /// |x - c|^2 over all vertices, left to right: Phi's proximal term.

@@ -44,7 +44,7 @@ def snapshot_grid(top: float) -> tuple[float, ...]:
     return tuple(np.round(np.arange(1.0 + SNAPSHOT_EVERY, top, SNAPSHOT_EVERY), 3))
 
 
-def checkpoint_file(folder: Path, params: dict) -> Path:
+def checkpoint_file(folder: str | Path, params: dict) -> Path:
     """Where the run of ``params`` keeps its checkpoint in ``folder`` (one file per run)."""
     name = "_".join(f"{k}{params[k]:g}" if isinstance(params[k], float) else f"{k}{params[k]}" for k in sorted(params))
     return Path(folder) / f"{name}.npz"
@@ -58,7 +58,7 @@ def size_run(params: dict, checkpoints: str | None = None) -> dict:
 
     params = dict(params)
     stretches = snapshot_grid(params.get("max_stretch", 3.0))
-    saved = None if checkpoints is None else checkpoint_file(Path(checkpoints), params)
+    saved = None if checkpoints is None else checkpoint_file(checkpoints, params)
     if saved is not None:
         saved.parent.mkdir(parents=True, exist_ok=True)
     r = uniaxial_stretch(
@@ -182,7 +182,7 @@ def mode_figure(length: float, widths: list[float], grips: list[str], stretches:
     two bands, below 0.5 one oblique band). Returns the figure and a line per panel."""
     from tissue import uniaxial_stretch
 
-    grid = np.round(np.arange(1.0 + SNAPSHOT_EVERY, max(stretches) + 1e-9, SNAPSHOT_EVERY), 3)
+    grid = snapshot_grid(max(stretches) + 1e-9)
     fig = plotting.figure(figsize=(2.2 * len(widths), 2.3 * len(grips) * len(stretches)), layout="constrained")
     axes = fig.subplots(len(grips) * len(stretches), len(widths), squeeze=False)
     lines = [
@@ -197,7 +197,7 @@ def mode_figure(length: float, widths: list[float], grips: list[str], stretches:
                 grip=grip,
                 step=step,
                 max_stretch=max(stretches) + 0.01,
-                snapshot_stretches=tuple(grid),
+                snapshot_stretches=grid,
             )
             lam_t = r.summary["lambda_T"]
             before = [sn for sn in r.snapshots if sn["stretch"] <= lam_t]

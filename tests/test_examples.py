@@ -3,6 +3,7 @@ reproduction behind the `slow` marker (`bash scripts/test.sh -m slow`)."""
 
 from __future__ import annotations
 
+import importlib
 import json
 import re
 import subprocess
@@ -14,6 +15,15 @@ import pytest
 from tissue import sweep
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def _example(name: str):
+    """The example script ``examples/<name>.py`` as a module (to call its functions)."""
+    sys.path.insert(0, str(ROOT / "examples"))
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.pop(0)
 
 
 def run(script: str, *args: str) -> subprocess.CompletedProcess:
@@ -56,11 +66,7 @@ def test_fig8_quick(tmp_path):
 def test_fig8_mode_figure_of_one_width():
     """Fig 8a for a study of one width (`--lengths 60 --widths 40`): a column of panels, one per
     grip and stretch (it indexed a row of them and failed after the study's runs)."""
-    sys.path.insert(0, str(ROOT / "examples"))
-    try:
-        import fig8_size
-    finally:
-        sys.path.pop(0)
+    fig8_size = _example("fig8_size")
     fig, lines = fig8_size.mode_figure(6.0, [3.0], ["clamp", "slide"], (1.2,), 0.01)
     assert len(fig.axes) == 2 and len(lines) == 2 + 2
 
@@ -72,11 +78,7 @@ def test_fig8_size_run_resumes_inside_a_run(tmp_path, monkeypatch):
     from tissue import uniaxial_stretch
     from tissue.errors import RunInterrupted
 
-    sys.path.insert(0, str(ROOT / "examples"))
-    try:
-        import fig8_size
-    finally:
-        sys.path.pop(0)
+    fig8_size = _example("fig8_size")
     params = {"length": 10.0, "width": 5.0, "grip": "clamp", "step": 0.005, "max_stretch": 1.8}
     whole = fig8_size.size_run(dict(params))
     saved = fig8_size.checkpoint_file(tmp_path, params)

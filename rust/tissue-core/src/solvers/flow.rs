@@ -107,9 +107,6 @@ pub(super) struct Flow {
     mid: Vec<Vec2>,
     f_mid: Vec<Vec2>,
     trial: Vec<Vec2>,
-    /// A stage's predicted start and its forces.
-    pred: Vec<Vec2>,
-    f_pred: Vec<Vec2>,
     g: Vec<Vec2>,
     d: Vec<Vec2>,
     geo: CellGeometry,
@@ -150,8 +147,6 @@ impl Flow {
             mid: Vec::new(),
             f_mid: Vec::new(),
             trial: Vec::new(),
-            pred: Vec::new(),
-            f_pred: Vec::new(),
             g: Vec::new(),
             d: Vec::new(),
             geo: CellGeometry::default(),
@@ -331,7 +326,7 @@ impl Flow {
         let mut c = std::mem::take(&mut self.center);
         c.clear();
         c.extend(pos.iter().zip(f).map(|(x, g)| x + dh * g));
-        let stage1 = self.stage(pb, pos, f, e0, &c, dh, 2.0 * dh);
+        let stage1 = self.proximal_solve(pb, pos, f, e0, &c, dh, 2.0 * dh);
         let (mut mid, mut f_mid) = (
             std::mem::take(&mut self.mid),
             std::mem::take(&mut self.f_mid),
@@ -343,7 +338,7 @@ impl Flow {
         let stage2 = stage1.and_then(|()| {
             c.clear();
             c.extend(pos.iter().zip(&mid).map(|(x, g)| x + TR_W_OVER_D * (g - x)));
-            self.stage(pb, &mid, &f_mid, e_mid, &c, dh, h - 2.0 * dh)
+            self.proximal_solve(pb, &mid, &f_mid, e_mid, &c, dh, h - 2.0 * dh)
         });
         let estimate = stage2.and_then(|()| {
             // h (b^ - b).(F_n, F_g, F) of the embedded third-order pair, filtered by
@@ -368,19 +363,21 @@ impl Flow {
         estimate
     }
 
-    /// An implicit stage x = c + h F(x) that advances the flow by `lead` from `x0` (forces `f0`,
-    /// energy `e0`): Newton on Phi from the explicit-Euler prediction x0 + lead F(x0) if that
-    /// inverts no cell and lowers Phi, else from `x0`. The prediction is capped as a Newton
-    /// iteration is (no vertex moves more than `MAX_MOVE`, no edge shortens by more than
-    /// half), so no edge passes through zero length unseen by the collapse watch (an
-    /// adversarial review's point). Along a relaxation the stiff modes sit
-    /// on the slow manifold, where the forces are the path's velocity, so the prediction is
-    /// first-order close and most stages need one Newton iteration; where the
-    /// prediction overshoots a stiff mode (after a transition), Phi rises and x0 is taken
-    /// (docs/performance.md, "Session 16"). The stage's solution does not depend on its start
-    /// beyond the solve tolerance.
+    /// The minimiser of Phi(x) = E(x) + |x - c|^2 / (2h) (x = c + h F(x)): an implicit stage
+    /// that advances the flow by `lead` from `x0` (forces `f0`, energy `e0`), reached by Newton
+    /// on Phi, into `self.x` with its forces and energy; `None` if Newton did not converge (the
+    /// caller retries with a smaller h).
+    ///
+    /// Newton starts from the explicit-Euler prediction x0 + lead F(x0) if that inverts no cell
+    /// and lowers Phi, else from `x0`. Along a relaxation the stiff modes sit on the slow
+    /// manifold, where the forces are the path's velocity, so the prediction is first-order
+    /// close and most stages need one Newton iteration; where it overshoots a stiff mode
+    /// (after a transition), Phi rises and x0 is taken (docs/performance.md, "Session 16").
+    /// The prediction is capped as a Newton iteration is ([`move_cap`]), so no edge passes
+    /// through zero length unseen by the collapse watch (an adversarial review's point). The
+    /// stage's solution does not depend on its start beyond the solve tolerance.
     #[allow(clippy::too_many_arguments)]
-    fn stage(
+    fn proximal_solve(
         &mut self,
         pb: &Problem,
         x0: &[Vec2],
@@ -390,49 +387,26 @@ impl Flow {
         h: f64,
         lead: f64,
     ) -> Option<()> {
-        let (mut pred, mut f_pred) = (
-            std::mem::take(&mut self.pred),
-            std::mem::take(&mut self.f_pred),
-        );
-        let lead = lead * move_cap(pb.mesh, x0, f0, lead);
-        pred.clear();
-        pred.extend(x0.iter().zip(f0).map(|(x, g)| x + lead * g));
-        f_pred.resize(x0.len(), Vec2::zeros());
-        pb.model.forces(pb.mesh, &pred, &mut self.geo, &mut f_pred);
-        let fmax = masked_residual(&mut f_pred, pb.mask);
-        let e_pred = pb.model.energy_of(&self.geo);
-        let phi0 = e0 + 0.5 * dist2(x0, c) / h;
-        let lower = e_pred + 0.5 * dist2(&pred, c) / h < phi0;
-        let r = if lower && fmax.is_finite() && self.geo.area.iter().all(|&a| a > 0.0) {
-            self.proximal_solve(pb, &pred, &f_pred, e_pred, c, h)
-        } else {
-            self.proximal_solve(pb, x0, f0, e0, c, h)
-        };
-        (self.pred, self.f_pred) = (pred, f_pred);
-        r
-    }
-
-    /// The minimiser of Phi(x) = E(x) + |x - c|^2 / (2h) (x = c + h F(x)) reached by Newton
-    /// on Phi from `x0` (forces `f0`, energy `e0`), into `self.x` with its forces and energy;
-    /// `None` if Newton did not converge (the caller retries with a smaller h).
-    fn proximal_solve(
-        &mut self,
-        pb: &Problem,
-        x0: &[Vec2],
-        f0: &[Vec2],
-        e0: f64,
-        c: &[Vec2],
-        h: f64,
-    ) -> Option<()> {
         let n = x0.len();
+        let lead = lead * move_cap(pb.mesh, x0, f0, lead);
         self.x.clear();
-        self.x.extend_from_slice(x0);
-        self.f_x.clear();
-        self.f_x.extend_from_slice(f0);
-        self.e_x = e0;
+        self.x.extend(x0.iter().zip(f0).map(|(x, g)| x + lead * g));
+        self.f_x.resize(n, Vec2::zeros());
+        pb.model
+            .forces(pb.mesh, &self.x, &mut self.geo, &mut self.f_x);
+        let fmax = masked_residual(&mut self.f_x, pb.mask);
+        self.e_x = pb.model.energy_of(&self.geo);
+        let phi0 = e0 + 0.5 * dist2(x0, c) / h;
+        let mut phi = self.e_x + 0.5 * dist2(&self.x, c) / h;
+        if !(phi < phi0 && fmax.is_finite() && self.geo.area.iter().all(|&a| a > 0.0)) {
+            self.x.clear();
+            self.x.extend_from_slice(x0);
+            self.f_x.clear();
+            self.f_x.extend_from_slice(f0);
+            (self.e_x, phi) = (e0, phi0);
+        }
         self.g.resize(n, Vec2::zeros());
         self.d.resize(n, Vec2::zeros());
-        let mut phi = e0 + 0.5 * dist2(x0, c) / h;
         // Solved to the accuracy the step needs, after at least one Newton iteration, so a
         // state within h |F| < path_tol of equilibrium still moves towards it (and the forces
         // fall as (I + hH)^-1 F per step until the loop's tol is met). From a prediction too:
@@ -503,8 +477,7 @@ impl Flow {
         if !(dmax > 0.0 && dmax.is_finite() && slope < 0.0) {
             return None;
         }
-        let mut t = (MAX_MOVE / dmax).min(1.0);
-        t = t.min(edge_cap(mesh, &self.x, &self.d));
+        let mut t = move_cap(mesh, &self.x, &self.d, 1.0);
         // Round-off slack of the energy, as in Newton.
         let slack = 1e-12 * phi.abs().max(1e-300);
         self.trial.resize(self.x.len(), Vec2::zeros());
@@ -530,25 +503,20 @@ impl Flow {
 /// that the collapse watch sees every edge that passes its threshold (as in Newton).
 fn move_cap(mesh: &Mesh, x: &[Vec2], d: &[Vec2], s: f64) -> f64 {
     let dmax = s * d.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    let mut edges = f64::INFINITY;
+    for e in 0..mesh.edges.len() {
+        let [a, b] = mesh.edges[e];
+        let dd = (d[b as usize] - d[a as usize]).norm();
+        if dd > 0.0 {
+            edges = edges.min(0.5 * mesh.edge_vector(e, x).norm() / dd);
+        }
+    }
     let t = if dmax > MAX_MOVE {
         MAX_MOVE / dmax
     } else {
         1.0
     };
-    t.min(edge_cap(mesh, x, d) / s)
-}
-
-/// The largest t (infinite if none) for which x + t d shortens no edge by more than half.
-fn edge_cap(mesh: &Mesh, x: &[Vec2], d: &[Vec2]) -> f64 {
-    let mut t = f64::INFINITY;
-    for e in 0..mesh.edges.len() {
-        let [a, b] = mesh.edges[e];
-        let dd = (d[b as usize] - d[a as usize]).norm();
-        if dd > 0.0 {
-            t = t.min(0.5 * mesh.edge_vector(e, x).norm() / dd);
-        }
-    }
-    t
+    t.min(edges / s)
 }
 
 /// |x - c|^2 over all vertices, left to right: Phi's proximal term.
